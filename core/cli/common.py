@@ -1,0 +1,43 @@
+"""What every command shares: bad-input errors, ``--set`` values, JSON output, exit codes."""
+
+from __future__ import annotations
+
+import json
+import sys
+import typing
+
+import yaml
+
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+
+
+class BadInput(Exception):
+    """Input the command cannot use; printed as one line, exit status 2."""
+
+
+def parse_assignments(items: typing.Iterable[str]) -> dict[str, typing.Any]:
+    """``KEY=VALUE`` pairs; values are read as YAML scalars, so ``n=3`` is an int and ``ok=true`` a bool."""
+    values: dict[str, typing.Any] = {}
+    for item in items:
+        key, sep, raw = item.partition("=")
+        if not sep or not key.strip():
+            raise BadInput(f"--set expects KEY=VALUE, got {item!r}")
+        try:
+            value = yaml.safe_load(raw) if raw.strip() else ""
+        except yaml.YAMLError:
+            value = raw
+        if isinstance(value, (dict, list)) and not raw.lstrip().startswith(("{", "[")):
+            value = raw  # "a: b" was meant as text, not a mapping
+        values[key.strip()] = value
+    return values
+
+
+def print_json(obj: typing.Any) -> None:
+    """The machine-readable answer: one JSON object, the last line of standard output."""
+    sys.stdout.write(json.dumps(obj, default=str) + "\n")
+    sys.stdout.flush()
+
+
+def note(message: str) -> None:
+    """Human-readable progress, on standard error."""
+    print(message, file=sys.stderr, flush=True)

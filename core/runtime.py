@@ -1,0 +1,84 @@
+"""The runtime: configuration, plugins and (lazily) the bus, handed to every behaviour.
+
+Behaviours receive it as ``setup(runtime=...)`` and reach services through it
+(``runtime.say``, ``runtime.ask``, ``runtime.parse``, ``runtime.bus``), so
+no behaviour needs to know which plugin provides a service.
+"""
+
+from __future__ import annotations
+
+import logging
+import sys
+import threading
+import typing
+from collections.abc import Iterable
+from concurrent.futures import Future
+
+from groundling.bus.session import Bus
+from groundling.config import Config
+from groundling.hookspecs import ParseResult
+from groundling.plugin_manager import PluginManager, disabled_from_env
+
+log = logging.getLogger("groundling.runtime")
+
+
+class Runtime:
+    """One process's view of groundling. Create with :meth:`create`; close when done."""
+
+    def __init__(self, config: Config, plugins: PluginManager) -> None:
+        self.config = config
+        self.plugins = plugins
+        self._bus: Bus | None = None
+        self._lock = threading.Lock()
+
+    @classmethod
+    def create(cls, config: Config | None = None, disable: Iterable[str] = (), discover: bool = True) -> Runtime:
+        """Discover plugins, minus those disabled by config, environment or ``disable``."""
+        config = config or Config()
+        disabled = set(config.disable_plugins) | disabled_from_env() | set(disable)
+        plugins = PluginManager(disabled)
+        if discover:
+            plugins.discover()
+        return cls(config, plugins)
+
+    @property
+    def bus(self) -> Bus:
+        """The zenoh session, opened on first use."""
+        with self._lock:
+            if self._bus is None:
+                self._bus = Bus(self.config.bus, self.config.robot).open()
+            return self._bus
+
+    def close(self) -> None:
+        """Close the bus if it was opened."""
+        with self._lock:
+            if self._bus is not None:
+                self._bus.close()
+                self._bus = None
+
+    def __enter__(self) -> Runtime:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # -- services through plugins -------------------------------------------------
+
+    def say(self, text: str) -> None:
+        """Say ``text`` through every dialogue plugin; standard error if there is none."""
+        if not self.plugins.implements("groundling_say"):
+            print(f"say: {text}", file=sys.stderr, flush=True)
+            return
+        self.plugins.call("groundling_say", text=text)
+
+    def ask(self, prompt: str) -> Future[str] | None:
+        """Ask through the first dialogue plugin that answers; ``None`` if none can."""
+        return self.plugins.call_first("groundling_ask", prompt=prompt)
+
+    def parse(self, text: str, target: str, nbest: int = 1) -> list[ParseResult]:
+        """Readings of ``text`` in ``target`` from the first parser plugin for it."""
+        return list(self.plugins.call_first("groundling_parse", text=text, target=target, nbest=nbest) or [])
+
+    def behaviours(self) -> dict[str, typing.Any]:
+        """Registered behaviours, keyed as trees name them."""
+        return self.plugins.behaviours()

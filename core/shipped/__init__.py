@@ -1,0 +1,1 @@
+"""Resources shipped with groundling (task trees); see :mod:`groundling.resources`."""

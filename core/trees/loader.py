@@ -1,0 +1,394 @@
+"""YAML task trees -> py_trees behaviour trees.
+
+A tree file has a ``name``, an optional ``blackboard`` of initial values, and a
+``root`` holding exactly one node. Each node is a mapping with one *form* key
+(``sequence``, ``do``, ``retry``, ...) plus the attributes that form takes, and
+``name:`` everywhere. The full reference with examples is docs/trees.md.
+
+Loading is strict and safe: YAML is read with a safe loader, only registered
+behaviours can be named, a behaviour's ``with:`` is checked against its
+constructor, subtree includes are resolved relative to the including file and
+cycles are refused. Every failure is a :class:`TreeError` whose text starts with
+``FILE:LINE:``.
+
+Built-in forms become py_trees' own classes (``Sequence``, ``Retry``,
+``Timer``, ``SetBlackboardVariable`` ...) with no wrapper in between, so a
+loaded tree costs nothing extra to tick.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import json
+import operator
+import typing
+import uuid
+from collections.abc import Mapping
+from pathlib import Path
+
+import py_trees
+from py_trees.behaviour import Behaviour
+
+from groundling.trees.errors import TreeError, display_path
+from groundling.trees.nodes import CheckAbsent, Say
+from groundling.trees.parameters import ParameterError, check_parameters
+from groundling.trees.source import LineList, LineMap, plain, read_yaml
+
+TOP_LEVEL_KEYS = ("name", "description", "blackboard", "root")
+
+
+@dataclasses.dataclass(frozen=True)
+class NodeSource:
+    """Where a behaviour came from: the file, the line and the node form."""
+
+    file: str
+    line: int
+    form: str
+
+    def __str__(self) -> str:
+        return f"{self.file}:{self.line}"
+
+
+@dataclasses.dataclass
+class LoadedTree:
+    """A tree ready to run: its root behaviour, initial blackboard and node sources."""
+
+    name: str
+    file: Path
+    root: Behaviour
+    blackboard: dict[str, typing.Any]
+    sources: dict[uuid.UUID, NodeSource]
+    description: str = ""
+
+    def nodes(self) -> list[tuple[int, Behaviour]]:
+        """Every behaviour with its depth, parents before children (pre-order)."""
+        out: list[tuple[int, Behaviour]] = []
+        stack: list[tuple[int, Behaviour]] = [(0, self.root)]
+        while stack:
+            depth, node = stack.pop()
+            out.append((depth, node))
+            stack.extend((depth + 1, child) for child in reversed(node.children))
+        return out
+
+    def apply_blackboard(self, overrides: Mapping[str, typing.Any] | None = None) -> None:
+        """Write the initial values, then ``overrides`` (e.g. from ``--set``), to the blackboard."""
+        for key, value in {**self.blackboard, **{blackboard_key(k): v for k, v in (overrides or {}).items()}}.items():
+            py_trees.blackboard.Blackboard.set(key, value)
+
+
+def blackboard_key(key: str) -> str:
+    """Blackboard keys are absolute paths: ``task/text`` and ``/task/text`` are the same key."""
+    return key if key.startswith("/") else "/" + key
+
+
+@dataclasses.dataclass(frozen=True)
+class _Form:
+    build: typing.Callable[[_Builder, LineMap, str], Behaviour]
+    attributes: tuple[str, ...] = ()
+    required: tuple[str, ...] = ()
+
+
+class _Builder:
+    """Builds one tree, recursing through subtrees; tracks the include chain for cycles."""
+
+    def __init__(self, registry: Mapping[str, type[Behaviour]], unavailable: Mapping[str, str]) -> None:
+        self.registry = registry
+        self.unavailable = unavailable
+        self.sources: dict[uuid.UUID, NodeSource] = {}
+        self.blackboard: dict[str, typing.Any] = {}
+        self.include_chain: list[Path] = []
+        self._documents: dict[Path, typing.Any] = {}
+
+    # -- files ---------------------------------------------------------------
+
+    def file(self) -> Path:
+        return self.include_chain[-1]
+
+    def error(self, line: int, message: str) -> TreeError:
+        return TreeError(self.file(), line, message)
+
+    def load_file(self, path: Path) -> tuple[str, str, Behaviour]:
+        """Read one tree file; returns (name, description, root behaviour)."""
+        self.include_chain.append(path)
+        try:
+            if path not in self._documents:
+                self._documents[path] = read_yaml(path)
+            doc = self._documents[path]
+            if not isinstance(doc, LineMap):
+                raise self.error(getattr(doc, "line", 1), f"expected a mapping with keys {', '.join(TOP_LEVEL_KEYS)}; got {_kind(doc)}")
+            for key in doc:
+                if key not in TOP_LEVEL_KEYS:
+                    raise self.error(doc.line_of(key), f"unknown top-level key {key!r}; expected one of: {', '.join(TOP_LEVEL_KEYS)}{_suggest(key, TOP_LEVEL_KEYS)}")
+            name = doc.get("name")
+            if not isinstance(name, str) or not name.strip():
+                raise self.error(doc.line_of("name"), "expected 'name:' with the tree's name (a string)")
+            description = doc.get("description", "")
+            if not isinstance(description, str):
+                raise self.error(doc.line_of("description"), "expected 'description:' to be a string")
+            self._read_blackboard(doc)
+            if "root" not in doc:
+                raise self.error(doc.line, "expected 'root:' holding exactly one node")
+            root = self.node(doc["root"], doc.line_of("root"))
+            return name, description, root
+        finally:
+            self.include_chain.pop()
+
+    def _read_blackboard(self, doc: LineMap) -> None:
+        if "blackboard" not in doc or doc["blackboard"] is None:
+            return
+        values = doc["blackboard"]
+        if not isinstance(values, LineMap):
+            raise self.error(doc.line_of("blackboard"), f"expected 'blackboard:' to map keys to values; got {_kind(values)}")
+        for key, value in values.items():
+            if not isinstance(key, str) or not key.strip("/"):
+                raise self.error(values.line_of(key), f"blackboard key {key!r} must be a string such as /task/text")
+            # the including (outer) file's values win over a subtree's
+            self.blackboard.setdefault(blackboard_key(key), plain(value))
+
+    # -- nodes ---------------------------------------------------------------
+
+    def node(self, spec: typing.Any, line: int) -> Behaviour:
+        """Build the behaviour for one node spec written at ``line``."""
+        if isinstance(spec, str) and spec in SCALAR_FORMS:
+            spec_map = LineMap({spec: None})
+            spec_map.line, spec_map.key_lines = line, {spec: line}
+            spec = spec_map
+        if not isinstance(spec, LineMap):
+            hint = " (several nodes belong in a sequence, selector or parallel)" if isinstance(spec, list) else ""
+            raise self.error(getattr(spec, "line", line), f"expected a node (a mapping with one of: {', '.join(FORMS)}); got {_kind(spec)}{hint}")
+        forms = [key for key in spec if key in FORMS]
+        if not forms:
+            unknown = next(iter(spec), None)
+            hint = f"; did you mean 'do: {unknown}'?" if isinstance(unknown, str) and "." in unknown else _suggest(unknown, FORMS)
+            raise self.error(spec.line_of(unknown), f"unknown node form {unknown!r}; expected one of: {', '.join(FORMS)}{hint}")
+        if len(forms) > 1:
+            raise self.error(spec.line_of(forms[1]), f"one node per mapping, but this one has both {forms[0]!r} and {forms[1]!r}; put several nodes in a sequence")
+        form = forms[0]
+        rule = FORMS[form]
+        allowed = (form, "name", *rule.attributes)
+        for key in spec:
+            if key not in allowed:
+                raise self.error(spec.line_of(key), f"unknown key {key!r} in a {form!r} node; expected: {', '.join(allowed[1:]) or 'nothing else'}{_suggest(key, allowed)}")
+        for key in rule.required:
+            if key not in spec:
+                raise self.error(spec.line, f"a {form!r} node needs '{key}:'")
+        if "name" in spec and (not isinstance(spec["name"], str) or not spec["name"]):
+            raise self.error(spec.line_of("name"), "expected 'name:' to be a non-empty string")
+        behaviour = rule.build(self, spec, form)
+        self.sources[behaviour.id] = NodeSource(display_path(self.file()), spec.line_of(form), form)
+        return behaviour
+
+    def child(self, spec: LineMap, form: str) -> Behaviour:
+        value = spec[form]
+        if isinstance(value, list):
+            raise self.error(spec.line_of(form), f"'{form}' decorates exactly one node; wrap several in a sequence")
+        return self.node(value, spec.line_of(form))
+
+    def children(self, spec: LineMap, form: str) -> list[Behaviour]:
+        items = spec[form]
+        if not isinstance(items, LineList) or not items:
+            raise self.error(spec.line_of(form), f"'{form}' expects a list of at least one node; got {_kind(items)}")
+        return [self.node(item, line) for item, line in zip(items, items.item_lines)]
+
+    def number(self, spec: LineMap, key: str, *, integer: bool, minimum: float, allow: tuple[int, ...] = ()) -> typing.Any:
+        value = spec[key]
+        kind_ok = isinstance(value, int) if integer else isinstance(value, (int, float))
+        if isinstance(value, bool) or not kind_ok or (value < minimum and value not in allow):
+            what = "an integer" if integer else "a number"
+            extra = f" (or {', '.join(map(str, allow))})" if allow else ""
+            raise self.error(spec.line_of(key), f"'{key}' expects {what} >= {minimum:g}{extra}; got {value!r}")
+        return value
+
+    def flag(self, spec: LineMap, key: str, default: bool) -> bool:
+        value = spec.get(key, default)
+        if not isinstance(value, bool):
+            raise self.error(spec.line_of(key), f"'{key}' expects true or false; got {value!r}")
+        return value
+
+    def string(self, spec: LineMap, key: str, what: str) -> str:
+        value = spec[key]
+        if not isinstance(value, str) or not value:
+            raise self.error(spec.line_of(key), f"'{key}' expects {what}; got {_kind(value)}")
+        return value
+
+
+def _kind(value: typing.Any) -> str:
+    if value is None:
+        return "nothing"
+    if isinstance(value, dict):
+        return "a mapping"
+    if isinstance(value, list):
+        return "a list"
+    return f"{type(value).__name__} {value!r}"
+
+
+def _suggest(word: typing.Any, choices: typing.Iterable[str]) -> str:
+    if not isinstance(word, str):
+        return ""
+    close = difflib.get_close_matches(word, list(choices), n=1)
+    return f"; did you mean {close[0]!r}?" if close else ""
+
+
+def _name(spec: LineMap, default: str) -> str:
+    return spec.get("name") or default
+
+
+# -- one builder per form ----------------------------------------------------
+
+
+def _sequence(b: _Builder, spec: LineMap, form: str) -> Behaviour:
+    return py_trees.composites.Sequence(_name(spec, form), memory=b.flag(spec, "memory", True), children=b.children(spec, form))
+
+
+def _selector(b: _Builder, spec: LineMap, form: str) -> Behaviour:
+    return py_trees.composites.Selector(_name(spec, form), memory=b.flag(spec, "memory", False), children=b.children(spec, form))
+
+
+def _parallel(b: _Builder, spec: LineMap, form: str) -> Behaviour:
+    policy_name = spec.get("policy", "all")
+    policies = {"all": py_trees.common.ParallelPolicy.SuccessOnAll, "one": py_trees.common.ParallelPolicy.SuccessOnOne}
+    if policy_name not in policies:
+        raise b.error(spec.line_of("policy"), f"'policy' expects all or one; got {policy_name!r}")
+    return py_trees.composites.Parallel(_name(spec, form), policy=policies[policy_name](), children=b.children(spec, form))
+
+
+def _do(b: _Builder, spec: LineMap, form: str) -> Behaviour:
+    ref = b.string(spec, form, "a behaviour such as plugin.behaviour")
+    line = spec.line_of(form)
+    cls = b.registry.get(ref)
+    if cls is None:
+        plugin, _, key = ref.partition(".")
+        if not key:
+            raise b.error(line, f"'do' expects <plugin>.<behaviour>, e.g. console.ask; got {ref!r}")
+        if plugin in b.unavailable:
+            raise b.error(line, f"unknown behaviour {ref!r}: plugin {plugin!r} is {b.unavailable[plugin]}")
+        offered = sorted(k for k in b.registry if k.startswith(plugin + "."))
+        if offered:
+            raise b.error(line, f"plugin {plugin!r} has no behaviour {key!r}; it offers: {', '.join(offered)}{_suggest(ref, offered)}")
+        known = sorted(b.registry)
+        listing = ", ".join(known) if known else "none (is the plugin installed?)"
+        raise b.error(line, f"unknown behaviour {ref!r}; registered behaviours: {listing}{_suggest(ref, known)}")
+    params = spec.get("with") or {}
+    if not isinstance(params, LineMap):
+        raise b.error(spec.line_of("with"), f"'with' expects a mapping of parameter: value; got {_kind(params)}")
+    try:
+        check_parameters(cls, params)
+    except ParameterError as exc:
+        at = params.line_of(exc.key) if exc.key is not None else spec.line_of("with") if "with" in spec else line
+        raise b.error(at, f"{ref}: {exc}") from None
+    try:
+        return cls(name=_name(spec, ref), **plain(params))
+    except Exception as exc:
+        raise b.error(line, f"{ref}: constructing the behaviour failed: {type(exc).__name__}: {exc}") from None
+
+
+def _subtree(b: _Builder, spec: LineMap, form: str) -> Behaviour:
+    written = b.string(spec, form, "a path to a tree file, relative to this file")
+    path = (b.file().parent / written).resolve()
+    if path in b.include_chain:
+        chain = " -> ".join(p.name for p in [*b.include_chain[b.include_chain.index(path):], path])
+        raise b.error(spec.line_of(form), f"include cycle: {chain}")
+    if not path.is_file():
+        raise b.error(spec.line_of(form), f"subtree file {written!r} not found (looked for {path})")
+    name, _, root = b.load_file(path)
+    root.name = _name(spec, name)
+    return root
+
+
+def _retry(b: _Builder, spec: LineMap, form: str) -> Behaviour:
+    times = b.number(spec, "times", integer=True, minimum=1)
+    return py_trees.decorators.Retry(_name(spec, f"retry x{times}"), child=b.child(spec, form), num_failures=times)
+
+
+def _repeat(b: _Builder, spec: LineMap, form: str) -> Behaviour:
+    times = b.number(spec, "times", integer=True, minimum=1, allow=(-1,))
+    label = "repeat forever" if times == -1 else f"repeat x{times}"
+    return py_trees.decorators.Repeat(_name(spec, label), child=b.child(spec, form), num_success=times)
+
+
+def _timeout(b: _Builder, spec: LineMap, form: str) -> Behaviour:
+    seconds = b.number(spec, "seconds", integer=False, minimum=0)
+    return py_trees.decorators.Timeout(_name(spec, f"timeout {seconds}s"), child=b.child(spec, form), duration=float(seconds))
+
+
+def _invert(b: _Builder, spec: LineMap, form: str) -> Behaviour:
+    return py_trees.decorators.Inverter(_name(spec, form), child=b.child(spec, form))
+
+
+def _constant(b: _Builder, spec: LineMap, form: str) -> Behaviour:
+    if spec[form] not in (None, {}):
+        raise b.error(spec.line_of(form), f"'{form}' takes no value; write '- {form}' or '{form}: {{}}'")
+    cls = py_trees.behaviours.Success if form == "succeed" else py_trees.behaviours.Failure
+    return cls(_name(spec, form))
+
+
+def _wait(b: _Builder, spec: LineMap, form: str) -> Behaviour:
+    seconds = b.number(spec, form, integer=False, minimum=0)
+    return py_trees.timers.Timer(_name(spec, f"wait {seconds}s"), duration=float(seconds))
+
+
+def _set(b: _Builder, spec: LineMap, form: str) -> Behaviour:
+    key = blackboard_key(b.string(spec, form, "a blackboard key such as /task/text"))
+    return py_trees.behaviours.SetBlackboardVariable(
+        _name(spec, f"set {key}"), variable_name=key, variable_value=plain(spec["value"]), overwrite=True
+    )
+
+
+def _check(b: _Builder, spec: LineMap, form: str) -> Behaviour:
+    key = blackboard_key(b.string(spec, form, "a blackboard key such as /task/text"))
+    if ("equals" in spec) == ("exists" in spec):
+        raise b.error(spec.line_of(form), "a 'check' node needs exactly one of 'equals: VALUE' or 'exists: true|false'")
+    if "equals" in spec:
+        value = plain(spec["equals"])
+        expression = py_trees.common.ComparisonExpression(variable=key, value=value, operator=operator.eq)
+        return py_trees.behaviours.CheckBlackboardVariableValue(_name(spec, f"check {key} == {json.dumps(value, default=str)}"), check=expression)
+    if b.flag(spec, "exists", True):
+        return py_trees.behaviours.CheckBlackboardVariableExists(_name(spec, f"check {key} exists"), variable_name=key)
+    return CheckAbsent(_name(spec, f"check {key} absent"), variable_name=key)
+
+
+def _say(b: _Builder, spec: LineMap, form: str) -> Behaviour:
+    text = spec[form]
+    if isinstance(text, (int, float)) and not isinstance(text, bool):
+        text = str(text)
+    text = b.string(spec, form, "the text to say") if not isinstance(text, str) else text
+    short = text if len(text) <= 40 else text[:37] + "..."
+    return Say(_name(spec, f'say "{short}"'), text=text)
+
+
+FORMS: dict[str, _Form] = {
+    "sequence": _Form(_sequence, ("memory",)),
+    "selector": _Form(_selector, ("memory",)),
+    "parallel": _Form(_parallel, ("policy",)),
+    "do": _Form(_do, ("with",)),
+    "subtree": _Form(_subtree),
+    "retry": _Form(_retry, ("times",), ("times",)),
+    "repeat": _Form(_repeat, ("times",), ("times",)),
+    "timeout": _Form(_timeout, ("seconds",), ("seconds",)),
+    "invert": _Form(_invert),
+    "succeed": _Form(_constant),
+    "fail": _Form(_constant),
+    "wait": _Form(_wait),
+    "set": _Form(_set, ("value",), ("value",)),
+    "check": _Form(_check, ("equals", "exists")),
+    "say": _Form(_say),
+}
+SCALAR_FORMS = ("succeed", "fail")
+
+
+def load_tree(
+    path: str | Path,
+    registry: Mapping[str, type[Behaviour]] | None = None,
+    unavailable: Mapping[str, str] | None = None,
+) -> LoadedTree:
+    """Load a YAML tree file.
+
+    ``registry`` maps ``"<plugin>.<key>"`` to behaviour classes (normally
+    ``PluginManager.behaviours()``); ``unavailable`` maps plugin names that
+    failed or were disabled to the reason, so errors can say why.
+    """
+    file = Path(path).resolve()
+    builder = _Builder(registry or {}, unavailable or {})
+    name, description, root = builder.load_file(file)
+    return LoadedTree(name=name, file=file, root=root, blackboard=builder.blackboard, sources=builder.sources, description=description)

@@ -1,0 +1,187 @@
+"""Ticking a loaded tree until it ends, and stopping it cleanly when asked.
+
+:class:`TreeRunner` is the one tick loop the CLI and the daemon share. It sets
+the tree up (passing ``runtime=`` to every behaviour's ``setup``), ticks at a
+fixed rate until the root succeeds or fails, records each node's last status,
+and, when its stop event is set (Ctrl-C, SIGTERM, daemon shutdown) or a
+behaviour raises, stops the root so every running behaviour's ``terminate``
+runs before the tree is shut down.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import io
+import threading
+import time
+import typing
+import uuid
+
+import py_trees
+from py_trees.common import Status
+
+from groundling.trees.loader import LoadedTree
+
+Outcome = typing.Literal["success", "failure", "interrupted", "error"]
+
+
+@dataclasses.dataclass
+class NodeStatus:
+    """One node's last status after a run."""
+
+    name: str
+    form: str
+    source: str
+    depth: int
+    status: str
+
+    def as_dict(self) -> dict[str, typing.Any]:
+        return dataclasses.asdict(self)
+
+
+@dataclasses.dataclass
+class RunResult:
+    """How a run ended. ``status`` is success, failure, interrupted or error (a behaviour raised)."""
+
+    tree: str
+    status: Outcome
+    ticks: int
+    seconds: float
+    reason: str = ""
+    nodes: list[NodeStatus] = dataclasses.field(default_factory=list)
+
+    def as_dict(self) -> dict[str, typing.Any]:
+        return {
+            "tree": self.tree,
+            "status": self.status,
+            "ticks": self.ticks,
+            "seconds": round(self.seconds, 4),
+            "reason": self.reason,
+            "nodes": [n.as_dict() for n in self.nodes],
+        }
+
+
+class _LastStatus(py_trees.visitors.VisitorBase):
+    """Remembers the status each node had the last time it was ticked."""
+
+    def __init__(self) -> None:
+        super().__init__(full=False)
+        self.last: dict[uuid.UUID, Status] = {}
+        self.visited: dict[uuid.UUID, Status] = {}
+
+    def initialise(self) -> None:
+        self.visited = {}
+
+    def run(self, behaviour: py_trees.behaviour.Behaviour) -> None:
+        self.last[behaviour.id] = behaviour.status
+        self.visited[behaviour.id] = behaviour.status
+
+
+class TreeRunner:
+    """Runs one loaded tree to its end.
+
+    ``rate_hz`` of 0 ticks as fast as possible. ``show`` (a text stream) gets
+    py_trees' unicode drawing of the tree whenever a tick changes a status.
+    """
+
+    def __init__(
+        self,
+        tree: LoadedTree,
+        runtime: typing.Any = None,
+        *,
+        rate_hz: float = 30.0,
+        stop: threading.Event | None = None,
+        show: typing.TextIO | None = None,
+        setup_timeout: float = 30.0,
+    ) -> None:
+        self.tree = tree
+        self.runtime = runtime
+        self.period = 1.0 / rate_hz if rate_hz > 0 else 0.0
+        self.stop = stop or threading.Event()
+        self.show = show
+        self.setup_timeout = setup_timeout
+        self._recorder = _LastStatus()
+
+    def run(self, blackboard: typing.Mapping[str, typing.Any] | None = None) -> RunResult:
+        """Apply the blackboard, set up, tick to the end; never raises for a behaviour's fault."""
+        self.tree.apply_blackboard(blackboard)
+        bt = py_trees.trees.BehaviourTree(self.tree.root)
+        bt.add_visitor(self._recorder)
+        started = time.monotonic()
+        status: Outcome = "interrupted"
+        reason = ""
+        try:
+            bt.setup(timeout=self.setup_timeout, runtime=self.runtime)
+        except Exception as exc:
+            return self._result("error", 0, started, f"setup failed: {type(exc).__name__}: {exc}")
+        previous: dict[uuid.UUID, Status] | None = None
+        try:
+            while not self.stop.is_set():
+                tick_start = time.monotonic()
+                try:
+                    bt.tick()
+                except Exception as exc:
+                    status, reason = "error", f"{self._culprit(exc)} raised {type(exc).__name__}: {exc}"
+                    break
+                if self.show is not None and self._recorder.visited != previous:
+                    previous = dict(self._recorder.visited)
+                    self._draw(bt.count)
+                root_status = self.tree.root.status
+                if root_status == Status.SUCCESS:
+                    status = "success"
+                    break
+                if root_status == Status.FAILURE:
+                    status, reason = "failure", self._failure_reason()
+                    break
+                if self.period:
+                    self.stop.wait(max(0.0, self.period - (time.monotonic() - tick_start)))
+            else:
+                reason = "stopped on request"
+        finally:
+            if self.tree.root.status == Status.RUNNING:
+                self.tree.root.stop(Status.INVALID)  # runs terminate() on every running behaviour
+            bt.shutdown()
+        return self._result(status, bt.count, started, reason)
+
+    def _result(self, status: Outcome, ticks: int, started: float, reason: str) -> RunResult:
+        return RunResult(self.tree.name, status, ticks, time.monotonic() - started, reason, self.statuses())
+
+    def statuses(self) -> list[NodeStatus]:
+        """Each node's last ticked status (``invalid`` if it never ran)."""
+        out = []
+        for depth, node in self.tree.nodes():
+            source = self.tree.sources.get(node.id)
+            last = self._recorder.last.get(node.id, Status.INVALID)
+            out.append(NodeStatus(node.name, source.form if source else type(node).__name__, str(source or ""), depth, last.value.lower()))
+        return out
+
+    def _culprit(self, exc: BaseException) -> str:
+        """The innermost behaviour of ours on the traceback: the node that raised."""
+        node: py_trees.behaviour.Behaviour = self.tree.root
+        known = {n.id for _, n in self.tree.nodes()}
+        frame = exc.__traceback__
+        while frame is not None:
+            owner = frame.tb_frame.f_locals.get("self")
+            if isinstance(owner, py_trees.behaviour.Behaviour) and owner.id in known:
+                node = owner
+            frame = frame.tb_next
+        source = self.tree.sources.get(node.id)
+        return f"node {node.name!r}" + (f" ({source})" if source else "")
+
+    def _failure_reason(self) -> str:
+        """The first leaf that failed, with its feedback message, as a one-line reason."""
+        for _, node in self.tree.nodes():
+            if not node.children and self._recorder.last.get(node.id) == Status.FAILURE:
+                source = self.tree.sources.get(node.id)
+                feedback = f": {node.feedback_message}" if node.feedback_message else ""
+                return f"{node.name!r} failed" + (f" ({source})" if source else "") + feedback
+        return "the tree failed"
+
+    def _draw(self, tick: int) -> None:
+        assert self.show is not None
+        text = io.StringIO()
+        text.write(f"--- tick {tick} ---\n")
+        text.write(py_trees.display.unicode_tree(self.tree.root, show_status=True))
+        text.write("\n")
+        self.show.write(text.getvalue())
+        self.show.flush()

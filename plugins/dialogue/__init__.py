@@ -1,0 +1,1 @@
+"""Dialogue plugins: how the robot talks to people and hears back."""
