@@ -80,6 +80,10 @@ class Daemon:
             event = TaskEvent(id="rejected", state="failed", reason=f"malformed task message ({exc})", bad_input=True)
             self._publish(event)
             return event
+        with self._lock:
+            known = self._latest.get(request.id)
+        if known is not None:  # a client repeating its request: answer, do not run it twice
+            return known
         path = find_tree(request.tree, self.runtime.config.tree_dirs())
         if path is None:
             known = ", ".join(available_trees(self.runtime.config.tree_dirs())) or "none"
@@ -98,8 +102,7 @@ class Daemon:
         return event
 
     def _on_query(self, key: str, payload: bytes) -> list[tuple[str, bytes]]:
-        event = self.accept(payload)
-        return [(self.runtime.bus.key(f"{keys.TASK_EVENTS}/{event.id}"), encode(event))]
+        return [(key, encode(self.accept(payload)))]
 
     def _on_put(self, key: str, payload: bytes) -> None:
         self.accept(payload)

@@ -149,7 +149,10 @@ class Bus:
                 self.drop("handler-error", f"query handler for {query.key_expr} raised {type(exc).__name__}: {exc}")
                 return
             for reply_key, reply in replies:
-                query.reply(reply_key, reply)
+                try:
+                    query.reply(reply_key, reply)
+                except zenoh.ZError as exc:
+                    self.drop("reply-error", f"cannot reply on {reply_key}: {exc}")
 
         q = self.session.declare_queryable(self.key(suffix), callback)
         self._entities.append(q)
