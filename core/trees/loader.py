@@ -269,7 +269,10 @@ def _do(b: _Builder, spec: LineMap, form: str) -> Behaviour:
         known = sorted(b.registry)
         listing = ", ".join(known) if known else "none (is the plugin installed?)"
         raise b.error(line, f"unknown behaviour {ref!r}; registered behaviours: {listing}{_suggest(ref, known)}")
-    params = spec.get("with") or {}
+    params = spec.get("with")
+    if params is None:
+        params = LineMap()
+        params.line, params.key_lines = line, {}
     if not isinstance(params, LineMap):
         raise b.error(spec.line_of("with"), f"'with' expects a mapping of parameter: value; got {_kind(params)}")
     try:
