@@ -258,3 +258,21 @@ def test_a_raising_behaviour_ends_the_run_as_an_error_naming_the_node(run):
     """)
     assert result.status == "error"
     assert "igniter" in result.reason and "RuntimeError: gripper on fire" in result.reason
+
+
+def test_runs_never_edit_the_files_values(runtime, write):
+    path = write("t.yaml", """
+        name: t
+        blackboard:
+          /task/items: [1, 2]
+        root:
+          set: /task/more
+          value: [a]
+    """)
+    tree = load_tree(path, runtime.behaviours())
+    TreeRunner(tree, runtime, rate_hz=0).run()
+    py_trees.blackboard.Blackboard.get("/task/items").append(3)
+    py_trees.blackboard.Blackboard.get("/task/more").append("b")
+    TreeRunner(tree, runtime, rate_hz=0).run()
+    assert py_trees.blackboard.Blackboard.get("/task/items") == [1, 2]
+    assert py_trees.blackboard.Blackboard.get("/task/more") == ["a"]

@@ -19,8 +19,10 @@ loaded tree costs nothing extra to tick.
 from __future__ import annotations
 
 import dataclasses
+import copy
 import difflib
 import json
+import math
 import operator
 import typing
 import uuid
@@ -74,7 +76,7 @@ class LoadedTree:
     def apply_blackboard(self, overrides: Mapping[str, typing.Any] | None = None) -> None:
         """Write the initial values, then ``overrides`` (e.g. from ``--set``), to the blackboard."""
         for key, value in {**self.blackboard, **{blackboard_key(k): v for k, v in (overrides or {}).items()}}.items():
-            py_trees.blackboard.Blackboard.set(key, value)
+            py_trees.blackboard.Blackboard.set(key, copy.deepcopy(value))  # a run never edits the file's values
 
 
 def blackboard_key(key: str) -> str:
@@ -122,7 +124,8 @@ class _Builder:
                     raise self.error(doc.line_of(key), f"unknown top-level key {key!r}; expected one of: {', '.join(TOP_LEVEL_KEYS)}{_suggest(key, TOP_LEVEL_KEYS)}")
             name = doc.get("name")
             if not isinstance(name, str) or not name.strip():
-                raise self.error(doc.line_of("name"), "expected 'name:' with the tree's name (a string)")
+                got = f"; got {_kind(name)} (quote it)" if "name" in doc else ""
+                raise self.error(doc.line_of("name"), f"expected 'name:' with the tree's name (a string){got}")
             description = doc.get("description", "")
             if not isinstance(description, str):
                 raise self.error(doc.line_of("description"), "expected 'description:' to be a string")
@@ -157,6 +160,8 @@ class _Builder:
         if not isinstance(spec, LineMap):
             hint = " (several nodes belong in a sequence, selector or parallel)" if isinstance(spec, list) else ""
             raise self.error(getattr(spec, "line", line), f"expected a node (a mapping with one of: {', '.join(FORMS)}); got {_kind(spec)}{hint}")
+        if not spec:
+            raise self.error(spec.line, f"empty node; expected a mapping with one of: {', '.join(FORMS)}")
         forms = [key for key in spec if key in FORMS]
         if not forms:
             unknown = next(iter(spec), None)
@@ -194,7 +199,7 @@ class _Builder:
     def number(self, spec: LineMap, key: str, *, integer: bool, minimum: float, allow: tuple[int, ...] = ()) -> typing.Any:
         value = spec[key]
         kind_ok = isinstance(value, int) if integer else isinstance(value, (int, float))
-        if isinstance(value, bool) or not kind_ok or (value < minimum and value not in allow):
+        if isinstance(value, bool) or not kind_ok or not math.isfinite(value) or (value < minimum and value not in allow):
             what = "an integer" if integer else "a number"
             extra = f" (or {', '.join(map(str, allow))})" if allow else ""
             raise self.error(spec.line_of(key), f"'{key}' expects {what} >= {minimum:g}{extra}; got {value!r}")
@@ -248,7 +253,7 @@ def _selector(b: _Builder, spec: LineMap, form: str) -> Behaviour:
 def _parallel(b: _Builder, spec: LineMap, form: str) -> Behaviour:
     policy_name = spec.get("policy", "all")
     policies = {"all": py_trees.common.ParallelPolicy.SuccessOnAll, "one": py_trees.common.ParallelPolicy.SuccessOnOne}
-    if policy_name not in policies:
+    if not isinstance(policy_name, str) or policy_name not in policies:
         raise b.error(spec.line_of("policy"), f"'policy' expects all or one; got {policy_name!r}")
     return py_trees.composites.Parallel(_name(spec, form), policy=policies[policy_name](), children=b.children(spec, form))
 
@@ -333,9 +338,12 @@ def _wait(b: _Builder, spec: LineMap, form: str) -> Behaviour:
 
 def _set(b: _Builder, spec: LineMap, form: str) -> Behaviour:
     key = blackboard_key(b.string(spec, form, "a blackboard key such as /task/text"))
-    return py_trees.behaviours.SetBlackboardVariable(
-        _name(spec, f"set {key}"), variable_name=key, variable_value=plain(spec["value"]), overwrite=True
-    )
+    value = plain(spec["value"])
+    if isinstance(value, (dict, list)):  # each tick sets a fresh copy, never an object edited since
+        return py_trees.behaviours.SetBlackboardVariable(
+            _name(spec, f"set {key}"), variable_name=key, variable_value=lambda: copy.deepcopy(value), overwrite=True
+        )
+    return py_trees.behaviours.SetBlackboardVariable(_name(spec, f"set {key}"), variable_name=key, variable_value=value, overwrite=True)
 
 
 def _check(b: _Builder, spec: LineMap, form: str) -> Behaviour:

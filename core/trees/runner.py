@@ -111,7 +111,10 @@ class TreeRunner:
         status: Outcome = "interrupted"
         reason = ""
         try:
-            bt.setup(timeout=self.setup_timeout, runtime=self.runtime)
+            # py_trees enforces the setup timeout with a signal, which only the main thread may use
+            on_main = threading.current_thread() is threading.main_thread()
+            timeout = self.setup_timeout if on_main else py_trees.common.Duration.INFINITE
+            bt.setup(timeout=timeout, runtime=self.runtime)
         except Exception as exc:
             return self._result("error", 0, started, f"setup failed: {type(exc).__name__}: {exc}")
         previous: dict[uuid.UUID, Status] | None = None
@@ -169,13 +172,21 @@ class TreeRunner:
         return f"node {node.name!r}" + (f" ({source})" if source else "")
 
     def _failure_reason(self) -> str:
-        """The first leaf that failed, with its feedback message, as a one-line reason."""
-        for _, node in self.tree.nodes():
-            if not node.children and self._recorder.last.get(node.id) == Status.FAILURE:
-                source = self.tree.sources.get(node.id)
-                feedback = f": {node.feedback_message}" if node.feedback_message else ""
-                return f"{node.name!r} failed" + (f" ({source})" if source else "") + feedback
-        return "the tree failed"
+        """Follow the failure down from the root to the node that caused it, as a one-line reason.
+
+        At each level the last child that failed is the one that made its parent
+        fail (a sequence stops there, a selector ran out there); a node with no
+        failed child (a leaf, or an ``invert`` over a success) is the cause.
+        """
+        node = self.tree.root
+        while True:
+            failed = [c for c in node.children if self._recorder.last.get(c.id) == Status.FAILURE]
+            if not failed:
+                break
+            node = failed[-1]
+        source = self.tree.sources.get(node.id)
+        feedback = f": {node.feedback_message}" if node.feedback_message else ""
+        return f"{node.name!r} failed" + (f" ({source})" if source else "") + feedback
 
     def _draw(self, tick: int) -> None:
         assert self.show is not None
