@@ -1,6 +1,6 @@
 """Safe YAML loading that keeps line numbers, so every tree error can point at its line.
 
-The loader is PyYAML's ``SafeLoader`` with only the mapping and sequence
+The loader is PyYAML's ``SafeLoader`` (libyaml's ``CSafeLoader`` when present) with only the mapping and sequence
 constructors replaced: it builds plain data (no tags that construct objects are
 accepted), but mappings and lists remember where they started and where each of
 their keys or items sits. Duplicate keys are an error here rather than a silent
@@ -39,7 +39,12 @@ class _DuplicateKey(yaml.MarkedYAMLError):
     pass
 
 
-class LineLoader(yaml.SafeLoader):
+# libyaml's C scanner, when PyYAML was built with it, parses several times faster;
+# construction (and so safety) is the same SafeConstructor either way.
+_BASE_LOADER: type = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
+class LineLoader(_BASE_LOADER):  # type: ignore[misc, valid-type]
     """SafeLoader whose mappings and sequences carry line numbers."""
 
 
