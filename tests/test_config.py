@@ -1,0 +1,57 @@
+"""Configuration files: defaults, strict keys, one-line errors."""
+
+from __future__ import annotations
+
+import pytest
+
+from groundling.config import Config, ConfigError, load_config
+
+
+def test_defaults_are_an_embedded_loopback_peer():
+    config = load_config(None)
+    assert config.robot == "gambit"
+    assert (config.bus.mode, config.bus.listen, config.bus.connect, config.bus.multicast_scouting) == (
+        "peer", ["tcp/127.0.0.1:0"], [], True)
+
+
+def test_a_full_config_file(write, tmp_path):
+    path = write("c.yaml", """
+        robot: rook
+        tick_rate_hz: 50
+        trees_path: [mytrees]
+        disable_plugins: [speech]
+        bus:
+          connect: ["tcp/10.0.0.2:7447"]
+          zenoh: {"scouting/timeout": 1000}
+    """)
+    config = load_config(path)
+    assert (config.robot, config.tick_rate_hz, config.disable_plugins) == ("rook", 50, ["speech"])
+    assert config.bus.connect == ["tcp/10.0.0.2:7447"] and config.bus.zenoh == {"scouting/timeout": 1000}
+    assert config.tree_dirs() == [(tmp_path / "mytrees").resolve()]  # relative to the config file
+
+
+@pytest.mark.parametrize("text, message", [
+    ("robot: gam bit\n", "robot must be letters, digits"),
+    ("robto: x\n", "unknown setting 'robto'"),
+    ("tick_rate_hz: -1\n", "tick_rate_hz must be a number >= 0"),
+    ("bus:\n  mode: broker\n", "bus.mode must be peer, client or router"),
+    ("bus:\n  listen: tcp/1.2.3.4:1\n", "bus.listen must be a list"),
+    ("- a\n", "expected a mapping of settings"),
+    ("robot: [unclosed\n", "invalid YAML"),
+])
+def test_bad_configs_say_what_is_wrong(write, text, message):
+    path = write("bad.yaml", text)
+    with pytest.raises(ConfigError) as caught:
+        load_config(path)
+    assert str(caught.value).startswith(str(path)) and message in str(caught.value)
+    assert "\n" not in str(caught.value)
+
+
+def test_missing_config_file(tmp_path):
+    with pytest.raises(ConfigError, match="cannot read config"):
+        load_config(tmp_path / "none.yaml")
+
+
+def test_config_objects_validate_themselves():
+    with pytest.raises(ConfigError):
+        Config(robot="a/b")
