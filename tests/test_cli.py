@@ -147,3 +147,11 @@ def test_a_signal_stops_the_run_and_terminates_running_behaviours(tmp_path, writ
     report = json.loads(out.strip().splitlines()[-1])
     assert report["status"] == "interrupted"
     assert (tmp_path / "hold.terminated").read_text() == "Status.INVALID"
+
+
+def test_show_draws_the_live_tree_on_standard_error(write):
+    tree = write("s.yaml", "name: s\nroot:\n  sequence:\n    - wait: 0.05\n    - say: done\n")
+    result = run_cli("run", str(tree), "--show")
+    assert result.returncode == 0
+    assert "--- tick 1 ---" in result.stderr and "wait 0.05s" in result.stderr
+    assert result.stdout.strip() == "robot: done"  # the drawing never pollutes standard output
