@@ -72,8 +72,9 @@ def disabled_from_env(environ: Mapping[str, str] | None = None) -> set[str]:
 
 
 def _reason(exc: BaseException) -> str:
-    text = str(exc).strip().splitlines()
-    return f"{type(exc).__name__}: {text[0]}" if text else type(exc).__name__
+    """``Type: message`` on one line, however many lines the message had."""
+    text = " ".join(line.strip() for line in str(exc).strip().splitlines() if line.strip())
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
 
 
 class PluginManager:
@@ -176,7 +177,12 @@ class PluginManager:
 
     def unavailable(self) -> dict[str, str]:
         """Plugins that exist but cannot be used, with the reason, for error messages."""
-        return {r.name: f"{r.status}: {r.reason}" for r in self.records.values() if r.status != "ok"}
+        usable = {r.name for r in self.records.values() if r.status == "ok"}
+        return {
+            r.name: "disabled" if r.status == "disabled" else f"failed to load ({r.reason})"
+            for r in self.records.values()
+            if r.status != "ok" and r.name not in usable
+        }
 
     def implements(self, hook_name: str) -> bool:
         """True if at least one loaded plugin implements ``hook_name``."""

@@ -53,6 +53,13 @@ class Wave(py_trees.behaviour.Behaviour):
 @hookimpl
 def groundling_behaviours():
     return {"wave": Wave}
+
+
+@hookimpl
+def groundling_add_commands(subparsers):
+    p = subparsers.add_parser("wave", help="wave at the robot's operator")
+    p.add_argument("--times", type=int, default=1)
+    p.set_defaults(func=lambda args, runtime: print(f"{runtime.config.robot} waves {args.times}x") or 0)
 '''
 
 TREE = """
@@ -94,6 +101,9 @@ def test_pip_installed_plugin_runs_in_a_tree(tmp_path):
     assert [(n["name"], n["status"]) for n in report["nodes"]] == [
         ("sequence", "success"), ("myarm.wave", "success"), ("check /wave/swings == 3", "success")]
     assert report["ticks"] == 3  # one swing per tick: the behaviour really ran
+
+    command = run_cli("wave", "--times", "2", "--robot", "rook", "-p", "no:console", env=env)
+    assert (command.returncode, command.stdout.strip()) == (0, "rook waves 2x"), command.stderr
 
     without = run_cli("run", str(tree), env={**env, "GROUNDLING_DISABLE_PLUGINS": "myarm"})
     assert without.returncode == 2

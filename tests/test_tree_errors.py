@@ -31,7 +31,7 @@ CASES = [
     ("bad-seconds", "name: t\nroot:\n  timeout: succeed\n  seconds: -1\n", 4, ["'seconds' expects a number >= 0"]),
     ("bad-wait", "name: t\nroot:\n  wait: soon\n", 3, ["'wait' expects a number"]),
     ("children-not-list", "name: t\nroot:\n  sequence: succeed\n", 3, ["'sequence' expects a list of at least one node"]),
-    ("empty-children", "name: t\nroot:\n  selector: []\n", 3, ["expects a list of at least one node"]),
+    ("empty-children", "name: t\nroot:\n  selector: []\n", 3, ["expects a list of at least one node; got an empty list"]),
     ("decorator-list", "name: t\nroot:\n  invert: [succeed, fail]\n", 3, ["decorates exactly one node"]),
     ("bad-policy", "name: t\nroot:\n  parallel: [succeed]\n  policy: most\n", 4, ["'policy' expects all or one"]),
     ("bad-memory", "name: t\nroot:\n  sequence: [succeed]\n  memory: yes please\n", 4, ["'memory' expects true or false"]),
@@ -49,6 +49,8 @@ CASES = [
     ("set-needs-value", "name: t\nroot:\n  set: /task/x\n", 3, ["needs 'value:'"]),
     ("succeed-with-value", "name: t\nroot:\n  succeed: 3\n", 3, ["'succeed' takes no value"]),
     ("duplicate-key", "name: t\nroot:\n  do: probe.record\n  do: probe.flaky\n", 4, ["duplicate key 'do' (first on line 3)"]),
+    ("dotted-blackboard-key", "name: t\nblackboard:\n  /task/file.name: x\nroot: succeed\n", 3, ["may not contain '.'"]),
+    ("empty-say", "name: t\nroot:\n  say: ''\n", 3, ["'say' expects the text to say"]),
     ("blackboard-not-mapping", "name: t\nblackboard: [a]\nroot: succeed\n", 2, ["'blackboard:' to map keys to values"]),
     ("bad-name", "name: t\nroot:\n  succeed: {}\n  name: 7\n", 4, ["'name:' to be a non-empty string"]),
     ("missing-subtree", "name: t\nroot:\n  subtree: nowhere.yaml\n", 3, ["subtree file 'nowhere.yaml' not found"]),
@@ -103,8 +105,10 @@ def test_errors_in_a_subtree_point_into_the_subtree(write):
 
 def test_a_disabled_plugin_is_named_with_its_reason(write):
     path = write("t.yaml", "name: t\nroot:\n  do: arm.pick\n")
-    with pytest.raises(TreeError, match="plugin 'arm' is disabled: disabled by request"):
-        load_tree(path, {}, {"arm": "disabled: disabled by request"})
+    with pytest.raises(TreeError, match="unknown behaviour 'arm.pick': plugin 'arm' is disabled$"):
+        load_tree(path, {}, {"arm": "disabled"})
+    with pytest.raises(TreeError, match=r"plugin 'arm' failed to load \(import failed: ImportError: no driver\)"):
+        load_tree(path, {}, {"arm": "failed to load (import failed: ImportError: no driver)"})
 
 
 def test_yaml_tags_never_construct_objects(write, tmp_path):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 import time
 
 import py_trees
@@ -276,3 +277,41 @@ def test_runs_never_edit_the_files_values(runtime, write):
     TreeRunner(tree, runtime, rate_hz=0).run()
     assert py_trees.blackboard.Blackboard.get("/task/items") == [1, 2]
     assert py_trees.blackboard.Blackboard.get("/task/more") == ["a"]
+
+
+def test_nodes_stopped_while_running_are_reported_as_stopped(run):
+    result = run("""
+        name: t
+        root:
+          parallel:
+            - succeed
+            - do: probe.busy
+          policy: one
+    """)
+    assert result.status == "success"
+    assert [(n.form, n.status) for n in result.nodes] == [("parallel", "success"), ("succeed", "success"), ("do", "stopped")]
+
+
+def test_a_behaviour_raising_while_stopped_is_reported_and_the_rest_still_stop(runtime, write, journal):
+    class Stubborn(py_trees.behaviour.Behaviour):
+        def update(self):
+            return py_trees.common.Status.RUNNING
+
+        def terminate(self, new_status):
+            if new_status == py_trees.common.Status.INVALID:
+                raise OSError("brake stuck")
+
+    registry = {**runtime.behaviours(), "probe.stubborn": Stubborn}
+    path = write("t.yaml", "name: t\nroot:\n  parallel:\n    - do: probe.stubborn\n    - do: probe.busy\n")
+    stop = threading.Event()
+    runner = TreeRunner(load_tree(path, registry), runtime, rate_hz=100, stop=stop)
+    threading.Timer(0.05, stop.set).start()
+    result = runner.run()
+    assert result.status == "error" and "OSError while stopping: brake stuck" in result.reason
+    assert journal.events == ["busy terminated"]
+
+
+def test_override_keys_with_dots_are_refused(runtime, write):
+    tree = load_tree(write("t.yaml", "name: t\nroot: succeed\n"), runtime.behaviours())
+    result = TreeRunner(tree, runtime, rate_hz=0).run({"/task/v1.2": 1})
+    assert result.status == "error" and "may not contain '.'" in result.reason

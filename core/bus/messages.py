@@ -41,8 +41,11 @@ class TaskRequest:
     def __post_init__(self) -> None:
         if not isinstance(self.tree, str) or not self.tree.strip():
             raise ValueError("tree must be a non-empty string naming a tree or a path")
-        if not isinstance(self.blackboard, dict) or not all(isinstance(k, str) for k in self.blackboard):
+        if not isinstance(self.blackboard, dict) or not all(isinstance(k, str) and k.strip("/") for k in self.blackboard):
             raise ValueError("blackboard must be a mapping of key -> value")
+        dotted = [k for k in self.blackboard if "." in k]
+        if dotted:
+            raise ValueError(f"blackboard key {dotted[0]!r} may not contain '.'")
         if not isinstance(self.id, str) or not TASK_ID.match(self.id):
             raise ValueError(f"task id {self.id!r} must be 1-64 letters, digits, '-' or '_'")
 

@@ -28,6 +28,8 @@ def parse_assignments(items: typing.Iterable[str]) -> dict[str, typing.Any]:
             value = raw
         if isinstance(value, (dict, list)) and not raw.lstrip().startswith(("{", "[")):
             value = raw  # "a: b" was meant as text, not a mapping
+        if "." in key:
+            raise BadInput(f"--set key {key.strip()!r} may not contain '.' (py_trees reads it as attribute access)")
         values[key.strip()] = value
     return values
 

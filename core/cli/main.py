@@ -70,7 +70,15 @@ def build_parser(runtime: Runtime, common: argparse.ArgumentParser) -> argparse.
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for module in (plugins, trees, daemon):
         module.add(subparsers, common)
+    add_parser = subparsers.add_parser
+
+    def add_plugin_parser(name: str, **kwargs: typing.Any) -> argparse.ArgumentParser:
+        # plugin commands take the same common options as the core's
+        return add_parser(name, **{**kwargs, "parents": [common, *kwargs.get("parents", [])]})
+
+    subparsers.add_parser = add_plugin_parser  # type: ignore[method-assign]
     runtime.plugins.call("groundling_add_commands", subparsers=subparsers)
+    subparsers.add_parser = add_parser  # type: ignore[method-assign]
     return parser
 
 

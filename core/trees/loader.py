@@ -74,7 +74,14 @@ class LoadedTree:
         return out
 
     def apply_blackboard(self, overrides: Mapping[str, typing.Any] | None = None) -> None:
-        """Write the initial values, then ``overrides`` (e.g. from ``--set``), to the blackboard."""
+        """Write the initial values, then ``overrides`` (e.g. from ``--set``), to the blackboard.
+
+        Raises ValueError for an override key the blackboard cannot store.
+        """
+        for key in overrides or {}:
+            problem = storable_key(key)
+            if problem:
+                raise ValueError(problem)
         for key, value in {**self.blackboard, **{blackboard_key(k): v for k, v in (overrides or {}).items()}}.items():
             py_trees.blackboard.Blackboard.set(key, copy.deepcopy(value))  # a run never edits the file's values
 
@@ -82,6 +89,15 @@ class LoadedTree:
 def blackboard_key(key: str) -> str:
     """Blackboard keys are absolute paths: ``task/text`` and ``/task/text`` are the same key."""
     return key if key.startswith("/") else "/" + key
+
+
+def storable_key(key: typing.Any) -> str | None:
+    """Why ``key`` cannot hold an initial value, or None. py_trees reads a '.' as attribute access."""
+    if not isinstance(key, str) or not key.strip("/"):
+        return f"blackboard key {key!r} must be a string such as /task/text"
+    if "." in key:
+        return f"blackboard key {key!r} may not contain '.' (py_trees reads it as attribute access)"
+    return None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -144,8 +160,9 @@ class _Builder:
         if not isinstance(values, LineMap):
             raise self.error(doc.line_of("blackboard"), f"expected 'blackboard:' to map keys to values; got {_kind(values)}")
         for key, value in values.items():
-            if not isinstance(key, str) or not key.strip("/"):
-                raise self.error(values.line_of(key), f"blackboard key {key!r} must be a string such as /task/text")
+            problem = storable_key(key)
+            if problem:
+                raise self.error(values.line_of(key), problem)
             # the including (outer) file's values win over a subtree's
             self.blackboard.setdefault(blackboard_key(key), plain(value))
 
@@ -218,13 +235,17 @@ class _Builder:
         return value
 
 
+def _unavailable_reason(reason: str) -> str:
+    return "is disabled" if reason == "disabled" else reason
+
+
 def _kind(value: typing.Any) -> str:
     if value is None:
         return "nothing"
     if isinstance(value, dict):
         return "a mapping"
     if isinstance(value, list):
-        return "a list"
+        return "a list" if value else "an empty list"
     return f"{type(value).__name__} {value!r}"
 
 
@@ -267,7 +288,7 @@ def _do(b: _Builder, spec: LineMap, form: str) -> Behaviour:
         if not key:
             raise b.error(line, f"'do' expects <plugin>.<behaviour>, e.g. console.ask; got {ref!r}")
         if plugin in b.unavailable:
-            raise b.error(line, f"unknown behaviour {ref!r}: plugin {plugin!r} is {b.unavailable[plugin]}")
+            raise b.error(line, f"unknown behaviour {ref!r}: plugin {plugin!r} {_unavailable_reason(b.unavailable[plugin])}")
         offered = sorted(k for k in b.registry if k.startswith(plugin + "."))
         if offered:
             raise b.error(line, f"plugin {plugin!r} has no behaviour {key!r}; it offers: {', '.join(offered)}{_suggest(ref, offered)}")
@@ -360,10 +381,9 @@ def _check(b: _Builder, spec: LineMap, form: str) -> Behaviour:
 
 
 def _say(b: _Builder, spec: LineMap, form: str) -> Behaviour:
-    text = spec[form]
-    if isinstance(text, (int, float)) and not isinstance(text, bool):
-        text = str(text)
-    text = b.string(spec, form, "the text to say") if not isinstance(text, str) else text
+    if isinstance(spec[form], (int, float)) and not isinstance(spec[form], bool):
+        spec[form] = str(spec[form])
+    text = b.string(spec, form, "the text to say")
     short = text if len(text) <= 40 else text[:37] + "..."
     return Say(_name(spec, f'say "{short}"'), text=text)
 

@@ -27,7 +27,8 @@ Outcome = typing.Literal["success", "failure", "interrupted", "error"]
 
 @dataclasses.dataclass
 class NodeStatus:
-    """One node's last status after a run."""
+    """One node's last status after a run: success, failure, running, stopped (was running when
+    its parent or the run stopped it) or invalid (never ticked)."""
 
     name: str
     form: str
@@ -104,23 +105,29 @@ class TreeRunner:
 
     def run(self, blackboard: typing.Mapping[str, typing.Any] | None = None) -> RunResult:
         """Apply the blackboard, set up, tick to the end; never raises for a behaviour's fault."""
-        self.tree.apply_blackboard(blackboard)
+        started = time.monotonic()
+        try:
+            self.tree.apply_blackboard(blackboard)
+        except ValueError as exc:
+            return self._result("error", 0, started, str(exc))
         bt = py_trees.trees.BehaviourTree(self.tree.root)
         bt.add_visitor(self._recorder)
-        started = time.monotonic()
         status: Outcome = "interrupted"
-        reason = ""
+        reason = "stopped on request"
+        ticks = 0
         try:
             # py_trees enforces the setup timeout with a signal, which only the main thread may use
             on_main = threading.current_thread() is threading.main_thread()
             timeout = self.setup_timeout if on_main else py_trees.common.Duration.INFINITE
             bt.setup(timeout=timeout, runtime=self.runtime)
         except Exception as exc:
+            self._close(bt)
             return self._result("error", 0, started, f"setup failed: {type(exc).__name__}: {exc}")
         previous: dict[uuid.UUID, Status] | None = None
         try:
             while not self.stop.is_set():
                 tick_start = time.monotonic()
+                ticks += 1
                 try:
                     bt.tick()
                 except Exception as exc:
@@ -131,20 +138,43 @@ class TreeRunner:
                     self._draw(bt.count)
                 root_status = self.tree.root.status
                 if root_status == Status.SUCCESS:
-                    status = "success"
+                    status, reason = "success", ""
                     break
                 if root_status == Status.FAILURE:
                     status, reason = "failure", self._failure_reason()
                     break
                 if self.period:
                     self.stop.wait(max(0.0, self.period - (time.monotonic() - tick_start)))
-            else:
-                reason = "stopped on request"
         finally:
-            if self.tree.root.status == Status.RUNNING:
-                self.tree.root.stop(Status.INVALID)  # runs terminate() on every running behaviour
-            bt.shutdown()
-        return self._result(status, bt.count, started, reason)
+            problem = self._close(bt)
+        if problem and status != "error":
+            status, reason = "error", problem
+        return self._result(status, ticks, started, reason)
+
+    def _close(self, bt: py_trees.trees.BehaviourTree) -> str:
+        """Stop what still runs (each running behaviour's ``terminate``), then shut the tree down.
+
+        Returns a reason when a behaviour raised while stopping; the rest are still stopped.
+        """
+        problems: list[str] = []
+        if self.tree.root.status == Status.RUNNING:
+            try:
+                self.tree.root.stop(Status.INVALID)
+            except Exception as exc:
+                problems.append(f"{self._culprit(exc)} raised {type(exc).__name__} while stopping: {exc}")
+                for node in self.tree.root.iterate():  # children first: stop each one still running
+                    if node.status == Status.RUNNING:
+                        try:
+                            node.stop(Status.INVALID)
+                        except Exception:
+                            node.status = Status.INVALID
+        for node in self.tree.root.iterate():
+            try:
+                node.shutdown()
+            except Exception as exc:
+                source = self.tree.sources.get(node.id)
+                problems.append(f"node {node.name!r}" + (f" ({source})" if source else "") + f" raised {type(exc).__name__} in shutdown: {exc}")
+        return "; ".join(problems)
 
     def _result(self, status: Outcome, ticks: int, started: float, reason: str) -> RunResult:
         return RunResult(self.tree.name, status, ticks, time.monotonic() - started, reason, self.statuses())
@@ -155,7 +185,9 @@ class TreeRunner:
         for depth, node in self.tree.nodes():
             source = self.tree.sources.get(node.id)
             last = self._recorder.last.get(node.id, Status.INVALID)
-            out.append(NodeStatus(node.name, source.form if source else type(node).__name__, str(source or ""), depth, last.value.lower()))
+            # a node still running at its last tick and invalid now was stopped (parallel, timeout, Ctrl-C)
+            label = "stopped" if last == Status.RUNNING and node.status == Status.INVALID else last.value.lower()
+            out.append(NodeStatus(node.name, source.form if source else type(node).__name__, str(source or ""), depth, label))
         return out
 
     def _culprit(self, exc: BaseException) -> str:

@@ -7,7 +7,8 @@ cancelled, so there must never be two); lines typed or piped before a question
 is asked are kept for the next question, so ``printf 'yes\\n' | groundling run``
 answers a tree's first question.
 
-Behaviour ``console.ask`` asks ``prompt`` and stores the answer under ``key``
+Behaviour ``console.ask`` asks ``prompt`` (with ``{/blackboard/key}`` placeholders
+filled, as ``say`` does) and stores the answer under ``key``
 on the blackboard; it fails when input ends or ``timeout`` seconds pass.
 """
 
@@ -23,6 +24,7 @@ import py_trees
 from py_trees.common import Status
 
 from groundling import hookimpl
+from groundling.trees.nodes import render
 
 
 class _Stdin:
@@ -96,7 +98,7 @@ class Ask(py_trees.behaviour.Behaviour):
         self._deadline = 0.0
 
     def initialise(self) -> None:
-        self._future = groundling_ask(self.prompt)
+        self._future = groundling_ask(render(self.prompt))
         self._deadline = time.monotonic() + self.timeout if self.timeout else float("inf")
 
     def update(self) -> Status:
