@@ -155,3 +155,8 @@ def test_show_draws_the_live_tree_on_standard_error(write):
     assert result.returncode == 0
     assert "--- tick 1 ---" in result.stderr and "wait 0.05s" in result.stderr
     assert result.stdout.strip() == "robot: done"  # the drawing never pollutes standard output
+
+
+def test_an_empty_set_key_is_bad_input():
+    result = run_cli("run", "demo", "--set", "/=x")
+    assert result.returncode == 2 and "--set expects KEY=VALUE" in result.stderr

@@ -20,7 +20,7 @@ def parse_assignments(items: typing.Iterable[str]) -> dict[str, typing.Any]:
     values: dict[str, typing.Any] = {}
     for item in items:
         key, sep, raw = item.partition("=")
-        if not sep or not key.strip():
+        if not sep or not key.strip().strip("/"):
             raise BadInput(f"--set expects KEY=VALUE, got {item!r}")
         try:
             value = yaml.safe_load(raw) if raw.strip() else ""

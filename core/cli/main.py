@@ -95,6 +95,8 @@ def main(argv: typing.Sequence[str] | None = None) -> int:
         return EXIT_BAD_INPUT
     try:
         args = build_parser(runtime, common).parse_args(argv)
+        if not hasattr(args, "func"):  # a plugin's command hook failed half way through
+            raise BadInput(f"command {args.command!r} is not usable: its plugin failed while adding it (see the warning above)")
         return int(args.func(args, runtime))
     except BadInput as exc:
         print(f"groundling: error: {exc}", file=sys.stderr)

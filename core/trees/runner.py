@@ -122,7 +122,7 @@ class TreeRunner:
             bt.setup(timeout=timeout, runtime=self.runtime)
         except Exception as exc:
             self._close(bt)
-            return self._result("error", 0, started, f"setup failed: {type(exc).__name__}: {exc}")
+            return self._result("error", 0, started, f"setup failed: {self._culprit(exc)} raised {type(exc).__name__}: {exc}")
         previous: dict[uuid.UUID, Status] | None = None
         try:
             while not self.stop.is_set():
