@@ -8,6 +8,8 @@ back to a default::
     tick_rate_hz: 30
     trees_path: [~/my-trees]
     disable_plugins: [speech]
+    plugins:                       # one section per plugin, read and checked by that plugin
+      simarm: {realtime: true}
     bus:
       mode: peer
       listen: ["tcp/127.0.0.1:0"]
@@ -61,11 +63,14 @@ class Config:
     trees_path: list[str] = dataclasses.field(default_factory=list)
     tick_rate_hz: float = 30.0
     disable_plugins: list[str] = dataclasses.field(default_factory=list)
+    plugins: dict[str, dict[str, typing.Any]] = dataclasses.field(default_factory=dict)  # per-plugin sections, each checked by its plugin
     source: str | None = None  # the file this came from, for messages
 
     def __post_init__(self) -> None:
         if not isinstance(self.robot, str) or not ROBOT_NAME.match(self.robot):
             raise ConfigError(f"robot must be letters, digits, '-' or '_', not {self.robot!r}")
+        if not isinstance(self.plugins, dict) or not all(isinstance(v, dict) for v in self.plugins.values()):
+            raise ConfigError("plugins must map a plugin name to a mapping of its settings")
         if isinstance(self.tick_rate_hz, bool) or not isinstance(self.tick_rate_hz, (int, float)) or self.tick_rate_hz < 0:
             raise ConfigError(f"tick_rate_hz must be a number >= 0 (0 ticks as fast as possible), not {self.tick_rate_hz!r}")
 

@@ -21,6 +21,8 @@ from groundling.plugin_manager import PluginManager, disabled_from_env
 
 log = logging.getLogger("groundling.runtime")
 
+T = typing.TypeVar("T")
+
 
 class Runtime:
     """One process's view of groundling. Create with :meth:`create`; close when done."""
@@ -30,6 +32,7 @@ class Runtime:
         self.plugins = plugins
         self._bus: Bus | None = None
         self._lock = threading.Lock()
+        self._shared: dict[str, typing.Any] = {}
 
     @classmethod
     def create(cls, config: Config | None = None, disable: Iterable[str] = (), discover: bool = True) -> Runtime:
@@ -49,8 +52,33 @@ class Runtime:
                 self._bus = Bus(self.config.bus, self.config.robot).open()
             return self._bus
 
+    def shared(self, key: str, factory: typing.Callable[[], T]) -> T:
+        """One object per runtime for ``key``, made by ``factory`` on first use (e.g. an arm client).
+
+        Behaviours of one plugin share a connection this way; objects with a
+        ``close()`` are closed with the runtime, before the bus.
+        """
+        with self._lock:
+            if key not in self._shared:
+                self._shared[key] = None  # reserve: the factory may use the bus (which takes the lock)
+            elif self._shared[key] is not None:
+                return typing.cast(T, self._shared[key])
+        value = factory()
+        with self._lock:
+            self._shared[key] = value
+        return value
+
     def close(self) -> None:
-        """Close the bus if it was opened."""
+        """Close shared objects, then the bus if it was opened."""
+        with self._lock:
+            shared, self._shared = list(self._shared.values()), {}
+        for value in reversed(shared):
+            close = getattr(value, "close", None)
+            if callable(close):
+                try:
+                    close()
+                except Exception as exc:  # closing must go on for the rest
+                    log.warning("closing %r failed: %s", value, exc)
         with self._lock:
             if self._bus is not None:
                 self._bus.close()

@@ -1,0 +1,331 @@
+"""The learner's Arm: the one object applications command an arm through, over the bus.
+
+It is what the original platform's ``Arm`` object was: joint moves and
+Cartesian moves (through this side's own inverse kinematics), approach and
+retreat along the gripper's axis, the gripper, waiting until a motion arrives
+or times out, and the latest camera frames as numpy arrays. It knows the arm
+only from what the driver publishes — joint states, frames, events — exactly
+as it would a real arm; it never touches the simulator.
+
+Motions are non-blocking :class:`Motion` objects so behaviour trees can poll
+them from ``update``; the blocking methods (``move_joints``, ``move_pose``,
+``close_gripper`` ...) start a motion and wait for it. Closed-loop motions
+stream joint targets every ``stream_period`` seconds from a background
+thread; the driver smooths the stream and holds position if it stops.
+"""
+
+from __future__ import annotations
+
+import collections
+import threading
+import time
+import typing
+
+import numpy as np
+
+from groundling.bus.codec import encode
+from groundling.bus.commands import ArmEvent, CameraRequest, GripperCommand, JointTargets, Trajectory
+from groundling.bus.sensors import JointState, RGBDFrame
+from groundling.bus.session import Bus
+from groundling.plugins.actuators.arm.kinematics import PANDA, ArmModel, IKError, forward, inverse, top_down
+from groundling.plugins.actuators.arm.transforms import matrix_to_quaternion
+
+Status = typing.Literal["running", "succeeded", "failed"]
+
+# Folded back over its base: the Panda out of the shoulder camera's view of the table.
+TUCKED = np.array([-2.6, 0.0, 0.0, -3.0, 0.0, 1.5, 0.785])
+
+
+class ArmTimeout(TimeoutError):
+    """The arm did not report (or arrive) in time."""
+
+
+class Motion:
+    """One thing the arm is doing; poll :meth:`status` or :meth:`wait` for it."""
+
+    def __init__(self, description: str, timeout: float) -> None:
+        self.description = description
+        self.deadline = time.monotonic() + timeout
+        self.timeout = timeout
+        self.reason = ""
+        self._status: Status = "running"
+        self._done = threading.Event()
+
+    def status(self) -> Status:
+        return self._status
+
+    def finish(self, status: Status, reason: str = "") -> None:
+        if self._status == "running":
+            self._status, self.reason = status, reason
+            self._done.set()
+
+    def cancel(self, reason: str = "cancelled") -> None:
+        self.finish("failed", reason)
+
+    def wait(self, timeout: float | None = None) -> bool:
+        """Block until the motion ends; True if it succeeded."""
+        self._done.wait(timeout if timeout is not None else max(0.0, self.deadline - time.monotonic()) + 1.0)
+        return self._status == "succeeded"
+
+    def __repr__(self) -> str:
+        return f"<Motion {self.description}: {self._status}{' (' + self.reason + ')' if self.reason else ''}>"
+
+
+class _JointMotion(Motion):
+    """Streams waypoints in turn, each until the arm is near it, the last until it has arrived."""
+
+    def __init__(self, waypoints: np.ndarray, speed: float, tolerance: float, timeout: float, description: str) -> None:
+        super().__init__(description, timeout)
+        self.waypoints = waypoints
+        self.index = 0
+        self.speed = speed
+        self.tolerance = tolerance
+
+    def target(self) -> np.ndarray:
+        return self.waypoints[self.index]
+
+    def update(self, state: JointState) -> None:
+        error = np.max(np.abs(state.position - self.target()))
+        last = self.index == len(self.waypoints) - 1
+        if not last and error < max(self.tolerance * 20, 0.02):
+            self.index += 1
+        elif last and error < self.tolerance and np.max(np.abs(state.velocity)) < 0.05:
+            self.finish("succeeded")
+        elif time.monotonic() > self.deadline:
+            self.finish("failed", f"did not reach the target within {self.timeout:g}s (off by {error:.4f} rad)")
+
+
+class _GripperMotion(Motion):
+    """Done when the jaws have stopped moving for a moment."""
+
+    def __init__(self, action: str, timeout: float) -> None:
+        super().__init__(f"gripper {action}", timeout)
+        self.action = action
+        self.started = time.monotonic()
+        self.still_since: float | None = None
+        self.last_width: float | None = None
+
+    def update(self, state: JointState) -> None:
+        now = time.monotonic()
+        moving = self.last_width is None or abs(state.gripper_width - self.last_width) > 2e-4
+        self.last_width = state.gripper_width
+        if moving or now - self.started < 0.1:
+            self.still_since = None
+        elif self.still_since is None:
+            self.still_since = now
+        elif now - self.still_since > 0.15:
+            if self.action == "close" and not state.holding:
+                self.finish("failed", f"closed on nothing (width {state.gripper_width * 1000:.1f} mm)")
+            else:
+                self.finish("succeeded")
+        if now > self.deadline:
+            self.finish("failed", f"the gripper did not settle within {self.timeout:g}s")
+
+
+class Arm:
+    """An arm on the bus. Use as a context manager or call :meth:`close`."""
+
+    def __init__(self, bus: Bus, model: ArmModel = PANDA, *, stream_period: float = 0.05) -> None:
+        self.bus = bus
+        self.model = model
+        self.stream_period = stream_period
+        self._lock = threading.Condition()
+        self._state: JointState | None = None
+        self._state_at = 0.0
+        self._frames: dict[str, RGBDFrame] = {}
+        self.events: collections.deque[ArmEvent] = collections.deque(maxlen=200)
+        self._motion: Motion | None = None
+        self._gripper_motion: _GripperMotion | None = None
+        self._closed = threading.Event()
+        bus.subscribe_messages("sensor/joint_state", JointState, self._on_state)
+        bus.subscribe_messages("sensor/camera/*/rgbd", RGBDFrame, self._on_frame)
+        bus.subscribe_messages("event/arm", ArmEvent, lambda _k, e: self.events.append(e))
+        self._targets = bus.publisher("cmd/joint_targets")
+        self._streamer = threading.Thread(target=self._stream, name="groundling-arm-stream", daemon=True)
+        self._streamer.start()
+
+    # -- incoming ----------------------------------------------------------------
+
+    def _on_state(self, _key: str, state: JointState) -> None:
+        with self._lock:
+            self._state, self._state_at = state, time.monotonic()
+            motion, gripper = self._motion, self._gripper_motion
+            self._lock.notify_all()
+        if isinstance(motion, _JointMotion) and motion.status() == "running":
+            motion.update(state)
+        if gripper is not None and gripper.status() == "running":
+            gripper.update(state)
+
+    def _on_frame(self, _key: str, frame: RGBDFrame) -> None:
+        with self._lock:
+            self._frames[frame.camera] = frame
+            self._lock.notify_all()
+
+    # -- state -------------------------------------------------------------------
+
+    def state(self, timeout: float = 10.0, newer_than: float | None = None) -> JointState:
+        """The latest joint state (waiting for the first, or for one received after ``newer_than``)."""
+        deadline = time.monotonic() + timeout
+        with self._lock:
+            while self._state is None or (newer_than is not None and self._state_at <= newer_than):
+                remaining = deadline - time.monotonic()
+                if remaining <= 0:
+                    raise ArmTimeout(f"no joint state on {self.bus.key('sensor/joint_state')} within {timeout:g}s (is 'groundling arm' running?)")
+                self._lock.wait(remaining)
+            return self._state
+
+    def joints(self) -> np.ndarray:
+        return self.state().position.copy()
+
+    def pose(self) -> np.ndarray:
+        """The gripper's grasp frame in the base frame (4x4), from the joint states and our model."""
+        return forward(self.model, self.joints())
+
+    # -- closed-loop streaming -------------------------------------------------------
+
+    def _stream(self) -> None:
+        while not self._closed.wait(self.stream_period):
+            with self._lock:
+                motion = self._motion
+            if isinstance(motion, _JointMotion) and motion.status() == "running":
+                if time.monotonic() > motion.deadline:
+                    motion.finish("failed", f"did not reach the target within {motion.timeout:g}s")
+                    continue
+                self._targets.put(encode(JointTargets(time.time(), motion.target(), motion.speed)))
+
+    def _start(self, motion: Motion) -> Motion:
+        with self._lock:
+            previous, self._motion = self._motion, motion
+        if previous is not None:
+            previous.cancel("superseded by a new motion")
+        return motion
+
+    # -- motions (non-blocking) ---------------------------------------------------------
+
+    def start_joint_move(self, q: typing.Sequence[float], *, speed: float = 0.5, tolerance: float = 0.002, timeout: float = 20.0) -> Motion:
+        """Move to joint positions ``q`` (rad), streaming targets until the arm is there."""
+        q = np.asarray(q, dtype=float)
+        if q.shape != (self.model.dof,):
+            raise ValueError(f"expected {self.model.dof} joint positions, got {q.shape}")
+        if not self.model.within_limits(q):
+            raise ValueError("joint target outside the joint limits")
+        return self._start(_JointMotion(q[None, :], speed, tolerance, timeout, "joint move"))
+
+    def start_pose_move(self, position: typing.Sequence[float], orientation: typing.Sequence[float] | None = None, *,
+                        speed: float = 0.5, timeout: float = 20.0) -> Motion:
+        """Move the grasp frame to ``position`` (m) and ``orientation`` (quaternion x, y, z, w; default straight down)."""
+        q = self.solve(position, orientation)
+        return self._start(_JointMotion(q[None, :], speed, 0.002, timeout, f"move to {np.round(position, 3).tolist()}"))
+
+    def start_linear(self, position: typing.Sequence[float], orientation: typing.Sequence[float] | None = None, *,
+                     step: float = 0.01, speed: float = 0.3, timeout: float = 20.0) -> Motion:
+        """Move the grasp frame along a straight line to the pose (for approach and retreat)."""
+        start = self.pose()
+        goal = np.asarray(position, dtype=float)
+        count = max(2, int(np.ceil(np.linalg.norm(goal - start[:3, 3]) / step)) + 1)
+        seed = self.joints()
+        waypoints = []
+        for point in np.linspace(start[:3, 3], goal, count)[1:]:
+            seed = self.solve(point, orientation, seed)
+            waypoints.append(seed)
+        return self._start(_JointMotion(np.array(waypoints), speed, 0.002, timeout, f"line to {np.round(goal, 3).tolist()}"))
+
+    def solve(self, position: typing.Sequence[float], orientation: typing.Sequence[float] | None = None,
+              seed: np.ndarray | None = None) -> np.ndarray:
+        """Inverse kinematics from the current joints; raises :class:`IKError` when unreachable."""
+        quaternion = top_down(0.0) if orientation is None else np.asarray(orientation, dtype=float)
+        return inverse(self.model, np.asarray(position, dtype=float), quaternion, self.joints() if seed is None else seed)
+
+    def start_gripper(self, action: str, width: float | None = None, *, force: float = 40.0, timeout: float = 5.0) -> Motion:
+        """Open, close (until it meets something) or go to ``width`` metres."""
+        motion = _GripperMotion(action, timeout)
+        with self._lock:
+            previous, self._gripper_motion = self._gripper_motion, motion
+        if previous is not None:
+            previous.cancel("superseded")
+        self.bus.put("cmd/gripper", encode(GripperCommand(time.time(), action, width, force)))
+        return motion
+
+    def stop(self) -> None:
+        """End the current motion where the arm is now."""
+        with self._lock:
+            motion, self._motion = self._motion, None
+        if motion is not None:
+            motion.cancel("stopped")
+        try:
+            self._targets.put(encode(JointTargets(time.time(), self.joints())))
+        except ArmTimeout:
+            pass
+
+    # -- blocking conveniences --------------------------------------------------------
+
+    def move_joints(self, q: typing.Sequence[float], **kwargs: typing.Any) -> bool:
+        return self.start_joint_move(q, **kwargs).wait()
+
+    def move_pose(self, position: typing.Sequence[float], orientation: typing.Sequence[float] | None = None, **kwargs: typing.Any) -> bool:
+        return self.start_pose_move(position, orientation, **kwargs).wait()
+
+    def home(self, **kwargs: typing.Any) -> bool:
+        return self.move_joints(self.model.rest, **kwargs)
+
+    def tuck(self, **kwargs: typing.Any) -> bool:
+        """Fold out of the shoulder camera's view, so the table can be seen whole."""
+        return self.move_joints(TUCKED, **kwargs)
+
+    def approach(self, position: typing.Sequence[float], yaw: float = 0.0, distance: float = 0.10, **kwargs: typing.Any) -> bool:
+        """Go to ``distance`` above the top-down grasp pose, then straight down to it."""
+        orientation = top_down(yaw)
+        above = np.asarray(position, dtype=float) + [0.0, 0.0, distance]
+        return self.move_pose(above, orientation, **kwargs) and self.start_linear(position, orientation).wait()
+
+    def retreat(self, distance: float = 0.10) -> bool:
+        """Back away along the gripper's axis by ``distance`` metres."""
+        pose = self.pose()
+        return self.start_linear(pose[:3, 3] - pose[:3, 2] * distance, matrix_to_quaternion(pose[:3, :3])).wait()
+
+    def open_gripper(self, **kwargs: typing.Any) -> bool:
+        return self.start_gripper("open", **kwargs).wait()
+
+    def close_gripper(self, **kwargs: typing.Any) -> bool:
+        """Close; True when the jaws hold something."""
+        return self.start_gripper("close", **kwargs).wait()
+
+    def send_trajectory(self, times: typing.Sequence[float], positions: typing.Sequence[typing.Sequence[float]], trajectory_id: str = "") -> None:
+        """Open loop: the driver runs the timed waypoints on its own clock."""
+        with self._lock:
+            motion, self._motion = self._motion, None
+        if motion is not None:
+            motion.cancel("superseded by a trajectory")
+        self.bus.put("cmd/trajectory", encode(Trajectory(time.time(), np.asarray(times, float), np.asarray(positions, float), trajectory_id)))
+
+    # -- cameras -------------------------------------------------------------------
+
+    def frame(self, camera: str = "shoulder", *, newer_than: float | None = None, timeout: float = 10.0) -> RGBDFrame:
+        """The latest frame of ``camera``, optionally one stamped (robot clock) after ``newer_than``."""
+        deadline = time.monotonic() + timeout
+        with self._lock:
+            while camera not in self._frames or (newer_than is not None and self._frames[camera].stamp <= newer_than):
+                remaining = deadline - time.monotonic()
+                if remaining <= 0:
+                    raise ArmTimeout(f"no {camera} frame within {timeout:g}s")
+                self._lock.wait(remaining)
+            return self._frames[camera]
+
+    def request_frame(self, camera: str = "palm", *, width: int = 0, height: int = 0, timeout: float = 10.0) -> RGBDFrame:
+        """Ask for one frame now and wait for it (the palm camera sends only on request)."""
+        stamp = self.state().stamp
+        self.bus.put("cmd/camera", encode(CameraRequest(camera, 0.0, width, height)))
+        return self.frame(camera, newer_than=stamp, timeout=timeout)
+
+    def close(self) -> None:
+        self._closed.set()
+        self._streamer.join(1.0)
+
+    def __enter__(self) -> Arm:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+__all__ = ["Arm", "ArmTimeout", "IKError", "Motion"]

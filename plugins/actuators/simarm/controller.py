@@ -1,0 +1,125 @@
+"""The driver's joint controller: smooths the learner's commands into setpoints a real arm could follow.
+
+Closed loop, the learner streams joint targets about every 50 ms; the
+controller moves its setpoint toward the latest target no faster than each
+joint's velocity limit and with bounded acceleration, so a jumpy stream never
+becomes a jumpy arm. When the stream stops for ``deadman_s`` the controller
+holds where the arm *is* (not where it was told to go): that is the dead-man.
+Open loop, it interpolates a timed trajectory. Every target is clamped to the
+joint limits first.
+
+The controller is plain numpy with an explicit clock, so it is tested without
+a simulator.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+
+import numpy as np
+
+
+class Mode(enum.Enum):
+    IDLE = "idle"            # holding the last setpoint, nothing commanded yet
+    STREAMING = "streaming"  # following a closed-loop target stream
+    TRAJECTORY = "trajectory"
+    HOLDING = "holding"      # the dead-man engaged: the stream stopped
+
+
+@dataclasses.dataclass
+class ControllerLimits:
+    lower: np.ndarray
+    upper: np.ndarray
+    velocity: np.ndarray        # rad/s
+    acceleration: np.ndarray    # rad/s^2
+
+
+class JointController:
+    """Turns targets and trajectories into per-step setpoints."""
+
+    def __init__(self, limits: ControllerLimits, initial: np.ndarray, deadman_s: float = 0.5) -> None:
+        self.limits = limits
+        self.deadman_s = deadman_s
+        self.setpoint = np.clip(np.asarray(initial, dtype=float), limits.lower, limits.upper)
+        self.speed = np.zeros_like(self.setpoint)
+        self.target = self.setpoint.copy()
+        self.speed_scale = 1.0
+        self.mode = Mode.IDLE
+        self.last_target_at = -np.inf
+        self.clamped = False
+        self._trajectory: tuple[np.ndarray, np.ndarray, float] | None = None
+
+    def clamp(self, q: np.ndarray) -> np.ndarray:
+        """Joint limits are enforced on every target; ``clamped`` says whether this one needed it."""
+        q = np.asarray(q, dtype=float)
+        clipped = np.clip(q, self.limits.lower, self.limits.upper)
+        self.clamped = bool(np.any(clipped != q))
+        return clipped
+
+    def stream_target(self, q: np.ndarray, now: float, speed: float = 1.0) -> None:
+        """A closed-loop target from the learner's stream, received at wall time ``now``."""
+        self.target = self.clamp(q)
+        self.speed_scale = float(np.clip(speed, 1e-3, 1.0))
+        self.last_target_at = now
+        self.mode = Mode.STREAMING
+        self._trajectory = None
+
+    def start_trajectory(self, times: np.ndarray, positions: np.ndarray, sim_now: float) -> None:
+        """An open-loop timed trajectory, starting from the current setpoint at ``sim_now``."""
+        positions = np.array([self.clamp(p) for p in positions])
+        times = np.asarray(times, dtype=float)
+        if times[0] > 0:  # start from where the arm is commanded now
+            times = np.concatenate([[0.0], times])
+            positions = np.vstack([self.setpoint, positions])
+        self._trajectory = (times, positions, sim_now)
+        self.mode = Mode.TRAJECTORY
+
+    def hold(self, q: np.ndarray) -> None:
+        """Stop where the arm is."""
+        self.setpoint = self.clamp(q)
+        self.target = self.setpoint.copy()
+        self.speed[:] = 0.0
+        self._trajectory = None
+
+    def step(self, dt: float, sim_now: float, wall_now: float, measured: np.ndarray) -> np.ndarray:
+        """Advance by ``dt`` seconds of simulated time; returns the new setpoint."""
+        if self.mode is Mode.STREAMING and wall_now - self.last_target_at > self.deadman_s:
+            self.mode = Mode.HOLDING
+            self.hold(measured)
+            return self.setpoint
+        if self.mode is Mode.TRAJECTORY and self._trajectory is not None:
+            times, positions, start = self._trajectory
+            t = sim_now - start
+            if t >= times[-1]:
+                self.target = positions[-1].copy()
+                self._trajectory = None
+                self.mode = Mode.IDLE
+            else:
+                self.target = np.array([np.interp(t, times, positions[:, j]) for j in range(positions.shape[1])])
+        self._approach(dt)
+        return self.setpoint
+
+    @property
+    def trajectory_running(self) -> bool:
+        return self._trajectory is not None
+
+    def _approach(self, dt: float) -> None:
+        """Move the setpoint toward the target under velocity and acceleration limits.
+
+        Per joint, the speed that can still stop in the remaining distance is
+        sqrt(2 a d); the commanded speed is the smallest of that, the velocity
+        limit and the speed reachable by accelerating from the current one.
+        """
+        error = self.target - self.setpoint
+        distance = np.abs(error)
+        v_max = self.limits.velocity * self.speed_scale
+        a_max = self.limits.acceleration
+        stopping = np.sqrt(2.0 * a_max * distance)
+        desired = np.sign(error) * np.minimum(v_max, stopping)
+        change = np.clip(desired - self.speed, -a_max * dt, a_max * dt)
+        self.speed = self.speed + change
+        step = self.speed * dt
+        overshoot = np.abs(step) >= distance
+        self.setpoint = np.where(overshoot, self.target, self.setpoint + step)
+        self.speed = np.where(overshoot, 0.0, self.speed)
