@@ -13,6 +13,7 @@ import dataclasses
 import numpy as np
 
 from groundling.bus.codec import message
+from groundling.camera import Intrinsics, back_project
 
 
 @message("joint_state", schema=1)
@@ -86,9 +87,16 @@ class RGBDFrame:
         """The camera's pose in the base frame as a 4x4 matrix."""
         return np.asarray(self.pose, dtype=float).reshape(4, 4)
 
+    @property
+    def intrinsics(self) -> Intrinsics:
+        """The pinhole model of this frame (see :mod:`groundling.camera` for the conventions)."""
+        return Intrinsics(self.width, self.height, self.fx, self.fy, self.cx, self.cy)
+
     def point_cloud(self, stride: int = 1) -> np.ndarray:
         """Back-project valid depth pixels to an (N, 3) cloud in the robot base frame."""
-        return self.points_and_pixels(stride)[0]
+        if self.depth is None:
+            raise ValueError(f"camera {self.camera!r} has no depth")
+        return back_project(self.depth, self.intrinsics, self.T_base_camera, stride)
 
     def points_and_pixels(self, stride: int = 1) -> tuple[np.ndarray, np.ndarray]:
         """The base-frame cloud and, for each point, its (row, col) pixel, so colours can be looked up."""
@@ -97,10 +105,4 @@ class RGBDFrame:
         rows, cols = np.mgrid[0:self.height:stride, 0:self.width:stride]
         z = self.depth[::stride, ::stride]
         valid = np.isfinite(z) & (z > 0)
-        z, rows, cols = z[valid].astype(float), rows[valid], cols[valid]
-        # pixel centres: column c spans [c, c+1), so its centre is at c + 0.5
-        x = (cols + 0.5 - self.cx) / self.fx * z
-        y = (rows + 0.5 - self.cy) / self.fy * z
-        camera_points = np.stack([x, y, z], axis=1)
-        T = self.T_base_camera
-        return camera_points @ T[:3, :3].T + T[:3, 3], np.stack([rows, cols], axis=1)
+        return back_project(self.depth, self.intrinsics, self.T_base_camera, stride), np.stack([rows[valid], cols[valid]], axis=1)

@@ -25,7 +25,9 @@ What it holds:
 * :func:`linear_depth`: pybullet's nonlinear [0, 1] depth buffer to metres.
 * :class:`PrimeSenseModel`: range limits, disparity quantisation, axial noise and
   missing data at edges, as a Kinect v1 / PrimeSense Carmine would produce them.
-* :func:`back_project`, :func:`project`: depth image to base-frame points and back.
+* :class:`Intrinsics`, :func:`back_project`, :func:`project` come from
+  :mod:`groundling.camera` (the learner uses the same geometry) and are
+  re-exported here.
 """
 
 from __future__ import annotations
@@ -35,6 +37,10 @@ import math
 
 import numpy as np
 
+from groundling.camera import Intrinsics, _inverse_rigid, back_project, project
+
+__all__ = ["Intrinsics", "PrimeSenseModel", "back_project", "linear_depth", "opengl_projection", "opengl_view", "project"]
+
 # OpenGL's camera looks down -z with y up; the optical frame looks down +z with
 # y down. The two share x, so one is the other turned half a turn about x (a
 # matrix that is its own inverse).
@@ -43,45 +49,6 @@ _GL_FROM_OPTICAL = np.diag([1.0, -1.0, -1.0, 1.0])
 # Depth-buffer values this close to 1 are the cleared buffer (nothing hit),
 # about 17 float32 steps below 1.
 _FAR_PLANE_TOLERANCE = 1e-6
-
-
-@dataclasses.dataclass(frozen=True)
-class Intrinsics:
-    """A pinhole camera without distortion: image size in pixels, focal lengths and principal point in pixels."""
-
-    width: int
-    height: int
-    fx: float
-    fy: float
-    cx: float
-    cy: float
-
-    @property
-    def K(self) -> np.ndarray:
-        """The 3x3 camera matrix, as in sensor_msgs/CameraInfo."""
-        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
-
-    @classmethod
-    def from_fov(cls, width: int, height: int, hfov_deg: float) -> Intrinsics:
-        """Square pixels and a centred principal point, from the horizontal field of view.
-
-        The field of view spans the outer edges of the outer pixels (``width``
-        pixels wide), which is how data sheets quote it: a PrimeSense is 58 deg
-        horizontal, giving fx = 577.3 px at 640 x 480.
-        """
-        if width <= 0 or height <= 0 or not 0.0 < hfov_deg < 180.0:
-            raise ValueError(f"need a positive image size and 0 < hfov < 180 deg, got {width}x{height}, {hfov_deg} deg")
-        f = (width / 2.0) / math.tan(math.radians(hfov_deg) / 2.0)
-        return cls(width, height, f, f, (width - 1) / 2.0, (height - 1) / 2.0)
-
-    def scaled(self, width: int, height: int) -> Intrinsics:
-        """The same camera resampled to ``width`` x ``height`` (same field of view, same rays through pixel edges).
-
-        Focal lengths scale with the image; the principal point scales about the
-        image's outer corner (-0.5, -0.5) because integer coordinates are pixel centres.
-        """
-        sx, sy = width / self.width, height / self.height
-        return Intrinsics(width, height, self.fx * sx, self.fy * sy, (self.cx + 0.5) * sx - 0.5, (self.cy + 0.5) * sy - 0.5)
 
 
 def _column_major(matrix: np.ndarray) -> list[float]:
@@ -127,18 +94,6 @@ def opengl_projection(intr: Intrinsics, near: float, far: float, *,
         [0.0, 0.0, -1.0, 0.0],
     ])
     return _column_major(projection)
-
-
-def _inverse_rigid(T: np.ndarray) -> np.ndarray:
-    """The inverse of a rigid transform, exactly (transpose of the rotation), rather than a general inverse."""
-    T = np.asarray(T, dtype=float)
-    if T.shape != (4, 4):
-        raise ValueError(f"a pose is a 4x4 transform, got shape {T.shape}")
-    R, t = T[:3, :3], T[:3, 3]
-    inverse = np.eye(4)
-    inverse[:3, :3] = R.T
-    inverse[:3, 3] = -R.T @ t
-    return inverse
 
 
 def opengl_view(T_base_camera: np.ndarray) -> list[float]:
@@ -328,35 +283,3 @@ def _projector_shadow(disparity: np.ndarray, surface: np.ndarray, native_per_px:
     seen_to_right = np.full(u_p.shape, np.inf)
     seen_to_right[:, :-1] = from_right[:, 1:]
     return surface & (u_p > seen_to_right + 0.5)
-
-
-def back_project(depth: np.ndarray, intr: Intrinsics, T_base_camera: np.ndarray, stride: int = 1) -> np.ndarray:
-    """The (N, 3) base-frame points of every ``stride``-th pixel in both directions that holds a finite depth.
-
-    Rows come out in image order (row-major over the subsampled grid), so a
-    caller can recover which pixel each point came from.
-    """
-    z = np.asarray(depth, dtype=np.float64)
-    if z.shape != (intr.height, intr.width):
-        raise ValueError(f"depth image is {z.shape}, intrinsics say {(intr.height, intr.width)}")
-    if stride < 1:
-        raise ValueError(f"stride must be at least 1, got {stride}")
-    v, u = np.mgrid[0:intr.height:stride, 0:intr.width:stride]
-    z = z[::stride, ::stride]
-    valid = np.isfinite(z) & (z > 0.0)
-    u, v, z = u[valid], v[valid], z[valid]
-    optical = np.stack([(u - intr.cx) / intr.fx * z, (v - intr.cy) / intr.fy * z, z], axis=1)
-    T = np.asarray(T_base_camera, dtype=float)
-    return optical @ T[:3, :3].T + T[:3, 3]
-
-
-def project(points_base: np.ndarray, intr: Intrinsics, T_base_camera: np.ndarray) -> np.ndarray:
-    """(N, 2) pixel coordinates (u right, v down) of base-frame points; NaN for points not in front of the camera."""
-    points = np.atleast_2d(np.asarray(points_base, dtype=float))
-    T_camera_base = _inverse_rigid(T_base_camera)
-    optical = points @ T_camera_base[:3, :3].T + T_camera_base[:3, 3]
-    z = optical[:, 2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        uv = np.stack([intr.fx * optical[:, 0] / z + intr.cx, intr.fy * optical[:, 1] / z + intr.cy], axis=1)
-    uv[z <= 0.0] = np.nan
-    return uv
