@@ -16,6 +16,10 @@ from conftest import REPO, bus_pair, groundling_cmd
 from groundling.bus.codec import decode, encode
 from groundling.bus.commands import JointTargets
 from groundling.bus.session import Bus
+from groundling.config import BusConfig, Config
+from groundling.runtime import Runtime
+from groundling.trees.loader import load_tree
+from groundling.trees.runner import TreeRunner
 from groundling.plugins.actuators.arm.client import Arm
 from groundling.plugins.actuators.arm.kinematics import PANDA, forward, top_down
 from groundling.plugins.actuators.simarm.driver import STATUS_KEY, ArmStatus
@@ -31,6 +35,7 @@ class Rig(typing.NamedTuple):
     world: WorldClient
     bus: Bus
     process: subprocess.Popen[str]
+    client_config: BusConfig
 
     def status(self) -> ArmStatus:
         return decode(self.bus.query(STATUS_KEY, timeout=5, wait_for_answer=5)[0][1], ArmStatus)
@@ -50,7 +55,7 @@ def rig(tmp_path_factory) -> typing.Iterator[Rig]:
     arm = Arm(bus)
     try:
         arm.state(timeout=30)
-        yield Rig(arm, WorldClient(bus), bus, process)
+        yield Rig(arm, WorldClient(bus), bus, process, client)
     finally:
         arm.close()
         bus.close()
@@ -168,3 +173,38 @@ def test_pick_up_a_block(rig):
     assert cube["position"][2] > 0.12  # lifted with the gripper
     assert arm.open_gripper()
     assert not arm.state().holding
+
+
+def test_arm_behaviours_run_in_a_tree(rig, tmp_path):
+    tree_file = tmp_path / "tour.yaml"
+    tree_file.write_text("""
+name: tour
+root:
+  sequence:
+    - do: arm.home
+    - do: arm.move_to
+      with: {position: [0.5, -0.1, 0.3], yaw: 0.5}
+    - do: arm.release
+    - do: arm.approach
+      with: {position: [0.5, -0.1, 0.12], yaw: 0.5, distance: 0.08}
+    - invert:
+        do: arm.grip
+    - do: arm.retreat
+      with: {distance: 0.08}
+    - timeout:
+        do: arm.move_to
+        with: {joints: [1.5, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785], speed: 0.05}
+      seconds: 0.5
+""")
+    with Runtime.create(Config(robot=rig.bus.robot, bus=rig.client_config)) as runtime:
+        tree = load_tree(tree_file, runtime.behaviours(), runtime.plugins.unavailable())
+        result = TreeRunner(tree, runtime, rate_hz=50).run()
+    assert result.status == "failure"  # the slow move is cut off by its timeout ...
+    statuses = {(n.form, n.name): n.status for n in result.nodes}
+    assert statuses[("do", "arm.retreat")] == "success" and statuses[("invert", "invert")] == "success"
+    time.sleep(0.8)
+    first = rig.arm.state(newer_than=time.monotonic()).position
+    time.sleep(0.5)
+    second = rig.arm.state(newer_than=time.monotonic()).position
+    assert np.max(np.abs(second - first)) < 1e-3  # ... and the arm stopped where it was, not carrying on
+    assert abs(second[0] - 1.5) > 0.3
