@@ -107,15 +107,18 @@ class JointController:
     def _approach(self, dt: float) -> None:
         """Move the setpoint toward the target under velocity and acceleration limits.
 
-        Per joint, the speed that can still stop in the remaining distance is
-        sqrt(2 a d); the commanded speed is the smallest of that, the velocity
-        limit and the speed reachable by accelerating from the current one.
+        Per joint, the commanded speed is the smallest of the velocity limit,
+        the speed reachable by accelerating from the current one, and the speed
+        that can still stop in the remaining distance. The last is the discrete
+        form of sqrt(2 a d) (stepping down by a·dt each step covers exactly d),
+        so the arm arrives without a final jolt.
         """
         error = self.target - self.setpoint
         distance = np.abs(error)
         v_max = self.limits.velocity * self.speed_scale
         a_max = self.limits.acceleration
-        stopping = np.sqrt(2.0 * a_max * distance)
+        step_speed = a_max * dt
+        stopping = step_speed * (np.sqrt(0.25 + 2.0 * distance / (step_speed * dt)) - 0.5)
         desired = np.sign(error) * np.minimum(v_max, stopping)
         change = np.clip(desired - self.speed, -a_max * dt, a_max * dt)
         self.speed = self.speed + change

@@ -29,6 +29,7 @@ from groundling.bus.codec import MessageError, decode, encode, message
 from groundling.bus.commands import ArmEvent, CameraRequest, GripperCommand, JointTargets, Trajectory
 from groundling.bus.sensors import JointState, RGBDFrame
 from groundling.bus.session import Bus
+from groundling.plugins.actuators.arm.kinematics import PANDA
 from groundling.plugins.actuators.simarm import scene
 from groundling.plugins.actuators.simarm.controller import ControllerLimits, JointController, Mode
 from groundling.plugins.actuators.simarm.render_protocol import RenderRequest, RenderResult
@@ -41,7 +42,7 @@ log = logging.getLogger("groundling.simarm")
 ARM_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
 FINGER_JOINTS = ("panda_finger_joint1", "panda_finger_joint2")
 HAND_LINK = "panda_hand"
-HOME = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
+HOME = PANDA.rest  # the ready pose; the arm starts there
 # a small arm's accelerations (rad/s^2); velocities and torques come from the URDF
 ACCELERATION = np.array([7.5, 3.75, 5.0, 6.25, 7.5, 10.0, 10.0])
 FINGER_SPEED = 0.1       # m/s per jaw
@@ -99,6 +100,9 @@ class Driver:
         self._joint_states = 0
         self._frames_sent = {name: 0 for name in self._cameras}
         self._render_seconds = 0.0
+        self._deadman_reported = False
+        self._trajectory_id: str | None = None
+        self._sent_version = -1
 
     def status(self) -> ArmStatus:
         wall = time.monotonic() - self._wall_start
@@ -230,8 +234,6 @@ class Driver:
             self.renderer.close()
             pybullet.disconnect(physicsClientId=self.client)
 
-    _deadman_reported = False
-
     def _measured(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         states = pybullet.getJointStates(self.robot, self.arm_ids, physicsClientId=self.client)
         return (np.array([s[0] for s in states]), np.array([s[1] for s in states]), np.array([s[3] for s in states]))
@@ -250,7 +252,7 @@ class Driver:
         if trajectory is not None:
             self.controller.start_trajectory(trajectory.times, trajectory.positions, self.sim_time)
             self._trajectory_id = trajectory.id
-        if (self.controller.mode is Mode.IDLE and getattr(self, "_trajectory_id", None) is not None
+        if (self.controller.mode is Mode.IDLE and self._trajectory_id is not None
                 and not self.controller.trajectory_running):
             self.event("trajectory_done", self._trajectory_id)
             self._trajectory_id = None
@@ -323,11 +325,15 @@ class Driver:
         self.renderer.request(RenderRequest(
             seq=self._frame_seq, stamp=self.sim_time, camera=camera.name, width=size[0], height=size[1],
             hfov_deg=camera.hfov_deg, pose=self._camera_pose(camera.name).ravel().tolist(), with_depth=camera.with_depth,
-            joints=[s[0] for s in pybullet.getJointStates(self.robot, list(range(pybullet.getNumJoints(self.robot, physicsClientId=self.client))), physicsClientId=self.client)],
-            poses=self.world.poses(), scene_version=version,
-            specs=[s.as_dict() for s in self.world.specs.values()] if version != getattr(self, "_sent_version", -1) else None,
+            joints=self._all_joint_positions(), poses=self.world.poses(), scene_version=version,
+            specs=[s.as_dict() for s in self.world.specs.values()] if version != self._sent_version else None,
         ))
         self._sent_version = version
+
+    def _all_joint_positions(self) -> list[float]:
+        """Every joint of the robot (arm, fixed and fingers), in pybullet's order, for the renderer's mirror."""
+        count = pybullet.getNumJoints(self.robot, physicsClientId=self.client)
+        return [s[0] for s in pybullet.getJointStates(self.robot, list(range(count)), physicsClientId=self.client)]
 
     def _publish_frame(self, result: RenderResult) -> None:
         frame = RGBDFrame(result.stamp, result.camera, result.rgb.shape[1], result.rgb.shape[0], result.fx, result.fy,
