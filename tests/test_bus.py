@@ -37,7 +37,7 @@ def test_arrays_travel_as_raw_buffers_and_round_trip_exactly():
     assert (back.stamp, back.frame_id) == (1.5, "shoulder")
     assert back.rgb.dtype == np.uint8 and np.array_equal(back.rgb, frame.rgb)
     assert back.depth.dtype == np.float32 and np.array_equal(back.depth, frame.depth)
-    assert back.depth.flags.writeable
+    assert not back.depth.flags.writeable  # a zero-copy view on the received frame
 
 
 def test_task_messages_round_trip():

@@ -14,7 +14,7 @@ DT = 1.0 / 240
 def _run(controller: JointController, seconds: float, wall: float = 0.0, t0: float = 0.0) -> list[np.ndarray]:
     out = []
     for k in range(int(seconds / DT)):
-        out.append(controller.step(DT, t0 + k * DT, wall + k * DT, controller.setpoint).copy())
+        out.append(controller.step(DT, t0 + k * DT, wall + k * DT, lambda: controller.setpoint).copy())
     return out
 
 
@@ -47,7 +47,7 @@ def test_dead_man_holds_the_measured_position_after_the_stream_stops():
     _run(c, 0.4, wall=0.0)
     assert c.mode is Mode.STREAMING
     measured = np.array([0.15, 0.01])
-    c.step(DT, 0.6, 0.6, measured)
+    c.step(DT, 0.6, 0.6, lambda: measured)
     assert c.mode is Mode.HOLDING and np.allclose(c.setpoint, measured)
     _run(c, 1.0, wall=0.7)
     assert np.allclose(c.setpoint, measured)  # it does not carry on toward the old target

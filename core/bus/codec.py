@@ -7,8 +7,10 @@ A frame is::
     header   UTF-8 JSON: {"type", "schema", "fields", "arrays": [{"field", "dtype", "shape"}]}
     buffers  each array's bytes, C order, in the order listed
 
-Small values travel in the JSON header; numpy arrays travel as raw buffers so a
-640x480 depth image is one ``memcpy`` each way and never re-encoded. Every
+Small values travel in the JSON header; numpy arrays travel as raw buffers
+(little endian, C order), so a 640x480 RGB-D frame is copied once when it is
+framed and never re-encoded. Decoded arrays are read-only views on the received
+frame — zero copies on the way in; ``.copy()`` one to change it. Every
 message type is a dataclass registered with :func:`message` under a type name
 and a schema version; decoding checks both, so a sender built against another
 schema is refused with a clear reason instead of being misread. Nothing is ever
@@ -18,7 +20,9 @@ unpickled.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
+import math
 import struct
 import typing
 
@@ -32,6 +36,17 @@ _ALLOWED_DTYPES = {"uint8", "uint16", "int16", "int32", "int64", "float32", "flo
 T = typing.TypeVar("T")
 
 _REGISTRY: dict[str, type] = {}
+
+
+@functools.lru_cache(maxsize=None)
+def _field_names(cls: type) -> tuple[str, ...]:
+    return tuple(f.name for f in dataclasses.fields(cls))
+
+
+@functools.lru_cache(maxsize=64)
+def _dtype(name: str) -> np.dtype | None:
+    """The little-endian dtype for an allowed name, or None (cached: dtype lookups are slow)."""
+    return np.dtype(name).newbyteorder("<") if name in _ALLOWED_DTYPES else None
 
 
 class MessageError(ValueError):
@@ -65,20 +80,20 @@ def encode(msg: object) -> bytes:
         raise TypeError(f"{cls.__name__} is not a registered message type")
     fields: dict[str, typing.Any] = {}
     arrays: list[dict[str, typing.Any]] = []
-    buffers: list[bytes] = []
-    for field in dataclasses.fields(msg):  # type: ignore[arg-type]
-        value = getattr(msg, field.name)
+    buffers: list[memoryview] = []
+    for name in _field_names(cls):
+        value = getattr(msg, name)
         if isinstance(value, np.ndarray):
-            array = np.ascontiguousarray(value)
-            arrays.append({"field": field.name, "dtype": array.dtype.name, "shape": list(array.shape)})
-            buffers.append(array.tobytes())
+            array = np.ascontiguousarray(value, dtype=value.dtype.newbyteorder("<"))
+            arrays.append({"field": name, "dtype": array.dtype.name, "shape": list(array.shape)})
+            buffers.append(memoryview(array).cast("B") if array.size else memoryview(b""))
         else:
-            fields[field.name] = value
+            fields[name] = value
     header = json.dumps(
         {"type": cls.MESSAGE_TYPE, "schema": cls.SCHEMA, "fields": fields, "arrays": arrays},  # type: ignore[attr-defined]
         separators=(",", ":"),
     ).encode("utf-8")
-    return b"".join([_HEAD.pack(MAGIC, len(header)), header, *buffers])
+    return b"".join([_HEAD.pack(MAGIC, len(header)), header, *buffers])  # the one copy of each array
 
 
 def decode(data: bytes | bytearray | memoryview, expected: type[T] | None = None, *, max_bytes: int = DEFAULT_MAX_BYTES) -> T:
@@ -112,20 +127,19 @@ def decode(data: bytes | bytearray | memoryview, expected: type[T] | None = None
     values = dict(fields)
     for spec in arrays:
         try:
-            dtype, shape, name = np.dtype(spec["dtype"]), tuple(int(n) for n in spec["shape"]), spec["field"]
+            dtype, shape, name = _dtype(spec["dtype"]), tuple(int(n) for n in spec["shape"]), spec["field"]
         except (KeyError, TypeError, ValueError) as exc:
             raise MessageError("malformed", f"bad array description ({exc})") from None
-        if dtype.name not in _ALLOWED_DTYPES or any(n < 0 for n in shape):
+        if dtype is None or any(n < 0 for n in shape):
             raise MessageError("malformed", f"array {name!r} has unsupported dtype or shape")
-        nbytes = int(np.prod(shape, dtype=np.int64)) * dtype.itemsize
+        nbytes = math.prod(shape) * dtype.itemsize
         if offset + nbytes > len(view):
             raise MessageError("malformed", f"array {name!r} runs past the end of the frame")
-        values[name] = np.frombuffer(view[offset:offset + nbytes], dtype=dtype).reshape(shape).copy()
+        values[name] = np.frombuffer(view, dtype=dtype, count=nbytes // dtype.itemsize if dtype.itemsize else 0, offset=offset).reshape(shape)
         offset += nbytes
     if offset != len(view):
         raise MessageError("malformed", f"{len(view) - offset} trailing bytes")
-    names = {f.name for f in dataclasses.fields(cls)}
-    unknown = set(values) - names
+    unknown = set(values).difference(_field_names(cls))
     if unknown:
         raise MessageError("malformed", f"{type_name} has no field(s) {', '.join(sorted(unknown))}")
     try:

@@ -300,11 +300,15 @@ class Arm:
 
     # -- cameras -------------------------------------------------------------------
 
-    def frame(self, camera: str = "shoulder", *, newer_than: float | None = None, timeout: float = 10.0) -> RGBDFrame:
-        """The latest frame of ``camera``, optionally one stamped (robot clock) after ``newer_than``."""
+    def frame(self, camera: str = "shoulder", *, not_before: float | None = None, timeout: float = 10.0) -> RGBDFrame:
+        """The latest frame of ``camera``, optionally one taken at or after ``not_before`` (robot clock).
+
+        A frame stamped at the same instant as a joint state shows the world in
+        that state, so "at or after" is what waiting for a fresh view needs.
+        """
         deadline = time.monotonic() + timeout
         with self._lock:
-            while camera not in self._frames or (newer_than is not None and self._frames[camera].stamp <= newer_than):
+            while camera not in self._frames or (not_before is not None and self._frames[camera].stamp < not_before):
                 remaining = deadline - time.monotonic()
                 if remaining <= 0:
                     raise ArmTimeout(f"no {camera} frame within {timeout:g}s")
@@ -315,7 +319,7 @@ class Arm:
         """Ask for one frame now and wait for it (the palm camera sends only on request)."""
         stamp = self.state().stamp
         self.bus.put("cmd/camera", encode(CameraRequest(camera, 0.0, width, height)))
-        return self.frame(camera, newer_than=stamp, timeout=timeout)
+        return self.frame(camera, not_before=stamp, timeout=timeout)
 
     def close(self) -> None:
         self._closed.set()

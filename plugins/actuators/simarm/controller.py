@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import typing
 
 import numpy as np
 
@@ -82,11 +83,15 @@ class JointController:
         self.speed[:] = 0.0
         self._trajectory = None
 
-    def step(self, dt: float, sim_now: float, wall_now: float, measured: np.ndarray) -> np.ndarray:
-        """Advance by ``dt`` seconds of simulated time; returns the new setpoint."""
+    def step(self, dt: float, sim_now: float, wall_now: float, measured: typing.Callable[[], np.ndarray]) -> np.ndarray:
+        """Advance by ``dt`` seconds of simulated time; returns the new setpoint.
+
+        ``measured`` reads the joints; it is called only when the dead-man
+        engages, so an idle step costs next to nothing.
+        """
         if self.mode is Mode.STREAMING and wall_now - self.last_target_at > self.deadman_s:
             self.mode = Mode.HOLDING
-            self.hold(measured)
+            self.hold(measured())
             return self.setpoint
         if self.mode is Mode.TRAJECTORY and self._trajectory is not None:
             times, positions, start = self._trajectory
@@ -97,8 +102,14 @@ class JointController:
                 self.mode = Mode.IDLE
             else:
                 self.target = np.array([np.interp(t, times, positions[:, j]) for j in range(positions.shape[1])])
-        self._approach(dt)
+        if self._trajectory is not None or not self.settled:
+            self._approach(dt)
         return self.setpoint
+
+    @property
+    def settled(self) -> bool:
+        """At the target and at rest: nothing to compute this step."""
+        return not self.speed.any() and np.array_equal(self.setpoint, self.target)
 
     @property
     def trajectory_running(self) -> bool:

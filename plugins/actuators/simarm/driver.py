@@ -49,6 +49,7 @@ FINGER_SPEED = 0.1       # m/s per jaw
 FINGER_MAX = 0.04        # m per jaw
 HOLD_MIN_WIDTH = 0.004   # closed on something rather than on each other
 STATUS_KEY = "arm/status"
+SERVICE_PERIOD_S = 0.002  # how often the loop looks after the renderer and the world side
 
 
 @message("arm_status", schema=1)
@@ -103,6 +104,8 @@ class Driver:
         self._deadman_reported = False
         self._trajectory_id: str | None = None
         self._sent_version = -1
+        self._sent_setpoint: np.ndarray | None = None
+        self._sent_fingers: tuple[float, float] | None = None
 
     def status(self) -> ArmStatus:
         wall = time.monotonic() - self._wall_start
@@ -203,7 +206,8 @@ class Driver:
         dt = 1.0 / self.settings.physics_hz
         state_period = 1.0 / self.settings.joint_state_hz
         wall_start = self._wall_start = time.monotonic()
-        last_state = -np.inf
+        next_state = wall_start
+        next_service = wall_start
         self.ready.set()
         self.event("started", f"simulated Panda, {self.settings.physics_hz:g} Hz physics")
         log.info("simulated arm ready on %s (physics %g Hz, %s)", self.bus.key("sensor/joint_state"),
@@ -211,9 +215,8 @@ class Driver:
         try:
             while not self.stop.is_set():
                 now = time.monotonic()
-                measured = self._measured()
-                self._apply_commands(now, measured[0])
-                setpoint = self.controller.step(dt, self.sim_time, now, measured[0])
+                self._apply_commands(now)
+                setpoint = self.controller.step(dt, self.sim_time, now, lambda: self._measured()[0])
                 if self.controller.mode is Mode.HOLDING and self._deadman_reported is False:
                     self._deadman_reported = True
                     self.event("deadman", f"no joint targets for {self.settings.deadman_s:g}s: holding position")
@@ -221,11 +224,13 @@ class Driver:
                 pybullet.stepSimulation(physicsClientId=self.client)
                 self.sim_time += dt
                 self.steps += 1
-                if now - last_state >= state_period:
-                    last_state = now
+                if now >= next_state:
+                    next_state = max(next_state + state_period, now - state_period)  # keep the rate, skip a backlog
                     self._publish_state()
-                self._cameras_step(now)
-                self._world_step()
+                if now >= next_service:  # cameras and the world side need not be polled every physics step
+                    next_service = now + SERVICE_PERIOD_S
+                    self._cameras_step(now)
+                    self._world_step()
                 if self.settings.realtime:
                     lag = wall_start + self.sim_time - time.monotonic()
                     if lag > 0:
@@ -238,7 +243,7 @@ class Driver:
         states = pybullet.getJointStates(self.robot, self.arm_ids, physicsClientId=self.client)
         return (np.array([s[0] for s in states]), np.array([s[1] for s in states]), np.array([s[3] for s in states]))
 
-    def _apply_commands(self, now: float, measured: np.ndarray) -> None:
+    def _apply_commands(self, now: float) -> None:
         with self._lock:
             targets, self._targets = self._targets, None
             trajectory, self._trajectory = self._trajectory, None
@@ -263,13 +268,19 @@ class Driver:
             self.finger_target = float(np.clip(self.finger_target, 0.0, FINGER_MAX))
 
     def _actuate(self, setpoint: np.ndarray) -> None:
-        pybullet.setJointMotorControlArray(
-            self.robot, self.arm_ids, pybullet.POSITION_CONTROL, targetPositions=setpoint.tolist(),
-            forces=self.max_force.tolist(), positionGains=[0.3] * len(self.arm_ids), physicsClientId=self.client,
-        )
-        for j in self.finger_ids:
-            pybullet.setJointMotorControl2(self.robot, j, pybullet.POSITION_CONTROL, targetPosition=self.finger_target,
-                                           force=self.finger_force, maxVelocity=FINGER_SPEED, physicsClientId=self.client)
+        """Hand changed setpoints to pybullet's motors (they keep their targets between steps)."""
+        if self._sent_setpoint is None or not np.array_equal(setpoint, self._sent_setpoint):
+            pybullet.setJointMotorControlArray(
+                self.robot, self.arm_ids, pybullet.POSITION_CONTROL, targetPositions=setpoint.tolist(),
+                forces=self.max_force.tolist(), positionGains=[0.3] * len(self.arm_ids), physicsClientId=self.client,
+            )
+            self._sent_setpoint = setpoint.copy()
+        fingers = (self.finger_target, self.finger_force)
+        if fingers != self._sent_fingers:
+            for j in self.finger_ids:
+                pybullet.setJointMotorControl2(self.robot, j, pybullet.POSITION_CONTROL, targetPosition=self.finger_target,
+                                               force=self.finger_force, maxVelocity=FINGER_SPEED, physicsClientId=self.client)
+            self._sent_fingers = fingers
 
     def _gripper_state(self) -> tuple[float, bool]:
         """Jaw opening, and whether the jaws are closed on something.

@@ -1,0 +1,242 @@
+"""Arm and learner in two network namespaces joined by a veth pair, talking over zenoh TCP only.
+
+This is the two-machine set-up (the driver on the robot, the learner elsewhere)
+in miniature: each process has its own network stack, so they share no
+loopback, no multicast and no shared memory path; the only way between them is
+the explicit ``tcp/`` endpoint across the veth. Needs root and iproute2; it
+skips with the reason where the machine does not allow it.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+import shutil
+import signal
+import subprocess
+import sys
+import textwrap
+import typing
+import uuid
+from pathlib import Path
+
+import pytest
+
+from conftest import REPO
+
+pytestmark = pytest.mark.slow
+
+PORT = 7447
+
+
+class Namespaces(typing.NamedTuple):
+    arm: str          # namespace names
+    learner: str
+    arm_dev: str      # the veth end inside each namespace
+    learner_dev: str
+    arm_ip: str
+    learner_ip: str
+
+    @property
+    def endpoint(self) -> str:
+        return f"tcp/{self.arm_ip}:{PORT}"
+
+
+class Driver(typing.NamedTuple):
+    process: subprocess.Popen[bytes]
+    robot: str
+    log: Path
+
+
+def _ip(*args: str, timeout: float = 10) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(["ip", *args], capture_output=True, text=True, timeout=timeout)
+
+
+def _first_line(text: str) -> str:
+    lines = [line for line in text.strip().splitlines() if line.strip()]
+    return lines[0] if lines else "(no message)"
+
+
+def in_namespace(namespace: str, *command: str) -> list[str]:
+    return ["ip", "netns", "exec", namespace, *command]
+
+
+@pytest.fixture(scope="module")
+def netns() -> typing.Iterator[Namespaces]:
+    """Two fresh namespaces, a veth pair between them on a random 10.231.X.0/30, links and loopbacks up."""
+    if sys.platform != "linux":
+        pytest.skip("network namespaces are Linux only")
+    if os.geteuid() != 0:
+        pytest.skip("network namespaces need root (run the tests as root to include this one)")
+    if shutil.which("ip") is None:
+        pytest.skip("the 'ip' command (iproute2) is not installed")
+    tag = uuid.uuid4().hex[:6]
+    subnet = random.randint(0, 255)
+    ns = Namespaces(arm=f"gl-arm-{tag}", learner=f"gl-learn-{tag}", arm_dev=f"glA{tag}", learner_dev=f"glL{tag}",
+                    arm_ip=f"10.231.{subnet}.1", learner_ip=f"10.231.{subnet}.2")
+    steps = [
+        ("netns", "add", ns.arm),
+        ("netns", "add", ns.learner),
+        ("link", "add", ns.arm_dev, "type", "veth", "peer", "name", ns.learner_dev),
+        ("link", "set", ns.arm_dev, "netns", ns.arm),
+        ("link", "set", ns.learner_dev, "netns", ns.learner),
+        ("-n", ns.arm, "addr", "add", f"{ns.arm_ip}/30", "dev", ns.arm_dev),
+        ("-n", ns.learner, "addr", "add", f"{ns.learner_ip}/30", "dev", ns.learner_dev),
+        ("-n", ns.arm, "link", "set", ns.arm_dev, "up"),
+        ("-n", ns.learner, "link", "set", ns.learner_dev, "up"),
+        ("-n", ns.arm, "link", "set", "lo", "up"),
+        ("-n", ns.learner, "link", "set", "lo", "up"),
+        ("netns", "exec", ns.arm, "true"),      # exec needs more than add (it remounts /sys)
+        ("netns", "exec", ns.learner, "true"),
+    ]
+    try:
+        for step in steps:
+            try:
+                result = _ip(*step)
+            except (OSError, subprocess.TimeoutExpired) as exc:
+                pytest.skip(f"network namespaces not permitted here: 'ip {' '.join(step)}': {exc}")
+            if result.returncode != 0:
+                pytest.skip(f"network namespaces not permitted here: 'ip {' '.join(step)}': {_first_line(result.stderr)}")
+        yield ns
+    finally:
+        # Deleting a namespace destroys the veth end in it, and with it the pair;
+        # the link delete covers a pair that never left the root namespace.
+        for name in (ns.arm, ns.learner):
+            _ip("netns", "delete", name)
+        _ip("link", "delete", ns.arm_dev)
+
+
+@pytest.fixture(scope="module")
+def driver(netns: Namespaces, tmp_path_factory: pytest.TempPathFactory) -> typing.Iterator[Driver]:
+    """`groundling arm` inside the arm namespace, listening only on its veth address."""
+    folder = tmp_path_factory.mktemp("netns-arm")
+    robot = f"netns-{uuid.uuid4().hex[:8]}"
+    config = {
+        "robot": robot,
+        "bus": {"listen": [netns.endpoint], "connect": [], "multicast_scouting": False},
+        "plugins": {"simarm": {"shoulder": {"rate_hz": 0}, "seed": 3, "realtime": True}},
+    }
+    (folder / "arm.yaml").write_text(json.dumps(config))  # JSON is YAML
+    log = folder / "arm.log"
+    with log.open("wb") as sink:  # a file, not a pipe nobody reads, so the driver can never block on its log
+        process = subprocess.Popen(
+            in_namespace(netns.arm, sys.executable, "-m", "groundling.cli.main", "arm", "--config", str(folder / "arm.yaml")),
+            stdout=sink, stderr=subprocess.STDOUT, cwd=REPO, env=dict(os.environ))
+    try:
+        yield Driver(process, robot, log)
+    finally:
+        # `ip netns exec` execs the command, so this signal goes straight to the driver.
+        running = process.poll() is None
+        if running:
+            process.send_signal(signal.SIGTERM)
+        try:
+            process.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait(timeout=5)
+            pytest.fail(f"the arm driver ignored SIGTERM for 15 s\n{arm_log(Driver(process, robot, log))}")
+        if running:
+            assert process.returncode == 0, f"the arm driver exited {process.returncode} on SIGTERM\n{arm_log(Driver(process, robot, log))}"
+
+
+CLIENT = textwrap.dedent('''
+    """The learner: connects to the arm across the veth, moves it, asks for a frame; prints one JSON line."""
+    import json
+    import sys
+    import time
+
+    import numpy as np
+
+    from groundling.bus.session import Bus
+    from groundling.config import BusConfig
+    from groundling.plugins.actuators.arm.client import Arm, ArmTimeout
+    from groundling.plugins.actuators.arm.kinematics import PANDA
+
+    endpoint, robot, mode, wait = sys.argv[1], sys.argv[2], sys.argv[3], float(sys.argv[4])
+    started = time.monotonic()
+    result = {"mode": mode}
+    try:
+        bus = Bus(BusConfig(listen=[], connect=[endpoint], multicast_scouting=False), robot).open()
+    except ConnectionError as exc:
+        result.update(reached=False, error=str(exc))
+        print(json.dumps(result))
+        sys.exit(0)
+    arm = Arm(bus)
+    try:
+        try:
+            arm.state(timeout=wait)
+        except ArmTimeout as exc:
+            result.update(reached=False, error=str(exc))
+        else:
+            result.update(reached=True, first_state_s=round(time.monotonic() - started, 3),
+                          peers=len(list(bus.session.info.peers_zid())))
+            if mode == "full":
+                target = PANDA.rest + np.array([0.3, 0.15, -0.2, 0.25, 0.1, -0.15, 0.2])
+                moving = time.monotonic()
+                result["moved"] = bool(arm.move_joints(target, timeout=15))
+                result["move_s"] = round(time.monotonic() - moving, 3)
+                errors = []
+                for _ in range(5):  # several published states after the move, not just the one that ended it
+                    state = arm.state(timeout=5, newer_than=time.monotonic())
+                    errors.append(float(np.max(np.abs(state.position - target))))
+                result["error_rad"] = max(errors)
+                # the first request also waits for the renderer process to start
+                frame = arm.request_frame("shoulder", timeout=20)
+                result["frame"] = {"camera": frame.camera, "rgb": list(frame.rgb.shape), "rgb_dtype": str(frame.rgb.dtype),
+                                   "depth": None if frame.depth is None else list(frame.depth.shape),
+                                   "finite_depth": 0.0 if frame.depth is None else float(np.isfinite(frame.depth).mean())}
+    finally:
+        arm.close()
+        bus.close()
+    result["total_s"] = round(time.monotonic() - started, 3)
+    print(json.dumps(result))
+''')
+
+
+def run_learner(netns: Namespaces, driver: Driver, folder: Path, mode: str, wait: float, timeout: float = 40) -> dict[str, typing.Any]:
+    script = folder / "client.py"
+    script.write_text(CLIENT)
+    try:
+        done = subprocess.run(in_namespace(netns.learner, sys.executable, str(script), netns.endpoint, driver.robot, mode, str(wait)),
+                              capture_output=True, text=True, cwd=REPO, env=dict(os.environ), timeout=timeout)
+    except subprocess.TimeoutExpired as exc:
+        pytest.fail(f"the learner did not finish within {timeout:g}s\n--- learner stderr:\n{exc.stderr}\n--- arm log:\n{arm_log(driver)}")
+    assert driver.process.poll() is None, f"the arm driver exited ({driver.process.returncode})\n{arm_log(driver)}"
+    assert done.returncode == 0, f"learner exited {done.returncode}\n--- stderr:\n{done.stderr}\n--- arm log:\n{arm_log(driver)}"
+    lines = [line for line in done.stdout.splitlines() if line.startswith("{")]
+    assert lines, f"no JSON from the learner\n--- stdout:\n{done.stdout}\n--- stderr:\n{done.stderr}"
+    return json.loads(lines[-1])
+
+
+def arm_log(driver: Driver) -> str:
+    try:
+        return driver.log.read_text(errors="replace")[-4000:]
+    except OSError:
+        return "(no log)"
+
+
+def test_learner_drives_the_arm_across_namespaces(netns, driver, tmp_path):
+    result = run_learner(netns, driver, tmp_path, "full", wait=20)
+    print("learner:", json.dumps(result))
+    assert result["reached"], f"{result}\n--- arm log:\n{arm_log(driver)}"
+    assert result["peers"] >= 1
+    assert result["moved"], result
+    assert result["error_rad"] < 0.01, result
+    frame = result["frame"]
+    assert frame["camera"] == "shoulder" and frame["rgb"] == [480, 640, 3] and frame["rgb_dtype"] == "uint8"
+    assert frame["depth"] == [480, 640] and frame["finite_depth"] > 0.5
+
+
+def test_learner_cannot_reach_the_arm_with_the_veth_down(netns, driver, tmp_path):
+    assert _ip("-n", netns.learner, "link", "set", netns.learner_dev, "down").returncode == 0
+    try:
+        cut = run_learner(netns, driver, tmp_path, "probe", wait=3)
+    finally:
+        assert _ip("-n", netns.learner, "link", "set", netns.learner_dev, "up").returncode == 0
+    print("link down:", json.dumps(cut))
+    assert not cut["reached"], cut
+    # and it was the link: plugged back in, the same learner finds the arm again
+    again = run_learner(netns, driver, tmp_path, "probe", wait=20)
+    print("link up again:", json.dumps(again))
+    assert again["reached"], f"{again}\n--- arm log:\n{arm_log(driver)}"
