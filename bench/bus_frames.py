@@ -81,7 +81,7 @@ import zenoh
 
 from groundling.bus.codec import encode
 from groundling.bus.sensors import JointState, RGBDFrame
-from groundling.bus.session import Bus
+from groundling.bus.session import Bus, zenoh_config
 from groundling.config import BusConfig
 
 WIDTH, HEIGHT = 640, 480
@@ -146,16 +146,6 @@ def bus_configs(port: int) -> tuple[BusConfig, BusConfig]:
             BusConfig(listen=[], connect=[endpoint], multicast_scouting=False))
 
 
-def raw_config(bus: BusConfig) -> zenoh.Config:
-    """A plain zenoh configuration with the same mode, endpoints and scouting as ``bus``."""
-    config = zenoh.Config()
-    config.insert_json5("mode", json.dumps(bus.mode))
-    config.insert_json5("listen/endpoints", json.dumps(bus.listen))
-    config.insert_json5("connect/endpoints", json.dumps(bus.connect))
-    config.insert_json5("scouting/multicast/enabled", json.dumps(bus.multicast_scouting))
-    return config
-
-
 def congestion(name: str) -> zenoh.CongestionControl:
     return {"drop": zenoh.CongestionControl.DROP, "block": zenoh.CongestionControl.BLOCK}[name]
 
@@ -187,7 +177,7 @@ class Publisher:
 
     def __init__(self, robot: str, ours: BusConfig, raw: BusConfig, congestion_control: str) -> None:
         self.bus = Bus(ours, robot).open()
-        self.raw = zenoh.open(raw_config(raw))
+        self.raw = zenoh.open(zenoh_config(raw))
         if congestion_control == "drop":
             self.frame_pub = self.bus.publisher(FRAME_KEY)
         else:
@@ -416,7 +406,7 @@ def main(argv: list[str] | None = None) -> int:
     raw_sub, raw_pub = bus_configs(free_port())
     recorder = Recorder()
     bus = Bus(ours_sub, robot).open()
-    raw = zenoh.open(raw_config(raw_sub))
+    raw = zenoh.open(zenoh_config(raw_sub))
     subscribers = subscribe(bus, raw, recorder)
     context = multiprocessing.get_context("spawn")
     conn, child_conn = context.Pipe()
