@@ -1,0 +1,1 @@
+"""Data shipped with groundling (maps, corpora), installed as package data; see groundling.resources."""

@@ -1,0 +1,211 @@
+# Academic support center: two loops, an east wing and an entrance hall (see README.md).
+name: academic-support-center
+nodes:
+  - {id: h1, type: hall, at: [0, 0]}
+  - {id: h2, type: hall, at: [1, 0]}
+  - {id: h3, type: hall, at: [2, 0]}
+  - {id: h4, type: hall, at: [3, 0]}
+  - {id: h5, type: hall, at: [4, 0]}
+  - {id: h6, type: hall, at: [5, 0]}
+  - {id: j1, type: junction, at: [6, 0]}
+  - {id: h7, type: hall, at: [7, 0]}
+  - {id: h8, type: hall, at: [8, 0]}
+  - {id: h9, type: hall, at: [9, 0]}
+  - {id: h10, type: hall, at: [10, 0]}
+  - {id: h11, type: hall, at: [11, 0]}
+  - {id: j2, type: junction, at: [12, 0]}
+  - {id: h12, type: hall, at: [13, 0]}
+  - {id: h13, type: hall, at: [14, 0]}
+  - {id: j3, type: junction, at: [15, 0]}
+  - {id: h14, type: hall, at: [16, 0]}
+  - {id: h15, type: hall, at: [17, 0]}
+  - {id: h16, type: hall, at: [18, 0]}
+  - {id: h17, type: hall, at: [18, 1]}
+  - {id: h18, type: hall, at: [18, 2]}
+  - {id: h19, type: hall, at: [18, 3]}
+  - {id: h20, type: hall, at: [18, 4]}
+  - {id: h21, type: hall, at: [0, 1]}
+  - {id: h22, type: hall, at: [0, 2]}
+  - {id: j4, type: junction, at: [0, 3]}
+  - {id: h23, type: hall, at: [0, 4]}
+  - {id: h24, type: hall, at: [0, 5]}
+  - {id: h25, type: hall, at: [0, 6]}
+  - {id: h26, type: hall, at: [1, 6]}
+  - {id: h27, type: hall, at: [2, 6]}
+  - {id: h28, type: hall, at: [3, 6]}
+  - {id: h29, type: hall, at: [4, 6]}
+  - {id: h30, type: hall, at: [5, 6]}
+  - {id: j5, type: junction, at: [6, 6]}
+  - {id: h31, type: hall, at: [7, 6]}
+  - {id: h32, type: hall, at: [8, 6]}
+  - {id: h33, type: hall, at: [9, 6]}
+  - {id: h34, type: hall, at: [10, 6]}
+  - {id: h35, type: hall, at: [11, 6]}
+  - {id: h36, type: hall, at: [12, 6]}
+  - {id: h37, type: hall, at: [12, 5]}
+  - {id: h38, type: hall, at: [12, 4]}
+  - {id: h39, type: hall, at: [12, 3]}
+  - {id: h40, type: hall, at: [12, 2]}
+  - {id: h41, type: hall, at: [12, 1]}
+  - {id: h42, type: hall, at: [6, 1]}
+  - {id: h43, type: hall, at: [6, 2]}
+  - {id: h44, type: hall, at: [6, 3]}
+  - {id: h45, type: hall, at: [6, 4]}
+  - {id: h46, type: hall, at: [6, 5]}
+  - {id: h47, type: hall, at: [6, 7]}
+  - {id: h48, type: hall, at: [6, 8]}
+  - {id: h49, type: hall, at: [6, 9]}
+  - {id: h50, type: hall, at: [15, -3]}
+  - {id: h51, type: hall, at: [15, -2]}
+  - {id: h52, type: hall, at: [15, -1]}
+  - {id: h53, type: hall, at: [15, 1]}
+  - {id: h54, type: hall, at: [15, 2]}
+  - {id: h55, type: hall, at: [-1, 3]}
+  - {id: r101, type: room, at: [1, -1]}
+  - {id: r102, type: room, at: [3, -1]}
+  - {id: r103, type: room, at: [5, -1]}
+  - {id: r104, type: room, at: [7, -1]}
+  - {id: r105, type: room, at: [9, -1]}
+  - {id: r106, type: room, at: [11, -1]}
+  - {id: r107, type: room, at: [13, -1]}
+  - {id: r108, type: room, at: [17, -1]}
+  - {id: r109, type: room, at: [2, 1]}
+  - {id: r110, type: room, at: [4, 1]}
+  - {id: r111, type: room, at: [8, 1]}
+  - {id: r112, type: room, at: [10, 1]}
+  - {id: r113, type: room, at: [13, 1]}
+  - {id: r114, type: room, at: [2, 5]}
+  - {id: r115, type: room, at: [4, 5]}
+  - {id: r116, type: room, at: [8, 5]}
+  - {id: r117, type: room, at: [10, 5]}
+  - {id: r118, type: room, at: [5, 3]}
+  - {id: r119, type: room, at: [7, 3]}
+  - {id: r120, type: room, at: [11, 3]}
+  - {id: r121, type: room, at: [1, 7]}
+  - {id: r122, type: room, at: [3, 7]}
+  - {id: r123, type: room, at: [9, 7]}
+  - {id: r124, type: room, at: [11, 7]}
+  - {id: r125, type: room, at: [5, 8]}
+  - {id: r126, type: room, at: [7, 8]}
+  - {id: r127, type: room, at: [6, 10]}
+  - {id: r128, type: room, at: [19, 1]}
+  - {id: r129, type: room, at: [19, 2]}
+  - {id: r130, type: room, at: [19, 3]}
+  - {id: r131, type: room, at: [17, 2]}
+  - {id: r132, type: room, at: [17, 3]}
+  - {id: r133, type: room, at: [18, 5]}
+  - {id: r134, type: room, at: [14, 2]}
+  - {id: r135, type: room, at: [16, 2]}
+  - {id: r136, type: room, at: [15, 3]}
+  - {id: r137, type: room, at: [13, 3]}
+  - {id: r138, type: room, at: [13, 4]}
+  - {id: r139, type: room, at: [13, 5]}
+  - {id: r140, type: room, at: [14, -2]}
+  - {id: r141, type: room, at: [16, -2]}
+  - {id: r142, type: room, at: [15, -4]}
+  - {id: r143, type: room, at: [-2, 3]}
+edges:
+  - [h1, h2]
+  - [h1, h21]
+  - [h2, h3]
+  - [h2, r101]
+  - [h3, h4]
+  - [h3, r109]
+  - [h4, h5]
+  - [h4, r102]
+  - [h5, h6]
+  - [h5, r110]
+  - [h6, j1]
+  - [h6, r103]
+  - [h7, h8]
+  - [h7, j1]
+  - [h7, r104]
+  - [h8, h9]
+  - [h8, r111]
+  - [h9, h10]
+  - [h9, r105]
+  - [h10, h11]
+  - [h10, r112]
+  - [h11, j2]
+  - [h11, r106]
+  - [h12, h13]
+  - [h12, j2]
+  - [h12, r107]
+  - [h12, r113]
+  - [h13, j3]
+  - [h14, h15]
+  - [h14, j3]
+  - [h15, h16]
+  - [h15, r108]
+  - [h16, h17]
+  - [h17, h18]
+  - [h17, r128]
+  - [h18, h19]
+  - [h18, r129]
+  - [h18, r131]
+  - [h19, h20]
+  - [h19, r130]
+  - [h19, r132]
+  - [h20, r133]
+  - [h21, h22]
+  - [h22, j4]
+  - [h23, h24]
+  - [h23, j4]
+  - [h24, h25]
+  - [h25, h26]
+  - [h26, h27]
+  - [h26, r121]
+  - [h27, h28]
+  - [h27, r114]
+  - [h28, h29]
+  - [h28, r122]
+  - [h29, h30]
+  - [h29, r115]
+  - [h30, j5]
+  - [h31, h32]
+  - [h31, j5]
+  - [h32, h33]
+  - [h32, r116]
+  - [h33, h34]
+  - [h33, r123]
+  - [h34, h35]
+  - [h34, r117]
+  - [h35, h36]
+  - [h35, r124]
+  - [h36, h37]
+  - [h37, h38]
+  - [h37, r139]
+  - [h38, h39]
+  - [h38, r138]
+  - [h39, h40]
+  - [h39, r120]
+  - [h39, r137]
+  - [h40, h41]
+  - [h41, j2]
+  - [h42, h43]
+  - [h42, j1]
+  - [h43, h44]
+  - [h44, h45]
+  - [h44, r118]
+  - [h44, r119]
+  - [h45, h46]
+  - [h46, j5]
+  - [h47, h48]
+  - [h47, j5]
+  - [h48, h49]
+  - [h48, r125]
+  - [h48, r126]
+  - [h49, r127]
+  - [h50, h51]
+  - [h50, r142]
+  - [h51, h52]
+  - [h51, r140]
+  - [h51, r141]
+  - [h52, j3]
+  - [h53, h54]
+  - [h53, j3]
+  - [h54, r134]
+  - [h54, r135]
+  - [h54, r136]
+  - [h55, j4]
+  - [h55, r143]

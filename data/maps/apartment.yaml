@@ -1,0 +1,191 @@
+# Apartment building: a ring corridor round four courtyards, crossed both ways (see README.md).
+name: apartment-building
+nodes:
+  - {id: h1, type: hall, at: [0, 0]}
+  - {id: h2, type: hall, at: [1, 0]}
+  - {id: h3, type: hall, at: [2, 0]}
+  - {id: h4, type: hall, at: [3, 0]}
+  - {id: h5, type: hall, at: [4, 0]}
+  - {id: h6, type: hall, at: [5, 0]}
+  - {id: j1, type: junction, at: [6, 0]}
+  - {id: h7, type: hall, at: [7, 0]}
+  - {id: h8, type: hall, at: [8, 0]}
+  - {id: h9, type: hall, at: [9, 0]}
+  - {id: h10, type: hall, at: [10, 0]}
+  - {id: h11, type: hall, at: [11, 0]}
+  - {id: h12, type: hall, at: [12, 0]}
+  - {id: h13, type: hall, at: [12, 1]}
+  - {id: h14, type: hall, at: [12, 2]}
+  - {id: j2, type: junction, at: [12, 3]}
+  - {id: h15, type: hall, at: [12, 4]}
+  - {id: h16, type: hall, at: [12, 5]}
+  - {id: h17, type: hall, at: [12, 6]}
+  - {id: h18, type: hall, at: [11, 6]}
+  - {id: h19, type: hall, at: [10, 6]}
+  - {id: h20, type: hall, at: [9, 6]}
+  - {id: h21, type: hall, at: [8, 6]}
+  - {id: h22, type: hall, at: [7, 6]}
+  - {id: j3, type: junction, at: [6, 6]}
+  - {id: h23, type: hall, at: [5, 6]}
+  - {id: h24, type: hall, at: [4, 6]}
+  - {id: h25, type: hall, at: [3, 6]}
+  - {id: h26, type: hall, at: [2, 6]}
+  - {id: h27, type: hall, at: [1, 6]}
+  - {id: h28, type: hall, at: [0, 6]}
+  - {id: h29, type: hall, at: [0, 5]}
+  - {id: h30, type: hall, at: [0, 4]}
+  - {id: j4, type: junction, at: [0, 3]}
+  - {id: h31, type: hall, at: [0, 2]}
+  - {id: h32, type: hall, at: [0, 1]}
+  - {id: h33, type: hall, at: [6, 1]}
+  - {id: h34, type: hall, at: [6, 2]}
+  - {id: j5, type: junction, at: [6, 3]}
+  - {id: h35, type: hall, at: [6, 4]}
+  - {id: h36, type: hall, at: [6, 5]}
+  - {id: h37, type: hall, at: [1, 3]}
+  - {id: h38, type: hall, at: [2, 3]}
+  - {id: h39, type: hall, at: [3, 3]}
+  - {id: h40, type: hall, at: [4, 3]}
+  - {id: h41, type: hall, at: [5, 3]}
+  - {id: h42, type: hall, at: [7, 3]}
+  - {id: h43, type: hall, at: [8, 3]}
+  - {id: h44, type: hall, at: [9, 3]}
+  - {id: h45, type: hall, at: [10, 3]}
+  - {id: h46, type: hall, at: [11, 3]}
+  - {id: h47, type: hall, at: [6, -1]}
+  - {id: h48, type: hall, at: [6, -2]}
+  - {id: r101, type: room, at: [1, 7]}
+  - {id: r102, type: room, at: [3, 7]}
+  - {id: r103, type: room, at: [5, 7]}
+  - {id: r104, type: room, at: [7, 7]}
+  - {id: r105, type: room, at: [9, 7]}
+  - {id: r106, type: room, at: [11, 7]}
+  - {id: r107, type: room, at: [1, -1]}
+  - {id: r108, type: room, at: [3, -1]}
+  - {id: r109, type: room, at: [5, -1]}
+  - {id: r110, type: room, at: [7, -1]}
+  - {id: r111, type: room, at: [9, -1]}
+  - {id: r112, type: room, at: [11, -1]}
+  - {id: r113, type: room, at: [-1, 1]}
+  - {id: r114, type: room, at: [-1, 2]}
+  - {id: r115, type: room, at: [-1, 4]}
+  - {id: r116, type: room, at: [-1, 5]}
+  - {id: r117, type: room, at: [13, 1]}
+  - {id: r118, type: room, at: [13, 2]}
+  - {id: r119, type: room, at: [13, 4]}
+  - {id: r120, type: room, at: [13, 5]}
+  - {id: r121, type: room, at: [2, 1]}
+  - {id: r122, type: room, at: [4, 1]}
+  - {id: r123, type: room, at: [2, 2]}
+  - {id: r124, type: room, at: [4, 2]}
+  - {id: r125, type: room, at: [2, 5]}
+  - {id: r126, type: room, at: [4, 5]}
+  - {id: r127, type: room, at: [2, 4]}
+  - {id: r128, type: room, at: [4, 4]}
+  - {id: r129, type: room, at: [8, 1]}
+  - {id: r130, type: room, at: [10, 1]}
+  - {id: r131, type: room, at: [8, 2]}
+  - {id: r132, type: room, at: [10, 2]}
+  - {id: r133, type: room, at: [8, 5]}
+  - {id: r134, type: room, at: [10, 5]}
+  - {id: r135, type: room, at: [8, 4]}
+  - {id: r136, type: room, at: [10, 4]}
+  - {id: r137, type: room, at: [5, -2]}
+  - {id: r138, type: room, at: [7, -2]}
+  - {id: r139, type: room, at: [6, -3]}
+edges:
+  - [h1, h2]
+  - [h1, h32]
+  - [h2, h3]
+  - [h2, r107]
+  - [h3, h4]
+  - [h3, r121]
+  - [h4, h5]
+  - [h4, r108]
+  - [h5, h6]
+  - [h5, r122]
+  - [h6, j1]
+  - [h6, r109]
+  - [h7, h8]
+  - [h7, j1]
+  - [h7, r110]
+  - [h8, h9]
+  - [h8, r129]
+  - [h9, h10]
+  - [h9, r111]
+  - [h10, h11]
+  - [h10, r130]
+  - [h11, h12]
+  - [h11, r112]
+  - [h12, h13]
+  - [h13, h14]
+  - [h13, r117]
+  - [h14, j2]
+  - [h14, r118]
+  - [h15, h16]
+  - [h15, j2]
+  - [h15, r119]
+  - [h16, h17]
+  - [h16, r120]
+  - [h17, h18]
+  - [h18, h19]
+  - [h18, r106]
+  - [h19, h20]
+  - [h19, r134]
+  - [h20, h21]
+  - [h20, r105]
+  - [h21, h22]
+  - [h21, r133]
+  - [h22, j3]
+  - [h22, r104]
+  - [h23, h24]
+  - [h23, j3]
+  - [h23, r103]
+  - [h24, h25]
+  - [h24, r126]
+  - [h25, h26]
+  - [h25, r102]
+  - [h26, h27]
+  - [h26, r125]
+  - [h27, h28]
+  - [h27, r101]
+  - [h28, h29]
+  - [h29, h30]
+  - [h29, r116]
+  - [h30, j4]
+  - [h30, r115]
+  - [h31, h32]
+  - [h31, j4]
+  - [h31, r114]
+  - [h32, r113]
+  - [h33, h34]
+  - [h33, j1]
+  - [h34, j5]
+  - [h35, h36]
+  - [h35, j5]
+  - [h36, j3]
+  - [h37, h38]
+  - [h37, j4]
+  - [h38, h39]
+  - [h38, r123]
+  - [h38, r127]
+  - [h39, h40]
+  - [h40, h41]
+  - [h40, r124]
+  - [h40, r128]
+  - [h41, j5]
+  - [h42, h43]
+  - [h42, j5]
+  - [h43, h44]
+  - [h43, r131]
+  - [h43, r135]
+  - [h44, h45]
+  - [h45, h46]
+  - [h45, r132]
+  - [h45, r136]
+  - [h46, j2]
+  - [h47, h48]
+  - [h47, j1]
+  - [h48, r137]
+  - [h48, r138]
+  - [h48, r139]

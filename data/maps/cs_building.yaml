@@ -1,0 +1,89 @@
+# CS building, second floor: one long double-loaded hall and a side hall (see README.md).
+name: cs-building
+nodes:
+  - {id: h1, type: hall, at: [0, 0]}
+  - {id: h2, type: hall, at: [1, 0]}
+  - {id: h3, type: hall, at: [2, 0]}
+  - {id: h4, type: hall, at: [3, 0]}
+  - {id: h5, type: hall, at: [4, 0]}
+  - {id: h6, type: hall, at: [5, 0]}
+  - {id: h7, type: hall, at: [6, 0]}
+  - {id: h8, type: hall, at: [7, 0]}
+  - {id: j1, type: junction, at: [8, 0]}
+  - {id: h9, type: hall, at: [9, 0]}
+  - {id: h10, type: hall, at: [10, 0]}
+  - {id: h11, type: hall, at: [11, 0]}
+  - {id: h12, type: hall, at: [12, 0]}
+  - {id: h13, type: hall, at: [13, 0]}
+  - {id: h14, type: hall, at: [14, 0]}
+  - {id: h15, type: hall, at: [15, 0]}
+  - {id: h16, type: hall, at: [16, 0]}
+  - {id: h17, type: hall, at: [8, -1]}
+  - {id: h18, type: hall, at: [8, -2]}
+  - {id: h19, type: hall, at: [8, -3]}
+  - {id: h20, type: hall, at: [8, -4]}
+  - {id: r201, type: room, at: [0, 1]}
+  - {id: r202, type: room, at: [2, 1]}
+  - {id: r203, type: room, at: [4, 1]}
+  - {id: r204, type: room, at: [6, 1]}
+  - {id: r205, type: room, at: [10, 1]}
+  - {id: r206, type: room, at: [12, 1]}
+  - {id: r207, type: room, at: [14, 1]}
+  - {id: r208, type: room, at: [16, 1]}
+  - {id: r209, type: room, at: [0, -1]}
+  - {id: r210, type: room, at: [2, -1]}
+  - {id: r211, type: room, at: [4, -1]}
+  - {id: r212, type: room, at: [6, -1]}
+  - {id: r213, type: room, at: [10, -1]}
+  - {id: r214, type: room, at: [12, -1]}
+  - {id: r215, type: room, at: [14, -1]}
+  - {id: r216, type: room, at: [17, 0]}
+  - {id: r217, type: room, at: [7, -2]}
+  - {id: r218, type: room, at: [7, -3]}
+  - {id: r219, type: room, at: [9, -2]}
+  - {id: r220, type: room, at: [9, -3]}
+  - {id: r221, type: room, at: [9, -4]}
+  - {id: r222, type: room, at: [8, -5]}
+edges:
+  - [h1, h2]
+  - [h1, r201]
+  - [h1, r209]
+  - [h2, h3]
+  - [h3, h4]
+  - [h3, r202]
+  - [h3, r210]
+  - [h4, h5]
+  - [h5, h6]
+  - [h5, r203]
+  - [h5, r211]
+  - [h6, h7]
+  - [h7, h8]
+  - [h7, r204]
+  - [h7, r212]
+  - [h8, j1]
+  - [h9, h10]
+  - [h9, j1]
+  - [h10, h11]
+  - [h10, r205]
+  - [h10, r213]
+  - [h11, h12]
+  - [h12, h13]
+  - [h12, r206]
+  - [h12, r214]
+  - [h13, h14]
+  - [h14, h15]
+  - [h14, r207]
+  - [h14, r215]
+  - [h15, h16]
+  - [h16, r208]
+  - [h16, r216]
+  - [h17, h18]
+  - [h17, j1]
+  - [h18, h19]
+  - [h18, r217]
+  - [h18, r219]
+  - [h19, h20]
+  - [h19, r218]
+  - [h19, r220]
+  - [h20, r221]
+  - [h20, r222]

@@ -1,0 +1,83 @@
+# Research lab: an L-shaped hall of labs and offices with one short spur (see README.md).
+name: research-lab
+nodes:
+  - {id: h1, type: hall, at: [0, 0]}
+  - {id: h2, type: hall, at: [1, 0]}
+  - {id: h3, type: hall, at: [2, 0]}
+  - {id: h4, type: hall, at: [3, 0]}
+  - {id: h5, type: hall, at: [4, 0]}
+  - {id: h6, type: hall, at: [5, 0]}
+  - {id: h7, type: hall, at: [6, 0]}
+  - {id: h8, type: hall, at: [7, 0]}
+  - {id: h9, type: hall, at: [8, 0]}
+  - {id: h10, type: hall, at: [9, 0]}
+  - {id: h11, type: hall, at: [10, 0]}
+  - {id: h12, type: hall, at: [10, -1]}
+  - {id: h13, type: hall, at: [10, -2]}
+  - {id: h14, type: hall, at: [10, -3]}
+  - {id: j1, type: junction, at: [10, -4]}
+  - {id: h15, type: hall, at: [10, -5]}
+  - {id: h16, type: hall, at: [11, -4]}
+  - {id: h17, type: hall, at: [12, -4]}
+  - {id: r301, type: room, at: [-1, 0]}
+  - {id: r302, type: room, at: [0, 1]}
+  - {id: r303, type: room, at: [2, 1]}
+  - {id: r304, type: room, at: [4, 1]}
+  - {id: r305, type: room, at: [6, 1]}
+  - {id: r306, type: room, at: [8, 1]}
+  - {id: r307, type: room, at: [10, 1]}
+  - {id: r308, type: room, at: [0, -1]}
+  - {id: r309, type: room, at: [2, -1]}
+  - {id: r310, type: room, at: [4, -1]}
+  - {id: r311, type: room, at: [6, -1]}
+  - {id: r312, type: room, at: [8, -1]}
+  - {id: r313, type: room, at: [11, -1]}
+  - {id: r314, type: room, at: [11, -2]}
+  - {id: r315, type: room, at: [11, -3]}
+  - {id: r316, type: room, at: [9, -2]}
+  - {id: r317, type: room, at: [9, -3]}
+  - {id: r318, type: room, at: [9, -5]}
+  - {id: r319, type: room, at: [10, -6]}
+  - {id: r320, type: room, at: [13, -4]}
+  - {id: r321, type: room, at: [12, -5]}
+  - {id: r322, type: room, at: [12, -3]}
+edges:
+  - [h1, h2]
+  - [h1, r301]
+  - [h1, r302]
+  - [h1, r308]
+  - [h2, h3]
+  - [h3, h4]
+  - [h3, r303]
+  - [h3, r309]
+  - [h4, h5]
+  - [h5, h6]
+  - [h5, r304]
+  - [h5, r310]
+  - [h6, h7]
+  - [h7, h8]
+  - [h7, r305]
+  - [h7, r311]
+  - [h8, h9]
+  - [h9, h10]
+  - [h9, r306]
+  - [h9, r312]
+  - [h10, h11]
+  - [h11, h12]
+  - [h11, r307]
+  - [h12, h13]
+  - [h12, r313]
+  - [h13, h14]
+  - [h13, r314]
+  - [h13, r316]
+  - [h14, j1]
+  - [h14, r315]
+  - [h14, r317]
+  - [h15, j1]
+  - [h15, r318]
+  - [h15, r319]
+  - [h16, h17]
+  - [h16, j1]
+  - [h17, r320]
+  - [h17, r321]
+  - [h17, r322]

@@ -1,0 +1,1 @@
+"""RCL: the language English route directions are parsed into, and (later) the learned parser."""

@@ -1,0 +1,78 @@
+"""`groundling rcl run` and the follow_directions tree, as a user runs them."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from conftest import run_cli
+
+EAST_TO_THE_END = ("(do-sequentially (take-uniq-exit) (turn-left) "
+                   "(do-until (or (not (exists forward-loc)) (room forward-loc)) (move-to forward-loc)))")
+
+
+def test_rcl_run_json(tmp_path):
+    png = tmp_path / "path.png"
+    result = run_cli("rcl", "run", "--map", "cs_building", "--start", "r201", "--heading", "S",
+                     "--program", EAST_TO_THE_END, "--json", "--show", str(png))
+    assert result.returncode == 0, result.stderr
+    report = json.loads(result.stdout.splitlines()[-1])
+    assert report["status"] == "success" and report["heading"] == "E"
+    assert report["path"][:3] == ["r201", "h1", "h2"] and report["path"][-1] == "h16"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_rcl_run_from_a_file_and_a_failing_program(tmp_path):
+    program = tmp_path / "p.rcl"
+    program.write_text("(move-to forward-loc)\n")  # h1 is the west end of the hall
+    result = run_cli("rcl", "run", "--map", "cs_building", "--start", "h1", "--heading", "W", "--file", str(program), "--json")
+    assert result.returncode == 1
+    assert json.loads(result.stdout.splitlines()[-1]) == {"status": "failure", "path": ["h1"], "heading": "W", "steps": 0,
+                                                          "reason": "the program failed"}
+
+
+@pytest.mark.parametrize("args, reason", [
+    (("--program", "(turn-left"), "--program: position 10: expected ')' to close '(' at position 0"),
+    (("--program", "(turn-lft)"), "--program: position 0: unknown term 'turn-lft'; did you mean 'turn-left'?"),
+    (("--program", "(move-to (turn-left))"), "--program: position 9: move-to expects a loc, got t (turn-left)"),
+    (("--program", "(do-until (turn-left))"), "--program: position 0: do-until takes 2 arguments, got 1"),
+])
+def test_bad_programs_are_bad_input(args, reason):
+    result = run_cli("rcl", "run", "--map", "cs_building", "--start", "h1", "--heading", "E", *args)
+    assert result.returncode == 2
+    assert result.stderr.strip() == f"groundling: error: {reason}"
+
+
+def test_bad_start_heading_and_maps_are_bad_input(tmp_path):
+    base = ("rcl", "run", "--program", "(turn-left)")
+    heading = run_cli(*base, "--map", "cs_building", "--start", "h1", "--heading", "up")
+    assert heading.returncode == 2 and "heading must be one of N, E, S, W, not 'up'" in heading.stderr
+    start = run_cli(*base, "--map", "cs_building", "--start", "h99", "--heading", "N")
+    assert start.returncode == 2 and "no start node 'h99'" in start.stderr
+    diagonal = tmp_path / "diag.yaml"
+    diagonal.write_text("name: d\nnodes:\n  - {id: a, type: hall, at: [0, 0]}\n  - {id: b, type: hall, at: [1, 1]}\nedges:\n  - [a, b]\n")
+    bad = run_cli(*base, "--map", str(diagonal), "--start", "a", "--heading", "N")
+    assert bad.returncode == 2 and "which are not grid neighbours" in bad.stderr and len(bad.stderr.strip().splitlines()) == 1
+    duplicate = tmp_path / "dup.yaml"
+    duplicate.write_text("name: d\nnodes:\n  - {id: a, type: hall, at: [0, 0]}\n  - {id: a, type: hall, at: [0, 1]}\n")
+    bad = run_cli(*base, "--map", str(duplicate), "--start", "a", "--heading", "N")
+    assert bad.returncode == 2 and f"{duplicate.name}:4:" in bad.stderr
+    missing = run_cli(*base, "--map", "no-such-map", "--start", "a", "--heading", "N")
+    assert missing.returncode == 2 and "no-such-map: no such map file or shipped map" in missing.stderr
+
+
+def test_follow_directions_runs_a_program_from_the_blackboard():
+    program = "(do-sequentially (take-uniq-exit) (turn-left) (do-until (junction current-loc) (move-to forward-loc)))"
+    result = run_cli("run", "follow_directions", "--set", f"/task/program={program}", "--json", "--rate", "0")
+    assert result.returncode == 0, result.stderr
+    assert "robot: Done. I went ['r201', 'h1'," in result.stdout
+    nodes = json.loads(result.stdout.splitlines()[-1])["nodes"]
+    assert any(n["name"] == "navigator.follow" and n["status"] == "success" for n in nodes)
+    assert any(n["name"] == "rcl program" for n in nodes)  # the program ran as a live subtree
+
+
+def test_follow_directions_needs_a_parser_for_english():
+    result = run_cli("run", "follow_directions", "--set", "/task/instruction=go left", "--rate", "0")
+    assert result.returncode == 1
+    assert "no parser plugin for RCL is installed" in result.stderr
