@@ -60,13 +60,16 @@ def groundling_behaviours() -> dict[str, type[py_trees.behaviour.Behaviour]]:
 
 
 @hookspec
-def groundling_add_commands(subparsers: argparse._SubParsersAction) -> None:
+def groundling_add_commands(subparsers: argparse._SubParsersAction, groups: dict[str, argparse._SubParsersAction]) -> None:
     """Add sub-commands to the ``groundling`` command line.
 
     Call ``subparsers.add_parser(...)`` and give the parser a default ``func``
     taking ``(args, runtime)`` and returning the exit status (0 success,
     1 task failed, 2 bad input). This is how ``groundling arm`` or
     ``groundling rcl run`` come from their plugins without the core knowing them.
+    ``groups`` holds the shared command groups ``train`` and ``eval``, so that
+    several plugins can add ``groundling train parser``, ``groundling eval
+    routes`` ... side by side; an implementation may leave the argument out.
     """
 
 

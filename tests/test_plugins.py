@@ -209,3 +209,22 @@ def test_the_core_imports_no_plugin_by_name():
             if re.match(r"\s*(from|import)\s+groundling\.plugins\b", line):
                 offenders.append(f"{path.relative_to(REPO)}:{number}: {line.strip()}")
     assert offenders == []
+
+
+def test_plugins_share_the_train_and_eval_command_groups(tmp_path):
+    site = tmp_path / "site"
+    for name in ("alpha", "beta"):
+        install_fake_plugin(site, f"{name}-plugin", "groundling.parsers", name, f"{name}_cmd_plugin", f"""
+from groundling import hookimpl
+
+@hookimpl
+def groundling_add_commands(subparsers, groups):
+    p = groups["eval"].add_parser("{name}", help="evaluate {name}")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=lambda args, runtime: print('{{"{name}": 1}}') or 0)
+""")
+    env = {"PYTHONPATH": str(site)}
+    for name in ("alpha", "beta"):
+        result = run_cli("eval", name, "--json", "--robot", "r2", env=env)
+        assert result.returncode == 0, result.stderr
+        assert json.loads(result.stdout.splitlines()[-1]) == {name: 1}

@@ -70,15 +70,24 @@ def build_parser(runtime: Runtime, common: argparse.ArgumentParser) -> argparse.
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for module in (plugins, trees, daemon):
         module.add(subparsers, common)
-    add_parser = subparsers.add_parser
+    groups = {
+        name: subparsers.add_parser(name, parents=[common], help=text).add_subparsers(dest=f"{name}_command", metavar="WHAT", required=True)
+        for name, text in (("train", "train a model (added by plugins)"), ("eval", "evaluate on a data set (added by plugins)"))
+    }
+    actions = [subparsers, *groups.values()]
+    originals = [action.add_parser for action in actions]
 
-    def add_plugin_parser(name: str, **kwargs: typing.Any) -> argparse.ArgumentParser:
-        # plugin commands take the same common options as the core's
-        return add_parser(name, **{**kwargs, "parents": [common, *kwargs.get("parents", [])]})
+    def with_common(add: typing.Callable[..., argparse.ArgumentParser]) -> typing.Callable[..., argparse.ArgumentParser]:
+        def add_plugin_parser(name: str, **kwargs: typing.Any) -> argparse.ArgumentParser:
+            # plugin commands take the same common options as the core's
+            return add(name, **{**kwargs, "parents": [common, *kwargs.get("parents", [])]})
+        return add_plugin_parser
 
-    subparsers.add_parser = add_plugin_parser  # type: ignore[method-assign]
-    runtime.plugins.call("groundling_add_commands", subparsers=subparsers)
-    subparsers.add_parser = add_parser  # type: ignore[method-assign]
+    for action, original in zip(actions, originals):
+        action.add_parser = with_common(original)  # type: ignore[method-assign]
+    runtime.plugins.call("groundling_add_commands", subparsers=subparsers, groups=groups)
+    for action, original in zip(actions, originals):
+        action.add_parser = original  # type: ignore[method-assign]
     return parser
 
 
