@@ -72,7 +72,14 @@ def test_follow_directions_runs_a_program_from_the_blackboard():
     assert any(n["name"] == "rcl program" for n in nodes)  # the program ran as a live subtree
 
 
-def test_follow_directions_needs_a_parser_for_english():
-    result = run_cli("run", "follow_directions", "--set", "/task/instruction=go left", "--rate", "0")
+def test_follow_directions_parses_english_with_the_installed_parser():
+    result = run_cli("run", "follow_directions", "--set", "/task/instruction=take the third right", "--json", "--rate", "0")
+    nodes = {n["name"]: n["status"] for n in json.loads(result.stdout.splitlines()[-1])["nodes"]}
+    assert nodes["navigator.parse"] == "success"
+    assert "robot: Following: (" in result.stdout  # a parsed program, whatever the robot then made of it
+
+
+def test_follow_directions_without_a_parser_says_so():
+    result = run_cli("run", "follow_directions", "--set", "/task/instruction=go left", "-p", "no:rcl", "--rate", "0")
     assert result.returncode == 1
     assert "no parser plugin for RCL is installed" in result.stderr

@@ -1,0 +1,45 @@
+"""The RCL parser's training time on the whole shipped corpus and its parse latency per sentence.
+
+Training is timed once on the full corpus (one core; the learner is single
+threaded); latency is measured by parsing every corpus sentence with the model
+just trained (n-best 5). Targets: train_seconds < 120, parse_p50_ms < 50.
+Run from the repository root: ``python bench/parser_speed.py``.
+"""
+
+from __future__ import annotations
+
+import json
+import statistics
+import sys
+import time
+
+from groundling.plugins.parsers.rcl.evaluation import load_corpus
+from groundling.plugins.parsers.rcl.model import RclParser
+from groundling.resources import shipped_data_dir
+
+
+def main() -> int:
+    examples = load_corpus(shipped_data_dir() / "corpus" / "directions.jsonl")
+    began = time.perf_counter()
+    parser = RclParser().fit([(e.text, e.rcl) for e in examples])
+    train_seconds = time.perf_counter() - began
+    print(f"trained on {len(examples)} pairs in {train_seconds:.1f} s", file=sys.stderr)
+    latencies = []
+    for example in examples:
+        began = time.perf_counter()
+        parser.parse(example.text, nbest=5)
+        latencies.append((time.perf_counter() - began) * 1000)
+    latencies.sort()
+    p99 = latencies[min(len(latencies) - 1, int(0.99 * len(latencies)))]
+    print(json.dumps({
+        "train_seconds": round(train_seconds, 2),
+        "parse_p50_ms": round(statistics.median(latencies), 2),
+        "parse_p99_ms": round(p99, 2),
+        "pairs": len(examples),
+        "targets_met": train_seconds < 120 and statistics.median(latencies) < 50,
+    }))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,204 @@
+"""The rcl parser plugin: English route directions to RCL with the learned parser.
+
+Hooks: ``groundling_parse`` (target ``"rcl"``) and the commands
+``groundling parse``, ``groundling train parser``, ``groundling eval parser``
+and ``groundling eval routes``. The default model is the one shipped in
+data/models/rcl, or, when none is shipped, one trained on the shipped corpus
+on first use and cached under ``$XDG_CACHE_HOME/groundling`` (keyed by the
+corpus's content and the parser's parameters).
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import hashlib
+import json
+import os
+import sys
+import typing
+from pathlib import Path
+
+from groundling import hookimpl
+from groundling.hookspecs import ParseResult
+
+CORPUS = "corpus/directions.jsonl"
+ROUTES = ("routes/short.jsonl", "routes/long.jsonl")
+
+
+def _shipped(relative: str) -> Path:
+    from groundling.resources import shipped_data_dir
+
+    return shipped_data_dir() / relative
+
+
+def _cache_dir(corpus: Path, params: dict[str, typing.Any]) -> Path:
+    digest = hashlib.sha1(corpus.read_bytes() + json.dumps(params, sort_keys=True).encode()).hexdigest()[:16]
+    base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "groundling" / "models"
+    return base / f"rcl-{digest}"
+
+
+def train(corpus: Path) -> typing.Any:
+    """A parser fitted on ``corpus``."""
+    from groundling.plugins.parsers.rcl.evaluation import load_corpus
+    from groundling.plugins.parsers.rcl.model import RclParser
+
+    examples = load_corpus(corpus)
+    print(f"training the RCL parser on {len(examples)} pairs from {corpus} ...", file=sys.stderr, flush=True)
+    return RclParser().fit([(e.text, e.rcl) for e in examples])
+
+
+@functools.lru_cache(maxsize=4)
+def load_model(directory: str | None = None) -> typing.Any:
+    """The parser in ``directory``, else the shipped one, else a cached one trained on first use."""
+    from groundling.plugins.parsers.rcl.model import RclParser
+
+    if directory is not None:
+        return RclParser.load(directory)
+    shipped = _shipped("models/rcl")
+    if (shipped / "model.json").is_file():
+        return RclParser.load(shipped)
+    corpus = _shipped(CORPUS)
+    cache = _cache_dir(corpus, RclParser().get_params())
+    if (cache / "model.json").is_file():
+        try:
+            return RclParser.load(cache)
+        except ValueError:
+            pass  # a stale or damaged cache: train again
+    parser = train(corpus)
+    parser.save(cache)
+    print(f"cached the trained parser in {cache}", file=sys.stderr)
+    return parser
+
+
+@hookimpl
+def groundling_parse(text: str, target: str, nbest: int) -> list[ParseResult] | None:
+    if target != "rcl":
+        return None
+    from groundling.plugins.parsers.rcl.language import to_text
+
+    return [ParseResult(to_text(program), probability) for program, probability in load_model().parse(text, nbest)]
+
+
+# -- commands ------------------------------------------------------------------------
+
+
+def _model_or_bad_input(directory: str | None) -> typing.Any:
+    from groundling.cli.common import BadInput
+
+    try:
+        return load_model(directory)
+    except ValueError as exc:
+        raise BadInput(str(exc)) from None
+
+
+def _parse(args: argparse.Namespace, runtime: object) -> int:
+    from groundling.cli.common import BadInput, print_json
+    from groundling.plugins.parsers.rcl.language import to_text
+
+    if args.nbest < 1:
+        raise BadInput("--nbest must be at least 1")
+    readings = _model_or_bad_input(args.model).parse(args.text, args.nbest)
+    nbest = [{"rcl": to_text(p), "probability": round(prob, 6)} for p, prob in readings]
+    best = nbest[0] if nbest else {"rcl": None, "probability": 0.0}
+    if args.json:
+        print_json({"rcl": best["rcl"], "probability": best["probability"], "nbest": nbest})
+    elif nbest:
+        for reading in nbest:
+            print(f"{reading['probability']:.4f}  {reading['rcl']}")
+    if not nbest:
+        print(f"groundling: no parse for {args.text!r}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _train(args: argparse.Namespace, runtime: object) -> int:
+    from groundling.cli.common import BadInput, print_json
+
+    data = Path(args.data) if args.data else _shipped(CORPUS)
+    try:
+        parser = train(data)
+    except ValueError as exc:
+        raise BadInput(str(exc)) from None
+    parser.save(args.out)
+    print(f"saved the parser to {args.out}", file=sys.stderr)
+    if args.json:
+        print_json({"out": str(args.out), "lexicon": len(parser.lexicon_), "features": len(parser.features_)})
+    return 0
+
+
+def _eval_parser(args: argparse.Namespace, runtime: object) -> int:
+    from groundling.cli.common import BadInput, print_json
+    from groundling.plugins.parsers.rcl.evaluation import cross_validate, load_corpus, score
+    from groundling.plugins.parsers.rcl.model import RclParser
+    from groundling.progress import Progress
+
+    data = Path(args.data) if args.data else _shipped(CORPUS)
+    try:
+        examples = load_corpus(data)
+    except ValueError as exc:
+        raise BadInput(str(exc)) from None
+    if args.cv or args.split_by:
+        if args.model:
+            raise BadInput("--cv and --split-by train their own models; leave out --model")
+        result = cross_validate(RclParser, examples, args.cv or 10, args.seed, by_author=args.split_by == "author")
+    else:
+        parser = _model_or_bad_input(args.model)
+        with Progress(len(examples), "parsing") as bar:
+            result = score(parser, examples, bar).as_dict()
+    summary = {k: result[k] for k in ("precision", "recall", "f1", "n")}
+    print(" ".join(f"{k}={v}" for k, v in summary.items()), file=sys.stderr)
+    if args.json:
+        print_json(result)
+    return 0
+
+
+def _eval_routes(args: argparse.Namespace, runtime: object) -> int:
+    from groundling.cli.common import BadInput, print_json
+    from groundling.plugins.parsers.rcl.route_evaluation import evaluate_routes
+
+    paths = [Path(p) for p in args.data] if args.data else [_shipped(p) for p in ROUTES]
+    try:
+        result = evaluate_routes(paths, model=args.model, folds=args.author_folds, nbest=args.nbest, seed=args.seed,
+                                 corpus=Path(args.corpus) if args.corpus else _shipped(CORPUS))
+    except ValueError as exc:
+        raise BadInput(str(exc)) from None
+    print(f"success={result['success']} (without recovery {result['success_no_recovery']}) n={result['n']}", file=sys.stderr)
+    if args.json:
+        print_json(result)
+    return 0
+
+
+@hookimpl
+def groundling_add_commands(subparsers: argparse._SubParsersAction, groups: dict[str, argparse._SubParsersAction]) -> None:
+    p = subparsers.add_parser("parse", help="parse an English instruction into RCL")
+    p.add_argument("text")
+    p.add_argument("--nbest", type=int, default=5, metavar="K")
+    p.add_argument("--model", metavar="DIR", help="a model saved by 'groundling train parser' (default: the shipped one)")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=_parse)
+
+    t = groups["train"].add_parser("parser", help="train the RCL parser on a corpus")
+    t.add_argument("--data", metavar="F", help="corpus JSONL (default: the shipped corpus)")
+    t.add_argument("--out", metavar="DIR", required=True)
+    t.add_argument("--json", action="store_true")
+    t.set_defaults(func=_train)
+
+    e = groups["eval"].add_parser("parser", help="exact-match precision, recall and F1 of the RCL parser")
+    e.add_argument("--data", metavar="F", help="corpus JSONL (default: the shipped corpus)")
+    e.add_argument("--model", metavar="DIR")
+    e.add_argument("--cv", type=int, metavar="K", help="K-fold cross-validation")
+    e.add_argument("--split-by", choices=("author",), help="folds that keep each author on one side")
+    e.add_argument("--seed", type=int, default=0)
+    e.add_argument("--json", action="store_true")
+    e.set_defaults(func=_eval_parser)
+
+    r = groups["eval"].add_parser("routes", help="end-to-end route following with the RCL parser")
+    r.add_argument("--data", metavar="F", action="append", help="route cases JSONL (default: the shipped short and long cases)")
+    r.add_argument("--model", metavar="DIR", help="use this model for every case (default: train per author fold, test on held-out authors)")
+    r.add_argument("--corpus", metavar="F", help="corpus to train the per-fold models on (default: the shipped corpus)")
+    r.add_argument("--author-folds", type=int, default=3, metavar="K")
+    r.add_argument("--nbest", type=int, default=5, metavar="K", help="readings tried per sentence when recovering")
+    r.add_argument("--seed", type=int, default=0)
+    r.add_argument("--json", action="store_true")
+    r.set_defaults(func=_eval_routes)
