@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import re
 
-__all__ = ["PLACEHOLDER", "number_value", "tokenize"]
+__all__ = ["NUMBER_WORDS", "PLACEHOLDER", "number_value", "tokenize"]
 
 PLACEHOLDER = "<N>"
 """The token that stands for any number or ordinal; its value travels beside it."""
@@ -34,8 +34,11 @@ _ORDINALS = {
 }
 _MULTIPLICATIVES = {"once": 1, "twice": 2, "thrice": 3}
 _NUMBER_WORDS = {**_CARDINALS, **_ORDINALS, **_MULTIPLICATIVES}
+NUMBER_WORDS: dict[str, int] = dict(_NUMBER_WORDS)
+"""Every number written as a word, with its value (a copy: for spelling correction of mistyped numbers)."""
 _DIGITS = re.compile(r"([0-9]+)(st|nd|rd|th|x)?\Z")
 _WORD = re.compile(r"[a-z0-9]+(?:['-][a-z0-9]+)*")
+_WORD_OR_MARK = re.compile(r"[a-z0-9]+(?:['-][a-z0-9]+)*|[,;:]")
 
 
 def number_value(token: str) -> int | None:
@@ -46,7 +49,7 @@ def number_value(token: str) -> int | None:
     return _NUMBER_WORDS.get(token)
 
 
-def tokenize(text: str) -> tuple[list[str], list[int | None]]:
+def tokenize(text: str, marks: bool = False) -> tuple[list[str], list[int | None]]:
     """Lower-case words of ``text`` without punctuation, numbers as :data:`PLACEHOLDER`.
 
     Returns the tokens and, aligned with them, each placeholder's value (None for
@@ -54,10 +57,13 @@ def tokenize(text: str) -> tuple[list[str], list[int | None]]:
 
         >>> tokenize("Take the 3rd left, then go two steps.")
         (['take', 'the', '<N>', 'left', 'then', 'go', '<N>', 'steps'], [None, None, 3, None, None, None, 2, None])
+
+    With ``marks`` the clause marks ``,`` ``;`` ``:`` are tokens too: a learner
+    that cuts sentences into clauses can use them as evidence of a boundary.
     """
     tokens: list[str] = []
     values: list[int | None] = []
-    for word in _WORD.findall(text.lower()):
+    for word in (_WORD_OR_MARK if marks else _WORD).findall(text.lower()):
         value = number_value(word)
         tokens.append(PLACEHOLDER if value is not None else word)
         values.append(value)
