@@ -3,25 +3,30 @@
 Training is timed once on the full corpus (one core; the learner is single
 threaded); latency is measured by parsing every corpus sentence with the model
 just trained (n-best 5). Targets: train_seconds < 120, parse_p50_ms < 50.
-Run from the repository root: ``python bench/parser_speed.py``.
+Run from the repository root: ``python bench/parser_speed.py [--learner segmental|ccg]``
+(default: the default learner).
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import statistics
 import sys
 import time
 
 from groundling.plugins.parsers.rcl.evaluation import load_corpus
-from groundling.plugins.parsers.rcl.model import RclParser
+from groundling.plugins.parsers.rcl.learners import DEFAULT, LEARNERS, learner
 from groundling.resources import shipped_data_dir
 
 
 def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--learner", choices=sorted(LEARNERS), default=DEFAULT)
+    args = ap.parse_args()
     examples = load_corpus(shipped_data_dir() / "corpus" / "directions.jsonl")
     began = time.perf_counter()
-    parser = RclParser().fit([(e.text, e.rcl) for e in examples])
+    parser = learner(args.learner)().fit([(e.text, e.rcl) for e in examples])
     train_seconds = time.perf_counter() - began
     print(f"trained on {len(examples)} pairs in {train_seconds:.1f} s", file=sys.stderr)
     latencies = []
@@ -36,6 +41,7 @@ def main() -> int:
         "parse_p50_ms": round(statistics.median(latencies), 2),
         "parse_p99_ms": round(p99, 2),
         "pairs": len(examples),
+        "learner": args.learner,
         "targets_met": train_seconds < 120 and statistics.median(latencies) < 50,
     }))
     return 0

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import pytest
 from conftest import run_cli
 
 TINY = [
@@ -36,8 +37,11 @@ def test_no_parse_is_exit_1_and_never_a_crash():
         assert result.returncode in (0, 1), result.stderr
         report = json.loads(result.stdout.splitlines()[-1])
         if result.returncode == 1:
+            partial = report.pop("partial")
             assert report == {"rcl": None, "probability": 0.0, "nbest": []}
-            assert "no parse" in result.stderr
+            assert partial is None or set(partial) == {"rcl", "probability"}
+            assert "no parse" in result.stderr and ("closest partial parse" in result.stderr
+                                                    or "nothing in it was understood" in result.stderr)
 
 
 def test_train_then_parse_and_evaluate_with_that_model(tmp_path):
@@ -52,11 +56,19 @@ def test_train_then_parse_and_evaluate_with_that_model(tmp_path):
     assert report["n"] == len(TINY) and 0.0 <= report["precision"] <= 1.0 and report["f1"] > 0.5  # seen data
 
 
-def test_cross_validation_on_a_tiny_corpus(tmp_path):
-    result = run_cli("eval", "parser", "--data", str(_corpus(tmp_path)), "--cv", "2", "--json")
+@pytest.mark.parametrize("learner", ["segmental", "ccg"])
+def test_cross_validation_on_a_tiny_corpus(tmp_path, learner):
+    result = run_cli("eval", "parser", "--data", str(_corpus(tmp_path)), "--cv", "2", "--learner", learner, "--json")
     assert result.returncode == 0, result.stderr
     report = json.loads(result.stdout.splitlines()[-1])
-    assert report["n"] == len(TINY) and len(report["folds"]) == 2
+    assert report["n"] == len(TINY) and len(report["folds"]) == 2 and report["learner"] == learner
+
+
+def test_a_partial_parse_is_shown_when_there_is_no_parse(tmp_path):
+    model = tmp_path / "model"
+    assert run_cli("train", "parser", "--data", str(_corpus(tmp_path)), "--out", str(model)).returncode == 0
+    result = run_cli("parse", "", "--model", str(model))
+    assert result.returncode == 1 and "nothing in it was understood" in result.stderr
 
 
 def test_a_corrupt_model_is_refused_in_one_line(tmp_path):

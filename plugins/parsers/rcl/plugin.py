@@ -38,31 +38,38 @@ def _cache_dir(corpus: Path, params: dict[str, typing.Any]) -> Path:
     return base / f"rcl-{digest}"
 
 
-def train(corpus: Path) -> typing.Any:
-    """A parser fitted on ``corpus``."""
+def train(corpus: Path, name: str | None = None) -> typing.Any:
+    """A parser of learner ``name`` (default: the default learner) fitted on ``corpus``, with a progress bar."""
     from groundling.plugins.parsers.rcl.evaluation import load_corpus
-    from groundling.plugins.parsers.rcl.model import RclParser
+    from groundling.plugins.parsers.rcl.learners import DEFAULT, learner
+    from groundling.progress import Progress
 
     examples = load_corpus(corpus)
-    print(f"training the RCL parser on {len(examples)} pairs from {corpus} ...", file=sys.stderr, flush=True)
-    return RclParser().fit([(e.text, e.rcl) for e in examples])
+    parser = learner(name or DEFAULT)()
+    epochs = int(parser.get_params().get("epochs", 1))
+    with Progress(epochs * len(examples), f"training the {name or DEFAULT} RCL parser on {len(examples)} pairs") as bar:
+        if "progress" in parser.fit.__code__.co_varnames:
+            return parser.fit([(e.text, e.rcl) for e in examples], progress=bar)
+        parser = parser.fit([(e.text, e.rcl) for e in examples])
+        bar.advance(epochs * len(examples))
+        return parser
 
 
 @functools.lru_cache(maxsize=4)
 def load_model(directory: str | None = None) -> typing.Any:
     """The parser in ``directory``, else the shipped one, else a cached one trained on first use."""
-    from groundling.plugins.parsers.rcl.model import RclParser
+    from groundling.plugins.parsers.rcl.learners import DEFAULT, learner, load
 
     if directory is not None:
-        return RclParser.load(directory)
+        return load(directory)
     shipped = _shipped("models/rcl")
     if (shipped / "model.json").is_file():
-        return RclParser.load(shipped)
+        return load(shipped)
     corpus = _shipped(CORPUS)
-    cache = _cache_dir(corpus, RclParser().get_params())
+    cache = _cache_dir(corpus, {"learner": DEFAULT, **learner(DEFAULT)().get_params()})
     if (cache / "model.json").is_file():
         try:
-            return RclParser.load(cache)
+            return load(cache)
         except ValueError:
             pass  # a stale or damaged cache: train again
     parser = train(corpus)
@@ -98,16 +105,24 @@ def _parse(args: argparse.Namespace, runtime: object) -> int:
 
     if args.nbest < 1:
         raise BadInput("--nbest must be at least 1")
-    readings = _model_or_bad_input(args.model).parse(args.text, args.nbest)
+    parser = _model_or_bad_input(args.model)
+    readings = parser.parse(args.text, args.nbest)
     nbest = [{"rcl": to_text(p), "probability": round(prob, 6)} for p, prob in readings]
     best = nbest[0] if nbest else {"rcl": None, "probability": 0.0}
+    partial = None
+    if not nbest and hasattr(parser, "partial"):
+        found = parser.partial(args.text)
+        partial = {"rcl": to_text(found[0]), "probability": round(found[1], 6)} if found else None
     if args.json:
-        print_json({"rcl": best["rcl"], "probability": best["probability"], "nbest": nbest})
+        print_json({"rcl": best["rcl"], "probability": best["probability"], "nbest": nbest,
+                    **({} if nbest else {"partial": partial})})
     elif nbest:
         for reading in nbest:
             print(f"{reading['probability']:.4f}  {reading['rcl']}")
     if not nbest:
-        print(f"groundling: no parse for {args.text!r}", file=sys.stderr)
+        closest = f"; closest partial parse: {partial['rcl']} (p={partial['probability']:.4f})" if partial else \
+            "; nothing in it was understood"
+        print(f"groundling: no parse for {args.text!r}{closest}", file=sys.stderr)
         return 1
     return 0
 
@@ -117,20 +132,20 @@ def _train(args: argparse.Namespace, runtime: object) -> int:
 
     data = Path(args.data) if args.data else _shipped(CORPUS)
     try:
-        parser = train(data)
+        parser = train(data, args.learner)
     except ValueError as exc:
         raise BadInput(str(exc)) from None
     parser.save(args.out)
     print(f"saved the parser to {args.out}", file=sys.stderr)
     if args.json:
-        print_json({"out": str(args.out), "lexicon": len(parser.lexicon_), "features": len(parser.features_)})
+        print_json({"out": str(args.out), "learner": args.learner, "params": parser.get_params()})
     return 0
 
 
 def _eval_parser(args: argparse.Namespace, runtime: object) -> int:
     from groundling.cli.common import BadInput, print_json
     from groundling.plugins.parsers.rcl.evaluation import cross_validate, load_corpus, score
-    from groundling.plugins.parsers.rcl.model import RclParser
+    from groundling.plugins.parsers.rcl.learners import learner
     from groundling.progress import Progress
 
     data = Path(args.data) if args.data else _shipped(CORPUS)
@@ -141,11 +156,16 @@ def _eval_parser(args: argparse.Namespace, runtime: object) -> int:
     if args.cv or args.split_by:
         if args.model:
             raise BadInput("--cv and --split-by train their own models; leave out --model")
-        result = cross_validate(RclParser, examples, args.cv or 10, args.seed, by_author=args.split_by == "author")
+        try:
+            make = learner(args.learner)
+        except ValueError as exc:
+            raise BadInput(str(exc)) from None
+        result = cross_validate(make, examples, args.cv or 10, args.seed, by_author=args.split_by == "author")
     else:
         parser = _model_or_bad_input(args.model)
         with Progress(len(examples), "parsing") as bar:
             result = score(parser, examples, bar).as_dict()
+    result = {"learner": args.learner if (args.cv or args.split_by) else None, **result}
     summary = {k: result[k] for k in ("precision", "recall", "f1", "n")}
     print(" ".join(f"{k}={v}" for k, v in summary.items()), file=sys.stderr)
     if args.json:
@@ -159,7 +179,7 @@ def _eval_routes(args: argparse.Namespace, runtime: object) -> int:
 
     paths = [Path(p) for p in args.data] if args.data else [_shipped(p) for p in ROUTES]
     try:
-        result = evaluate_routes(paths, model=args.model, folds=args.author_folds, nbest=args.nbest, seed=args.seed,
+        result = evaluate_routes(paths, model=args.model, learner_name=args.learner, folds=args.author_folds, nbest=args.nbest, seed=args.seed,
                                  corpus=Path(args.corpus) if args.corpus else _shipped(CORPUS))
     except ValueError as exc:
         raise BadInput(str(exc)) from None
@@ -167,6 +187,18 @@ def _eval_routes(args: argparse.Namespace, runtime: object) -> int:
     if args.json:
         print_json(result)
     return 0
+
+
+def _learner_names() -> list[str]:
+    from groundling.plugins.parsers.rcl.learners import LEARNERS
+
+    return sorted(LEARNERS)
+
+
+def _default_learner() -> str:
+    from groundling.plugins.parsers.rcl.learners import DEFAULT
+
+    return DEFAULT
 
 
 @hookimpl
@@ -181,6 +213,7 @@ def groundling_add_commands(subparsers: argparse._SubParsersAction, groups: dict
     t = groups["train"].add_parser("parser", help="train the RCL parser on a corpus")
     t.add_argument("--data", metavar="F", help="corpus JSONL (default: the shipped corpus)")
     t.add_argument("--out", metavar="DIR", required=True)
+    t.add_argument("--learner", choices=_learner_names(), default=_default_learner())
     t.add_argument("--json", action="store_true")
     t.set_defaults(func=_train)
 
@@ -189,6 +222,8 @@ def groundling_add_commands(subparsers: argparse._SubParsersAction, groups: dict
     e.add_argument("--model", metavar="DIR")
     e.add_argument("--cv", type=int, metavar="K", help="K-fold cross-validation")
     e.add_argument("--split-by", choices=("author",), help="folds that keep each author on one side")
+    e.add_argument("--learner", choices=_learner_names(), default=_default_learner(),
+                   help="the learner to cross-validate (default: %(default)s)")
     e.add_argument("--seed", type=int, default=0)
     e.add_argument("--json", action="store_true")
     e.set_defaults(func=_eval_parser)
@@ -197,6 +232,8 @@ def groundling_add_commands(subparsers: argparse._SubParsersAction, groups: dict
     r.add_argument("--data", metavar="F", action="append", help="route cases JSONL (default: the shipped short and long cases)")
     r.add_argument("--model", metavar="DIR", help="use this model for every case (default: train per author fold, test on held-out authors)")
     r.add_argument("--corpus", metavar="F", help="corpus to train the per-fold models on (default: the shipped corpus)")
+    r.add_argument("--learner", choices=_learner_names(), default=_default_learner(),
+                   help="the learner trained per fold (default: %(default)s)")
     r.add_argument("--author-folds", type=int, default=3, metavar="K")
     r.add_argument("--nbest", type=int, default=5, metavar="K", help="readings tried per sentence when recovering")
     r.add_argument("--seed", type=int, default=0)

@@ -41,11 +41,12 @@ def _follow_all(parser: typing.Any, cases: typing.Sequence[RouteCase], nbest: in
 
 
 def evaluate_routes(paths: typing.Sequence[Path], *, model: str | None, folds: int, nbest: int, seed: int,
-                    corpus: Path) -> dict[str, typing.Any]:
-    """Route success per file and overall."""
-    from groundling.plugins.parsers.rcl.model import RclParser
+                    corpus: Path, learner_name: str | None = None) -> dict[str, typing.Any]:
+    """Route success per file and overall; per-fold parsers are of learner ``learner_name`` (default learner)."""
+    from groundling.plugins.parsers.rcl.learners import DEFAULT, learner
     from groundling.plugins.parsers.rcl.plugin import load_model
 
+    make_parser = learner(learner_name or DEFAULT)
     sets = {Path(p).stem: load_cases(p) for p in paths}
     results: dict[str, dict[str, int]] = {name: {"n": 0, "success": 0, "success_no_recovery": 0, "fallbacks": 0} for name in sets}
     if model is not None:
@@ -59,7 +60,7 @@ def evaluate_routes(paths: typing.Sequence[Path], *, model: str | None, folds: i
         random.Random(seed).shuffle(authors)
         groups = [set(authors[i::folds]) for i in range(min(folds, len(authors)))]
         for number, group in enumerate(groups, 1):
-            parser = RclParser().fit([(e.text, e.rcl) for e in examples if e.author not in group])
+            parser = make_parser().fit([(e.text, e.rcl) for e in examples if e.author not in group])
             for name, cases in sets.items():
                 mine = [c for c in cases if c.authors and set(c.authors) <= group]
                 fold = _follow_all(parser, mine, nbest, f"fold {number}/{len(groups)} routes {name}")
@@ -73,4 +74,4 @@ def evaluate_routes(paths: typing.Sequence[Path], *, model: str | None, folds: i
                 "fallbacks": counts["fallbacks"], "n": n}
 
     total = {k: sum(r[k] for r in results.values()) for k in ("n", "success", "success_no_recovery", "fallbacks")}
-    return {**rates(total), "held_out_authors": held_out, **{name: rates(r) for name, r in results.items()}}
+    return {**rates(total), "held_out_authors": held_out, "learner": None if model else (learner_name or DEFAULT), **{name: rates(r) for name, r in results.items()}}
