@@ -5,7 +5,8 @@ readings (RCL programs from a parser). The readings run in order on the robot,
 each sentence starting where the last one ended. With ``recover``, when a
 sentence's best reading fails (a verify fails, no left turn exists ...), the
 robot goes back to where that sentence began and tries the next-best reading,
-and so on down the list; without it, the best reading is all there is, as in
+and so on down the list, and back to earlier sentences when no reading of a
+sentence runs (:func:`follow`); without it, the best reading is all there is, as in
 the original system. A case succeeds when the visited path (consecutive
 repeats collapsed) equals the case's path.
 
@@ -75,8 +76,48 @@ class Followed:
 
 
 def follow(world: Map, start: str, heading: str, readings: typing.Sequence[typing.Sequence[Expr]], *,
-           recover: bool = True, step_limit: int = DEFAULT_STEP_LIMIT) -> Followed:
-    """Run each sentence's readings in turn from where the previous sentence left the robot."""
+           recover: bool = True, step_limit: int = DEFAULT_STEP_LIMIT, budget: int = 200) -> Followed:
+    """Run each sentence's readings in turn from where the previous sentence left the robot.
+
+    Without ``recover`` each sentence runs its best reading, failing or not.
+    With it, the readings are searched depth first in rank order: when every
+    reading of a sentence fails, the robot goes back to where the previous
+    sentence began and tries that sentence's next reading — a misread sentence
+    often shows only later, when the robot is somewhere the next sentence makes
+    no sense. At most ``budget`` programs are run; if no combination runs to the
+    end, the greedy result (each sentence's first reading that succeeds, else
+    its best) is returned.
+    """
+    greedy = _follow_greedy(world, start, heading, readings, recover, step_limit)
+    if not recover or greedy.succeeded:
+        return greedy
+    runs = [0]
+
+    def search(k: int, node: str, facing: str) -> tuple[list[list[str]], str, int] | None:
+        if k == len(readings):
+            return [], facing, 0
+        for rank, program in enumerate(readings[k]):
+            if runs[0] >= budget:
+                return None
+            runs[0] += 1
+            outcome = execute(program, Robot(world, node, facing), step_limit)
+            if outcome.status != "success":
+                continue
+            rest = search(k + 1, outcome.path[-1], outcome.heading)
+            if rest is not None:
+                paths, final, fallbacks = rest
+                return [outcome.path[1:], *paths], final, fallbacks + (rank > 0)
+        return None
+
+    found = search(0, start, heading)
+    if found is None:
+        return greedy
+    paths, final, fallbacks = found
+    return Followed([start, *[n for p in paths for n in p]], final, True, fallbacks)
+
+
+def _follow_greedy(world: Map, start: str, heading: str, readings: typing.Sequence[typing.Sequence[Expr]],
+                   recover: bool, step_limit: int) -> Followed:
     path, node, facing = [start], start, heading
     all_ok, fallbacks = True, 0
     for sentence in readings:
