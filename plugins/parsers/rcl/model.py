@@ -38,6 +38,7 @@ import numpy as np
 
 from . import meaning as M
 from .ccg import expectations, parse_chart
+from .model_files import read_header, refusal
 from .language import Expr, RCLError, canonical, check, read_program
 from .lexicon import induce
 from .ordinals import PLACEHOLDER, tokenize
@@ -241,16 +242,8 @@ class RclParser:
     def load(cls, directory: str | os.PathLike) -> RclParser:
         """A parser saved by :meth:`save`; ValueError (one line) for a missing, corrupt or incompatible model."""
         try:
-            with open(os.path.join(directory, "model.json"), encoding="utf-8") as f:
-                header = json.load(f)
-            if not isinstance(header, dict) or header.get("format") != FORMAT:
-                raise ValueError(f"not a {FORMAT} model")
-            if header.get("version") != VERSION:
-                raise ValueError(f"model version {header.get('version')!r}, this code reads version {VERSION}")
-            params = header["params"]
-            if not isinstance(params, dict) or set(params) != set(cls._PARAMS):
-                raise ValueError("hyper-parameters do not match this code")
-            parser = cls(**params)
+            header = read_header(directory, FORMAT, VERSION, cls._PARAMS)
+            parser = cls(**header["params"])
             lexicon = []
             for entry in header["lexicon"]:
                 words = tuple(entry["words"].split())
@@ -263,12 +256,8 @@ class RclParser:
                 weights = np.asarray(data["weights"], dtype=np.float64)
             if weights.shape != (len(features),) or not np.all(np.isfinite(weights)):
                 raise ValueError(f"{weights.shape[0] if weights.ndim else 0} weights for {len(features)} features")
-        except (OSError, KeyError, TypeError, AttributeError, ValueError, EOFError) as error:
-            reason = str(error).splitlines()[0] if str(error) else type(error).__name__
-            raise ValueError(f"cannot load RCL parser model from {os.fspath(directory)}: {reason}") from None
-        except Exception as error:  # zipfile.BadZipFile and friends from a damaged weights.npz
-            raise ValueError(f"cannot load RCL parser model from {os.fspath(directory)}: "
-                             f"{type(error).__name__}") from None
+        except Exception as error:  # noqa: BLE001 - any damage is refused in one line
+            raise refusal(directory, error) from None
         parser.lexicon_ = lexicon
         parser.vocabulary_ = vocabulary
         parser.features_ = features

@@ -68,6 +68,7 @@ from collections.abc import Iterable
 
 import numpy as np
 
+from .model_files import read_header, refusal
 from .language import Expr, RCLError, check, read_program
 from .ordinals import NUMBER_WORDS, PLACEHOLDER, tokenize
 from .spelling import Speller
@@ -121,6 +122,21 @@ def _mistyped_numbers(tokens: list[str], values: list[int | None], suspects: set
             if number is not None:
                 out_tokens[k], out_values[k] = PLACEHOLDER, NUMBER_WORDS[number]
     return out_tokens, out_values
+
+
+def _forward(seg: np.ndarray, skip: np.ndarray) -> np.ndarray:
+    """Log inside scores of every prefix: ``alpha[j]`` sums all derivations of the first ``j`` words.
+
+    ``seg[i, l - 1]`` is the log-sum over templates of a segment of ``l`` words
+    starting at ``i``; ``skip[k]`` the weight of skipping word ``k``.
+    """
+    T, L = seg.shape
+    alpha = np.full(T + 1, -np.inf)
+    alpha[0] = 0.0
+    for j in range(1, T + 1):
+        ls = np.arange(1, min(L, j) + 1)
+        alpha[j] = np.logaddexp(alpha[j - 1] + skip[j - 1], _logsumexp(alpha[j - ls] + seg[j - ls, ls - 1], 0))
+    return alpha
 
 
 class _Sentence(typing.NamedTuple):
@@ -393,11 +409,7 @@ class SegmentalParser:
         T, L, Y = sc.total.shape
         # the model's expectations
         seg = _logsumexp(sc.total, axis=2)
-        alpha = np.full(T + 1, -np.inf)
-        alpha[0] = 0.0
-        for j in range(1, T + 1):
-            ls = np.arange(1, min(L, j) + 1)
-            alpha[j] = np.logaddexp(alpha[j - 1] + sc.skip[j - 1], _logsumexp(alpha[j - ls] + seg[j - ls, ls - 1], 0))
+        alpha = _forward(seg, sc.skip)
         beta = np.full(T + 1, -np.inf)
         beta[T] = 0.0
         for i in range(T - 1, -1, -1):
@@ -556,11 +568,7 @@ class SegmentalParser:
         sc = self._scores(s)
         T, L, Y = sc.total.shape
         seg = _logsumexp(sc.total, axis=2)
-        alpha = np.full(T + 1, -np.inf)
-        alpha[0] = 0.0
-        for j in range(1, T + 1):
-            ls = np.arange(1, min(L, j) + 1)
-            alpha[j] = np.logaddexp(alpha[j - 1] + sc.skip[j - 1], _logsumexp(alpha[j - ls] + seg[j - ls, ls - 1], 0))
+        alpha = _forward(seg, sc.skip)
         z = alpha[T]
         # a few best templates per segment, each with its best slot fillings
         per_segment = 3
@@ -667,16 +675,8 @@ class SegmentalParser:
     def load(cls, directory: str | os.PathLike) -> SegmentalParser:
         """A parser saved by :meth:`save`; ValueError (one line) for a missing, corrupt or incompatible model."""
         try:
-            with open(os.path.join(directory, "model.json"), encoding="utf-8") as f:
-                header = json.load(f)
-            if not isinstance(header, dict) or header.get("format") != FORMAT:
-                raise ValueError(f"not a {FORMAT} model")
-            if header.get("version") != VERSION:
-                raise ValueError(f"model version {header.get('version')!r}, this code reads version {VERSION}")
-            params = header["params"]
-            if not isinstance(params, dict) or set(params) != set(cls._PARAMS):
-                raise ValueError("hyper-parameters do not match this code")
-            parser = cls(**params)
+            header = read_header(directory, FORMAT, VERSION, cls._PARAMS)
+            parser = cls(**header["params"])
             parser.vocabulary_ = [str(w) for w in header["vocabulary"]]
             parser.counts_ = [int(n) for n in header["counts"]]
             if len(parser.counts_) != len(parser.vocabulary_):
@@ -698,12 +698,8 @@ class SegmentalParser:
                     weights[name] = array
             if not parser.vocabulary_ or parser.vocabulary_[0] != UNKNOWN:
                 raise ValueError("the vocabulary does not start with the unknown-word token")
-        except (OSError, KeyError, TypeError, AttributeError, ValueError, EOFError) as error:
-            reason = str(error).splitlines()[0] if str(error) else type(error).__name__
-            raise ValueError(f"cannot load RCL parser model from {os.fspath(directory)}: {reason}") from None
-        except Exception as error:  # zipfile.BadZipFile and friends from a damaged weights.npz
-            raise ValueError(f"cannot load RCL parser model from {os.fspath(directory)}: "
-                             f"{type(error).__name__}") from None
+        except Exception as error:  # noqa: BLE001 - any damage is refused in one line
+            raise refusal(directory, error) from None
         parser.weights_ = weights
         parser._prepare()
         return parser

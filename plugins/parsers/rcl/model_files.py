@@ -1,0 +1,42 @@
+"""Reading a saved parser model's ``model.json`` header the same way for every learner.
+
+A model is a folder with ``model.json`` (format name, version, hyper-parameters
+and learned tables as text) and ``weights.npz`` (arrays, no pickle). Whatever
+is wrong with it — missing, not JSON, another format or version, other
+hyper-parameters, damaged arrays — the user gets one line naming the folder
+and the reason, never a traceback.
+
+The module holds :func:`read_header` and :func:`refusal`.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import typing
+from collections.abc import Collection
+
+__all__ = ["read_header", "refusal"]
+
+
+def read_header(directory: str | os.PathLike, fmt: str, version: int, params: Collection[str]) -> dict[str, typing.Any]:
+    """The header of the model in ``directory``, checked for ``fmt``, ``version`` and exactly ``params``."""
+    with open(os.path.join(directory, "model.json"), encoding="utf-8") as f:
+        header = json.load(f)
+    if not isinstance(header, dict) or header.get("format") != fmt:
+        raise ValueError(f"not a {fmt} model")
+    if header.get("version") != version:
+        raise ValueError(f"model version {header.get('version')!r}, this code reads version {version}")
+    if not isinstance(header.get("params"), dict) or set(header["params"]) != set(params):
+        raise ValueError("hyper-parameters do not match this code")
+    return header
+
+
+def refusal(directory: str | os.PathLike, error: BaseException) -> ValueError:
+    """The one-line error for a model that cannot be loaded."""
+    known = (OSError, KeyError, TypeError, AttributeError, ValueError, EOFError)
+    if isinstance(error, known):
+        reason = str(error).splitlines()[0] if str(error) else type(error).__name__
+    else:  # zipfile.BadZipFile and friends from a damaged weights.npz
+        reason = type(error).__name__
+    return ValueError(f"cannot load RCL parser model from {os.fspath(directory)}: {reason}")
