@@ -5,6 +5,11 @@ the origin on the table top (z = 0), x forward over the table, y left, z up.
 Objects are described by :class:`ObjectSpec` (plain data, so the world side can
 send them over the bus and the renderer can rebuild them); this module turns
 specs into pybullet bodies.
+
+Shapes: ``box`` (size: x, y, z), ``cylinder`` (radius, height) and ``sphere``
+(radius) are centred on their position; ``mesh`` (size: one scale factor,
+``mesh``: ``"<family>/<type>"`` of a chess piece from :mod:`.chess_meshes`)
+stands on its position, which is the centre of the piece's foot.
 """
 
 from __future__ import annotations
@@ -17,6 +22,8 @@ import numpy as np
 import pybullet
 import pybullet_data
 
+from groundling.plugins.actuators.simarm import chess_meshes
+
 PANDA_URDF = "franka_panda/panda.urdf"
 TABLE_TOP_Z = 0.0
 TABLE_CENTRE = (0.45, 0.0)
@@ -24,7 +31,7 @@ TABLE_SIZE = (1.0, 1.2, 0.05)
 TABLE_RGBA = (0.62, 0.50, 0.38, 1.0)
 FLOOR_Z = -0.75
 FLOOR_RGBA = (0.45, 0.46, 0.50, 1.0)
-SHAPES = ("box", "cylinder", "sphere")
+SHAPES = ("box", "cylinder", "sphere", "mesh")
 
 
 @dataclasses.dataclass
@@ -39,12 +46,19 @@ class ObjectSpec:
     position: list[float] = dataclasses.field(default_factory=lambda: [0.5, 0.0, 0.02])
     orientation: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0, 1.0])
     friction: float = 1.0
+    mesh: str = ""  # "<family>/<type>" for shape "mesh" (size is then [scale]); empty otherwise
 
     def __post_init__(self) -> None:
-        expected = {"box": 3, "cylinder": 2, "sphere": 1}
+        expected = {"box": 3, "cylinder": 2, "sphere": 1, "mesh": 1}
         if self.shape not in expected:
             raise ValueError(f"shape must be one of {', '.join(SHAPES)}, not {self.shape!r}")
-        if len(self.size) != expected[self.shape] or any(not (0 < s < 2) for s in self.size):
+        if self.shape == "mesh":
+            if len(self.size) != 1 or not (0.1 <= self.size[0] <= 10):
+                raise ValueError(f"a mesh takes 1 size value (its scale, 0.1..10), got {self.size}")
+            chess_meshes.parse_name(self.mesh)
+        elif self.mesh:
+            raise ValueError(f"only shape 'mesh' takes a mesh name, not a {self.shape}")
+        elif len(self.size) != expected[self.shape] or any(not (0 < s < 2) for s in self.size):
             raise ValueError(f"a {self.shape} takes {expected[self.shape]} size value(s) in metres, got {self.size}")
         if len(self.rgba) != 4 or len(self.position) != 3 or len(self.orientation) != 4:
             raise ValueError("rgba takes 4 values, position 3 and orientation a quaternion (x, y, z, w)")
@@ -108,12 +122,28 @@ def build_object(client: int, spec: ObjectSpec, *, static: bool = False) -> int:
         radius, height = spec.size
         shape = pybullet.createCollisionShape(pybullet.GEOM_CYLINDER, radius=radius, height=height, physicsClientId=client)
         visual = pybullet.createVisualShape(pybullet.GEOM_CYLINDER, radius=radius, length=height, rgbaColor=spec.rgba, physicsClientId=client)
-    else:
+    elif spec.shape == "sphere":
         shape = pybullet.createCollisionShape(pybullet.GEOM_SPHERE, radius=spec.size[0], physicsClientId=client)
         visual = pybullet.createVisualShape(pybullet.GEOM_SPHERE, radius=spec.size[0], rgbaColor=spec.rgba, physicsClientId=client)
-    body = pybullet.createMultiBody(0.0 if static else spec.mass, shape, visual, spec.position, spec.orientation, physicsClientId=client)
+    else:
+        # pybullet makes a convex hull of an OBJ's vertices for collision: the coarse file is plenty for that
+        scale = [spec.size[0]] * 3
+        try:
+            shape = pybullet.createCollisionShape(pybullet.GEOM_MESH, fileName=str(chess_meshes.mesh_path(spec.mesh, collision=True)),
+                                                  meshScale=scale, physicsClientId=client)
+            visual = pybullet.createVisualShape(pybullet.GEOM_MESH, fileName=str(chess_meshes.mesh_path(spec.mesh)), meshScale=scale,
+                                                rgbaColor=spec.rgba, physicsClientId=client)
+        except (OSError, pybullet.error) as exc:
+            raise ValueError(f"cannot load the mesh {spec.mesh}: {exc}") from None
+    # A chess set puts 32 meshes at rest on the board: as plain rigid bodies (maximal coordinates) that may
+    # fall asleep once settled they cost the physics clock a fraction of what awake multibodies do.
+    mesh = spec.shape == "mesh"
+    body = pybullet.createMultiBody(0.0 if static else spec.mass, shape, visual, spec.position, spec.orientation,
+                                    useMaximalCoordinates=mesh, physicsClientId=client)
     if not static:
-        pybullet.changeDynamics(body, -1, lateralFriction=spec.friction, spinningFriction=0.001, rollingFriction=0.0005, physicsClientId=client)
+        extra = {"activationState": pybullet.ACTIVATION_STATE_ENABLE_SLEEPING} if mesh else {}
+        pybullet.changeDynamics(body, -1, lateralFriction=spec.friction, spinningFriction=0.001, rollingFriction=0.0005,
+                                physicsClientId=client, **extra)
     return body
 
 
