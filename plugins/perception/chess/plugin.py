@@ -1,0 +1,177 @@
+"""The chess perception plugin: ``groundling chess perceive``, ``eval-occupancy``, ``eval-moves``, ``eval-recognition``.
+
+Both commands run their own simulated arm (:class:`~groundling.plugins.
+actuators.simarm.session.SimSession`: ``groundling arm`` in a subprocess on a
+private port), set the scene up through the world side as a scenario script
+would, and then perceive only from the camera frames that come over the bus.
+
+``perceive`` plays the start of a game: the robot sees the initial position
+first (that is where the piece colours are learned, as at the start of a real
+game), then the set is rearranged into the requested position and perceived;
+the report compares what was perceived with the position that was set up.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import typing
+
+from groundling import hookimpl
+
+SETTLE_S = 1.0
+
+
+def _load_spec(name: str) -> typing.Any:
+    from groundling.cli.common import BadInput
+    from groundling.plugins.actuators.simarm.chess_sets import load_set
+
+    try:
+        return load_set(name)
+    except (OSError, ValueError) as exc:
+        raise BadInput(str(exc).splitlines()[0]) from None
+
+
+def _placement(fen: str) -> str:
+    """The board field of a FEN (full FEN or placement only); BadInput when it is not one."""
+    import chess
+
+    from groundling.cli.common import BadInput
+
+    try:
+        board = chess.Board(fen) if " " in fen.strip() else chess.BaseBoard(fen.strip())
+    except ValueError as exc:
+        raise BadInput(f"--fen: not a FEN position ({exc})") from None
+    return board.board_fen()
+
+
+def _settled_frame(sim: typing.Any) -> typing.Any:
+    """A shoulder frame taken ``SETTLE_S`` of simulated time from now, when what was just placed is at rest."""
+    until = sim.arm.state().stamp + SETTLE_S
+    state = sim.arm.state()
+    while state.stamp < until:
+        state = sim.arm.state(newer_than=state.stamp)
+    return sim.arm.request_frame("shoulder")
+
+
+def perceive(set_name: str, fen: str, seed: int = 0) -> dict[str, typing.Any]:
+    """Set up ``fen`` with set ``set_name`` in simulation and perceive it from the shoulder camera."""
+    import chess
+
+    from groundling.plugins.actuators.simarm.chess_sets import BoardPose, spawn_set
+    from groundling.plugins.actuators.simarm.session import SimSession
+    from groundling.plugins.perception.chess.occupancy import ChessPerceiver
+
+    spec = _load_spec(set_name)
+    placement = _placement(fen)
+    with SimSession(seed=seed) as sim:
+        sim.arm.tuck()
+        spawn_set(sim.world, spec, chess.STARTING_FEN, BoardPose(), seed=seed)
+        perceiver = ChessPerceiver()
+        start = perceiver.start(_settled_frame(sim))
+        if not start.ok:
+            return {"status": start.status, "reason": start.reason, "fen": None,
+                    "occupancy_accuracy": 0.0, "color_accuracy": 0.0}
+        spawn_set(sim.world, spec, placement, BoardPose(), seed=seed)
+        state = perceiver.update(_settled_frame(sim))
+    report: dict[str, typing.Any] = {"status": state.status, "reason": state.reason, "set": spec.name,
+                                     "fen": state.placement() if state.ok else None, "truth": placement}
+    scores = state.compare(placement) if state.ok else {"occupancy_accuracy": 0.0, "color_accuracy": 0.0}
+    report.update({k: round(v, 4) for k, v in scores.items()})
+    return report
+
+
+def _perceive(args: argparse.Namespace, runtime: object) -> int:
+    from groundling.cli.common import print_json
+
+    report = perceive(args.set, args.fen, args.seed)
+    print(f"{report['status']}: {report['fen']} (occupancy {report['occupancy_accuracy']}, "
+          f"colour {report['color_accuracy']})", file=sys.stderr)
+    if args.json:
+        print_json(report)
+    else:
+        print(report["fen"] or report["reason"])
+    return 0 if report["status"] == "ok" else 1
+
+
+def _eval_recognition(args: argparse.Namespace, runtime: object) -> int:
+    from groundling.cli.common import print_json
+    from groundling.plugins.perception.chess.piece_eval import evaluate_recognition
+
+    spec = _load_spec(args.set)
+    result = evaluate_recognition(spec, args.seed, plot=args.plot)
+    print(f"{spec.name}: piece type accuracy {result['accuracy']:.4f} over {result['n']} pieces, "
+          f"colour {result['colour_accuracy']:.4f}", file=sys.stderr)
+    if args.json:
+        print_json(result)
+    return 0
+
+
+def _eval_occupancy(args: argparse.Namespace, runtime: object) -> int:
+    from groundling.cli.common import BadInput, print_json
+    from groundling.plugins.actuators.simarm.chess_sets import variant
+    from groundling.plugins.perception.chess.occupancy_eval import evaluate_occupancy
+
+    if args.positions < 1:
+        raise BadInput("--positions must be at least 1")
+    spec = variant(args.variant) if args.variant is not None else _load_spec(args.set or "staunton")
+    result = evaluate_occupancy(spec, args.positions, args.seed, hand=not args.no_hand)
+    print(f"{result['set']}: occupancy {result['occupancy_accuracy']}, colour {result['color_accuracy']}, "
+          f"{result['exact']}/{result['positions']} positions exact; hand paused {result['hand_paused']}/"
+          f"{result['hand_trials']}, false updates {result['false_updates']}", file=sys.stderr)
+    if args.json:
+        print_json(result)
+    return 0
+
+
+def _eval_moves(args: argparse.Namespace, runtime: object) -> int:
+    from groundling.cli.common import BadInput, print_json
+    from groundling.plugins.perception.chess.move_eval import evaluate_moves
+
+    if args.games < 1 or args.max_plies < 1:
+        raise BadInput("--games and --max-plies must be at least 1")
+    spec = _load_spec(args.set)
+    result = evaluate_moves(spec, args.games, args.seed, max_plies=args.max_plies)
+    print(f"{result['set']}: {result['correct']}/{result['moves']} moves of {result['games']} games inferred",
+          file=sys.stderr)
+    if args.json:
+        print_json(result)
+    return 0
+
+
+@hookimpl
+def groundling_add_commands(subparsers: argparse._SubParsersAction, groups: dict[str, argparse._SubParsersAction]) -> None:
+    chess_parser = subparsers.add_parser("chess", help="chess perception (and, later, play) in simulation")
+    commands = chess_parser.add_subparsers(dest="chess_command", metavar="COMMAND", required=True)
+
+    p = commands.add_parser("perceive", help="set a position up in simulation and perceive it from the shoulder camera")
+    p.add_argument("--set", required=True, metavar="SPEC", help="a chess-set spec file or a shipped set's name")
+    p.add_argument("--fen", required=True, help="the position (FEN, or its placement field)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=_perceive)
+
+    o = commands.add_parser("eval-occupancy", help="occupancy and colour accuracy on random legal positions, and pausing under a hand")
+    which = o.add_mutually_exclusive_group()
+    which.add_argument("--set", metavar="SPEC", help="a chess-set spec file or a shipped set's name (default: staunton)")
+    which.add_argument("--variant", type=int, metavar="SEED", help="an unseen set made from this seed (new colours, scale 0.8-1.2)")
+    o.add_argument("--positions", type=int, default=50)
+    o.add_argument("--seed", type=int, default=0)
+    o.add_argument("--no-hand", action="store_true", help="leave out the hand-over-the-board trials")
+    o.add_argument("--json", action="store_true")
+    o.set_defaults(func=_eval_occupancy)
+
+    m = commands.add_parser("eval-moves", help="replay games in simulation and infer every move from the camera")
+    m.add_argument("--set", default="staunton", metavar="SPEC")
+    m.add_argument("--games", type=int, default=20)
+    m.add_argument("--max-plies", type=int, default=200)
+    m.add_argument("--seed", type=int, default=0)
+    m.add_argument("--json", action="store_true")
+    m.set_defaults(func=_eval_moves)
+
+    r = commands.add_parser("eval-recognition", help="train piece recognition on one set and test it on held-out views")
+    r.add_argument("--set", required=True, metavar="SPEC")
+    r.add_argument("--seed", type=int, default=0)
+    r.add_argument("--plot", metavar="FILE", help="write the confusion matrix as a PNG")
+    r.add_argument("--json", action="store_true")
+    r.set_defaults(func=_eval_recognition)
