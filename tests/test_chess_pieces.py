@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import json
 import math
 import subprocess
@@ -432,6 +434,8 @@ def test_scenes_are_reproducible_legal_and_held_out():
 
 @pytest.mark.slow
 @pytest.mark.timeout(1500)
+@pytest.mark.skipif(not os.environ.get("GROUNDLING_LONG_TESTS"),
+                    reason="collects and learns from the robot's own views for ~20 minutes; set GROUNDLING_LONG_TESTS=1")
 def test_recognition_on_held_out_views_of_a_staunton_set(tmp_path):
     from groundling.plugins.perception.chess.piece_eval import evaluate_recognition
 
