@@ -394,6 +394,29 @@ def test_palm_camera_puts_the_camera_straight_above_the_square():
             assert np.allclose(forward(PANDA, q)[:3, 3], position, atol=1e-3)
 
 
+def test_palm_camera_turns_half_round_when_the_wrist_cannot_reach():
+    from groundling.plugins.actuators.arm.kinematics import IKError
+
+    class PickyArm:
+        def __init__(self):
+            self.moves = []
+
+        def solve(self, position, quaternion):
+            if quaternion[1] < 0:  # the unflipped heading (yaw -pi/2 for a board at yaw 0) is "out of reach"
+                raise IKError("joint 7 at its limit")
+            return np.zeros(7)
+
+        def move_pose(self, position, quaternion, **kwargs):
+            self.moves.append(np.asarray(quaternion))
+            return True
+
+    arm = PickyArm()
+    camera = PalmCamera(arm, T_grasp_camera=np.eye(4))  # type: ignore[arg-type]
+    board = BoardGeometry.from_xy_yaw(0.5, 0.0, 0.0, 0.05, 0.014)
+    camera._move_over(board, "e4")
+    assert len(arm.moves) == 1 and np.allclose(arm.moves[0], camera.grasp_pose_for(board, "e4", flip=True)[1])
+
+
 def test_views_round_trip_through_a_file(tmp_path):
     views, labels = synthetic_views(5, seed=4)
     save_views(tmp_path / "views.npz", views, labels)
@@ -435,7 +458,7 @@ def test_scenes_are_reproducible_legal_and_held_out():
 @pytest.mark.slow
 @pytest.mark.timeout(1500)
 @pytest.mark.skipif(not os.environ.get("GROUNDLING_LONG_TESTS"),
-                    reason="collects and learns from the robot's own views for ~20 minutes; set GROUNDLING_LONG_TESTS=1")
+                    reason="collects and learns from the robot's own views for about 5 minutes; set GROUNDLING_LONG_TESTS=1")
 def test_recognition_on_held_out_views_of_a_staunton_set(tmp_path):
     from groundling.plugins.perception.chess.piece_eval import evaluate_recognition
 

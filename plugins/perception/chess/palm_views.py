@@ -54,7 +54,7 @@ import numpy as np
 
 from groundling.bus.sensors import RGBDFrame
 from groundling.camera import project
-from groundling.plugins.actuators.arm.kinematics import forward
+from groundling.plugins.actuators.arm.kinematics import IKError, forward
 
 if typing.TYPE_CHECKING:  # the arm client is only needed to move; views can be cut from any frame
     from groundling.plugins.actuators.arm.client import Arm
@@ -216,9 +216,14 @@ class PalmCamera:
     """Takes palm views of squares: camera ``height_m`` above the square, looking straight down, fingers open.
 
     ``width`` x ``height`` is the frame size asked for (smaller renders
-    faster; 480 x 360 puts about 75 px on a 50 mm square from 0.22 m).
-    ``T_grasp_camera`` is where the camera sits relative to the grasp frame;
-    measured on the first view unless given.
+    faster; 480 x 360 puts about 78 px on a 50 mm square from 0.22 m, resampled to ``px_per_square``).
+    ``offset_squares`` moves the camera that many squares towards rank 1
+    (still looking straight down), so pieces are seen a little from the side;
+    0, straight above the square, is the default. ``T_grasp_camera`` is where
+    the camera sits relative to the grasp frame; measured on the first view
+    unless given. The view does not depend on the camera's turn about the
+    vertical (the window is cut out in board coordinates), so when the wrist
+    cannot reach one heading the other one, half a turn away, is used.
     """
 
     def __init__(self, arm: Arm, *, height_m: float = 0.22, offset_squares: float = 0.0, width: int = 480, height: int = 360,
@@ -243,11 +248,11 @@ class PalmCamera:
         self.T_grasp_camera = np.linalg.inv(T_base_grasp) @ frame.T_base_camera
         return self.T_grasp_camera
 
-    def grasp_pose_for(self, board: BoardLike, square: int | str) -> tuple[np.ndarray, np.ndarray]:
-        """Grasp-frame position and quaternion that put the camera straight above ``square``, image x along the files."""
+    def grasp_pose_for(self, board: BoardLike, square: int | str, *, flip: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """Grasp-frame position and quaternion that put the camera straight above ``square``, image x along the files (against them if ``flip``)."""
         geometry = BoardGeometry.of(board)
         files = geometry.T_base_board[:3, 0]
-        yaw = math.atan2(files[1], files[0])  # tool x (= camera x, image right) along the files
+        yaw = math.atan2(files[1], files[0]) + (math.pi if flip else 0.0)  # tool x (= camera x, image right) along the files
         quaternion = _top_down_quaternion(yaw)
         T_cam = np.eye(4)
         T_cam[:3, :3] = _quaternion_matrix(quaternion)
@@ -260,7 +265,15 @@ class PalmCamera:
         return T_grasp[:3, 3], quaternion
 
     def _move_over(self, board: BoardLike, square: int | str) -> None:
-        position, quaternion = self.grasp_pose_for(board, square)
+        for flip in (False, True):
+            position, quaternion = self.grasp_pose_for(board, square, flip=flip)
+            try:
+                self.arm.solve(position, quaternion)
+            except IKError:
+                if flip:
+                    raise
+                continue
+            break
         if not self.arm.move_pose(position, quaternion, timeout=self.timeout):
             raise RuntimeError(f"the arm did not reach the view of {chess.square_name(square_index(square))}")
 

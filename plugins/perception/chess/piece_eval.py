@@ -7,7 +7,8 @@ bus). The learner's part -- moving the palm camera, cutting out views,
 training and recognising -- is :mod:`.palm_views` and :mod:`.pieces`, which
 never see the world side; the harness only tells the learner what a robot that
 knows the game knows (the position it set up and the moves it played) and where
-the board is (with a little noise, as an estimate from the shoulder camera has).
+the board is (with a little noise, as an estimate from the shoulder camera has: 2 mm and 0.5 deg rms by
+default, which the square detector takes out).
 
 How the data is made (per seed, all of it reproducible):
 
@@ -325,7 +326,8 @@ def score(recognizer: PieceRecognizer, test: ViewSet) -> dict[str, typing.Any]:
 def evaluate_recognition(spec: typing.Any, seed: int = 0, *, sim: typing.Any = None, train_scenes: int = TRAIN_SCENES,
                          test_scenes: int = TEST_SCENES,
                          empties: int = 10, plot: str | os.PathLike[str] | None = None, model_out: str | os.PathLike[str] | None = None,
-                         recognizer: PieceRecognizer | None = None) -> dict[str, typing.Any]:
+                         recognizer: PieceRecognizer | None = None, pose_noise_m: float = 0.002,
+                         pose_noise_deg: float = 0.5) -> dict[str, typing.Any]:
     """Train piece recognition on views the robot collects of one set, and test it on held-out scenes.
 
     ``spec`` is a :class:`ChessSetSpec`, a spec file or a shipped set's name.
@@ -336,17 +338,21 @@ def evaluate_recognition(spec: typing.Any, seed: int = 0, *, sim: typing.Any = N
     wrong), ``n`` (those views), ``confusion`` (``labels``: the six types and
     ``empty``; ``matrix``: rows true, columns recognised, empty test squares
     included), ``colour_accuracy``, ``occupancy_accuracy`` and the sizes of
-    the training and test sets. ``plot`` writes the confusion matrix as a PNG.
+    the training and test sets. ``plot`` writes the confusion matrix as a PNG,
+    ``model_out`` the trained model; ``pose_noise_m`` / ``pose_noise_deg`` is
+    the error (rms, per scene) of the board pose the learner is given.
     """
     spec = _load_spec(spec)
     started = time.monotonic()
     if sim is None:
         with SimArm(seed=seed) as own:
             return evaluate_recognition(spec, seed, sim=own, train_scenes=train_scenes, test_scenes=test_scenes, empties=empties,
-                                        plot=plot, model_out=model_out, recognizer=recognizer)
-    train = collect_views(sim, spec, make_scenes(seed, train_scenes), empties=empties, label=f"{spec.name}: training views")
+                                        plot=plot, model_out=model_out, recognizer=recognizer, pose_noise_m=pose_noise_m,
+                                        pose_noise_deg=pose_noise_deg)
+    noise = {"pose_noise_m": pose_noise_m, "pose_noise_deg": pose_noise_deg}
+    train = collect_views(sim, spec, make_scenes(seed, train_scenes), empties=empties, label=f"{spec.name}: training views", **noise)
     test = collect_views(sim, spec, make_scenes(seed + _TEST_SEED_OFFSET, test_scenes, initial=False), empties=empties,
-                         default_pose_first=False, label=f"{spec.name}: test views")
+                         default_pose_first=False, label=f"{spec.name}: test views", **noise)
     print(f"{spec.name}: training on {len(train.views)} views", file=sys.stderr, flush=True)
     model = (recognizer or PieceRecognizer()).fit(train.views, train.labels)
     if model_out is not None:
@@ -370,6 +376,8 @@ def main(argv: typing.Sequence[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--train-scenes", type=int, default=TRAIN_SCENES)
     parser.add_argument("--test-scenes", type=int, default=TEST_SCENES)
+    parser.add_argument("--pose-noise-mm", type=float, default=2.0, help="rms error of the board pose the learner is given (mm)")
+    parser.add_argument("--pose-noise-deg", type=float, default=0.5, help="rms error of the board's yaw the learner is given (deg)")
     parser.add_argument("--plot", metavar="FILE", help="write the confusion matrix as a PNG")
     parser.add_argument("--model-out", metavar="FILE", help="save the trained model (.npz)")
     parser.add_argument("--json", action="store_true", help="accepted for symmetry with the CLI: the result is always JSON")
@@ -380,7 +388,8 @@ def main(argv: typing.Sequence[str] | None = None) -> int:
         print(f"piece_eval: {str(exc).splitlines()[0]}", file=sys.stderr)
         return 2
     result = evaluate_recognition(spec, options.seed, train_scenes=options.train_scenes, test_scenes=options.test_scenes,
-                                  plot=options.plot, model_out=options.model_out)
+                                  plot=options.plot, model_out=options.model_out, pose_noise_m=options.pose_noise_mm / 1000.0,
+                                  pose_noise_deg=options.pose_noise_deg)
     print(json.dumps(result))
     return 0
 

@@ -393,16 +393,16 @@ class LinearModel:
     def fit(cls, X: np.ndarray, y: typing.Sequence[str], *, C: float = 0.1, standardise: bool = True) -> LinearModel:
         from sklearn.svm import LinearSVC
 
-        X = np.asarray(X, dtype=np.float64)
+        X = np.asarray(X, dtype=np.float32)
         y = np.asarray(y)
         classes = np.unique(y)
         if len(classes) < 2:
             raise ValueError(f"a classifier needs two classes or more, got only {classes.tolist()}")
-        mean = X.mean(axis=0) if standardise else np.zeros(X.shape[1])
-        scale = X.std(axis=0) + 1e-6 if standardise else np.ones(X.shape[1])
+        mean = X.mean(axis=0, dtype=np.float64).astype(np.float32) if standardise else np.zeros(X.shape[1], np.float32)
+        scale = X.std(axis=0, dtype=np.float64).astype(np.float32) + 1e-6 if standardise else np.ones(X.shape[1], np.float32)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # convergence warnings on separable data: the solution is still usable
-            svm = LinearSVC(C=C, class_weight="balanced", max_iter=5000, dual="auto").fit((X - mean) / scale, y)
+            svm = LinearSVC(C=C, class_weight="balanced", max_iter=5000, dual="auto").fit((X - mean) / scale if standardise else X, y)
         return cls(svm.classes_.astype(str), svm.coef_.astype(np.float32), svm.intercept_.astype(np.float32), mean.astype(np.float32),
                    scale.astype(np.float32))
 
@@ -625,28 +625,33 @@ class PieceRecognizer:
         if len(pieces) == len(labels) or not pieces or len(colours) < 2:
             raise ValueError("training needs empty squares and pieces of both colours")
         self.detector_ = SquareDetector().fit(views, seed=self.seed)
+        pps = self.px_per_square_
         base = [self._aligned(v)[0] for v in views]
-        images, all_views, all_labels = [], [], []
-        for image, view, label in zip(base, views, labels):
-            for variant in _augmented(image, self.augment):
-                images.append(variant)
-                all_views.append(view)
-                all_labels.append(label)
-        pps_ = self.px_per_square_
-        X = np.stack([self._occupancy_features(im, pps_) for im in images])
-        self.occupancy_ = LinearModel.fit(X, ["piece" if label != EMPTY else "empty" for label in all_labels], C=self.occupancy_C)
-        piece_idx = [i for i, label in enumerate(all_labels) if label != EMPTY]
-        X = np.stack([self._colour_features(images[i], pps_, all_views[i].light) for i in piece_idx])
-        self.colour_ = LinearModel.fit(X, ["white" if all_labels[i].isupper() else "black" for i in piece_idx], C=self.colour_C)
-        parts = {i: self._type_parts(images[i], pps_) for i in piece_idx}
-        self.vocabulary_ = BagOfWords(self.words, self.levels, encoding=self.encoding, seed=self.seed).fit(np.concatenate([p[0] for p in parts.values()]))
+        # the augmented variants are made as each pass needs them, so only feature vectors are held
+        rows = [(i, k) for i in range(len(views)) for k in range(len(_augmented(base[0], self.augment)))]
+
+        def variant(i: int, k: int) -> np.ndarray:
+            return _augmented(base[i], self.augment)[k]
+
+        occupied = ["piece" if labels[i] != EMPTY else "empty" for i, _ in rows]
+        X = np.stack([self._occupancy_features(variant(i, k), pps) for i, k in rows])
+        self.occupancy_ = LinearModel.fit(X, occupied, C=self.occupancy_C)
+        piece_rows = [(i, k) for i, k in rows if labels[i] != EMPTY]
+        X = np.stack([self._colour_features(variant(i, k), pps, views[i].light) for i, k in piece_rows])
+        self.colour_ = LinearModel.fit(X, ["white" if labels[i].isupper() else "black" for i, _ in piece_rows], C=self.colour_C)
+        del X
+        rng = np.random.default_rng(self.seed)
+        sample = [piece_rows[j] for j in rng.choice(len(piece_rows), min(len(piece_rows), 400), replace=False)]
+        descriptors = np.concatenate([self._type_parts(variant(i, k), pps)[0] for i, k in sample])
+        self.vocabulary_ = BagOfWords(self.words, self.levels, encoding=self.encoding, seed=self.seed).fit(descriptors)
+        del descriptors
         self.types_ = {}
         for colour, upper in (("white", True), ("black", False)):
-            idx = [i for i in piece_idx if all_labels[i].isupper() == upper]
-            X = np.stack([self._encode_type(*parts[i]) for i in idx])
-            y = [all_labels[i].lower() for i in idx]
+            chosen = [(i, k) for i, k in piece_rows if labels[i].isupper() == upper]
+            y = [labels[i].lower() for i, _ in chosen]
             if len(set(y)) < 2:
                 raise ValueError(f"training needs at least two {colour} piece types, got {sorted(set(y))}")
+            X = np.stack([self._type_features(variant(i, k), pps) for i, k in chosen])
             self.types_[colour] = LinearModel.fit(X, y, C=self.C, standardise=False)
         return self
 
@@ -758,7 +763,8 @@ def confusion_matrix(truth: typing.Sequence[str], predicted: typing.Sequence[str
 
 
 def plot_confusion(matrix: np.ndarray, labels: typing.Sequence[str], path: str | os.PathLike[str], *, title: str = "") -> None:
-    """Draw a confusion matrix (rows true, columns predicted) as a PNG with OpenCV: cells shaded by row share, counts written in."""
+    """Draw a confusion matrix (rows true, columns predicted) as a PNG with OpenCV: counts written in, the diagonal green and
+    confusions red, shaded by their share of the row."""
     m = np.asarray(matrix)
     n = len(labels)
     if m.shape != (n, n):
@@ -772,8 +778,8 @@ def plot_confusion(matrix: np.ndarray, labels: typing.Sequence[str], path: str |
     for i in range(n):
         for j in range(n):
             x0, y0 = left + j * cell, top + i * cell
-            shade = share[i, j]
-            colour = (int(255 - 200 * shade), int(255 - 120 * shade), 255) if i != j else (int(255 - 200 * shade), 255, int(255 - 200 * shade))
+            shade = share[i, j] if i == j or m[i, j] == 0 else max(share[i, j], 0.35)  # any confusion shows
+            colour = (int(255 - 200 * shade), int(255 - 200 * shade), 255) if i != j else (int(255 - 200 * shade), 255, int(255 - 200 * shade))
             cv2.rectangle(image, (x0, y0), (x0 + cell - 1, y0 + cell - 1), colour, -1)
             cv2.rectangle(image, (x0, y0), (x0 + cell - 1, y0 + cell - 1), (180, 180, 180), 1)
             text = str(int(m[i, j]))
