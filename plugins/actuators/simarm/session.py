@@ -48,8 +48,9 @@ class SimSession:
     """
 
     def __init__(self, *, seed: int = 0, settings: typing.Mapping[str, typing.Any] | None = None,
-                 startup_timeout: float = 60.0) -> None:
+                 startup_timeout: float = 60.0, world_timeout: float = 5.0) -> None:
         self.seed = seed
+        self.world_timeout = world_timeout
         self.settings = {"shoulder": {"rate_hz": 0}, "realtime": False, **(settings or {}), "seed": seed}
         self.startup_timeout = startup_timeout
         self.robot = f"sim-{uuid.uuid4().hex[:8]}"
@@ -71,7 +72,7 @@ class SimSession:
         try:
             self.bus = Bus(client, self.robot).open()
             self.arm = Arm(self.bus)
-            self.world = WorldClient(self.bus)
+            self.world = WorldClient(self.bus, timeout=self.world_timeout)
             self.arm.state(timeout=self.startup_timeout)
         except BaseException:
             self.__exit__(None, None, None)

@@ -24,8 +24,8 @@ How the data is made (per seed, all of it reproducible):
   board poses, rotations and offsets (test scenes use their own seeds).
 
 :func:`evaluate_recognition` is what ``groundling chess eval-recognition``
-runs; :class:`SimArm` starts a ``groundling arm`` subprocess on a private
-loopback endpoint (as the test suite's rig does) when no arm is passed in.
+runs; it starts its own private arm (:class:`~groundling.plugins.actuators.simarm.session.SimSession`)
+when no arm is passed in.
 """
 
 from __future__ import annotations
@@ -34,21 +34,13 @@ import dataclasses
 import json
 import math
 import os
-import socket
-import subprocess
 import sys
-import tempfile
 import time
 import typing
-import uuid
-from pathlib import Path
 
 import chess
 import numpy as np
 
-from groundling.bus.session import Bus
-from groundling.config import BusConfig
-from groundling.plugins.actuators.arm.client import Arm
 from groundling.plugins.actuators.arm.kinematics import IKError
 from groundling.plugins.perception.chess.palm_views import BoardGeometry, PalmCamera, PalmView
 from groundling.plugins.perception.chess.pieces import (
@@ -66,71 +58,11 @@ if typing.TYPE_CHECKING:
     from groundling.plugins.actuators.simarm.scene import ObjectSpec
     from groundling.plugins.actuators.simarm.world import WorldClient
 
-__all__ = ["Scene", "SimArm", "ViewSet", "collect_views", "evaluate_recognition", "main", "make_scenes", "score", "stage_scene"]
+__all__ = ["Scene", "ViewSet", "collect_views", "evaluate_recognition", "main", "make_scenes", "score", "stage_scene"]
 
 _TEST_SEED_OFFSET = 1_000_003  # test scenes draw from seeds no training scene uses
 TRAIN_SCENES = 16  # the initial position and 15 positions after random moves: about 600 views
 TEST_SCENES = 6  # about 200 views of pieces
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-class SimArm:
-    """``groundling arm`` in a subprocess (real time, frames only on request) and a bus, Arm and WorldClient joined to it.
-
-    ``with SimArm() as sim: sim.arm.tuck()``. The driver listens on a free
-    loopback port with scouting off, so it meets no other robot on the machine.
-    """
-
-    def __init__(self, *, seed: int = 0, palm_size: tuple[int, int] = (480, 360), startup_timeout: float = 60.0) -> None:
-        self.seed = seed
-        self.palm_size = palm_size
-        self.startup_timeout = startup_timeout
-        self.process: subprocess.Popen[bytes] | None = None
-        self.bus: Bus | None = None
-        self._folder: tempfile.TemporaryDirectory[str] | None = None
-
-    def __enter__(self) -> SimArm:
-        from groundling.plugins.actuators.simarm.world import WorldClient
-
-        endpoint = f"tcp/127.0.0.1:{_free_port()}"
-        robot = f"pieces-{uuid.uuid4().hex[:8]}"
-        self._folder = tempfile.TemporaryDirectory(prefix="groundling-pieces-")
-        config = {"robot": robot, "bus": {"listen": [endpoint], "connect": [], "multicast_scouting": False},
-                  "plugins": {"simarm": {"shoulder": {"rate_hz": 0}, "palm": {"width": self.palm_size[0], "height": self.palm_size[1]},
-                                         "seed": self.seed, "realtime": True}}}
-        path = Path(self._folder.name) / "arm.json"
-        path.write_text(json.dumps(config), encoding="utf-8")
-        self.process = subprocess.Popen([sys.executable, "-m", "groundling.cli.main", "arm", "--config", str(path), "-q"],
-                                        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=dict(os.environ))
-        try:
-            self.bus = Bus(BusConfig(listen=[], connect=[endpoint], multicast_scouting=False), robot).open()
-            self.arm = Arm(self.bus)
-            self.arm.state(timeout=self.startup_timeout)
-            self.world: WorldClient = WorldClient(self.bus, timeout=20.0)
-        except BaseException:
-            self.__exit__()
-            raise
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        if getattr(self, "arm", None) is not None:
-            self.arm.close()
-        if self.bus is not None:
-            self.bus.close()
-        if self.process is not None:
-            self.process.terminate()
-            try:
-                self.process.wait(20)
-            except subprocess.TimeoutExpired:
-                self.process.kill()
-                self.process.wait(5)
-        if self._folder is not None:
-            self._folder.cleanup()
 
 
 # -- scenes -------------------------------------------------------------------------
@@ -332,7 +264,7 @@ def evaluate_recognition(spec: typing.Any, seed: int = 0, *, sim: typing.Any = N
 
     ``spec`` is a :class:`ChessSetSpec`, a spec file or a shipped set's name.
     ``sim`` is anything with ``arm`` (an :class:`Arm`), ``world`` (a
-    :class:`WorldClient`) and ``palm_size``; without it a :class:`SimArm` is
+    :class:`WorldClient`) and ``palm_size``; without it a :class:`SimSession` is
     started and stopped here. Returns ``accuracy`` (piece type, over the test
     views that hold a piece; a piece taken for an empty square counts as
     wrong), ``n`` (those views), ``confusion`` (``labels``: the six types and
@@ -345,7 +277,9 @@ def evaluate_recognition(spec: typing.Any, seed: int = 0, *, sim: typing.Any = N
     spec = _load_spec(spec)
     started = time.monotonic()
     if sim is None:
-        with SimArm(seed=seed) as own:
+        from groundling.plugins.actuators.simarm.session import SimSession
+
+        with SimSession(seed=seed, settings={"realtime": True, "palm": {"width": 480, "height": 360}}, world_timeout=20.0) as own:
             return evaluate_recognition(spec, seed, sim=own, train_scenes=train_scenes, test_scenes=test_scenes, empties=empties,
                                         plot=plot, model_out=model_out, recognizer=recognizer, pose_noise_m=pose_noise_m,
                                         pose_noise_deg=pose_noise_deg)
