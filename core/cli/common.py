@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 import typing
@@ -43,3 +44,25 @@ def print_json(obj: typing.Any) -> None:
 def note(message: str) -> None:
     """Human-readable progress, on standard error."""
     print(message, file=sys.stderr, flush=True)
+
+
+class CommandGroups(dict):  # type: ignore[type-arg]
+    """The shared command groups (``train``, ``eval`` ...) handed to ``groundling_add_commands``.
+
+    A plain mapping of group name to its sub-command action, plus :meth:`group`,
+    which makes a group on first use. Several plugins can then add commands
+    under one word (``groundling chess perceive`` from perception, ``groundling
+    chess selfplay`` from an actuator) in whatever order they are loaded, and
+    the core names none of them.
+    """
+
+    def __init__(self, subparsers: argparse._SubParsersAction, groups: typing.Mapping[str, argparse._SubParsersAction]) -> None:
+        super().__init__(groups)
+        self._subparsers = subparsers
+
+    def group(self, name: str, help: str) -> argparse._SubParsersAction:  # noqa: A002 - argparse's own word
+        """The sub-command action of group ``name``, created (with ``help``) if no plugin made it yet."""
+        if name not in self:
+            parser = self._subparsers.add_parser(name, help=help)
+            self[name] = parser.add_subparsers(dest=f"{name}_command", metavar="COMMAND", required=True)
+        return typing.cast(argparse._SubParsersAction, self[name])

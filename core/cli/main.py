@@ -10,7 +10,7 @@ import typing
 
 from groundling import __version__
 from groundling.cli import daemon, plugins, trees
-from groundling.cli.common import EXIT_BAD_INPUT, BadInput
+from groundling.cli.common import EXIT_BAD_INPUT, BadInput, CommandGroups
 from groundling.config import Config, ConfigError, load_config
 from groundling.runtime import Runtime
 
@@ -70,10 +70,10 @@ def build_parser(runtime: Runtime, common: argparse.ArgumentParser) -> argparse.
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for module in (plugins, trees, daemon):
         module.add(subparsers, common)
-    groups = {
+    groups = CommandGroups(subparsers, {
         name: subparsers.add_parser(name, parents=[common], help=text).add_subparsers(dest=f"{name}_command", metavar="WHAT", required=True)
         for name, text in (("train", "train a model (added by plugins)"), ("eval", "evaluate on a data set (added by plugins)"))
-    }
+    })
     actions = [subparsers, *groups.values()]
     originals = [action.add_parser for action in actions]
 

@@ -139,10 +139,17 @@ def _eval_moves(args: argparse.Namespace, runtime: object) -> int:
     return 0
 
 
+def _chess_group(subparsers: argparse._SubParsersAction, groups: typing.Any) -> argparse._SubParsersAction:
+    """``groundling chess``: shared with the plugins that play (``groups.group``), or made here under an older core."""
+    if hasattr(groups, "group"):
+        return groups.group("chess", help="chess in simulation: perception, evaluations and play")
+    return subparsers.add_parser("chess", help="chess perception in simulation").add_subparsers(
+        dest="chess_command", metavar="COMMAND", required=True)
+
+
 @hookimpl
 def groundling_add_commands(subparsers: argparse._SubParsersAction, groups: dict[str, argparse._SubParsersAction]) -> None:
-    chess_parser = subparsers.add_parser("chess", help="chess perception (and, later, play) in simulation")
-    commands = chess_parser.add_subparsers(dest="chess_command", metavar="COMMAND", required=True)
+    commands = _chess_group(subparsers, groups)
 
     p = commands.add_parser("perceive", help="set a position up in simulation and perceive it from the shoulder camera")
     p.add_argument("--set", required=True, metavar="SPEC", help="a chess-set spec file or a shipped set's name")
