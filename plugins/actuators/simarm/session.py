@@ -63,7 +63,7 @@ class SimSession:
 
         endpoint = f"tcp/127.0.0.1:{_free_port()}"
         server = BusConfig(listen=[endpoint], multicast_scouting=False)
-        client = BusConfig(listen=[], connect=[endpoint], multicast_scouting=False)
+        client = self.client_config = BusConfig(listen=[], connect=[endpoint], multicast_scouting=False)
         self._folder = tempfile.TemporaryDirectory(prefix="groundling-sim-")
         config = Path(self._folder.name) / "arm.yaml"
         config.write_text(json.dumps({"robot": self.robot, "bus": vars(server), "plugins": {"simarm": self.settings}}))

@@ -1,0 +1,1 @@
+"""The chess-playing robot: engines, move plans, manipulation, game behaviours."""
