@@ -210,11 +210,18 @@ class ChessGame:
             raise GameError(f"the board does not show the initial position (squares {', '.join(wrong[:6])} differ)")
         assert state.estimate is not None
         heights = measure_heights(frame, state.estimate, self.board)
-        self.manipulator = Manipulator(self.arm, heights, servo=self.servo if self.settings.servo else None)
+        servo = self.servo
+        if servo is None and self.settings.servo:
+            from groundling.plugins.actuators.chessplay.servoing import VisualServo
+
+            servo = VisualServo(self.arm, board=lambda: self.perceiver.tracker.estimate, height_of=heights.height)
+        self.manipulator = Manipulator(self.arm, heights, servo=servo if self.settings.servo else None)
         self.manipulator.set_board(state.estimate)
         self.slots = OffBoardSlots(state.estimate)
         self.engine = open_engine(self.settings.engine)
         self.say(narration.greeting(chess.WHITE if self.settings.plays(chess.WHITE) else chess.BLACK))
+        if not self.robot_to_move():
+            self.hand_over()
 
     def close(self) -> None:
         if self.engine is not None:

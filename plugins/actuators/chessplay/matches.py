@@ -128,13 +128,12 @@ def run_match(settings: MatchSettings, *, progress: typing.TextIO = sys.stderr) 
                 return False
 
             with Runtime.create(Config(robot=sim.robot, bus=sim.client_config)) as runtime:
-                servo = _servo(sim.arm) if settings.servo else None
                 game_settings = GameSettings(
                     robot_plays="both" if settings.opponent == "self" else "white",
                     engine=EngineSettings(name=settings.engine, skill=settings.skill, movetime_s=settings.movetime_s),
                     servo=settings.servo, max_plies=settings.max_plies, pgn_path=settings.pgn_path,
                     event=f"groundling {'selfplay' if settings.opponent == 'self' else 'vs simhuman'} game {game_index + 1}")
-                game = ChessGame(sim.arm, say=runtime.say, bus=sim.bus, settings=game_settings, referee=referee, servo=servo)
+                game = ChessGame(sim.arm, say=runtime.say, bus=sim.bus, settings=game_settings, referee=referee)
                 runtime.shared(GAME_KEY, lambda: game)
                 if settings.opponent == "simhuman":
                     human = SimHuman(sim.bus, sim.world, spec, pose,
@@ -173,8 +172,3 @@ def run_match(settings: MatchSettings, *, progress: typing.TextIO = sys.stderr) 
         "games": reports, "wall_seconds": round(wall, 1), "set": spec.name, "opponent": settings.opponent, "servo": settings.servo,
     }
 
-
-def _servo(arm: typing.Any) -> typing.Any:
-    from groundling.plugins.actuators.chessplay.servoing import VisualServo
-
-    return VisualServo(arm)
