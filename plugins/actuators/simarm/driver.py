@@ -176,6 +176,12 @@ class Driver:
         for j in self.finger_ids:
             pybullet.resetJointState(self.robot, j, FINGER_MAX, physicsClientId=self.client)
             pybullet.changeDynamics(self.robot, j, lateralFriction=1.5, spinningFriction=0.003, physicsClientId=self.client)
+        # The real Panda's jaws share one rack, so they always move symmetrically (the URDF's <mimic>, which
+        # pybullet ignores). Without this coupling each jaw pushes with the same saturated force wherever it
+        # is, and a held object slides along the closing axis with every sideways acceleration of the hand.
+        gear = pybullet.createConstraint(self.robot, self.finger_ids[0], self.robot, self.finger_ids[1], pybullet.JOINT_GEAR,
+                                         [1, 0, 0], [0, 0, 0], [0, 0, 0], physicsClientId=self.client)
+        pybullet.changeConstraint(gear, gearRatio=-1, erp=0.1, maxForce=50, physicsClientId=self.client)
         self.controller = JointController(limits, HOME, self.settings.deadman_s)
         self.finger_target = FINGER_MAX
         self.finger_force = 40.0
