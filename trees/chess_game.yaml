@@ -9,6 +9,8 @@ description: >
   Every move is said aloud; the end (mate, stalemate, draws) is detected and
   the PGN written. Example (a simulated arm and opponent):
   groundling chess play --opponent simhuman
+  The selectors keep memory: a step that has failed (an illegal move seen) is
+  not tried again while its fallback (putting it back) runs.
 root:
   sequence:
     - do: chessplay.setup
@@ -25,6 +27,7 @@ root:
                       - selector:
                           - do: chessplay.execute
                           - do: chessplay.ask_for_help
+                        memory: true
                         name: move the pieces, or get help
                       - do: chessplay.commit
                     name: the robot's move
@@ -35,10 +38,13 @@ root:
                       - selector:
                           - do: chessplay.take_opponent_move
                           - do: chessplay.correct_illegal
+                        memory: true
                         name: a legal move, or put it back
                     name: the opponent's move
+                memory: true
                 name: one move
           times: -1
           name: move by move until the game ends
         - do: chessplay.finish
+      memory: true
       name: play, then say how it ended

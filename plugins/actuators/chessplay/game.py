@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import dataclasses
 import io
+import logging
 import math
 import time
 import typing
@@ -55,6 +56,8 @@ if typing.TYPE_CHECKING:
     from groundling.plugins.actuators.chessplay.manipulation import Manipulator, ManipulationOutcome, OffBoardSlots
 
 __all__ = ["ChessGame", "GameError", "GameSettings", "ManipulationRecord", "tally"]
+
+log = logging.getLogger("groundling.chess")
 
 SIDES = ("white", "black", "both")
 
@@ -173,6 +176,7 @@ class ChessGame:
         last: BoardState | None = None
         while True:
             state = self.look()
+            log.debug("look: %s%s %s", state.status, "" if state.fresh else " (held)", state.placement())
             if state.ok and state.fresh:
                 run = [s for s in run if np.array_equal(s.squares, state.squares)] + [state]
                 if len(run) >= self.settings.settle_frames:
@@ -219,6 +223,7 @@ class ChessGame:
         self.manipulator.set_board(state.estimate)
         self.slots = OffBoardSlots(state.estimate)
         self.engine = open_engine(self.settings.engine)
+        log.info("board found (%s); heights %s; engine %s", state.estimate, heights, self.engine.name)
         self.say(narration.greeting(chess.WHITE if self.settings.plays(chess.WHITE) else chess.BLACK))
         if not self.robot_to_move():
             self.hand_over()
@@ -276,6 +281,8 @@ class ChessGame:
         self.reply = move
         self._pending = plan_move(self.board, move, graveyard_used=self.graveyard_used, spares_used=self.spares_used)
         self._pending_records = []
+        log.info("ply %d: %s plays %s: %s", len(self.board.move_stack) + 1, self.engine.name, move.uci(),
+                 "; ".join(str(t) for t in self._pending))
         self.say(narration.describe_move(self.board, move, speaker="robot"))
         return move
 
@@ -323,6 +330,8 @@ class ChessGame:
                 if transfer.source.kind != "square" or (state.ok and state.squares[transfer.source.square] != 0):
                     retried = True
                     outcome = self.manipulator.transfer(source, target, transfer.piece.piece_type)
+            log.info("  %s: %s%s (%.1f s)", transfer, "ok" if outcome.ok else f"{outcome.cause}: {outcome.detail}",
+                     " after a retry" if retried else "", outcome.sim_seconds)
             if not outcome.ok:
                 self.manipulator.park()
                 cause = "manipulation" if outcome.cause in ("grasp", "dropped") else "other"
@@ -356,10 +365,12 @@ class ChessGame:
         if state.ok and np.array_equal(state.squares, expected):
             return True
         if not state.ok:
+            log.info("  cannot check the move: board %s (%s)", state.status, state.reason)
             self._blame("perception", f"board {state.status}: {state.reason}")
             self.problem = "I can't see the board properly. Could you check that it is set up as my move left it?"
             return False
         wrong = [chess.square_name(int(s)) for s in np.flatnonzero(state.squares != expected)]
+        log.info("  the board looks wrong after the move on %s", ", ".join(wrong))
         self._blame("manipulation", f"squares {', '.join(wrong)} look wrong after the move")
         self.problem = f"Something went wrong on {', '.join(wrong)}. Could you put the pieces as my move should have left them?"
         return False
@@ -379,6 +390,7 @@ class ChessGame:
             self.manipulator.park()
         text = narration.intervention(self.problem or "The board is not as it should be.")
         self.say(text)
+        log.info("  asked for help: %s", self.problem)
         self._publish(ChessEvent("intervention", fen=wanted.fen(), placement=wanted.board_fen(), text=text))
         expected = occupancy_of(wanted)
         deadline = time.monotonic() + self.settings.help_timeout_s
@@ -386,7 +398,10 @@ class ChessGame:
             state = self.settled(timeout_s=5.0, expected=expected)
             if state.ok and np.array_equal(state.squares, expected):
                 self.say("Thank you.")
+                log.info("  the board is right again")
                 return True
+            log.info("  still waiting for help: board %s%s", state.status,
+                     "" if not state.ok else f", {int(np.sum(state.squares != expected))} squares differ")
         self.problem = "nobody put the board right"
         return False
 
@@ -435,6 +450,8 @@ class ChessGame:
         if inference.kind == "ambiguous" and inference.candidates and all(m.promotion for m in inference.candidates):
             queen = [m for m in inference.candidates if m.promotion == chess.QUEEN]  # no type seen: people promote to queens
             inference = MoveInference("move", queen[0], inference.candidates, inference.seen) if queen else inference
+        log.info("ply %d: the opponent's move: %s%s", len(self.board.move_stack) + 1, inference.kind,
+                 f" {inference.move.uci()}" if inference.move else f" ({inference.seen})")
         if inference.ok:
             assert inference.move is not None
             self.say(narration.describe_move(self.board, inference.move, speaker="opponent"))

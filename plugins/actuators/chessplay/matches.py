@@ -43,6 +43,7 @@ class MatchSettings:
     movetime_s: float = 0.1
     servo: bool = True
     illegal_rate: float = 0.0
+    illegal_first: int = 0
     human_skill: int = 1
     pgn_path: str | None = None
     realtime: bool = False
@@ -137,7 +138,7 @@ def run_match(settings: MatchSettings, *, progress: typing.TextIO = sys.stderr) 
                 runtime.shared(GAME_KEY, lambda: game)
                 if settings.opponent == "simhuman":
                     human = SimHuman(sim.bus, sim.world, spec, pose,
-                                     HumanSettings(illegal_rate=settings.illegal_rate, skill=settings.human_skill, seed=seed)).start()
+                                     HumanSettings(illegal_rate=settings.illegal_rate, illegal_first=settings.illegal_first, skill=settings.human_skill, seed=seed)).start()
                 tree_path = find_tree("chess_game")
                 assert tree_path is not None, "trees/chess_game.yaml is not installed"
                 tree = load_tree(tree_path, runtime.behaviours(), runtime.plugins.unavailable())

@@ -22,9 +22,9 @@ referees and evaluations: which piece stands upright on which square).
 from __future__ import annotations
 
 import dataclasses
+import logging
 import math
 import queue
-import sys
 import threading
 import time
 import typing
@@ -40,12 +40,15 @@ from groundling.plugins.actuators.simarm.world import WorldClient
 
 __all__ = ["HumanSettings", "SimHuman", "illegal_moves", "world_placement"]
 
+log = logging.getLogger("groundling.simhuman")
+
 
 @dataclasses.dataclass
 class HumanSettings:
     """How the simulated person plays: strength, care in placing, and how often it cheats by mistake."""
 
     illegal_rate: float = 0.0
+    illegal_first: int = 0  # the first N moves are illegal whatever the rate (tests, demonstrations)
     offset_m: float = 0.008
     turn_rad: float = 0.6
     hand_seconds: float = 0.6
@@ -164,19 +167,21 @@ class SimHuman:
         while (payload := self._events.get()) is not None:
             try:
                 event = decode(payload, ChessEvent)
+                log.info("the person hears %s (%s)", event.kind, event.placement or event.fen)
                 if event.kind == "turn":
                     self.play(chess.Board(event.fen))
                 elif event.kind in ("intervention", "illegal"):
                     self.fix(event.placement)
             except Exception as exc:  # noqa: BLE001 - a person who fails just stops; the game times out and says so
                 self.errors.append(f"{type(exc).__name__}: {exc}")
-                print(f"simhuman: {exc}", file=sys.stderr)
+                log.warning("the simulated person could not act: %s", exc)
 
     # -- playing ----------------------------------------------------------------------
 
     def choose(self, board: chess.Board) -> tuple[chess.Move, bool]:
         """The move to make and whether it is (on purpose, at ``illegal_rate``) illegal."""
-        if self.settings.illegal_rate > 0 and self.rng.random() < self.settings.illegal_rate:
+        slip = self.rng.random() < self.settings.illegal_rate if self.settings.illegal_rate > 0 else False
+        if slip or sum(kind == "illegal" for kind, _ in self.log) < self.settings.illegal_first:
             candidates = illegal_moves(board)
             if candidates:
                 return candidates[int(self.rng.integers(len(candidates)))], True
@@ -187,6 +192,7 @@ class SimHuman:
         move, illegal = self.choose(board)
         self.make(board, move)
         self.log.append(("illegal" if illegal else "move", move.uci()))
+        log.info("the person made %s move %s", "an illegal" if illegal else "the", move.uci())
         return move
 
     def _hand(self, square: int) -> None:
@@ -285,3 +291,4 @@ class SimHuman:
         self._pause()
         self._clear_hand()
         self.log.append(("fix", wanted.board_fen()))
+        log.info("the person set the board to %s (%d pieces taken off, %d put on)", wanted.board_fen(), len(wrong), len(spawns))

@@ -1,0 +1,29 @@
+"""Whole moves of the chess game in simulation: the tree, the arm, the camera, the simulated person (slow)."""
+
+from __future__ import annotations
+
+import pytest
+
+from groundling.plugins.actuators.chessplay.matches import MatchSettings, pgn_is_legal, run_match
+
+pytestmark = pytest.mark.slow
+
+
+def test_selfplay_moves_the_pieces_and_sees_them_moved():
+    report = run_match(MatchSettings(max_plies=2, engine="builtin", seed=1))
+    assert report["games"][0]["status"] == "success", report["games"]
+    assert report["manipulations"] >= 2 and report["successes"] == report["manipulations"]
+    assert report["failures"] == 0 and report["pgn_legal"]
+    assert report["pgn"][0].count(".") >= 1 and report["sim_seconds_per_move"] > 0
+
+
+def test_an_illegal_move_by_the_person_is_caught_and_put_back():
+    report = run_match(MatchSettings(opponent="simhuman", max_plies=2, engine="builtin", illegal_first=1, seed=2))
+    assert report["games"][0]["status"] == "success", report["games"]
+    assert report["illegal_made"] == 1 and report["illegal_caught"] == 1
+    assert report["games"][0]["plies"] == 2 and report["pgn_legal"]
+
+
+def test_pgn_legality_check_refuses_an_illegal_game():
+    assert pgn_is_legal("1. e4 e5 2. Nf3 *")
+    assert not pgn_is_legal("1. e4 e5 2. Ke3 *")
