@@ -5,7 +5,7 @@ PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 
-.PHONY: demo test install bench clean
+.PHONY: demo daemon-demo test install bench clean
 
 $(BIN)/groundling: pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -17,6 +17,9 @@ install: $(BIN)/groundling
 demo: install
 	PATH="$(abspath $(BIN)):$$PATH" scripts/demo.sh
 
+daemon-demo: install
+	PATH="$(abspath $(BIN)):$$PATH" scripts/daemon_demo.sh
+
 test: install
 	$(BIN)/python -m pytest -q
 
@@ -24,4 +27,4 @@ bench: install
 	$(BIN)/python bench/tree_overhead.py
 
 clean:
-	rm -rf $(VENV) *.egg-info .pytest_cache
+	rm -rf $(VENV) *.egg-info .pytest_cache demo-audio demo.pgn

@@ -1,13 +1,13 @@
 #!/usr/bin/env bash
-# The main job, on the embedded zenoh default (loopback peers that find each
-# other by multicast scouting; no router): start the simulated arm driver and
-# the agent daemon, hand the daemon the shipped demo trees over the bus, wait
-# for each outcome, and stop both cleanly with SIGTERM.
+# The main job: a complete game of chess played headless on the embedded default
+# (a private simulated arm on loopback, no router, no server). The robot plays
+# White with the strongest engine installed (stockfish, gnuchess, or the built-in
+# one) against a simulated person who sometimes makes an illegal move; every move
+# is narrated on the console (and spoken into WAV files under demo-audio/ when
+# espeak-ng is installed). The game's PGN is appended to demo.pgn.
 set -uo pipefail
-groundling arm --realtime --quiet &
-arm=$!
-groundling daemon --quiet &
-daemon=$!
-trap 'kill -TERM "$daemon" "$arm" 2>/dev/null; wait "$daemon" "$arm" 2>/dev/null' EXIT
-groundling task submit demo --wait --connect-timeout 15 || exit $?
-groundling task submit arm_tour --wait --connect-timeout 15 --timeout 120
+audio=()
+if command -v espeak-ng >/dev/null 2>&1; then
+    audio=(--audio-dir demo-audio)
+fi
+exec groundling chess play --opponent simhuman --skill 20 --illegal-rate 0.1 --seed 0 --pgn demo.pgn "${audio[@]}"

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import io
+import logging
 import math
 import sys
 import time
@@ -25,6 +26,8 @@ import typing
 import chess
 import chess.pgn
 import numpy as np
+
+log = logging.getLogger("groundling.chess")
 
 __all__ = ["MatchSettings", "pgn_is_legal", "run_match"]
 
@@ -116,13 +119,16 @@ def run_match(settings: MatchSettings, *, progress: typing.TextIO = sys.stderr) 
             sim.world.reset()
             chess_sets.spawn_set(sim.world, spec, chess.STARTING_FEN, pose)
             _spawn_spares(sim.world, spec, pose)
-            human = None
             referee_fixes = []
 
             def referee(placement: chess.BaseBoard, pose: chess_sets.BoardPose = pose) -> bool:
                 seen = world_placement(sim.world, spec, pose)
                 if seen.board_fen() == placement.board_fen():
                     return True
+                wrong = [chess.square_name(s) for s in chess.SQUARES if seen.piece_at(s) != placement.piece_at(s)]
+                pieces = {o["id"]: [round(v, 3) for v in o["position"] + o["orientation"]] for o in sim.world.list()
+                          if o["id"].startswith("piece_") and chess_sets.pieces_by_square(spec, pose, [o]).keys() & set(map(chess.parse_square, wrong))}
+                log.info("referee: the board is wrong on %s (%s)", ", ".join(wrong), pieces)
                 referee_fixes.append(seen.board_fen())
                 fixer = SimHuman(sim.bus, sim.world, spec, pose, HumanSettings(hand_seconds=0.2, seed=seed))
                 fixer.fix(placement.board_fen())
@@ -136,16 +142,17 @@ def run_match(settings: MatchSettings, *, progress: typing.TextIO = sys.stderr) 
                     event=f"groundling {'selfplay' if settings.opponent == 'self' else 'vs simhuman'} game {game_index + 1}")
                 game = ChessGame(sim.arm, say=runtime.say, bus=sim.bus, settings=game_settings, referee=referee)
                 runtime.shared(GAME_KEY, lambda: game)
-                if settings.opponent == "simhuman":
-                    human = SimHuman(sim.bus, sim.world, spec, pose,
-                                     HumanSettings(illegal_rate=settings.illegal_rate, illegal_first=settings.illegal_first, skill=settings.human_skill, seed=seed)).start()
+                # the person across the board: the opponent, and in selfplay the one who helps when asked
+                # (without 'turn' events it only ever answers requests for help)
+                human = SimHuman(sim.bus, sim.world, spec, pose,
+                                 HumanSettings(illegal_rate=settings.illegal_rate, illegal_first=settings.illegal_first,
+                                               skill=settings.human_skill, seed=seed)).start()
                 tree_path = find_tree("chess_game")
                 assert tree_path is not None, "trees/chess_game.yaml is not installed"
                 tree = load_tree(tree_path, runtime.behaviours(), runtime.plugins.unavailable())
                 result = TreeRunner(tree, runtime, rate_hz=20.0).run()
-                if human is not None:
-                    human.stop()
-                    illegal_made += sum(kind == "illegal" for kind, _ in human.log)
+                human.stop()
+                illegal_made += sum(kind == "illegal" for kind, _ in human.log)
                 game.close()
             illegal_caught += game.illegal_caught
             records.extend(game.records)
