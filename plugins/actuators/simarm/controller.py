@@ -93,6 +93,7 @@ class JointController:
             self.mode = Mode.HOLDING
             self.hold(measured())
             return self.setpoint
+        feed = None
         if self.mode is Mode.TRAJECTORY and self._trajectory is not None:
             times, positions, start = self._trajectory
             t = sim_now - start
@@ -102,8 +103,15 @@ class JointController:
                 self.mode = Mode.IDLE
             else:
                 self.target = np.array([np.interp(t, times, positions[:, j]) for j in range(positions.shape[1])])
+                k = int(np.clip(np.searchsorted(times, t, side="right") - 1, 0, len(times) - 2))
+                feed = (positions[k + 1] - positions[k]) / (times[k + 1] - times[k])  # the trajectory's own velocity
+                # but never faster than lets the joint stop at the trajectory's last waypoint
+                to_end = positions[-1] - self.setpoint
+                a_dt = self.limits.acceleration * dt
+                can_stop = a_dt * (np.sqrt(0.25 + 2.0 * np.abs(to_end) / (a_dt * dt)) - 0.5)
+                feed = np.where(feed * to_end > 0, np.sign(feed) * np.minimum(np.abs(feed), can_stop), feed)
         if self._trajectory is not None or not self.settled:
-            self._approach(dt)
+            self._approach(dt, feed)
         return self.setpoint
 
     @property
@@ -115,14 +123,17 @@ class JointController:
     def trajectory_running(self) -> bool:
         return self._trajectory is not None
 
-    def _approach(self, dt: float) -> None:
+    def _approach(self, dt: float, feed: np.ndarray | None = None) -> None:
         """Move the setpoint toward the target under velocity and acceleration limits.
 
         Per joint, the commanded speed is the smallest of the velocity limit,
         the speed reachable by accelerating from the current one, and the speed
         that can still stop in the remaining distance. The last is the discrete
         form of sqrt(2 a d) (stepping down by a·dt each step covers exactly d),
-        so the arm arrives without a final jolt.
+        so the arm arrives without a final jolt. A moving target (a trajectory
+        between its waypoints) is followed with its own velocity ``feed`` added:
+        chasing it as if it were about to stop would leave every joint behind by
+        v^2 / 2a, each by a different amount, and bend the path in space.
         """
         error = self.target - self.setpoint
         distance = np.abs(error)
@@ -130,10 +141,11 @@ class JointController:
         a_max = self.limits.acceleration
         step_speed = a_max * dt
         stopping = step_speed * (np.sqrt(0.25 + 2.0 * distance / (step_speed * dt)) - 0.5)
-        desired = np.sign(error) * np.minimum(v_max, stopping)
+        moving = np.zeros_like(error) if feed is None else np.asarray(feed, dtype=float)
+        desired = np.clip(moving + np.sign(error) * np.minimum(v_max, stopping), -v_max, v_max)
         change = np.clip(desired - self.speed, -a_max * dt, a_max * dt)
         self.speed = self.speed + change
         step = self.speed * dt
-        overshoot = np.abs(step) >= distance
+        overshoot = (moving == 0.0) & (np.abs(step) >= distance)  # landing on a target at rest
         self.setpoint = np.where(overshoot, self.target, self.setpoint + step)
         self.speed = np.where(overshoot, 0.0, self.speed)
