@@ -33,6 +33,21 @@ from groundling.config import BusConfig
 __all__ = ["SimSession"]
 
 
+def _die_with_parent() -> None:
+    """In the arm's process before it starts (Linux): end it with SIGTERM if the command that started it dies.
+
+    A command killed from outside (Ctrl-C twice, ``kill``, a CI timeout) runs
+    no ``__exit__``; without this its unpaced simulator would spin on, alone.
+    """
+    try:
+        import ctypes
+        import signal
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM))  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -68,7 +83,8 @@ class SimSession:
         config = Path(self._folder.name) / "arm.yaml"
         config.write_text(json.dumps({"robot": self.robot, "bus": vars(server), "plugins": {"simarm": self.settings}}))
         self.process = subprocess.Popen([sys.executable, "-m", "groundling.cli.main", "arm", "--quiet", "--config", str(config)],
-                                        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=dict(os.environ))
+                                        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=dict(os.environ),
+                                        preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None)
         try:
             self.bus = Bus(client, self.robot).open()
             self.arm = Arm(self.bus)
