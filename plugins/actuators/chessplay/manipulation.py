@@ -21,21 +21,44 @@ Conventions, written down once:
   the board's surface; ``(x, y, z)`` on a surface at that height (the table
   beside the board is about 14 mm below the playing surface).
 * **Grasps.** The hand comes straight down (``top_down``); the fingers close
-  at :meth:`HeightTable.grasp_height` above the piece's foot. The closing
-  axis is chosen per grasp: across the files or the ranks when the hand fits
-  there, otherwise at 45 or 15-degree steps in between, whichever keeps the
-  hand (the fingers, 21 mm wide and 14-26 mm thick, and the palm, 208 x 63 mm
-  and 39 mm above the grasp point) clear of the neighbouring pieces in the
-  latest depth view and is reachable. Before the fingers go down they open
-  only a little wider than the piece (its width plus ``open_margin_m`` each
-  side), never fully: fully open they would land on the neighbours.
+  at :meth:`HeightTable.grasp_height` above the piece's foot (high enough
+  that the palm, 39 mm above the grasp point, passes over the piece's own
+  top). The closing axis is chosen per grasp, in this order, the first that
+  keeps the hand clear of the neighbours by ``hand_margin_m`` and that the
+  arm reaches: across the files (a chess piece faces along the files and is
+  mirror-symmetric across them, so the jaws centre it on its foot), along
+  them, the diagonals, then 15-degree steps; an elongated piece (a knight)
+  first across its narrow side. A place keeps the angle the piece was
+  grasped at if it can (so the piece keeps facing the way it did). The
+  hand's model is the Panda's from its collision meshes (:data:`PANDA_HAND`:
+  fingers 21 mm wide and 14-25 mm thick, a palm 208 x 63 mm); the
+  neighbours' are the convex hulls of bodies of revolution fitted to what
+  the shoulder camera's depth shows of each of them (:class:`ObstacleMap`,
+  refreshed by :meth:`Manipulator.observe` from a frame taken with the arm
+  parked, and kept up to date for the pieces the robot moves itself). Before
+  the fingers go down they open only a little wider than the piece (its
+  width, from the first grasp of that type across that axis or a default,
+  and what depth shows of it above the fingertips, plus ``open_margin_m``
+  each side), never fully: fully open they would land on the neighbours.
+  When no axis fits, the grasp moves up the piece (up to 60 % of the way to
+  its top) and the search is repeated.
 * **Travel.** Between pieces the hand moves at the clearance height: the
   fingertips (empty) or the held piece's foot (holding) ``clearance_m`` above
   the tallest piece. Motions are open-loop timed trajectories
-  (``cmd/trajectory``) through inverse-kinematics waypoints 1 cm apart, so
-  descents and lifts are straight lines and the timing runs on the robot's
-  clock, whatever the simulation's speed; arrivals are checked on the joint
-  states.
+  (``cmd/trajectory``) through inverse-kinematics waypoints 1 cm apart (2 cm
+  at the clearance height), so descents and lifts are straight lines and the
+  timing runs on the robot's clock, whatever the simulation's speed; the
+  time law keeps every joint within ``speed`` and its acceleration limits
+  and accelerates gently near the pieces (``cartesian_acceleration``);
+  arrivals are checked on the joint states. Parking (:data:`PARK`, the arm
+  raised to the robot's left, out of the shoulder camera's view of the
+  board and the slots) and leaving it are joint-space moves, checked to keep
+  the whole hand above the pieces (through a point high over the board's
+  centre when the direct way would not).
+* **Failures** are outcomes, never exceptions: a grasp that closes on
+  nothing opens, lifts and reports ``"grasp"``; a jaw opening found wrong at
+  the bottom (something pushed a finger) aborts before closing; a place that
+  cannot be made puts the piece back where it was picked.
 * **Off-board slots** (:class:`OffBoardSlots`, :func:`graveyard_in_board`,
   :func:`spare_in_board`; coordinates in squares, board frame): captured
   pieces go to the graveyard beside the board on the robot's right (board
@@ -46,19 +69,22 @@ Conventions, written down once:
   8 cm and 25 degrees of the default one (the first 11 for 55 mm squares,
   the first 22 for 45 mm ones); the last ones only for most poses. The
   spare queen, rook, bishop and knight of each colour (for promotions)
-  stand on the robot's left beyond the a-file, White's at x = -5.3, Black's
-  at x = -6.4 squares, at y = -4.0 (queen), -2.9 (rook), -1.8 (bishop) and
-  -0.7 (knight) squares. x = 5.3 squares clears a border of up to 0.8
+  stand on the robot's left beyond the a-file, White's at x = -5.3 squares,
+  y = -4.0, -2.9, -1.8, -0.7 (queen, rook, bishop, knight), Black's at
+  x = -6.4 squares, y = -5.1, -4.0, -2.9, -1.8; all of them reachable and
+  seen for every pose in that range. x = 5.3 squares clears a border of up to 0.8
   squares and the widest foot. Slots stand on the table, ``surface_m``
   (measured, about -14 mm) below the playing surface. A captured piece need
   not stand exactly on its slot: when the hand does not fit there between
   the pieces already in the graveyard, it is put down up to 0.3 squares
   away, where it does.
 
-What it holds: :class:`ManipulationSettings`, :class:`ManipulationOutcome`,
-:class:`Manipulator`, :class:`ObstacleMap`, :class:`OffBoardSlots`,
-:func:`graveyard_in_board`, :func:`spare_in_board`, :data:`PARK` and the
-hand model (:data:`PANDA_HAND`).
+What it holds: :class:`ManipulationSettings`, :class:`ManipulationOutcome`
+(:data:`CAUSES`), :class:`Manipulator`; :class:`ObstacleMap` with
+:class:`Obstacle` and :func:`hand_clearance`, the hand model
+(:class:`HandModel`, :data:`PANDA_HAND`); :class:`OffBoardSlots`,
+:func:`graveyard_in_board`, :func:`spare_in_board` (:data:`GRAVEYARD_SLOTS`);
+:data:`PARK`.
 
 Example::
 
@@ -79,19 +105,23 @@ import typing
 import chess
 import cv2
 import numpy as np
-
 from groundling.bus.codec import encode
 from groundling.bus.commands import JointTargets
 from groundling.bus.sensors import JointState, RGBDFrame
-from groundling.plugins.actuators.arm.kinematics import IKError, forward, jacobian, top_down
+from groundling.plugins.actuators.arm.kinematics import (
+    IKError,
+    forward,
+    jacobian,
+    top_down,
+)
 from groundling.plugins.perception.chess.board import BoardEstimate
 from groundling.plugins.perception.chess.heights import HeightTable
 
 if typing.TYPE_CHECKING:
     from groundling.plugins.actuators.arm.client import Arm
 
-__all__ = ["CAUSES", "PANDA_HAND", "PARK", "HandModel", "ManipulationOutcome", "ManipulationSettings", "Manipulator",
-           "ObstacleMap", "OffBoardSlots", "graveyard_in_board", "spare_in_board"]
+__all__ = ["CAUSES", "GRAVEYARD_SLOTS", "PANDA_HAND", "PARK", "HandModel", "ManipulationOutcome", "ManipulationSettings",
+           "Manipulator", "Obstacle", "ObstacleMap", "OffBoardSlots", "graveyard_in_board", "hand_clearance", "spare_in_board"]
 
 CAUSES = ("", "grasp", "dropped", "unreachable", "timeout", "arm")
 
@@ -155,11 +185,27 @@ class ManipulationSettings:
     moves in joint space (to and from parking); ``travel_speed`` /
     ``approach_speed`` bound the grasp point's speed at the clearance height /
     going down to or up from a piece, ``cartesian_acceleration`` its
-    acceleration (gentle: faster, the arm's joints fall behind each other and
-    a straight descent bends by a centimetre);
+    acceleration there (gentle: faster, the arm's joints fall behind each
+    other and a straight descent bends by a centimetre) and
+    ``travel_acceleration`` at the clearance height;
     ``clearance_m`` is how far above the tallest piece the hand (or the piece
     it holds) travels; the fingers close at ``grip_force_n``; a piece is let
-    go with its foot ``release_height_m`` above the surface.
+    go with its foot ``release_height_m`` above the surface, and the hand
+    backs off the first centimetre at ``release_speed``.
+
+    Room for the hand: the jaws open ``open_margin_m`` each side of a piece to
+    be grasped (``release_margin_m`` of a piece being let go), never wider
+    than ``max_grasp_width_m``; a closing axis is taken when the hand's model
+    stays ``hand_margin_m`` clear of the neighbours' (which are themselves
+    conservative: the convex hulls of what depth shows). A piece is held when
+    the jaws stop at least ``min_held_width_m`` apart. Waypoints are
+    ``step_m`` apart near the pieces, ``travel_step_m`` at the clearance
+    height; at a corner the hand slows to ``corner_speed``; a stop counts as
+    arrived within ``arrive_tolerance_m``; the jaws have ``settle_s`` (robot
+    clock) to do what they are told, and nothing waits longer than
+    ``wall_timeout_s`` of wall time. ``use_servo_yaw`` takes the visual
+    servo's yaw instead of the chosen closing axis (off: the servo's yaw
+    knows nothing of the neighbours). ``park_pose`` is where :meth:`~Manipulator.park` goes.
     """
 
     speed: float = 1.5
@@ -168,18 +214,20 @@ class ManipulationSettings:
     travel_speed: float = 0.7
     approach_speed: float = 0.45
     cartesian_acceleration: float = 1.5
+    travel_acceleration: float = 3.0
     clearance_m: float = 0.03
     release_height_m: float = 0.002
     max_grasp_width_m: float = 0.075
     open_margin_m: float = 0.0035
     release_margin_m: float = 0.002
-    hand_margin_m: float = 0.001
+    hand_margin_m: float = 0.0005
     grip_force_n: float = 20.0
     min_held_width_m: float = 0.005
     step_m: float = 0.01
     travel_step_m: float = 0.02
     corner_speed: float = 0.12
-    arrive_tolerance_m: float = 0.0008
+    release_speed: float = 0.1
+    arrive_tolerance_m: float = 0.001
     settle_s: float = 1.5
     use_servo_yaw: bool = False
     park_pose: tuple[float, ...] = tuple(PARK)
@@ -231,8 +279,10 @@ _GRAVEYARD = ((6.4, -5.1), (7.5, -5.1), (5.3, -4.0), (6.4, -4.0), (7.5, -4.0), (
               (8.6, -0.7), (7.5, 0.4), (6.4, 1.5), (5.3, 2.6), (7.5, -6.2), (8.6, -6.2))
 GRAVEYARD_SLOTS = len(_GRAVEYARD)
 _SPARE_ORDER = (chess.QUEEN, chess.ROOK, chess.BISHOP, chess.KNIGHT)
-_SPARE_X = {chess.WHITE: -5.3, chess.BLACK: -6.4}
-_SPARE_Y = (-4.0, -2.9, -1.8, -0.7)
+# Spare slots in squares (board frame), by colour, in _SPARE_ORDER: all reachable and seen for every board pose
+# within 8 cm and 25 degrees of the default one, for squares up to 55 mm.
+_SPARES = {chess.WHITE: ((-5.3, -4.0), (-5.3, -2.9), (-5.3, -1.8), (-5.3, -0.7)),
+           chess.BLACK: ((-6.4, -5.1), (-6.4, -4.0), (-6.4, -2.9), (-6.4, -1.8))}
 
 
 def graveyard_in_board(index: int, square_m: float) -> tuple[float, float]:
@@ -247,7 +297,8 @@ def spare_in_board(colour: chess.Color, piece_type: int, square_m: float) -> tup
     """Board-frame ``(x, y)`` of the spare ``piece_type`` (queen, rook, bishop or knight) of ``colour``."""
     if piece_type not in _SPARE_ORDER:
         raise ValueError(f"spares are queens, rooks, bishops and knights, not {chess.piece_name(piece_type) if piece_type in chess.PIECE_TYPES else piece_type!r}")
-    return _SPARE_X[bool(colour)] * square_m, _SPARE_Y[_SPARE_ORDER.index(piece_type)] * square_m
+    x, y = _SPARES[bool(colour)][_SPARE_ORDER.index(piece_type)]
+    return x * square_m, y * square_m
 
 
 class OffBoardSlots:
@@ -310,6 +361,17 @@ class Obstacle:
     radii: np.ndarray
     elongation: float = 1.0  # how much longer than wide it looks from above
     minor_angle: float = 0.0  # the direction (board frame) it is narrowest in
+    points: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 3)))  # some of its points: x, y, z
+
+    def reach_along(self, origin: np.ndarray, angle: float, above: float) -> float:
+        """How far its points higher than ``above`` reach from ``origin`` along the line at ``angle`` (either way)."""
+        if len(self.points) == 0:
+            return 0.0
+        p = self.points[self.points[:, 2] >= above]
+        if len(p) == 0:
+            return 0.0
+        along = (p[:, :2] - origin[:2]) @ np.array([math.cos(angle), math.sin(angle)])
+        return float(np.percentile(np.abs(along), 99.5)) + 0.001  # the far edge, less the sensor's noise
 
     def radius_above(self, z: float) -> float:
         """The widest the obstacle is at height ``z`` or above (what a box reaching down to ``z`` meets)."""
@@ -321,8 +383,9 @@ class Obstacle:
     def moved(self, xy: np.ndarray, base_z: float) -> Obstacle:
         """The same body standing at ``xy`` on a surface at ``base_z``."""
         lift = base_z - self.base_z
+        shift = np.concatenate([np.asarray(xy, dtype=float)[:2] - self.xy, [lift]])
         return Obstacle(np.asarray(xy, dtype=float)[:2].copy(), base_z, self.top_z + lift, self.levels + lift, self.radii.copy(),
-                        self.elongation, self.minor_angle)
+                        self.elongation, self.minor_angle, self.points + shift if len(self.points) else self.points)
 
 
 def _axis_of(xy: np.ndarray, height: np.ndarray, top: float, max_radius: float) -> np.ndarray:
@@ -394,14 +457,15 @@ class ObstacleMap:
     """
 
     def __init__(self, estimate: BoardEstimate, *, cell_m: float = 0.0025, margin_squares: float = 4.6,
-                 max_height_m: float = 0.2, min_height_m: float = 0.007, foot_widening: float = 1.06,
-                 min_cells: int = 12) -> None:
+                 max_height_m: float = 0.2, min_height_m: float = 0.007, body_m: float = 0.012,
+                 foot_widening: float = 1.06, min_cells: int = 12) -> None:
         self.estimate = estimate
         self.cell_m = float(cell_m)
         self.half = (4.0 + margin_squares) * estimate.square_m
-        self.n = int(math.ceil(2 * self.half / self.cell_m))
+        self.n = math.ceil(2 * self.half / self.cell_m)
         self.max_height_m = max_height_m
         self.min_height_m = min_height_m
+        self.body_m = body_m
         self.foot_widening = foot_widening
         self.min_cells = min_cells
         self.table_z = -0.014
@@ -415,23 +479,37 @@ class ObstacleMap:
         inside = (np.abs(local[:, 0]) < self.half) & (np.abs(local[:, 1]) < self.half) & (local[:, 2] < self.max_height_m)
         local = local[inside]
         off = (np.abs(local[:, 0]) > 4.7 * s) | (np.abs(local[:, 1]) > 4.7 * s)
-        table = off & (local[:, 2] < -0.004) & (local[:, 2] > -0.05)
+        table = off & (local[:, 2] < 0.02) & (local[:, 2] > -0.05)  # mostly bare table: its median is the table
         if table.sum() > 500:
             self.table_z = float(np.median(local[table, 2]))
         floor = np.where(off, self.table_z, 0.0)
         points = local[local[:, 2] > floor + self.min_height_m]
         bases = np.where((np.abs(points[:, 0]) > 4.7 * s) | (np.abs(points[:, 1]) > 4.7 * s), self.table_z, 0.0)
+        # Blobs are found on the pieces' bodies (``body_m`` up): neighbours' feet may nearly touch, their bodies do
+        # not. The low points then join the body they stand under.
+        height_all = points[:, 2] - bases
+        high = height_all > self.body_m
         ix = np.clip(((points[:, 0] + self.half) / self.cell_m).astype(int), 0, self.n - 1)
         iy = np.clip(((points[:, 1] + self.half) / self.cell_m).astype(int), 0, self.n - 1)
         grid = np.zeros((self.n, self.n), np.uint8)
-        grid[ix, iy] = 1
+        grid[ix[high], iy[high]] = 1
         grid = cv2.morphologyEx(grid, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
         count, labels, stats, _ = cv2.connectedComponentsWithStats(grid, connectivity=8)
-        point_label = labels[ix, iy]
+        point_label = np.where(high, labels[ix, iy], 0)
+        keep = [k for k in range(1, count) if stats[k, cv2.CC_STAT_AREA] >= self.min_cells]
+        if keep:
+            # a foot is at most about a third wider than the body just above it
+            centres = np.array([points[point_label == k, :2].mean(axis=0) for k in keep])
+            reach = np.array([np.percentile(np.linalg.norm(points[point_label == k, :2] - c, axis=1), 98)
+                              for k, c in zip(keep, centres)]) * 1.35 + 0.002
+            low = np.flatnonzero(~high)
+            if len(low):
+                d = np.linalg.norm(points[low, None, :2] - centres[None], axis=-1) / reach[None]
+                nearest = np.argmin(d, axis=1)
+                close = d[np.arange(len(low)), nearest] <= 1.0
+                point_label[low[close]] = np.asarray(keep)[nearest[close]]
         self.obstacles = []
-        for label in range(1, count):
-            if stats[label, cv2.CC_STAT_AREA] < self.min_cells:
-                continue
+        for label in keep:
             mine = point_label == label
             if mine.sum() < 10:
                 continue
@@ -445,6 +523,8 @@ class ObstacleMap:
                 values, vectors = np.linalg.eigh(np.cov((body - body.mean(axis=0)).T))
                 obstacle.elongation = float(math.sqrt(max(values[1], 1e-12) / max(values[0], 1e-12)))
                 obstacle.minor_angle = float(math.atan2(vectors[1, 0], vectors[0, 0]))
+            pick = np.linspace(0, len(p) - 1, min(len(p), 400)).astype(int)
+            obstacle.points = np.column_stack([p[pick, :2], height[pick] + base])
             self.obstacles.append(obstacle)
         self.stamp = frame.stamp
         return self
@@ -537,6 +617,7 @@ class _Leg(typing.NamedTuple):
     ps: list[np.ndarray]
     speeds: list[float]
     joint_space: bool = False
+    fast: bool = False  # high above the pieces: accelerate as hard as joint-space moves do
 
 
 class _Failure(Exception):
@@ -691,7 +772,7 @@ class Manipulator:
         grasp_z = surface + offset
         near: list[Obstacle] = []
         narrow: float | None = None
-        self_width = 0.0
+        self_piece: Obstacle | None = None
         if self.obstacles is not None:
             near = self.obstacles.near(local[:2], 0.2, _SELF_RADIUS_SQUARES * s if exclude_self else 0.0)
             itself = self.obstacles.near(local[:2], _SELF_RADIUS_SQUARES * s) if exclude_self else []
@@ -700,9 +781,7 @@ class Manipulator:
                 if mine.elongation > 1.25:
                     narrow = math.degrees(mine.minor_angle) % 180.0
                 # the widest it is above the fingertips, around the grasp point (its axis may be off it)
-                offset_xy = float(np.linalg.norm(mine.xy - local[:2]))
-                offset_xy = offset_xy if offset_xy > 0.003 else 0.0  # within the axis estimate's own error
-                self_width = 2 * (mine.radius_above(grasp_z - self.hand.fingertip_below_m) + offset_xy)
+                self_piece = mine
         if yaw is not None:
             angles = [((yaw - self._board_yaw() - math.pi / 2 + math.pi / 2) % math.pi) - math.pi / 2]
             groups: tuple[tuple[float, ...], ...] = (tuple(math.degrees(a) for a in angles),)
@@ -728,7 +807,10 @@ class Manipulator:
                 angle = math.radians(degrees)
                 if exclude_self:
                     widen = 1.0 + _DIAGONAL_WIDENING * abs(math.sin(2 * angle))
-                    wide = max(self._width_of(piece_type, angle) * widen + 2 * side, self_width + side)
+                    wide = self._width_of(piece_type, angle) * widen + 2 * side
+                    if self_piece is not None:  # what depth shows of it above the fingertips, from the grasp point
+                        reach = self_piece.reach_along(local[:2], angle, grasp_z - self.hand.fingertip_below_m)
+                        wide = max(wide, 2 * reach + side)
                 else:
                     wide = width + 2 * side
                 opening = min(self.settings.max_grasp_width_m, wide)
@@ -804,7 +886,7 @@ class Manipulator:
         d = float(np.linalg.norm(end - start))
         turn = _wrap(yaw1 - yaw0)
         step = self.settings.step_m if speed <= self.settings.approach_speed else self.settings.travel_step_m
-        n = max(1, int(math.ceil(d / step)), int(math.ceil(abs(turn) / 0.15)))
+        n = max(1, math.ceil(d / step), math.ceil(abs(turn) / 0.15))
 
         def solve(f: float, seed: np.ndarray) -> np.ndarray:
             try:
@@ -834,10 +916,10 @@ class Manipulator:
             q = part[-1][1]
         qs = [q for _, q in out]
         ps = [start + (end - start) * f for f, _ in out]
-        return _Leg(qs, ps, [speed] * len(qs))
+        return _Leg(qs, ps, [speed] * len(qs), False, speed > self.settings.approach_speed)
 
     def _joint_leg(self, q0: np.ndarray, q1: np.ndarray) -> tuple[list[np.ndarray], list[np.ndarray], list[float]]:
-        n = max(2, int(math.ceil(np.max(np.abs(q1 - q0)) / 0.05)))
+        n = max(2, math.ceil(float(np.max(np.abs(q1 - q0))) / 0.05))
         qs = [q0 + (q1 - q0) * (k / n) for k in range(1, n + 1)]
         ps = [forward(self.arm.model, q)[:3, 3] for q in qs]
         return _Leg(qs, ps, [self.settings.travel_speed] * n, True)
@@ -852,19 +934,23 @@ class Manipulator:
         accelerates, a backward pass brakes.
         """
         st = self.settings
-        v_joint = min(st.speed, float(np.min(self.arm.model.max_velocity)) * 0.98)
+        # ``speed`` for the big joints; the wrist, rated faster, in proportion (both within 95 % of the rating)
+        rated = np.asarray(self.arm.model.max_velocity, dtype=float)
+        v_joint = np.minimum(st.speed * rated / float(rated.min()), 0.95 * rated)
         qs = [q for leg in legs for q in leg[0]]
         ps = [p for leg in legs for p in leg[1]]
         speeds = np.array([v for leg in legs for v in leg[2]])
         joint = np.array([bool(getattr(leg, "joint_space", False)) for leg in legs for _ in leg[0]])
+        fast = np.array([bool(getattr(leg, "fast", False)) for leg in legs for _ in leg[0]]) | joint
         n = len(qs)
         dq = np.array([np.max(np.abs(q - qp)) for q, qp in zip(qs, [q0] + qs[:-1])])
+        dq_time = np.array([np.max(np.abs(q - qp) / v_joint) for q, qp in zip(qs, [q0] + qs[:-1])])
         dp = np.array([np.linalg.norm(p - pp) for p, pp in zip(ps, [p0] + ps[:-1])])
-        cap = 1.0 / np.maximum.reduce([dq / v_joint, dp / speeds, np.full(n, 1e-4)])
+        cap = 1.0 / np.maximum.reduce([dq_time, dp / speeds, np.full(n, 1e-4)])
         # Cartesian legs accelerate gently: the simulated arm's motors are torque-limited, and a joint that
         # falls behind the others bends a straight descent sideways. Joint-space legs run in free space.
-        a_joint = np.where(joint, st.joint_leg_acceleration, st.acceleration)
-        a_cart = np.where(joint, np.inf, st.cartesian_acceleration)
+        a_joint = np.where(fast, st.joint_leg_acceleration, st.acceleration)
+        a_cart = np.where(joint, np.inf, np.where(fast, st.travel_acceleration, st.cartesian_acceleration))
         acc = 1.0 / np.maximum.reduce([dq / a_joint, dp / a_cart, np.full(n, 1e-6)])
         vcap = np.zeros(n + 1)
         vcap[1:n] = np.minimum(cap[:-1], cap[1:])
@@ -891,7 +977,7 @@ class Manipulator:
             # one interval to the next: slow down there until no joint accelerates harder than it may
             velocity = steps / dt[:, None]
             jump = np.abs(np.diff(velocity, axis=0)) / ((dt[:-1] + dt[1:]) / 2)[:, None]
-            limit = np.where(joint[1:, None] & joint[:-1, None], st.joint_leg_acceleration, st.acceleration) * 1.5
+            limit = np.where(fast[1:, None] & fast[:-1, None], st.joint_leg_acceleration, st.acceleration) * 1.5
             over = np.max(jump / limit, axis=1)
             bad = np.flatnonzero(over > 1.0)
             if len(bad) == 0:
@@ -932,7 +1018,7 @@ class Manipulator:
                 watch(state)
             if state.stamp >= t0 + float(times[-1]) and state.mode != "trajectory":
                 error = float(np.linalg.norm(forward(self.arm.model, state.position)[:3, 3] - goal_p))
-                if error < tol and (not settle or np.max(np.abs(state.velocity)) < 0.05):
+                if error < tol and (not settle or np.max(np.abs(state.velocity)) < 0.1):
                     self._note(f"arrived ({error * 1000:.1f} mm)", state.stamp)
                     return state
                 if state.stamp > deadline_sim:
@@ -958,8 +1044,8 @@ class Manipulator:
             elapsed = state.stamp - start.stamp
             history.append((state.stamp, state.gripper_width))
             moved = moved or abs(state.gripper_width - start.gripper_width) > 5e-4 or elapsed > 0.25
-            recent = [w for t, w in history if t >= state.stamp - 0.04]
-            steady = moved and len(recent) >= 3 and elapsed > 0.04 and max(recent) - min(recent) < 2e-4
+            recent = [w for t, w in history if t >= state.stamp - 0.03]
+            steady = moved and len(recent) >= 3 and elapsed > 0.04 and max(recent) - min(recent) < 4e-4
             if action == "close":
                 if (state.holding and moved) or steady:
                     return state  # on a piece (the driver says so, or the jaws stopped short), or shut on nothing
@@ -1114,7 +1200,7 @@ class Manipulator:
         for raise_by in (0.0, 0.3, 0.6):  # no room for the hand: grasp higher, the palm and fingers clear more
             try:
                 offset_now = offset + raise_by * (highest - offset)
-                grasp, q_grasp, q_above = self._choose(foot, surface, offset_now, width, piece_type, True, yaw,
+                grasp, _, q_above = self._choose(foot, surface, offset_now, width, piece_type, True, yaw,
                                                        self._seed(q), travel_z)
                 offset = offset_now
                 break
@@ -1137,7 +1223,7 @@ class Manipulator:
                 xy, servo_yaw = found
                 foot, surface = self._foot(np.asarray(xy, dtype=float)[:2], surface)
                 forced = float(servo_yaw) if self.settings.use_servo_yaw and servo_yaw is not None else None
-                grasp, q_grasp, q_above = self._choose(foot, surface, offset, width, piece_type, True, forced,
+                grasp, _, q_above = self._choose(foot, surface, offset, width, piece_type, True, forced,
                                                        self._seed(q), travel_z)
                 above = self._lift_point(foot, travel_z - surface)
             legs, grasp.yaw = self._to_above(above, grasp.yaw, q, q_above, travel_z)
@@ -1224,7 +1310,7 @@ class Manipulator:
         release = offset + self.settings.release_height_m
         travel_z = self._travel_height(offset)
         q = state.position
-        grasp, q_release, q_above = self._release_choice(foot, surface, release, held_width, piece_type, q, travel_z,
+        grasp, _, q_above = self._release_choice(foot, surface, release, held_width, piece_type, q, travel_z,
                                                          flexible)
         foot = grasp.foot
         above = self._lift_point(foot, travel_z - surface)
@@ -1247,8 +1333,8 @@ class Manipulator:
             raise _Failure("dropped", f"the {chess.piece_name(piece_type)} was lost on the way")
         self._gripper("width", grasp.opening, until_width=held_width + 0.006)
         self.held_ = None
+        local = self._board().to_board(foot[None])[0]
         if self.obstacles is not None:
-            local = self._board().to_board(foot[None])[0]
             taken = getattr(self, "taken_", None)
             if taken is None:  # not seen when picked: a cylinder as tall as the type, a typical foot wide
                 r = _PLACED_RADIUS_SQUARES * self._board().square_m
@@ -1257,10 +1343,16 @@ class Manipulator:
             self.obstacles.add(taken.moved(local[:2], surface))
             self.taken_ = None
             self._touch_map()
-        # back up until the fingertips clear the piece's top; the next motion climbs on from there
+        # back up until the fingertips clear the piece's top, the first centimetre slowly (a piece that settles
+        # against a pad is not dragged up with it); the next motion climbs on from there
         q = self._state().position
+        here = forward(self.arm.model, q)[:3, 3]
         clear_z = surface + self.heights.height(piece_type) + self.hand.fingertip_below_m + 0.012
-        self._run(self._up_to(min(self._travel_height(None), clear_z), q), q, tolerance_m=0.005, settle=False)
+        top = self._board().to_base(np.array([[local[0], local[1], min(self._travel_height(None), clear_z)]]))[0]
+        slow = here + self._board().normal * 0.012
+        legs = [self._line(here, slow, grasp.yaw, grasp.yaw, q, self.settings.release_speed)]
+        legs.append(self._line(slow, top, grasp.yaw, grasp.yaw, legs[-1].qs[-1], self.settings.approach_speed))
+        self._run(legs, q, tolerance_m=0.005, settle=False)
         return held_width
 
     def transfer(self, src_xy: typing.Sequence[float], dst_xy: typing.Sequence[float], piece_type: int) -> ManipulationOutcome:
@@ -1277,7 +1369,7 @@ class Manipulator:
             return dataclasses.replace(picked, sim_seconds=self._outcome(False, "", "", t0).sim_seconds)
         t1 = self._state().stamp
         try:
-            foot, surface = self._foot(dst_xy)
+            foot, _ = self._foot(dst_xy)
             off_board = bool(np.any(np.abs(self._board().to_board(foot[None])[0, :2]) > 4.6 * self._board().square_m))
             width = self._place(dst_xy, None, flexible=off_board)
             placed = self._outcome(True, "", "", t1, width)
@@ -1309,7 +1401,7 @@ class Manipulator:
                 if self._lowest(leg[0]) < self._travel_height(None) - self.settings.clearance_m / 2:
                     pose = forward(self.arm.model, start)
                     yaw = math.atan2(pose[1, 0], pose[0, 0])
-                    portal, q_portal = self._portal(yaw)
+                    portal, _ = self._portal(yaw)
                     legs.append(self._line(pose[:3, 3], portal, yaw, yaw, start, self.settings.travel_speed))
                     leg = self._joint_leg(legs[-1][0][-1], target)
                 legs.append(leg)
