@@ -137,7 +137,7 @@ def run_match(settings: MatchSettings, *, progress: typing.TextIO = sys.stderr) 
             with Runtime.create(Config(robot=sim.robot, bus=sim.client_config)) as runtime:
                 game_settings = GameSettings(
                     robot_plays="both" if settings.opponent == "self" else "white",
-                    engine=EngineSettings(name=settings.engine, skill=settings.skill, movetime_s=settings.movetime_s),
+                    engine=EngineSettings(name=settings.engine, skill=settings.skill, movetime_s=settings.movetime_s, seed=seed),
                     servo=settings.servo, max_plies=settings.max_plies, pgn_path=settings.pgn_path,
                     event=f"groundling {'selfplay' if settings.opponent == 'self' else 'vs simhuman'} game {game_index + 1}")
                 game = ChessGame(sim.arm, say=runtime.say, bus=sim.bus, settings=game_settings, referee=referee)
