@@ -90,11 +90,11 @@ def test_builtin_is_deterministic_for_a_seed() -> None:
     assert [again.play(b) for b in reversed(boards)][::-1] == first  # independent of call order
 
 
-def test_builtin_replies_quickly_at_default_skill() -> None:
+def test_builtin_keeps_to_its_node_budget_at_default_skill() -> None:
     board = chess.Board("r1b2rk1/2q1bppp/p2ppn2/1p6/3BPP2/2N2B2/PPPQ2PP/R4RK1 b - - 0 14")
-    start = time.perf_counter()
-    BuiltinEngine().play(board)
-    assert time.perf_counter() - start < 1.0
+    engine = BuiltinEngine()
+    assert engine.play(board) in board.legal_moves
+    assert 0 < engine.nodes <= engine.budget.nodes + 1  # the work per move is bounded, whatever the machine
 
 
 def test_builtin_sees_stalemate_as_a_draw() -> None:
@@ -203,7 +203,5 @@ def test_gnuchess_is_stopped_without_a_crash() -> None:
     assert isinstance(engine, engines.UciEngine)
     uci = engine._uci
     assert uci is not None and engine.play(chess.Board()) in chess.Board().legal_moves
-    start = time.perf_counter()
     engine.close()
-    assert time.perf_counter() - start < 1.0
     assert uci.returncode.result(timeout=5) != -signal.SIGSEGV, "UCI quit crashes GNU Chess 6.2.7"

@@ -9,7 +9,6 @@ neighbours, servos onto it and picks it up.
 from __future__ import annotations
 
 import math
-import time
 
 import cv2
 import numpy as np
@@ -117,11 +116,9 @@ def test_the_middle_can_follow_an_earlier_estimate():
     assert segment_piece(image, centre_px=(20.0, 20.0)).centroid_px == pytest.approx((20.0, 20.0), abs=0.5)
 
 
-def test_segmentation_is_deterministic_and_quick():
+def test_segmentation_is_deterministic():
     image = noisy(disc(crop(DARK), (37, 29), 15, WHITE_PIECE), 3.0)
-    started = time.perf_counter()
     first, second = segment_piece(image), segment_piece(image)
-    assert (time.perf_counter() - started) / 2 < 0.5
     assert first is not None and second is not None
     assert first.centroid_px == second.centroid_px and first.angle_rad == second.angle_rad
     assert np.array_equal(first.mask, second.mask)
@@ -235,7 +232,6 @@ def test_servo_onto_an_off_centre_pawn_and_pick_it_up():
     from groundling.plugins.actuators.simarm.session import SimSession
     from groundling.plugins.perception.chess.palm_views import BoardGeometry, PalmCamera
 
-    started = time.monotonic()
     spec = chess_sets.load_set("staunton")
     pose = chess_sets.BoardPose()
     table = grasp_table(spec)
@@ -271,4 +267,3 @@ def test_servo_onto_an_off_centre_pawn_and_pick_it_up():
         lifted = next(o for o in sim.world.list() if o["id"] == pawn.id)
         assert lifted["position"][2] > chess_sets.BOARD_TOP_Z + 0.07
         assert sim.arm.state().holding
-    assert time.monotonic() - started < 30

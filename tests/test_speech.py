@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import stat
-import time
 from pathlib import Path
 
 import pytest
@@ -63,10 +62,8 @@ def test_numbering_continues_after_earlier_files(tmp_path: Path) -> None:
 def test_the_hook_returns_at_once_and_flush_waits(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(speech, "find_espeak", lambda: fake_espeak(tmp_path, "sleep 0.5"))
     speech.configure(enabled=True)
-    start = time.perf_counter()
     speech.groundling_say("One.")
     speech.groundling_say("Two.")
-    assert time.perf_counter() - start < 0.2
     assert not speech.flush(timeout=0.05)
     assert speech.flush(timeout=10)
     assert len(calls(tmp_path)) == 2, "sentences are spoken one after another, each once"

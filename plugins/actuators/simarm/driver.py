@@ -48,6 +48,7 @@ ACCELERATION = np.array([7.5, 3.75, 5.0, 6.25, 7.5, 10.0, 10.0])
 FINGER_SPEED = 0.1       # m/s per jaw
 FINGER_MAX = 0.04        # m per jaw
 HOLD_MIN_WIDTH = 0.004   # closed on something rather than on each other
+HOLD_EPSILON = 0.003     # a grasp holds while the jaws stay this close to where they stopped
 STATUS_KEY = "arm/status"
 SERVICE_PERIOD_S = 0.002  # how often the loop looks after the renderer and the world side
 
@@ -187,6 +188,7 @@ class Driver:
         self.finger_force = 40.0
         self.closing = False
         self.holding = False
+        self._held_width = 0.0
         self._widths: collections.deque[tuple[float, float]] = collections.deque()
         self.world = World(self.client)
         self.renderer = Renderer(self.settings.seed)
@@ -292,7 +294,10 @@ class Driver:
         """Jaw opening, and whether the jaws are closed on something.
 
         As a real gripper knows it: told to close, yet stopped short of closed
-        (the width has not changed by 0.5 mm over the last 0.1 s).
+        (the width has not changed by 0.5 mm over the last 0.1 s). Once held,
+        the grasp stands while the width stays within HOLD_EPSILON of where the
+        jaws stopped, as Franka's grasp tolerance does: a piece that shifts in
+        the jaws while the arm moves is still held, one that slips out is not.
         """
         states = pybullet.getJointStates(self.robot, self.finger_ids, physicsClientId=self.client)
         width = float(sum(s[0] for s in states))
@@ -301,9 +306,13 @@ class Driver:
             self._widths.popleft()
         span = max(w for _, w in self._widths) - min(w for _, w in self._widths)
         settled = self.sim_time - self._widths[0][0] >= 0.05 and span < 5e-4
-        holding = self.closing and width > HOLD_MIN_WIDTH and settled
+        if self.holding:
+            holding = self.closing and width > HOLD_MIN_WIDTH and abs(width - self._held_width) < HOLD_EPSILON
+        else:
+            holding = self.closing and width > HOLD_MIN_WIDTH and settled
         if holding != self.holding:
             self.holding = holding
+            self._held_width = width
             self.event("grasp" if holding else "released", f"gripper width {width * 1000:.1f} mm")
         return width, holding
 
