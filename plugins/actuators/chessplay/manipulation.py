@@ -76,7 +76,7 @@ Conventions, written down once:
   squares and the widest foot. Slots stand on the table, ``surface_m``
   (measured, about -14 mm) below the playing surface. A captured piece need
   not stand exactly on its slot: when the hand does not fit there between
-  the pieces already in the graveyard, it is put down up to 0.3 squares
+  the pieces already in the graveyard, it is put down up to 0.45 squares
   away, where it does.
 
 What it holds: :class:`ManipulationSettings`, :class:`ManipulationOutcome`
@@ -105,6 +105,7 @@ import typing
 import chess
 import cv2
 import numpy as np
+
 from groundling.bus.codec import encode
 from groundling.bus.commands import JointTargets
 from groundling.bus.sensors import JointState, RGBDFrame
@@ -230,7 +231,7 @@ class ManipulationSettings:
     arrive_tolerance_m: float = 0.001
     settle_s: float = 1.5
     use_servo_yaw: bool = False
-    park_pose: tuple[float, ...] = tuple(PARK)
+    park_pose: tuple[float, ...] = tuple(float(x) for x in PARK)
     wall_timeout_s: float = 60.0
 
     def __post_init__(self) -> None:
@@ -1077,7 +1078,17 @@ class Manipulator:
             return []
         top = self._board().to_base(np.array([[local[0], local[1], z_board]]))[0]
         yaw = math.atan2(pose[1, 0], pose[0, 0])
-        return [self._line(here, top, yaw, yaw, q, self.settings.approach_speed)]
+        try:
+            return [self._line(here, top, yaw, yaw, q, self.settings.approach_speed)]
+        except _Failure:
+            # the arm cannot follow the line continuously from here (a joint at its limit): a short joint-space
+            # move to a solution above, checked to stay within a few millimetres of the vertical
+            q_top = self.arm.solve(top, top_down(yaw), np.asarray(self.arm.model.rest, dtype=float))
+            leg = self._joint_leg(q, q_top)
+            off = max(float(np.linalg.norm((p - here)[:2])) for p in leg.ps)
+            if off > 0.01:
+                raise
+            return [leg]
 
     def _to_above(self, target_above: np.ndarray, yaw: float, q: np.ndarray, q_above: np.ndarray | None,
                   travel_z: float) -> tuple[list[tuple[list[np.ndarray], list[np.ndarray], list[float]]], float]:
@@ -1099,20 +1110,30 @@ class Manipulator:
             if np.linalg.norm(target_above - start_p) < 1e-4 and abs(_wrap(yaw - start_yaw)) < 1e-3:
                 return legs, yaw
             first = min((yaw, yaw + math.pi), key=lambda y: abs(_wrap(y - start_yaw)))
-            failure: _Failure | None = None
             for candidate in (first, first + math.pi):
                 try:
                     line = self._line(start_p, target_above, start_yaw, candidate, start_q, self.settings.travel_speed)
                     return legs + [line], _wrap(candidate)
-                except _Failure as exc:
-                    failure = exc
-            assert failure is not None
-            raise failure
+                except _Failure:
+                    continue
+            # the wrist cannot turn on the way (a joint at its limit): go in joint space from the travel height
+            more, yaw = self._joint_way(start_q, target_above, yaw, q_above, travel_z)
+            return legs + more, yaw
         # from elsewhere (parked): a joint-space leg, checked to keep the whole hand above the pieces
+        more, yaw = self._joint_way(q, target_above, yaw, q_above, travel_z)
+        return more, yaw
+
+    def _joint_way(self, q: np.ndarray, target_above: np.ndarray, yaw: float, q_above: np.ndarray | None,
+                   travel_z: float) -> tuple[list[_Leg], float]:
+        """A joint-space way from ``q`` to above the target that keeps the whole hand above the pieces.
+
+        Straight there if the hand stays high enough, else through a point
+        15 cm higher, else through the portal high over the board's centre.
+        """
         rest = np.asarray(self.arm.model.rest, dtype=float)
         if q_above is None:
             q_above = self.arm.solve(target_above, top_down(yaw), rest)
-        floor = self._travel_height(None) - self.settings.clearance_m / 2
+        floor = travel_z - self.settings.clearance_m / 2 - self.hand.fingertip_below_m
         leg = self._joint_leg(q, q_above)
         if self._lowest(leg[0]) >= floor:
             return [leg], yaw
@@ -1286,9 +1307,9 @@ class Manipulator:
                 raise
         s = self._board().square_m
         local = self._board().to_board(foot[None])[0]
-        for radius in (0.15 * s, 0.3 * s):
+        for radius in (0.15 * s, 0.3 * s, 0.45 * s):
             for k in range(8):
-                a = k * math.pi / 4
+                a = (k + 0.5 * (radius > 0.2 * s)) * math.pi / 4
                 spot = local + np.array([radius * math.cos(a), radius * math.sin(a), 0.0])
                 if self.obstacles is not None and self.obstacles.near(spot[:2], 0.8 * s):
                     continue  # too close to a piece already there
@@ -1408,6 +1429,16 @@ class Manipulator:
             elif np.max(np.abs(target - q)) > 1e-3:
                 legs.append(self._joint_leg(q, target))
             self._run(legs, q, tolerance_m=0.01)
+            return True
+        except (_Failure, IKError):
+            pass
+        try:  # last resort: straight up in joint space as far as the IK allows, then to the parking pose
+            q = self._state().position
+            pose = forward(self.arm.model, q)
+            up = pose[:3, 3] + np.array([0.0, 0.0, 0.15])
+            q_up = self.arm.solve(up, None, q)
+            self._run([self._joint_leg(q, q_up), self._joint_leg(q_up, np.asarray(self.settings.park_pose, dtype=float))],
+                      q, tolerance_m=0.01)
             return True
         except (_Failure, IKError):
             return False

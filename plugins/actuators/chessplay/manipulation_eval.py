@@ -16,7 +16,7 @@ Only this module (the harness) reads the world: to set the scene up, and to
 score each transfer by where the piece really ended up. A transfer
 *succeeds* when the manipulator reported success, the piece stands (tilted
 less than 10 degrees) within 10 mm of the target's true centre (a captured
-piece within 10 mm plus 0.3 squares of its graveyard slot: the manipulator
+piece within 10 mm plus 0.45 squares of its graveyard slot: the manipulator
 may put it down beside the slot where its hand fits), and no other piece was
 knocked over or pushed more than 3 mm. A piece that did not end
 where it should is put there by hand (the world side), as a person would, so
@@ -42,7 +42,7 @@ SETTLE_S = 0.3
 TILT_LIMIT_DEG = 10.0
 PUSH_LIMIT_M = 0.003
 ERROR_LIMIT_M = 0.010
-GRAVEYARD_FREEDOM_SQUARES = 0.3  # a captured piece may be put down this far from its slot, where the hand fits
+GRAVEYARD_FREEDOM_SQUARES = 0.45  # a captured piece may be put down this far from its slot, where the hand fits
 
 
 def _tilt_deg(quaternion: typing.Sequence[float]) -> float:
@@ -83,13 +83,17 @@ def evaluate_transfers(set_name: str = "staunton", n: int = 60, seed: int = 0, *
     above), ``reported_ok_rate`` (what the manipulator said), ``causes``,
     ``placement_error_mm`` (median, p90, max over transfers the manipulator
     reported done onto squares and spare slots), ``graveyard_offset_mm``
-    (how far from their slots captured pieces were put: up to 0.3 squares
+    (how far from their slots captured pieces were put: up to 0.45 squares
     is allowed), ``sim_seconds_per_transfer`` and ``park_sim_seconds``
     (median, mean, max), ``knocked_over`` and ``pushed`` (other pieces),
     ``not_standing``, and the first ``failures``.
     """
-    from groundling.plugins.actuators.chessplay.manipulation import (Manipulator, OffBoardSlots, graveyard_in_board,
-                                                                     spare_in_board)
+    from groundling.plugins.actuators.chessplay.manipulation import (
+        Manipulator,
+        OffBoardSlots,
+        graveyard_in_board,
+        spare_in_board,
+    )
     from groundling.plugins.actuators.simarm import chess_sets, scene
     from groundling.plugins.actuators.simarm.session import SimSession
     from groundling.plugins.perception.chess.board import locate, orient_by_position
@@ -181,6 +185,7 @@ def evaluate_transfers(set_name: str = "staunton", n: int = 60, seed: int = 0, *
             oid, dst = rng.choice(on_board), _Where("square", rng.choice(empty))
         src = where[oid]
         before = listing()
+        aim = float(np.linalg.norm(np.asarray(before[oid]["position"][:2]) - learner_point(src)[:2]))
         manipulator.trace_.clear()
         outcome = manipulator.transfer(learner_point(src), learner_point(dst), types[oid])
         _wait_sim(sim, SETTLE_S)
@@ -197,7 +202,8 @@ def evaluate_transfers(set_name: str = "staunton", n: int = 60, seed: int = 0, *
         success = outcome.ok and standing and error < limit and not knocked and not pushed
         record = {"i": i, "piece": oid, "type": chess.piece_name(types[oid]), "from": f"{src.kind} {src.index}",
                   "to": f"{dst.kind} {dst.index}", "ok": outcome.ok, "cause": outcome.cause, "detail": outcome.detail,
-                  "success": success, "error_mm": round(error * 1000, 1), "standing": standing, "knocked": knocked,
+                  "success": success, "error_mm": round(error * 1000, 1), "aim_mm": round(aim * 1000, 1),
+                  "standing": standing, "knocked": knocked,
                   "pushed": pushed, "sim_seconds": round(outcome.sim_seconds, 3), "width_mm": round(outcome.width_m * 1000, 1)}
         if not success and outcome.cause == "arm":
             from groundling.plugins.actuators.arm.kinematics import forward as _fk
@@ -212,7 +218,7 @@ def evaluate_transfers(set_name: str = "staunton", n: int = 60, seed: int = 0, *
             record["trace"] = [f"{t - t_first:.2f} {what}" for t, what in manipulator.trace_]
         records.append(record)
         say(f"{i + 1}/{n} {oid} {record['from']} -> {record['to']}: {'ok' if success else 'FAILED'} "
-            f"{outcome.cause} {outcome.detail} err {record['error_mm']} mm, {record['sim_seconds']} s"
+            f"{outcome.cause} {outcome.detail} err {record['error_mm']} mm (aim {record['aim_mm']} mm), {record['sim_seconds']} s"
             + (f", knocked {knocked}" if knocked else "") + (f", pushed {pushed}" if pushed else ""))
         # a person puts right what did not end where the robot believes it is
         believed = dict(where)
