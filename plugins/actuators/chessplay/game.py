@@ -47,6 +47,7 @@ from groundling.plugins.actuators.chessplay.engines import Engine, EngineSetting
 from groundling.plugins.actuators.chessplay.events import CHESS_EVENT_KEY, ChessEvent
 from groundling.plugins.actuators.chessplay.plans import Place, Transfer, plan_move
 from groundling.plugins.dialogue import narration
+from groundling.plugins.perception.chess.moves import BLACK as BLACK_COLOUR, EMPTY as EMPTY_COLOUR, WHITE as WHITE_COLOUR
 from groundling.plugins.perception.chess.moves import MoveInference, infer_move, occupancy_of
 from groundling.plugins.perception.chess.occupancy import BoardState, ChessPerceiver
 
@@ -55,7 +56,7 @@ if typing.TYPE_CHECKING:
     from groundling.plugins.actuators.arm.client import Arm
     from groundling.plugins.actuators.chessplay.manipulation import Manipulator, ManipulationOutcome, OffBoardSlots
 
-__all__ = ["ChessGame", "GameError", "GameSettings", "ManipulationRecord", "tally"]
+__all__ = ["ChessGame", "GameError", "GameSettings", "ManipulationRecord", "explain_with_own_pieces_astray", "tally"]
 
 log = logging.getLogger("groundling.chess")
 
@@ -102,6 +103,7 @@ class ManipulationRecord:
     detail: str = ""
     retried: bool = False
     sim_seconds: float = 0.0
+    target: str = ""  # where the piece was put: a square name, or an off-board slot
 
 
 def tally(records: typing.Iterable[ManipulationRecord]) -> dict[str, typing.Any]:
@@ -117,6 +119,33 @@ def tally(records: typing.Iterable[ManipulationRecord]) -> dict[str, typing.Any]
     out["retried"] = sum(r.retried for r in records)
     out["autonomous_rate"] = out["successes"] / n if n else math.nan
     return out
+
+
+def explain_with_own_pieces_astray(board: chess.Board, seen: np.ndarray,
+                                   inference: MoveInference) -> tuple[MoveInference, list[int]]:
+    """The opponent's move when some of the *other* side's pieces are not where they should be.
+
+    No move of the side to move empties a square of the other side (but en
+    passant) or fills an empty square with the other side's colour, so such
+    squares cannot be part of the move: they are compared last. When the rest
+    is exactly one legal move, that is the move, and the squares it leaves
+    unexplained are returned: a piece that fell over, or was knocked aside.
+    Otherwise ``inference`` is returned unchanged with no squares.
+    """
+    before = occupancy_of(board)
+    other = WHITE_COLOUR if board.turn == chess.BLACK else BLACK_COLOUR
+    odd = [int(s) for s in np.flatnonzero(((before == other) & (seen == EMPTY_COLOUR)) | ((seen == other) & (before != other)))]
+    if not odd:
+        return inference, []
+    masked = infer_move(board, seen, unsure=odd)
+    if not masked.ok:
+        return inference, []
+    assert masked.move is not None
+    after = board.copy(stack=False)
+    after.push(masked.move)
+    expected = occupancy_of(after)
+    astray = [s for s in odd if expected[s] != seen[s]]
+    return (masked, astray) if astray else (inference, [])
 
 
 class ChessGame:
@@ -221,7 +250,7 @@ class ChessGame:
             servo = VisualServo(self.arm, board=lambda: self.perceiver.tracker.estimate, height_of=heights.height)
         self.manipulator = Manipulator(self.arm, heights, servo=servo if self.settings.servo else None)
         self.manipulator.set_board(state.estimate)
-        self.slots = OffBoardSlots(state.estimate)
+        self.slots = OffBoardSlots.from_frame(frame, state.estimate)  # the table's height measured beside the board
         self.engine = open_engine(self.settings.engine)
         log.info("board found (%s); heights %s; engine %s", state.estimate, heights, self.engine.name)
         self.say(narration.greeting(chess.WHITE if self.settings.plays(chess.WHITE) else chess.BLACK))
@@ -300,7 +329,8 @@ class ChessGame:
     def _record(self, transfer: Transfer, result: str, cause: str = "", detail: str = "", retried: bool = False,
                 seconds: float = 0.0) -> ManipulationRecord:
         assert self.reply is not None
-        record = ManipulationRecord(len(self.board.move_stack) + 1, self.reply.uci(), str(transfer), result, cause, detail, retried, seconds)
+        record = ManipulationRecord(len(self.board.move_stack) + 1, self.reply.uci(), str(transfer), result, cause, detail, retried,
+                                    seconds, str(transfer.target))
         self.records.append(record)
         self._pending_records.append(record)
         return record
@@ -392,17 +422,33 @@ class ChessGame:
         self.say(text)
         log.info("  asked for help: %s", self.problem)
         self._publish(ChessEvent("intervention", fen=wanted.fen(), placement=wanted.board_fen(), text=text))
+        if self._wait_for(wanted):
+            self.say("Thank you.")
+            log.info("  the board is right again")
+            return True
+        self.problem = "nobody put the board right"
+        return False
+
+    def _wait_for(self, wanted: chess.BaseBoard) -> bool:
+        """Wait (up to ``help_timeout_s``) until the camera sees ``wanted``'s colours on the board.
+
+        A board that stays hidden ("paused": something tall over it) may be
+        hidden by the robot's own arm, when a park after a failure did not get
+        it out of view: it parks again, once, rather than wait for ever.
+        """
         expected = occupancy_of(wanted)
         deadline = time.monotonic() + self.settings.help_timeout_s
+        hidden, parked_again = 0, False
         while time.monotonic() < deadline:
             state = self.settled(timeout_s=5.0, expected=expected)
             if state.ok and np.array_equal(state.squares, expected):
-                self.say("Thank you.")
-                log.info("  the board is right again")
                 return True
-            log.info("  still waiting for help: board %s%s", state.status,
+            hidden = hidden + 1 if state.status == "paused" else 0
+            if hidden >= 2 and not parked_again and self.manipulator is not None:
+                log.info("  the board stays hidden: parking the arm again")
+                parked_again = self.manipulator.park() or True
+            log.info("  still waiting for the board: %s%s", state.status,
                      "" if not state.ok else f", {int(np.sum(state.squares != expected))} squares differ")
-        self.problem = "nobody put the board right"
         return False
 
     def commit(self) -> None:
@@ -450,13 +496,47 @@ class ChessGame:
         if inference.kind == "ambiguous" and inference.candidates and all(m.promotion for m in inference.candidates):
             queen = [m for m in inference.candidates if m.promotion == chess.QUEEN]  # no type seen: people promote to queens
             inference = MoveInference("move", queen[0], inference.candidates, inference.seen) if queen else inference
+        astray: list[int] = []
+        if inference.kind in ("illegal", "cannot_tell"):
+            inference, astray = explain_with_own_pieces_astray(self.board, state.squares, inference)
         log.info("ply %d: the opponent's move: %s%s", len(self.board.move_stack) + 1, inference.kind,
                  f" {inference.move.uci()}" if inference.move else f" ({inference.seen})")
         if inference.ok:
             assert inference.move is not None
             self.say(narration.describe_move(self.board, inference.move, speaker="opponent"))
             self.board.push(inference.move)
+            if astray:
+                self._restore_own_pieces(astray)
         return inference
+
+    def _restore_own_pieces(self, squares: list[int]) -> None:
+        """The robot's own pieces are not where they stand on the record: ask for them back and wait.
+
+        Seen after the opponent's move, this is most likely a piece the robot
+        put down that fell over since, so the transfer that put it there
+        becomes an intervention (the robot noticed, late); a piece the robot
+        had not moved is only asked for.
+        """
+        missing = [s for s in squares if self.board.piece_at(s) is not None]
+        extra = [s for s in squares if self.board.piece_at(s) is None]
+        parts = [f"my {chess.piece_name(self.board.piece_type_at(s) or chess.PAWN)} on {chess.square_name(s)}" for s in missing]
+        problem = f"I can't see {' or '.join(parts)} any more. Could you stand it back up on its square?" if parts else ""
+        if extra:
+            where = ", ".join(chess.square_name(s) for s in extra)
+            problem += (" " if problem else "") + f"There's a piece of mine on {where} that shouldn't be there. Could you take it off?"
+        for s in missing:
+            last = next((r for r in reversed(self.records) if r.target == chess.square_name(s)), None)
+            if last is not None and last.result == "success" and last.ply == len(self.board.move_stack) - 1:
+                last.result, last.cause, last.detail = "intervention", "manipulation", "seen gone from its square after the opponent's move"
+        self.problem = problem
+        text = narration.intervention(problem)
+        self.say(text)
+        log.info("  asked for help: %s", problem)
+        self._publish(ChessEvent("intervention", fen=self.board.fen(), placement=self.board.board_fen(), text=text))
+        if self._wait_for(self.board):
+            self.say("Thank you.")
+        else:
+            raise GameError(f"nobody put back {', '.join(chess.square_name(s) for s in squares)}")
 
     def correct_illegal(self, inference: MoveInference) -> bool:
         """Say the move was not legal, ask for the position back, wait for it, then ask for a move again."""
@@ -464,13 +544,9 @@ class ChessGame:
         text = narration.illegal_move(inference.seen or inference.kind)
         self.say(text)
         self._publish(ChessEvent("illegal", fen=self.board.fen(), placement=self.board.board_fen(), text=text))
-        expected = occupancy_of(self.board)
-        deadline = time.monotonic() + self.settings.help_timeout_s
-        while time.monotonic() < deadline:
-            state = self.settled(timeout_s=5.0, expected=expected)
-            if state.ok and np.array_equal(state.squares, expected):
-                self.hand_over()
-                return True
+        if self._wait_for(self.board):
+            self.hand_over()
+            return True
         self.problem = "the board was not put back after an illegal move"
         return False
 

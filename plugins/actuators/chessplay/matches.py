@@ -75,9 +75,13 @@ def pgn_is_legal(text: str) -> bool:
 
 
 def _spawn_spares(world: typing.Any, spec: typing.Any, pose: typing.Any) -> None:
-    """The spare pieces for promotions, where the robot's slot convention says they stand (board frame)."""
+    """The spare pieces for promotions, standing on the table where the robot's slot convention puts them.
+
+    Set down on the table top itself, not at the playing surface's height:
+    dropped the board's thickness onto the table a tall piece may fall over.
+    """
     from groundling.plugins.actuators.chessplay.manipulation import spare_in_board
-    from groundling.plugins.actuators.simarm import chess_sets
+    from groundling.plugins.actuators.simarm import chess_sets, scene
 
     objects = []
     for colour in (chess.WHITE, chess.BLACK):
@@ -86,7 +90,7 @@ def _spawn_spares(world: typing.Any, spec: typing.Any, pose: typing.Any) -> None
             symbol = chess.Piece(piece_type, colour).symbol()
             square = chess.square(7 if colour == chess.WHITE else 0, piece_type)  # any id not used by the set-up
             piece = chess_sets.piece_spec(spec, pose, 0, symbol, oid=f"piece_{chess.square_name(square)}_{symbol}")
-            where = pose.to_base(np.array([[x, y, 0.0]]))[0]
+            where = pose.to_base(np.array([[x, y, scene.TABLE_TOP_Z - chess_sets.BOARD_TOP_Z]]))[0]
             objects.append(dataclasses.replace(piece, position=[float(c) for c in where]))
     world.spawn(*objects)
 
