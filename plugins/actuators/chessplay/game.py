@@ -197,8 +197,10 @@ class ChessGame:
     def settled(self, *, timeout_s: float = 20.0, expected: np.ndarray | None = None) -> BoardState:
         """The first state seen ``settle_frames`` times in a row with nothing over the board.
 
-        With ``expected`` (64 colours), returns as soon as it is seen that many
-        times, or the last settled state when ``timeout_s`` runs out.
+        With ``expected`` (64 colours), returns as soon as one fresh look shows
+        it (a look that matches all 64 squares of what the robot expects is
+        not a flicker; a look that differs needs the full run to be believed),
+        or the last settled state when ``timeout_s`` runs out.
         """
         deadline = time.monotonic() + timeout_s
         run: list[BoardState] = []
@@ -207,6 +209,8 @@ class ChessGame:
             state = self.look()
             log.debug("look: %s%s %s", state.status, "" if state.fresh else " (held)", state.placement())
             if state.ok and state.fresh:
+                if expected is not None and np.array_equal(state.squares, expected):
+                    return state
                 run = [s for s in run if np.array_equal(s.squares, state.squares)] + [state]
                 if len(run) >= self.settings.settle_frames:
                     last = state
@@ -371,8 +375,12 @@ class ChessGame:
                 return False
             self._record(transfer, "success", retried=retried, seconds=outcome.sim_seconds)
             self._pending.pop(0)
+        started = self._now()
         self.manipulator.park()
-        return self.verify()
+        parked = self._now()
+        verified = self.verify()
+        log.debug("  parked in %.1f s, checked in %.1f s", parked - started, self._now() - parked)
+        return verified
 
     def _problem_text(self, transfer: Transfer, outcome: ManipulationOutcome) -> str:
         name = chess.piece_name(transfer.piece.piece_type)
