@@ -543,8 +543,8 @@ class ChessGame:
         self._publish(ChessEvent("intervention", fen=self.board.fen(), placement=self.board.board_fen(), text=text))
         if self._wait_for(self.board):
             self.say("Thank you.")
-        else:
-            raise GameError(f"nobody put back {', '.join(chess.square_name(s) for s in squares)}")
+        else:  # the opponent's move stands; the robot's next check of the board asks again
+            log.warning("nobody put back %s", ", ".join(chess.square_name(s) for s in squares))
 
     def correct_illegal(self, inference: MoveInference) -> bool:
         """Say the move was not legal, ask for the position back, wait for it, then ask for a move again."""
