@@ -45,6 +45,7 @@ import numpy as np
 from groundling.bus.codec import encode
 from groundling.plugins.actuators.chessplay.engines import Engine, EngineSettings, open_engine
 from groundling.plugins.actuators.chessplay.events import CHESS_EVENT_KEY, ChessEvent
+from groundling.plugins.actuators.chessplay.placement import check_placements, placed_squares
 from groundling.plugins.actuators.chessplay.plans import Place, Transfer, plan_move
 from groundling.plugins.dialogue import narration
 from groundling.plugins.perception.chess.moves import BLACK as BLACK_COLOUR, EMPTY as EMPTY_COLOUR, WHITE as WHITE_COLOUR
@@ -187,6 +188,7 @@ class ChessGame:
         self._pending: list[Transfer] = []
         self._pending_records: list[ManipulationRecord] = []
         self._move_started = 0.0
+        self._corrected = False  # a piece off centre was put right during this move
 
     # -- perception ------------------------------------------------------------------
 
@@ -314,6 +316,7 @@ class ChessGame:
         self.reply = move
         self._pending = plan_move(self.board, move, graveyard_used=self.graveyard_used, spares_used=self.spares_used)
         self._pending_records = []
+        self._corrected = False
         log.info("ply %d: %s plays %s: %s", len(self.board.move_stack) + 1, self.engine.name, move.uci(),
                  "; ".join(str(t) for t in self._pending))
         self.say(narration.describe_move(self.board, move, speaker="robot"))
@@ -401,7 +404,7 @@ class ChessGame:
         expected = occupancy_of(self.expected_after())
         state = self.settled(timeout_s=8.0, expected=expected)
         if state.ok and np.array_equal(state.squares, expected):
-            return True
+            return self._standing_right()
         if not state.ok:
             log.info("  cannot check the move: board %s (%s)", state.status, state.reason)
             self._blame("perception", f"board {state.status}: {state.reason}")
@@ -412,6 +415,53 @@ class ChessGame:
         self._blame("manipulation", f"squares {', '.join(wrong)} look wrong after the move")
         self.problem = f"Something went wrong on {', '.join(wrong)}. Could you put the pieces as my move should have left them?"
         return False
+
+    def _standing_right(self) -> bool:
+        """Do the pieces this move put down stand on their squares' centres? One off centre is put right, once.
+
+        Occupancy has just agreed with the move; depth (the manipulator's
+        obstacle map, refreshed from the latest shoulder frame) also shows a
+        piece leaning into the next square, or lying down, which occupancy
+        takes for a piece on its square (:mod:`.placement`). A piece off
+        centre is picked up from where it is seen and put down again (the
+        transfer that put it there counts as retried); a fallen one, or one
+        still wrong after that, needs a person.
+        """
+        m = self.manipulator
+        if m is None or m.estimate is None or not m.observe() or m.obstacles is None:
+            return True  # no fresh view in depth: occupancy's word stands
+        placed = placed_squares(self.board, self.expected_after())
+        problems = check_placements(m.obstacles, m.estimate, placed, m.heights.height)
+        if not problems:
+            return True
+        log.info("  the board looks right, but %s", "; ".join(str(p) for p in problems))
+        if not self._corrected and all(p.kind == "off_centre" for p in problems):
+            self._corrected = True
+            for problem in problems:
+                record = self._record_for(problem.square)
+                if record is not None:
+                    record.retried = True
+                target = self.perceiver.tracker.estimate.square_centre(problem.square)
+                outcome = m.transfer(problem.seen_base, target, problem.piece_type)
+                log.info("  put right: %s", "ok" if outcome.ok else f"{outcome.cause}: {outcome.detail}")
+                if not outcome.ok:
+                    break
+            else:
+                m.park()
+                return self.verify()
+            m.park()
+        for problem in problems:
+            record = self._record_for(problem.square)
+            if record is not None and record.result == "success":
+                record.result, record.cause, record.detail = "intervention", "manipulation", str(problem)
+        wrong = ", ".join(f"my {p}" for p in problems)
+        self.problem = f"I see {wrong}. Could you stand it up in the middle of its square?"
+        return False
+
+    def _record_for(self, square: int) -> ManipulationRecord | None:
+        """This move's transfer that put a piece on ``square``."""
+        name = chess.square_name(square)
+        return next((r for r in reversed(self._pending_records) if r.target == name), None)
 
     def _blame(self, cause: str, detail: str) -> None:
         """The move's last successful transfer becomes an intervention: the robot noticed the board is wrong."""
