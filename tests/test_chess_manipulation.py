@@ -291,3 +291,86 @@ def test_a_pawn_and_a_king_are_put_down_on_their_squares_standing():
             assert 1 - 2 * (qx * qx + qy * qy) > math.cos(math.radians(10))  # standing
         others = [o for o in sim.world.list() if o["id"].startswith("piece_") and o["id"] not in ("piece_e2_P", "piece_e1_K")]
         assert all(1 - 2 * (o["orientation"][0] ** 2 + o["orientation"][1] ** 2) > math.cos(math.radians(10)) for o in others)
+
+
+def _knight_at_g1_among_the_back_rank(m: Manipulator) -> tuple[np.ndarray, float]:
+    """The start position around g1 as cylinders (a tall king two files off, bishop, rook, pawns), the knight itself
+    elongated along the files; returns the knight's foot (base frame) and its grasp height."""
+    s = 0.05
+
+    def at(square: str) -> tuple[float, float]:
+        sq = chess.parse_square(square)
+        return (chess.square_file(sq) - 3.5) * s, (chess.square_rank(sq) - 3.5) * s
+
+    obstacles = ObstacleMap(m.estimate)  # type: ignore[arg-type]
+    for square, radius, height in (("e1", 0.018, 0.094), ("f1", 0.016, 0.070), ("h1", 0.016, 0.058),
+                                   ("e2", 0.013, 0.050), ("f2", 0.013, 0.050), ("g2", 0.013, 0.050), ("h2", 0.013, 0.050)):
+        obstacles.add(_cylinder(*at(square), radius, height))
+    knight = _cylinder(*at("g1"), 0.018, 0.061)
+    knight.elongation, knight.minor_angle = 2.2, 0.0
+    obstacles.add(knight)
+    m.obstacles = obstacles
+    foot = m.estimate.to_base(np.array([[*at("g1"), 0.0]]))[0]  # type: ignore[union-attr]
+    return foot, m.heights.grasp_height(chess.KNIGHT)
+
+
+def test_a_knight_is_gripped_across_its_narrow_side_or_near_it_never_obliquely():
+    # Gripped obliquely (45-75 degrees off its narrow side) a knight turns in the jaws about the closing axis and
+    # is set down tilted, off its square, or carried away; near its narrow side or along its length it is held.
+    m = Manipulator(_ModelArm(), HeightTable.defaults(0.05))  # type: ignore[arg-type]
+    m.set_board(_estimate())
+    foot, offset = _knight_at_g1_among_the_back_rank(m)
+    travel_z = m._travel_height(None)
+    highest = m.heights.height(chess.KNIGHT) - m.heights.top_margin_m
+    chosen = []
+    for raise_by in (0.0, 0.25, 0.5, 0.75, 1.0):
+        for margin in (m.settings.hand_margin_m, m.settings.tight_margin_m):
+            try:
+                grasp, _, _ = m._choose(foot, 0.0, offset + raise_by * (highest - offset), 0.03, chess.KNIGHT, True, None,
+                                        np.asarray(PANDA.rest, float), travel_z, margin_m=margin)
+            except Exception:  # noqa: BLE001 - no room at this height: the manipulator tries the next
+                continue
+            chosen.append(math.degrees(grasp.angle) % 180.0)
+    assert chosen, "some grasp of the knight fits"
+    for degrees in chosen:
+        off_narrow = min(degrees, 180.0 - degrees)
+        assert off_narrow <= 30.0 + 1e-6 or abs(degrees - 90.0) < 1e-6, chosen
+
+
+def test_a_knight_is_opened_for_wider_the_further_the_jaws_turn_from_its_narrow_side():
+    m = Manipulator(_ModelArm(), HeightTable.defaults(0.05))  # type: ignore[arg-type]
+    m.set_board(_estimate())
+    widths = [m._elongated_width(chess.KNIGHT, 0.0, math.radians(d)) for d in (0, 10, 20, 30, 90)]
+    assert widths[0] < widths[1] < widths[2] < widths[3] <= widths[4] + 0.01
+    m.widths_[(chess.KNIGHT, 0)] = [0.0295]  # a grasp across its narrow side met 29.5 mm
+    assert m._elongated_width(chess.KNIGHT, 0.0, 0.0) == pytest.approx(0.0275)
+
+
+@pytest.mark.slow
+def test_a_knight_moved_from_among_the_back_rank_is_set_down_standing_on_its_square():
+    # g1 -> f3 from the start position, the first move that left a knight tipped over in selfplay: the hand fits
+    # only obliquely near the king, and a knight squeezed hard there turned in the jaws and was set down askew
+    from groundling.plugins.actuators.simarm.session import SimSession
+    from groundling.plugins.perception.chess.board import locate, orient_by_position
+
+    spec = chess_sets.load_set("staunton")
+    pose = chess_sets.BoardPose()
+    with SimSession(seed=0) as sim:
+        chess_sets.spawn_set(sim.world, spec, chess.Board(), pose)
+        manipulator = Manipulator(sim.arm, HeightTable.defaults(spec.board.square_m))
+        assert manipulator.park()
+        frame = sim.arm.request_frame("shoulder")
+        estimate = orient_by_position(frame, locate(frame))
+        manipulator.heights = measure_heights(frame, estimate, chess.Board())
+        manipulator.set_board(estimate)
+        manipulator.observe(frame)
+        outcome = manipulator.transfer(estimate.square_centre("g1"), estimate.square_centre("f3"), chess.KNIGHT)
+        assert outcome.ok, outcome
+        angle = math.degrees(manipulator.last_grasp_.angle) % 180.0
+        assert min(angle, 180.0 - angle) <= 35.0 or abs(angle - 90.0) < 1.0  # near its narrow side (or along it)
+        assert manipulator.park()
+        knight = next(o for o in sim.world.list() if o["id"] == "piece_g1_N")
+        error = np.linalg.norm(np.asarray(knight["position"][:2]) - chess_sets.square_centre(spec, pose, "f3")[:2])
+        qx, qy, _, _ = knight["orientation"]
+        assert error < 0.005, error
+        assert 1 - 2 * (qx * qx + qy * qy) > math.cos(math.radians(5))  # standing upright

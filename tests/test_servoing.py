@@ -185,6 +185,27 @@ def test_the_gripper_closes_across_an_elongated_piece_and_is_free_for_a_round_on
     assert free._yaw(local, PieceBlob((31.5, 31.5), (30.0, 29.0), 0.3, 600, mask)) is None
 
 
+def test_the_view_pose_puts_the_camera_above_the_place_for_any_tool_yaw():
+    from groundling.plugins.perception.chess.palm_views import _quaternion_matrix
+    from groundling.plugins.actuators.arm.kinematics import top_down
+
+    servo, board = _servo()
+    xy = board.square_centre("c3")[:2]
+    assert servo.view_pose(xy, 0.0) is None  # the camera's place on the hand is not known yet
+    mount = np.eye(4)
+    mount[:3, 3] = [0.06, -0.01, -0.1]  # the camera beside the fingers, behind the grasp point
+    servo.palm.T_grasp_camera = mount
+    local = servo._local(board, xy)
+    position, _ = servo.palm.grasp_pose_for(local, 0)  # image x along the files
+    yaw_files = math.atan2(board.T_base_board[1, 0], board.T_base_board[0, 0])
+    assert servo.view_pose(xy, yaw_files) == pytest.approx(position, abs=1e-9)
+    for yaw in (0.3, 1.9, -2.4):
+        grasp = servo.view_pose(xy, yaw)
+        camera = grasp + _quaternion_matrix(top_down(yaw)) @ mount[:3, 3]
+        assert camera[:2] == pytest.approx(xy, abs=1e-9)
+        assert camera[2] == pytest.approx(position[2] + _quaternion_matrix(top_down(yaw_files))[2] @ mount[:3, 3], abs=1e-9)
+
+
 # -- the harness's pure parts --------------------------------------------------------------------------
 
 

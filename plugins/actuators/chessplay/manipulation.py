@@ -27,8 +27,11 @@ Conventions, written down once:
   keeps the hand clear of the neighbours by ``hand_margin_m`` and that the
   arm reaches: across the files (a chess piece faces along the files and is
   mirror-symmetric across them, so the jaws centre it on its foot), along
-  them, the diagonals, then 15-degree steps; an elongated piece (a knight)
-  first across its narrow side. A place keeps the angle the piece was
+  them, the diagonals, then 15- and 7.5-degree steps. A knight is gripped
+  across its narrow side (seen from depth, else across the files), or within
+  30 degrees of it, or along its length, never obliquely in between: its
+  sides are not opposed there, and squeezed it turns in the jaws about the
+  closing axis (:data:`_KNIGHT_OFFSETS`). A place keeps the angle the piece was
   grasped at if it can (so the piece keeps facing the way it did). The
   hand's model is the Panda's from its collision meshes (:data:`PANDA_HAND`:
   fingers 21 mm wide and 14-25 mm thick, a palm 208 x 63 mm); the
@@ -40,8 +43,17 @@ Conventions, written down once:
   width, from the first grasp of that type across that axis or a default,
   and what depth shows of it above the fingertips, plus ``open_margin_m``
   each side), never fully: fully open they would land on the neighbours.
-  When no axis fits, the grasp moves up the piece (up to 60 % of the way to
-  its top) and the search is repeated.
+  When no axis fits, the grasp moves up the piece (in quarters of the way
+  to ``top_margin_m`` under its top; a pawn not onto its ball) and the search
+  is repeated. The grasp height decides the place too (the palm must pass
+  over the neighbours at the target, and the piece is let go at the height
+  it is held at), so a transfer takes the lowest grasp that suits both
+  ends. When nothing clears by ``hand_margin_m`` at any height, a grasp or
+  place that clears by ``tight_margin_m`` (slightly negative: the hulls are
+  wider than the pieces) is the last resort. A finger that lands on the
+  piece itself (the jaws stand wider than planned) is answered by going
+  down once more, opened wider; a grasp that closes on nothing where the
+  servo moved it, by going down once more where it was planned.
 * **Travel.** Between pieces the hand moves at the clearance height: the
   fingertips (empty) or the held piece's foot (holding) ``clearance_m`` above
   the tallest piece. Motions are open-loop timed trajectories
@@ -55,6 +67,12 @@ Conventions, written down once:
   board and the slots) and leaving it are joint-space moves, checked to keep
   the whole hand above the pieces (through a point high over the board's
   centre when the direct way would not).
+* **Servoing.** A servo that says where its camera looks from
+  (:meth:`~groundling.plugins.actuators.chessplay.servoing.VisualServo.view_pose`)
+  is taken there on the manipulator's own timed path, the wrist already
+  turned for the grasp, and told that yaw: its look then starts without a
+  slow streamed move and the descent after it needs no turn (a pick with
+  one look took 7.4 s instead of 13.8 s).
 * **Failures** are outcomes, never exceptions: a grasp that closes on
   nothing opens, lifts and reports ``"grasp"``; a jaw opening found wrong at
   the bottom (something pushed a finger) aborts before closing; a place that
@@ -138,7 +156,24 @@ _WIDTH_SQUARES = {chess.PAWN: 0.46, chess.KNIGHT: 0.70, chess.BISHOP: 0.57, ches
 _DIAGONAL_WIDENING = 0.32  # a square-cut piece (Lewis) is this much wider across its corners
 _SELF_RADIUS_SQUARES = 0.45  # the piece being picked: depth points this close to its centre are itself
 _PLACED_RADIUS_SQUARES = 0.36  # what a placed piece adds to the obstacle map
-_AXIS_GROUPS = ((0.0, 90.0), (45.0, 135.0), (30.0, 60.0, 120.0, 150.0), (15.0, 75.0, 105.0, 165.0))
+_AXIS_GROUPS = ((0.0, 90.0), (45.0, 135.0), (30.0, 60.0, 120.0, 150.0), (15.0, 75.0, 105.0, 165.0),
+                tuple(7.5 + 15.0 * k for k in range(12)))
+# A knight is gripped across its narrow side or near it (within 30 degrees), or along its length as the last
+# resort; never obliquely in between. Its sides are not opposed there: the jaws squeeze it like a bar of soap,
+# it turns about the closing axis while held (tilts by 20-70 degrees, seen in simulation) and is set down on
+# the edge of its foot, a square off, or carried away in the fingers.
+_KNIGHT_OFFSETS = ((0.0,), (-10.0, 10.0), (-20.0, 20.0), (-25.0, 25.0), (-30.0, 30.0), (90.0,))
+# Widths of a knight where the jaws close on it when nothing was learned yet, in squares: across its narrow
+# side and along its length (head to mane), with some room (a Staunton knight is 0.55 and 0.9).
+_KNIGHT_NARROW_SQUARES, _KNIGHT_LONG_SQUARES = 0.62, 0.95
+# A grasp moves up the piece in these steps (fractions of the way from its grasp height to the highest the pads
+# may close, ``top_margin_m`` under its top) when the hand has no room lower down: higher on the piece, the palm
+# passes over the neighbours' heads and the fingers meet the narrower parts of their bodies.
+_RAISE_STEPS = (0.0, 0.25, 0.5, 0.75, 1.0)
+# ... but not onto a pawn's head: its top third is a ball, on which the pads hold it at two points, and it swings
+# about them as the hand moves (set down 2 cm off and lying, seen in simulation); nor onto a knight's head, whose
+# sides slope (gripped there obliquely, one was set down 13 mm off). Fractions of its height.
+_HIGHEST_GRASP_FRACTION = {chess.PAWN: 0.62, chess.KNIGHT: 0.7}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -190,7 +225,11 @@ class ManipulationSettings:
     other and a straight descent bends by a centimetre) and
     ``travel_acceleration`` at the clearance height;
     ``clearance_m`` is how far above the tallest piece the hand (or the piece
-    it holds) travels; the fingers close at ``grip_force_n``; a piece is let
+    it holds) travels; the fingers close at ``grip_force_n`` (light: 10 N
+    holds the heaviest piece twenty times over, and a harder squeeze turns a
+    piece whose sides are not quite opposed, a knight gripped obliquely, about
+    the closing axis: at 20 N one tilted by 15 degrees in the jaws and was set
+    down 8 mm off, at 10 N by under 3); a piece is let
     go with its foot ``release_height_m`` above the surface, and the hand
     backs off the first centimetre at ``release_speed``.
 
@@ -198,7 +237,11 @@ class ManipulationSettings:
     be grasped (``release_margin_m`` of a piece being let go), never wider
     than ``max_grasp_width_m``; a closing axis is taken when the hand's model
     stays ``hand_margin_m`` clear of the neighbours' (which are themselves
-    conservative: the convex hulls of what depth shows). A piece is held when
+    conservative: the convex hulls of what depth shows); when no grasp or
+    place clears them so at any height, the last resort accepts
+    ``tight_margin_m`` (negative: the hulls overlap the hand that much; they
+    are 2-4 mm wider than the pieces' real feet, the sensor's noise and the
+    hidden far side made round). A piece is held when
     the jaws stop at least ``min_held_width_m`` apart. Waypoints are
     ``step_m`` apart near the pieces, ``travel_step_m`` at the clearance
     height; at a corner the hand slows to ``corner_speed``; a stop counts as
@@ -222,7 +265,7 @@ class ManipulationSettings:
     open_margin_m: float = 0.0035
     release_margin_m: float = 0.002
     hand_margin_m: float = 0.0005
-    grip_force_n: float = 20.0
+    grip_force_n: float = 10.0
     min_held_width_m: float = 0.005
     step_m: float = 0.01
     travel_step_m: float = 0.02
@@ -233,6 +276,7 @@ class ManipulationSettings:
     use_servo_yaw: bool = False
     park_pose: tuple[float, ...] = tuple(float(x) for x in PARK)
     wall_timeout_s: float = 60.0
+    tight_margin_m: float = -0.002
 
     def __post_init__(self) -> None:
         if not 0.05 <= self.speed <= 2.6:
@@ -380,6 +424,12 @@ class Obstacle:
             return 0.0
         above = self.radii[self.levels >= z]
         return float(above.max()) if len(above) else float(self.radii[-1])
+
+    def radii_above(self, z: np.ndarray) -> np.ndarray:
+        """:meth:`radius_above` for several heights at once (each below the top)."""
+        widest = np.maximum.accumulate(self.radii[::-1])[::-1]  # the widest at or above each level
+        k = np.searchsorted(self.levels, np.asarray(z, dtype=float), side="left")
+        return np.where(k < len(self.levels), widest[np.minimum(k, len(self.levels) - 1)], self.radii[-1])
 
     def moved(self, xy: np.ndarray, base_z: float) -> Obstacle:
         """The same body standing at ``xy`` on a surface at ``base_z``."""
@@ -582,16 +632,18 @@ def hand_clearance(obstacles: typing.Sequence[Obstacle], centre: np.ndarray, box
     """
     c, s = math.cos(angle), math.sin(angle)
     best = math.inf
+    boxes = np.asarray(boxes, dtype=float)
+    heights = grasp_z + boxes[:, 4] - z_margin  # what reaches up to a box is what stands above its bottom, less the margin
     for o in obstacles:
+        reaching = o.top_z > heights
+        if not reaching.any():
+            continue
         dx, dy = o.xy - centre[:2]
         u, v = dx * c + dy * s, -dx * s + dy * c
-        for u0, u1, v0, v1, bottom in boxes:
-            z = grasp_z + bottom
-            if o.top_z <= z - z_margin:
-                continue
-            du = max(u0 - u, u - u1, 0.0)
-            dv = max(v0 - v, v - v1, 0.0)
-            best = min(best, math.hypot(du, dv) - o.radius_above(z - z_margin))
+        du = np.maximum(np.maximum(boxes[:, 0] - u, u - boxes[:, 1]), 0.0)
+        dv = np.maximum(np.maximum(boxes[:, 2] - v, v - boxes[:, 3]), 0.0)
+        gaps = np.hypot(du, dv)[reaching] - o.radii_above(heights[reaching])
+        best = min(best, float(gaps.min()))
     return best
 
 
@@ -633,6 +685,9 @@ class Manipulator:
     ``servo(arm, xy, piece_type) -> (xy, yaw) | None`` is called with the
     hand above a piece before it goes down (visual servoing): the returned xy
     replaces the grasp point (and the yaw too if ``settings.use_servo_yaw``).
+    A servo with a ``view_pose(xy, yaw) -> xyz | None`` method is also called
+    with ``yaw=`` (the tool yaw it looks with), after the hand was taken to
+    that pose (see the module docstring).
     """
 
     def __init__(self, arm: Arm, heights: HeightTable, settings: ManipulationSettings | None = None,
@@ -650,6 +705,7 @@ class Manipulator:
         self.taken_: Obstacle | None = None  # what the held piece looked like where it stood
         self._mine = False  # the last arm command was one of our trajectories
         self.trace_: list[tuple[float, str]] = []  # (robot clock, what happened): the latest motions, for logs
+        self._gaps: dict[tuple[float, ...], float] = {}  # hand clearances worked out for the current pick and place
 
     def _note(self, what: str, stamp: float | None = None) -> None:
         self.trace_.append((self._state().stamp if stamp is None else stamp, what))
@@ -689,6 +745,7 @@ class Manipulator:
         if np.count_nonzero(over & (local[:, 2] > limit) & (local[:, 2] < 1.0)) > 20:
             return False
         self.obstacles = fresh
+        self._gaps.clear()
         return True
 
     # -- geometry --------------------------------------------------------------------
@@ -744,12 +801,29 @@ class Manipulator:
             return float(np.median(seen)) - 0.002
         return _WIDTH_SQUARES.get(piece_type, 0.7) * self._board().square_m
 
+    def _elongated_width(self, piece_type: int, narrow: float, angle: float) -> float:
+        """How wide an elongated piece (a knight) is where the jaws close at ``angle``, its narrow side at ``narrow``.
+
+        Across the narrow side and along the length as met before (or the
+        defaults); in between, a rectangle's width turned by the difference.
+        """
+        s = self._board().square_m
+        learned_n = self.widths_.get((piece_type, self._axis_class(narrow)))
+        learned_l = self.widths_.get((piece_type, self._axis_class(narrow + math.pi / 2)))
+        w_n = float(np.median(learned_n)) - 0.002 if learned_n else _KNIGHT_NARROW_SQUARES * s
+        w_l = float(np.median(learned_l)) - 0.002 if learned_l else _KNIGHT_LONG_SQUARES * s
+        turn = abs(_wrap(2 * (angle - narrow))) / 2  # 0..pi/2
+        if turn > math.radians(60):
+            return w_l
+        return w_n * math.cos(turn) + w_l * math.sin(turn)
+
     def _yaw_for(self, angle: float) -> float:
         return self._board_yaw() + angle + math.pi / 2
 
     def _choose(self, foot: np.ndarray, surface: float, offset: float, width: float, piece_type: int,
                 exclude_self: bool, yaw: float | None, q_seed: np.ndarray,
-                travel_z: float, prefer: float | None = None) -> tuple[_Grasp, np.ndarray, np.ndarray]:
+                travel_z: float, prefer: float | None = None, min_opening: float = 0.0,
+                margin_m: float | None = None) -> tuple[_Grasp, np.ndarray, np.ndarray]:
         """The closing axis (and opening) that clears the neighbours and that the arm reaches; its joints there and above.
 
         ``exclude_self``: a grasp (the piece at ``foot`` is not an obstacle,
@@ -765,7 +839,9 @@ class Manipulator:
         piece (a knight) is tried first across its narrow side, with half the
         usual margin to its neighbours. When grasping, the jaws open wide
         enough for what depth shows of the piece above the fingertips too
-        (a Lewis bishop's crozier, a king's cross).
+        (a Lewis bishop's crozier, a king's cross), and at least ``min_opening``
+        (a second try after a finger landed on the piece). ``margin_m``
+        replaces ``hand_margin_m`` (the last resort: ``tight_margin_m``).
         """
         e = self._board()
         s = e.square_m
@@ -796,17 +872,28 @@ class Manipulator:
             groups = ((0.0,), (90.0,)) + _AXIS_GROUPS[1:]
         if prefer is not None and yaw is None:
             groups = ((math.degrees(prefer) % 180.0,),) + groups
-        margins = [self.settings.hand_margin_m] * len(groups)
-        if narrow is not None and yaw is None:  # an elongated piece: close across its narrow side if the hand fits
+        base_margin = self.settings.hand_margin_m if margin_m is None else margin_m
+        margins = [base_margin] * len(groups)
+        knight_like = exclude_self and yaw is None and piece_type == chess.KNIGHT
+        if knight_like:  # close across its narrow side, or near it, or along its length: see _KNIGHT_OFFSETS
+            n0 = narrow if narrow is not None else 0.0  # a knight stands facing along the files
+            groups = tuple(tuple((n0 + d) % 180.0 for d in offsets) for offsets in _KNIGHT_OFFSETS)
+            margins = [min(base_margin, base_margin / 2)] * len(groups)
+        elif narrow is not None and yaw is None:  # elongated from above: close across its narrow side if the hand fits
             groups = ((narrow,),) + groups
-            margins = [self.settings.hand_margin_m / 2] + margins
+            margins = [min(base_margin, base_margin / 2)] + margins
         side = self.settings.open_margin_m if exclude_self else self.settings.release_margin_m
         tried = []
         for group, margin in zip(groups, margins):
             scored = []
             for degrees in group:
                 angle = math.radians(degrees)
-                if exclude_self:
+                if knight_like:
+                    wide = self._elongated_width(piece_type, math.radians(n0), angle) + 2 * side
+                    if self_piece is not None:
+                        reach = self_piece.reach_along(local[:2], angle, grasp_z - self.hand.fingertip_below_m)
+                        wide = max(wide, 2 * reach + side)
+                elif exclude_self:
                     widen = 1.0 + _DIAGONAL_WIDENING * abs(math.sin(2 * angle))
                     wide = self._width_of(piece_type, angle) * widen + 2 * side
                     if self_piece is not None:  # what depth shows of it above the fingertips, from the grasp point
@@ -814,8 +901,12 @@ class Manipulator:
                         wide = max(wide, 2 * reach + side)
                 else:
                     wide = width + 2 * side
-                opening = min(self.settings.max_grasp_width_m, wide)
-                gap = hand_clearance(near, local[:2], self.hand.boxes(opening), angle, grasp_z)
+                opening = min(self.settings.max_grasp_width_m, max(wide, min_opening))
+                key = (round(float(local[0]), 5), round(float(local[1]), 5), round(angle, 5), round(opening, 5),
+                       round(grasp_z, 5), len(near))
+                if key not in self._gaps:  # the same gap comes up again with another margin or height check
+                    self._gaps[key] = hand_clearance(near, local[:2], self.hand.boxes(opening), angle, grasp_z)
+                gap = self._gaps[key]
                 scored.append((gap, angle, opening))
             scored.sort(key=lambda item: -item[0])
             for gap, angle, opening in scored:
@@ -1123,6 +1214,32 @@ class Manipulator:
         more, yaw = self._joint_way(q, target_above, yaw, q_above, travel_z)
         return more, yaw
 
+    def _down_legs(self, q: np.ndarray, legs: list[_Leg] | None, above: np.ndarray, bottom: np.ndarray, yaw: float,
+                   q_above: np.ndarray | None, travel_z: float) -> tuple[list[_Leg], float]:
+        """Legs from ``q`` to ``above`` (``legs`` if planned already) and straight down to ``bottom``; the yaw they end at.
+
+        Where the arm cannot follow the descent from the configuration it
+        arrives in (a joint at its limit: seen after a servo's look, from
+        the camera's pose), it goes above in joint space to the ready pose's
+        configuration instead and descends from there.
+        """
+        try:
+            if legs is None:
+                legs, yaw = self._to_above(above, yaw, q, q_above, travel_z)
+            legs = legs + [self._line(above, bottom, yaw, yaw, legs[-1][0][-1] if legs else q, self.settings.approach_speed)]
+            return legs, yaw
+        except _Failure as failure:
+            first = failure
+        for candidate in (yaw, yaw + math.pi):
+            candidate = _wrap(candidate)
+            try:
+                q_top = self.arm.solve(above, top_down(candidate), np.asarray(self.arm.model.rest, dtype=float))
+                more, _ = self._joint_way(q, above, candidate, q_top, travel_z)
+                return more + [self._line(above, bottom, candidate, candidate, q_top, self.settings.approach_speed)], candidate
+            except (_Failure, IKError):
+                continue
+        raise first
+
     def _joint_way(self, q: np.ndarray, target_above: np.ndarray, yaw: float, q_above: np.ndarray | None,
                    travel_z: float) -> tuple[list[_Leg], float]:
         """A joint-space way from ``q`` to above the target that keeps the whole hand above the pieces.
@@ -1206,35 +1323,89 @@ class Manipulator:
         if self.obstacles is not None:
             self.obstacles.stamp = max(self.obstacles.stamp, self._state().stamp)
 
-    def _pick(self, xy_base: typing.Sequence[float], piece_type: int, yaw: float | None, lift: bool) -> float:
+    def _can_release(self, dst: tuple[np.ndarray, float], offset: float, grasp: _Grasp, piece_type: int,
+                     q: np.ndarray) -> bool:
+        """Whether a piece held as ``grasp`` (``offset`` above its foot) could be let go at ``dst`` (foot, surface).
+
+        The grasp height decides the place too: the palm passes over the
+        neighbours at the target only if the piece is held high enough.
+        """
+        foot, surface = dst
+        width = max(0.005, grasp.opening - 2 * self.settings.open_margin_m)
+        for margin in (self.settings.hand_margin_m, self.settings.tight_margin_m):
+            try:
+                self._choose(foot, surface, offset + self.settings.release_height_m, width, piece_type, False, None,
+                             self._seed(q), self._travel_height(offset), grasp.angle, margin_m=margin)
+            except (_Failure, IKError):
+                continue
+            return True
+        return False
+
+    def _pick(self, xy_base: typing.Sequence[float], piece_type: int, yaw: float | None, lift: bool,
+              dst: tuple[np.ndarray, float] | None = None) -> float:
         if self.held_ is not None and self._holds(self._state()):
             raise _Failure("unreachable", f"already holding a {chess.piece_name(self.held_[0])}; place it first")
         self.held_ = None
         self.observe()
+        self._gaps.clear()
         piece_type = int(piece_type)
         foot, surface = self._foot(xy_base)
         offset = self.heights.grasp_height(piece_type)
         width = self._width_of(piece_type)
         travel_z = self._travel_height(None)
         q = self._state().position
-        highest = max(offset, self.heights.height(piece_type) - self.heights.top_margin_m)
-        for raise_by in (0.0, 0.3, 0.6):  # no room for the hand: grasp higher, the palm and fingers clear more
-            try:
+        h = self.heights.height(piece_type)
+        highest = max(offset, min(h - self.heights.top_margin_m, _HIGHEST_GRASP_FRACTION.get(piece_type, 1.0) * h))
+        # No room for the hand, here or where the piece goes (``dst``): grasp higher, the palm and fingers clear
+        # more. The lowest height that suits both ends wins; failing that, the lowest that suits the pick.
+        # The last resort accepts the tight margin (see ManipulationSettings).
+        first: tuple[_Grasp, np.ndarray, float] | None = None
+        chosen: tuple[_Grasp, np.ndarray, float] | None = None
+        steps = _RAISE_STEPS if highest - offset >= 0.004 else (0.0,)
+        for margin in (self.settings.hand_margin_m, self.settings.tight_margin_m):
+            for raise_by in steps:
                 offset_now = offset + raise_by * (highest - offset)
-                grasp, _, q_above = self._choose(foot, surface, offset_now, width, piece_type, True, yaw,
-                                                       self._seed(q), travel_z)
-                offset = offset_now
+                try:
+                    grasp, _, q_above = self._choose(foot, surface, offset_now, width, piece_type, True, yaw,
+                                                     self._seed(q), travel_z, margin_m=margin)
+                except _Failure:
+                    if raise_by == steps[-1] and first is None and margin == self.settings.tight_margin_m:
+                        raise
+                    continue
+                first = first or (grasp, q_above, offset_now)
+                if dst is None or self._can_release(dst, offset_now, grasp, piece_type, q):
+                    chosen = (grasp, q_above, offset_now)
+                    break
+            if chosen is not None or first is not None:
                 break
-            except _Failure:
-                if raise_by == 0.6 or highest - offset < 0.004:
-                    raise
+        grasp, q_above, offset = chosen or typing.cast(tuple, first)
+        if chosen is None:
+            self._note(f"no grasp height suits the place too: grasping {offset * 1000:.0f} mm up")
         above = self._lift_point(foot, travel_z - surface)
+        foot_before_servo = foot
         self.arm.start_gripper("width", grasp.opening, force=40.0)
         legs, grasp.yaw = self._to_above(above, grasp.yaw, q, q_above, travel_z)
         if self.servo is not None:
-            self._run(legs, q, tolerance_m=0.003)
+            # A servo that says where its camera looks from (VisualServo.view_pose) is taken there on this timed
+            # path, already turned for the grasp: its look then starts without a slow move, and the descent
+            # after it needs no turn of the wrist.
+            view_pose = getattr(self.servo, "view_pose", None)
+            view = view_pose(foot[:2].copy(), grasp.yaw) if view_pose is not None else None
+            if view is not None and (self._board().to_board(np.asarray(view, dtype=float)[None])[0, 2]
+                                     < travel_z - self.settings.clearance_m / 2):
+                view = None  # the camera would look from too near the tallest piece's top
+            if view is not None:
+                try:
+                    legs, grasp.yaw = self._to_above(np.asarray(view, dtype=float), grasp.yaw, q, None, travel_z)
+                except (_Failure, IKError):
+                    view = None
+                    legs, grasp.yaw = self._to_above(above, grasp.yaw, q, q_above, travel_z)
+            self._run(legs, q, tolerance_m=0.003 if view is None else 0.0015)
             try:
-                found = self.servo(self.arm, foot[:2].copy(), piece_type)
+                if view is not None:
+                    found = self.servo(self.arm, foot[:2].copy(), piece_type, yaw=grasp.yaw)
+                else:
+                    found = self.servo(self.arm, foot[:2].copy(), piece_type)
             except Exception as exc:  # noqa: BLE001 - a failing servo must not stop the pick: go down where planned
                 found = None
                 self.servo_error_ = str(exc)
@@ -1247,21 +1418,43 @@ class Manipulator:
                 grasp, _, q_above = self._choose(foot, surface, offset, width, piece_type, True, forced,
                                                        self._seed(q), travel_z)
                 above = self._lift_point(foot, travel_z - surface)
-            legs, grasp.yaw = self._to_above(above, grasp.yaw, q, q_above, travel_z)
-        legs.append(self._line(above, self._lift_point(foot, offset), grasp.yaw, grasp.yaw,
-                               legs[-1][0][-1] if legs else q, self.settings.approach_speed))
-        state = self._run(legs, q)
-        self.last_grasp_ = grasp
-        if abs(state.gripper_width - grasp.opening) > 0.003:  # the jaws are not where planned: do not close on a neighbour
-            q = state.position
-            self._run(self._up_to(travel_z, q), q, tolerance_m=0.005, settle=False)
-            raise _Failure("grasp", f"the jaws stood {state.gripper_width * 1000:.0f} mm apart, not {grasp.opening * 1000:.0f} mm")
-        state = self._gripper("close")
-        if state.gripper_width <= self.settings.min_held_width_m:
-            self._gripper("width", grasp.opening)
+            legs = None
+        legs, grasp.yaw = self._down_legs(q, legs, above, self._lift_point(foot, offset), grasp.yaw, q_above, travel_z)
+        planned_foot = foot_before_servo
+        for attempt in (0, 1):
+            state = self._run(legs, q)
+            self.last_grasp_ = grasp
+            retry: tuple[np.ndarray, float] | None = None  # where to go down again, and how wide at least
+            if abs(state.gripper_width - grasp.opening) > 0.003:  # the jaws are not where planned: do not close on a neighbour
+                stood = state.gripper_width
+                q = state.position
+                self._run(self._up_to(travel_z, q), q, tolerance_m=0.005, settle=False)
+                failure = _Failure("grasp", f"the jaws stood {stood * 1000:.0f} mm apart, not {grasp.opening * 1000:.0f} mm")
+                if stood > grasp.opening:  # a finger landed on the piece itself: it is wider there than thought
+                    retry = (foot, stood + 2 * self.settings.open_margin_m)
+            else:
+                state = self._gripper("close")
+                if state.gripper_width > self.settings.min_held_width_m:
+                    break
+                self._gripper("width", grasp.opening)
+                q = self._state().position
+                self._run(self._up_to(travel_z, q), q, tolerance_m=0.005, settle=False)
+                failure = _Failure("grasp", f"closed on nothing (width {state.gripper_width * 1000:.1f} mm)")
+                if float(np.linalg.norm((foot - planned_foot)[:2])) > 0.002:
+                    retry = (planned_foot, 0.0)  # the servo moved the grasp off the piece: go down where it was planned
+            if attempt == 1 or retry is None:
+                raise failure
             q = self._state().position
-            self._run(self._up_to(travel_z, q), q, tolerance_m=0.005, settle=False)
-            raise _Failure("grasp", f"closed on nothing (width {state.gripper_width * 1000:.1f} mm)")
+            try:
+                foot, _ = self._foot(retry[0][:2], surface)
+                grasp, _, q_above = self._choose(foot, surface, offset, width, piece_type, True, yaw, self._seed(q),
+                                                 travel_z, min_opening=retry[1])
+            except (_Failure, IKError):
+                raise failure from None
+            self._note(f"again: {failure.detail}")
+            above = self._lift_point(foot, travel_z - surface)
+            self.arm.start_gripper("width", grasp.opening, force=40.0)
+            legs, grasp.yaw = self._down_legs(q, None, above, self._lift_point(foot, offset), grasp.yaw, q_above, travel_z)
         held_width = state.gripper_width
         self.held_ = (piece_type, offset, held_width)
         if self.obstacles is not None:
@@ -1304,7 +1497,8 @@ class Manipulator:
             return self._choose(foot, surface, release, held_width, piece_type, False, None, self._seed(q), travel_z, prefer)
         except _Failure:
             if not flexible:
-                raise
+                return self._choose(foot, surface, release, held_width, piece_type, False, None, self._seed(q), travel_z,
+                                    prefer, margin_m=self.settings.tight_margin_m)
         s = self._board().square_m
         local = self._board().to_board(foot[None])[0]
         for radius in (0.15 * s, 0.3 * s, 0.45 * s):
@@ -1343,9 +1537,7 @@ class Manipulator:
                 here = forward(self.arm.model, s.position)[:3, 3]
                 lost.append(float(np.linalg.norm(here[:2] - source[:2])) if source is not None else math.inf)
 
-        legs, grasp.yaw = self._to_above(above, grasp.yaw, q, q_above, travel_z)
-        legs.append(self._line(above, self._lift_point(foot, release), grasp.yaw, grasp.yaw,
-                               legs[-1][0][-1] if legs else q, self.settings.approach_speed))
+        legs, grasp.yaw = self._down_legs(q, None, above, self._lift_point(foot, release), grasp.yaw, q_above, travel_z)
         state = self._run(legs, q, watch=watch)
         if lost or state.gripper_width < self.settings.min_held_width_m:
             self.held_ = None
@@ -1380,7 +1572,14 @@ class Manipulator:
         """Pick the ``piece_type`` at ``src_xy`` and place it at ``dst_xy``; ``sim_seconds`` covers both."""
         t0 = self._state().stamp
         try:
-            width = self._pick(src_xy, piece_type, None, lift=False)
+            dst: tuple[np.ndarray, float] | None = None
+            try:
+                dst_foot, dst_surface = self._foot(dst_xy)
+                if not np.any(np.abs(self._board().to_board(dst_foot[None])[0, :2]) > 4.6 * self._board().square_m):
+                    dst = (dst_foot, dst_surface)  # off the board the place may move to where the hand fits
+            except ValueError:
+                dst = None
+            width = self._pick(src_xy, piece_type, None, lift=False, dst=dst)
             picked = self._outcome(True, "", "", t0, width)
         except _Failure as failure:
             picked = self._outcome(False, failure.cause, failure.detail, t0)

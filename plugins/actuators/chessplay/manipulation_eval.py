@@ -75,11 +75,13 @@ class _Where:
 
 def evaluate_transfers(set_name: str = "staunton", n: int = 60, seed: int = 0, *, sim: typing.Any = None,
                        random_board_pose: bool = False, graveyard_share: float = 0.15, spare_share: float = 0.1,
-                       settings: typing.Any = None, progress: typing.Callable[[str], None] | None = None) -> dict[str, typing.Any]:
+                       settings: typing.Any = None, servo: bool = False,
+                       progress: typing.Callable[[str], None] | None = None) -> dict[str, typing.Any]:
     """Make ``n`` random transfers with the set ``set_name`` and score them; a JSON-ready report.
 
     ``random_board_pose`` puts the board at a seeded pose within 8 cm and 25
-    degrees of the default one. Keys: ``success_rate`` (the strict test
+    degrees of the default one. ``servo`` looks at each piece with the palm
+    camera before grasping it (:class:`~.servoing.VisualServo`), as games do. Keys: ``success_rate`` (the strict test
     above), ``reported_ok_rate`` (what the manipulator said), ``causes``,
     ``placement_error_mm`` (median, p90, max over transfers the manipulator
     reported done onto squares and spare slots), ``graveyard_offset_mm``
@@ -103,7 +105,7 @@ def evaluate_transfers(set_name: str = "staunton", n: int = 60, seed: int = 0, *
         with SimSession(seed=seed) as own:
             return evaluate_transfers(set_name, n, seed, sim=own, random_board_pose=random_board_pose,
                                       graveyard_share=graveyard_share, spare_share=spare_share, settings=settings,
-                                      progress=progress)
+                                      servo=servo, progress=progress)
     say = progress or (lambda _text: None)
     rng = random.Random(seed)
     spec = chess_sets.load_set(set_name)
@@ -156,6 +158,10 @@ def evaluate_transfers(set_name: str = "staunton", n: int = 60, seed: int = 0, *
         return {"set": set_name, "status": estimate.status, "reason": estimate.reason, "n": 0}
     manipulator.heights = measure_heights(frame, estimate, position)
     manipulator.set_board(estimate)
+    if servo:
+        from groundling.plugins.actuators.chessplay.servoing import VisualServo
+
+        manipulator.servo = VisualServo(sim.arm, board=estimate, height_of=manipulator.heights.height)
     manipulator.observe(frame)
     slots = OffBoardSlots.from_frame(frame, estimate)
     say(f"{set_name}: board {estimate}, heights {manipulator.heights}")
@@ -262,7 +268,7 @@ def evaluate_transfers(set_name: str = "staunton", n: int = 60, seed: int = 0, *
             key = r["cause"] or ("knocked" if r["knocked"] else "pushed" if r["pushed"] else "not standing" if not r["standing"] else "off target")
             causes[key] = causes.get(key, 0) + 1
     return {
-        "set": set_name, "seed": seed, "n": len(records), "board_pose": dataclasses.asdict(pose),
+        "set": set_name, "seed": seed, "n": len(records), "board_pose": dataclasses.asdict(pose), "servo": servo,
         "successes": sum(r["success"] for r in records),
         "success_rate": round(sum(r["success"] for r in records) / max(1, len(records)), 4),
         "reported_ok_rate": round(len(done) / max(1, len(records)), 4),

@@ -42,6 +42,14 @@ descending::
     if found is not None:
         xy, yaw = found                     # where to go down, and the gripper's yaw
 
+Moving the camera is slow when the servo does it (a streamed move, then the
+wrist turned back for the grasp: 2-4 s a look). So a caller that knows its
+grasp yaw asks :meth:`VisualServo.view_pose` where the hand must be for the
+camera to look from above the piece with the tool at that yaw, goes there on
+its own timed path, and passes ``yaw=``: the servo's move is then a no-op and
+the wrist need not turn before the descent (the manipulator does this once
+the camera's place on the hand is known, after the first look).
+
 Nothing here touches the simulator: it sees what a real arm's palm camera
 would, through the learner's :class:`~groundling.plugins.actuators.arm.client.Arm`.
 :attr:`VisualServo.last` keeps the looks of the latest call (:class:`Look`), for logs and tests.
@@ -55,11 +63,12 @@ import typing
 
 import numpy as np
 from groundling.bus.sensors import RGBDFrame
-from groundling.plugins.actuators.arm.kinematics import IKError
+from groundling.plugins.actuators.arm.kinematics import IKError, top_down
 from groundling.plugins.perception.chess.palm_views import (
     BoardGeometry,
     BoardLike,
     PalmCamera,
+    _quaternion_matrix,
     square_window,
 )
 from groundling.plugins.perception.chess.pieces import SquareDetector
@@ -154,8 +163,39 @@ class VisualServo:
         T[:3, 3] = point - R @ np.array([-3.5 * s, -3.5 * s, 0.0])
         return BoardGeometry(T, s)
 
-    def _move_camera_over(self, arm: Arm, local: BoardGeometry) -> bool:
-        """The palm camera straight above the anchor square of ``local``, at the camera's height; False if the arm cannot."""
+    def view_pose(self, xy_base: typing.Sequence[float], yaw: float) -> np.ndarray | None:
+        """The grasp point that puts the palm camera straight above ``xy_base`` with the tool at ``yaw`` (top-down).
+
+        The manipulator goes there itself, on its own timed path and already
+        turned for its grasp, so the servo's look starts without a move and
+        the descent needs no turn of the wrist. None until the camera's place
+        on the hand is known (the first call measures it).
+        """
+        if self.palm.T_grasp_camera is None:
+            return None
+        local = self._local(self._board(), np.asarray(xy_base, dtype=float)[:2])
+        centre = local.to_base(local.square_in_board(_ANCHOR))[0]
+        camera = (centre + local.T_base_board[:3, 2] * self.palm.height_m
+                  - local.T_base_board[:3, 1] * self.palm.offset_squares * local.square_m)
+        R = _quaternion_matrix(top_down(yaw))
+        return camera - R @ self.palm.T_grasp_camera[:3, 3]
+
+    def _move_camera_over(self, arm: Arm, local: BoardGeometry, yaw: float | None = None) -> bool:
+        """The palm camera straight above the anchor square of ``local``, at the camera's height; False if the arm cannot.
+
+        With ``yaw`` (the tool's, as the caller will grasp) the camera looks
+        from there first, or from the half-turn twin, else image x along the files.
+        """
+        if yaw is not None and self.palm.T_grasp_camera is not None:
+            centre = local.to_base(local.square_in_board(_ANCHOR))[0]
+            for candidate in (yaw, yaw + math.pi):
+                position = self.view_pose(centre[:2], candidate)
+                quaternion = top_down(candidate)
+                try:
+                    arm.solve(position, quaternion)
+                except IKError:
+                    continue
+                return bool(arm.move_pose(position, quaternion, timeout=self.palm.timeout))
         for flip in (False, True):
             position, quaternion = self.palm.grasp_pose_for(local, _ANCHOR, flip=flip)
             try:
@@ -241,10 +281,13 @@ class VisualServo:
 
     # -- the hook ------------------------------------------------------------------------
 
-    def __call__(self, arm: Arm, xy_base: typing.Sequence[float], piece_type: typing.Any = None) -> tuple[np.ndarray, float | None] | None:
+    def __call__(self, arm: Arm, xy_base: typing.Sequence[float], piece_type: typing.Any = None,
+                 yaw: float | None = None) -> tuple[np.ndarray, float | None] | None:
         """Look for the piece expected at ``xy_base`` (base frame, m): its centre's xy and the gripper's yaw, or None if no piece is found.
 
         The yaw is ``default_yaw`` for a round piece (None if that is None).
+        ``yaw`` is the tool yaw to look with (the caller's grasp; see
+        :meth:`view_pose`), by default image x along the files.
         Raises RuntimeError when the palm camera cannot be put above the place.
         """
         arm = arm or self.arm
@@ -259,7 +302,7 @@ class VisualServo:
         self.last = []
         estimate, blob, blob_square = nominal.copy(), None, crop_at
         for _ in range(self.iterations):
-            if not self._move_camera_over(arm, self._local(board, estimate)):
+            if not self._move_camera_over(arm, self._local(board, estimate), yaw):
                 if blob is None:
                     raise RuntimeError(f"the palm camera cannot be put above {np.round(estimate, 3).tolist()}")
                 break  # keep what the first look found
