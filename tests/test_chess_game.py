@@ -20,10 +20,9 @@ def test_selfplay_moves_the_pieces_and_sees_them_moved():
     assert report["pgn"][0].count(".") >= 1 and report["sim_seconds_per_move"] > 0
 
 
-@pytest.mark.xfail(strict=False, reason="known: a knight set down on f3 can tip over after the robot has checked it (issue 7)")
 def test_a_knight_set_down_stays_standing():
     report = run_match(MatchSettings(max_plies=1, engine="builtin", seed=0))  # the built-in engine opens Nf3 here
-    assert report["games"][0]["status"] == "success" and report["failures"] == 0
+    assert report["games"][0]["status"] == "success" and report["failures"] == 0 and report["interventions"] == 0
 
 
 def test_an_illegal_move_by_the_person_is_caught_and_put_back():
