@@ -1,0 +1,3 @@
+"""The parsers/attributes plugin (hooks are added as its parts land)."""
+
+from __future__ import annotations
