@@ -1,13 +1,12 @@
 """The game tree's behaviours: each step of :class:`~.game.ChessGame` as a py_trees leaf.
 
 A game step can take seconds (a transfer, waiting for the opponent), and a
-behaviour must never block a tick. So a step runs on the game's one worker
-thread: ``initialise`` hands it over, ``update`` reports RUNNING until it is
-done, then SUCCESS or FAILURE by its answer; an exception (a
-:class:`~.game.GameError`, a dead engine) is a FAILURE whose feedback message
-says why. One worker thread means steps never overlap, as a robot's arm and
-camera cannot be in two places either. Quick checks (whose turn, is it over)
-answer at once on the tick.
+behaviour must never block a tick. So a step is a
+:class:`~groundling.trees.threaded.ThreadedStep` on the game's one worker
+thread: RUNNING until it is done, then SUCCESS or FAILURE by its answer; an
+exception (a :class:`~.game.GameError`, a dead engine) is a FAILURE whose
+feedback message says why. Quick checks (whose turn, is it over) answer at
+once on the tick.
 
 The game is one object per runtime (``runtime.shared("chessplay.game")``):
 ``chessplay.setup`` makes it from its parameters unless an evaluation has put
@@ -16,29 +15,18 @@ one there already (with a referee, say).
 
 from __future__ import annotations
 
-import concurrent.futures
 import typing
 
 import py_trees
-from py_trees.common import Status
 
 from groundling.plugins.actuators.chessplay.engines import EngineSettings
 from groundling.plugins.actuators.chessplay.game import ChessGame, GameSettings
+from groundling.trees.threaded import ThreadedStep
 
 __all__ = ["BEHAVIOURS", "GAME_KEY", "game_of"]
 
 GAME_KEY = "chessplay.game"
 WORKER_KEY = "chessplay.worker"
-
-
-class _Worker:
-    """The one thread game steps run on; closed with the runtime."""
-
-    def __init__(self) -> None:
-        self.pool = concurrent.futures.ThreadPoolExecutor(max_workers=1, thread_name_prefix="groundling-chess")
-
-    def close(self) -> None:
-        self.pool.shutdown(wait=True, cancel_futures=True)
 
 
 def game_of(runtime: typing.Any, settings: GameSettings | None = None) -> ChessGame:
@@ -54,20 +42,13 @@ def game_of(runtime: typing.Any, settings: GameSettings | None = None) -> ChessG
     return runtime.shared(GAME_KEY, make)
 
 
-class _GameBehaviour(py_trees.behaviour.Behaviour):
-    """Finds the game in ``setup``; subclasses answer in :meth:`step` (on the tick) or :meth:`work` (on the worker)."""
+class _GameBehaviour(ThreadedStep):
+    """A step of the runtime's game, on the game's worker thread unless ``threaded`` is False."""
 
-    threaded = True
+    worker_key = WORKER_KEY
 
-    def __init__(self, name: str) -> None:
-        super().__init__(name)
-        self.runtime: typing.Any = None
-        self.future: concurrent.futures.Future[typing.Any] | None = None
-
-    def setup(self, **kwargs: typing.Any) -> None:
-        self.runtime = kwargs.get("runtime")
-        if self.runtime is None:
-            raise RuntimeError("chess behaviours need the groundling runtime (run them with groundling run or the daemon)")
+    def subject(self) -> ChessGame:
+        return self.game
 
     @property
     def game(self) -> ChessGame:
@@ -75,29 +56,6 @@ class _GameBehaviour(py_trees.behaviour.Behaviour):
 
     def work(self, game: ChessGame) -> bool:
         raise NotImplementedError
-
-    def initialise(self) -> None:
-        self.future = None
-        self.feedback_message = ""
-        if self.threaded:
-            worker = self.runtime.shared(WORKER_KEY, _Worker)
-            self.future = worker.pool.submit(self.work, self.game)
-
-    def update(self) -> Status:
-        if not self.threaded:
-            return Status.SUCCESS if self.work(self.game) else Status.FAILURE
-        assert self.future is not None
-        if not self.future.done():
-            return Status.RUNNING
-        try:
-            ok = self.future.result()
-        except Exception as exc:  # noqa: BLE001 - a step's fault ends the step, with the reason shown
-            self.feedback_message = f"{type(exc).__name__}: {exc}"
-            self.game.problem = self.game.problem or str(exc)
-            return Status.FAILURE
-        if not ok:
-            self.feedback_message = self.game.problem
-        return Status.SUCCESS if ok else Status.FAILURE
 
 
 class Setup(_GameBehaviour):

@@ -1,0 +1,120 @@
+"""Putting one seen object in the bin: a top grasp across the segment's narrow side, lift, carry, drop.
+
+Toys are 3-6 cm and stand apart enough on the table for a top-down parallel
+gripper: the jaws close across the footprint's minor axis (the segment's
+``yaw`` is its major axis, and :func:`~groundling.plugins.actuators.arm.kinematics.top_down`
+closes the fingers across its heading), at half the object's height, where a
+ball is widest and a prism still has two faces to hold. The jaws open a
+little wider than the object's minor extent, so a neighbour touching its long
+side is not pushed. Whether the grasp held is read from the gripper
+(``holding``), as a real gripper reports it; the bin is reached from above
+and the object let go inside its walls. After each object the arm folds out
+of the camera's view, so the next look sees the whole table.
+
+Everything here comes from the segment (perception) and the arm's own state;
+the world is never read.
+
+The module holds :class:`PickSettings`, :class:`PickOutcome` and :func:`put_in_bin`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import typing
+
+import numpy as np
+
+from groundling.plugins.actuators.arm.kinematics import IKError, top_down
+
+if typing.TYPE_CHECKING:
+    from groundling.plugins.actuators.arm.client import Arm
+
+__all__ = ["PickOutcome", "PickSettings", "put_in_bin"]
+
+
+class _Seen(typing.Protocol):
+    centroid: np.ndarray
+    top_z: float
+    yaw: float
+    extent: tuple[float, float]
+
+
+@dataclasses.dataclass
+class PickSettings:
+    """Heights and widths of the pick, metres; ``speed`` is the joint-speed fraction of the moves."""
+
+    above_m: float = 0.10
+    grasp_fraction: float = 0.5
+    min_grasp_z: float = 0.012
+    open_margin_m: float = 0.02
+    max_open_m: float = 0.08
+    carry_height_m: float = 0.25
+    drop_above_m: float = 0.10
+    speed: float = 0.6
+    timeout_s: float = 30.0
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.grasp_fraction < 1.0:
+            raise ValueError("grasp_fraction must be between 0 and 1")
+        if self.max_open_m <= 0 or self.above_m <= 0:
+            raise ValueError("max_open_m and above_m must be positive")
+
+
+@dataclasses.dataclass(frozen=True)
+class PickOutcome:
+    """``ok`` when the object was let go over the bin; otherwise ``cause`` (unreachable, grasp, dropped, arm) and why."""
+
+    ok: bool
+    cause: str = ""
+    detail: str = ""
+
+
+def _grasp_yaw(major_axis: float) -> float:
+    """The tool heading along the major axis, folded into (-pi/2, pi/2] so the wrist turns the short way."""
+    yaw = math.atan2(math.sin(major_axis), math.cos(major_axis))
+    if yaw > math.pi / 2:
+        yaw -= math.pi
+    elif yaw <= -math.pi / 2:
+        yaw += math.pi
+    return yaw
+
+
+def put_in_bin(arm: Arm, seen: _Seen, bin_xyz: typing.Sequence[float], settings: PickSettings | None = None) -> PickOutcome:
+    """Pick ``seen`` from the table and let it go over the bin whose floor centre is ``bin_xyz`` (base frame)."""
+    s = settings or PickSettings()
+    centre = np.asarray(seen.centroid, dtype=float)
+    grasp = np.array([centre[0], centre[1], max(s.min_grasp_z, s.grasp_fraction * float(seen.top_z))])
+    orientation = top_down(_grasp_yaw(float(seen.yaw)))
+    opening = min(s.max_open_m, float(seen.extent[1]) + s.open_margin_m)
+    above = grasp + [0.0, 0.0, max(s.above_m, float(seen.top_z) - grasp[2] + 0.05)]
+    bin_above = np.asarray(bin_xyz, dtype=float) + [0.0, 0.0, s.drop_above_m]
+    try:
+        arm.solve(above, orientation)
+        arm.solve(grasp, orientation)
+    except IKError as exc:
+        return PickOutcome(False, "unreachable", f"no arm pose reaches the object at {np.round(grasp, 3).tolist()}: {exc}")
+    if not arm.start_gripper("width", opening).wait():
+        return PickOutcome(False, "arm", "the gripper did not open")
+    if not arm.move_pose(above, orientation, speed=s.speed, timeout=s.timeout_s):
+        return PickOutcome(False, "arm", "did not reach the pose above the object")
+    if not arm.start_linear(grasp, orientation, timeout=s.timeout_s).wait():
+        return PickOutcome(False, "arm", "did not reach the grasp")
+    held = arm.close_gripper()
+    lift = np.array([grasp[0], grasp[1], s.carry_height_m])
+    if not arm.start_linear(lift, orientation, timeout=s.timeout_s).wait():
+        return PickOutcome(False, "arm", "could not lift")
+    if not held or not arm.state().holding:
+        arm.open_gripper()
+        return PickOutcome(False, "grasp", f"the jaws closed on nothing ({arm.state().gripper_width * 1000:.0f} mm apart)")
+    try:
+        carried = arm.move_pose(bin_above, orientation, speed=s.speed, timeout=s.timeout_s)
+    except IKError as exc:
+        return PickOutcome(False, "unreachable", f"the bin is out of reach: {exc}")
+    if not carried:
+        return PickOutcome(False, "arm", "did not reach the bin")
+    still = arm.state().holding
+    arm.open_gripper()
+    if not still:
+        return PickOutcome(False, "dropped", "the object slipped out on the way to the bin")
+    return PickOutcome(True)
