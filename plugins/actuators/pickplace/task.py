@@ -1,0 +1,204 @@
+"""One pick-and-place request: look at the table, work out which objects are meant, put them in the bin, check.
+
+The tree (``trees/pick_and_place.yaml``) says when; this module says what,
+as plain blocking methods the behaviours run on the task's worker thread
+(:mod:`.behaviours`):
+
+* :meth:`PickPlaceTask.look` — one shoulder frame: the table's objects as
+  segments, each with P(colour) and P(shape) from the attribute classifiers;
+* :meth:`PickPlaceTask.understand` — the description parsed (n-best logical
+  forms with their probabilities, through the runtime's parser plugins) and
+  grounded: the set maximising P(G | x, O) (:mod:`.grounding`); when it is
+  empty the robot says what it could not find and moves nothing;
+* :meth:`PickPlaceTask.put_next` — the next chosen object into the bin
+  (:mod:`.picking`);
+* :meth:`PickPlaceTask.check` — a fresh look: the chosen objects must be gone
+  from the table and the others still there.
+
+The robot knows the objects only from the camera: ids of a scene file, when
+a caller wants them (an evaluation), are matched to segments by the caller.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import typing
+
+import numpy as np
+
+from groundling.plugins.actuators.pickplace.grounding import Grounding, ground
+from groundling.plugins.actuators.pickplace.picking import PickOutcome, PickSettings, put_in_bin
+
+if typing.TYPE_CHECKING:
+    from groundling.plugins.actuators.arm.client import Arm
+
+__all__ = ["PickPlaceTask", "SeenObject", "TaskSettings", "describe_beliefs"]
+
+log = logging.getLogger("groundling.tabletop")
+
+
+@dataclasses.dataclass
+class SeenObject:
+    """An object on the table as the robot sees it: its segment and what it believes it is."""
+
+    segment: typing.Any
+    beliefs: dict[str, dict[str, float]]
+
+    def likeliest(self) -> dict[str, str]:
+        return {a: max(d, key=d.get) for a, d in self.beliefs.items()}
+
+
+def describe_beliefs(beliefs: typing.Mapping[str, typing.Mapping[str, float]]) -> str:
+    """'red cube' from the likeliest colour and shape."""
+    colour = max(beliefs["color"], key=beliefs["color"].get) if "color" in beliefs else ""
+    shape = max(beliefs["shape"], key=beliefs["shape"].get) if "shape" in beliefs else "object"
+    return f"{colour} {shape}".strip()
+
+
+@dataclasses.dataclass
+class TaskSettings:
+    """The attribute model (a file; default: the shipped one), parses kept, the bin's floor centre (base frame), the pick."""
+
+    model_path: str | None = None
+    nbest: int = 5
+    bin_xyz: tuple[float, float, float] | None = None
+    pick: PickSettings = dataclasses.field(default_factory=PickSettings)
+
+
+class PickPlaceTask:
+    """The robot's side of one request. ``parse(text, nbest)`` gives ``[(description, probability)]``."""
+
+    def __init__(self, arm: Arm, *, say: typing.Callable[[str], None],
+                 parse: typing.Callable[[str, int], list[tuple[typing.Any, float]]],
+                 settings: TaskSettings | None = None) -> None:
+        self.arm = arm
+        self.say = say
+        self.parse = parse
+        self.settings = settings or TaskSettings()
+        self.seen: list[SeenObject] = []
+        self.bin_xyz: np.ndarray | None = None if self.settings.bin_xyz is None else np.asarray(self.settings.bin_xyz, float)
+        self.grounding: Grounding | None = None
+        self.queue: list[int] = []
+        self.outcomes: dict[int, PickOutcome] = {}
+        self.problem = ""
+        self._model: typing.Any = None
+
+    # -- perception ----------------------------------------------------------------------
+
+    def _attribute_model(self) -> typing.Any:
+        if self._model is None:
+            from groundling.plugins.perception.tabletop.training import load_model
+
+            self._model = load_model(self.settings.model_path)
+        return self._model
+
+    def perceive(self, frame: typing.Any) -> list[SeenObject]:
+        """Segments of one shoulder frame, with their attribute beliefs; the bin too, if seen."""
+        from groundling.plugins.perception.tabletop.features import feature_vector
+        from groundling.plugins.perception.tabletop.segmentation import segment_frame
+
+        result = segment_frame(frame)
+        if result.status != "ok":
+            self.problem = f"I can't see the table: {result.reason}"
+            return []
+        if self.bin_xyz is None and getattr(result, "bin", None) is not None:
+            self.bin_xyz = np.asarray(result.bin.floor_centre, dtype=float)
+        if not result.segments:
+            return []
+        X = np.vstack([feature_vector(frame, s) for s in result.segments])
+        return [SeenObject(s, b) for s, b in zip(result.segments, self._attribute_model().predict_proba(X))]
+
+    def look(self) -> bool:
+        """Fold the arm out of view and take the table in."""
+        self.arm.open_gripper()
+        if not self.arm.tuck(timeout=60):
+            self.problem = "the arm did not get out of the camera's view"
+            return False
+        self.seen = self.perceive(self.arm.request_frame("shoulder"))
+        log.info("seen: %s", ", ".join(describe_beliefs(o.beliefs) for o in self.seen) or "nothing")
+        return not self.problem
+
+    # -- language --------------------------------------------------------------------------
+
+    def understand(self, text: str) -> bool:
+        """Parse and ground ``text``; False (having said why) when it names nothing on the table."""
+        parses = self.parse(text, self.settings.nbest)
+        self.grounding = ground(parses, [o.beliefs for o in self.seen])
+        self.queue = list(self.grounding.selected)
+        if not parses:
+            self.problem = f"I don't understand \"{text}\"."
+        elif not self.queue:
+            self.problem = f"I can't find {_what(text)} on the table."
+        if self.problem:
+            self.say(self.problem)
+            return False
+        names = [describe_beliefs(self.seen[i].beliefs) for i in self.queue]
+        self.say(f"I'll put the {_and(names)} in the bin.")
+        return True
+
+    # -- acting -------------------------------------------------------------------------------
+
+    def has_next(self) -> bool:
+        return bool(self.queue)
+
+    def put_next(self) -> bool:
+        """The next chosen object into the bin; False (with ``problem``) when it did not go."""
+        if self.bin_xyz is None:
+            self.problem = "I don't know where the bin is."
+            return False
+        index = self.queue.pop(0)
+        outcome = put_in_bin(self.arm, self.seen[index].segment, self.bin_xyz, self.settings.pick)
+        self.outcomes[index] = outcome
+        log.info("object %d (%s): %s", index, describe_beliefs(self.seen[index].beliefs),
+                 "in the bin" if outcome.ok else f"{outcome.cause}: {outcome.detail}")
+        if not outcome.ok:
+            self.problem = f"I couldn't put the {describe_beliefs(self.seen[index].beliefs)} in the bin: {outcome.detail}."
+            self.say(self.problem)
+        return True  # one object failing does not stop the others; check() reports it
+
+    def check(self) -> bool:
+        """Look again: every chosen object gone from the table, every other one still there."""
+        if self.grounding is None:
+            return False
+        before = self.seen
+        self.arm.tuck(timeout=60)
+        after = self.perceive(self.arm.request_frame("shoulder"))
+        still = [_nearest(o, after) for o in before]
+        chosen = set(self.grounding.selected)
+        left = [i for i in chosen if still[i]]
+        gone = [i for i in range(len(before)) if i not in chosen and not still[i]]
+        self.seen = after
+        if left or gone:
+            parts = []
+            if left:
+                parts.append("the " + _and([describe_beliefs(before[i].beliefs) for i in left]) + " still on the table")
+            if gone:
+                parts.append("the " + _and([describe_beliefs(before[i].beliefs) for i in gone]) + " moved too")
+            self.problem = "I see " + " and ".join(parts) + "."
+            self.say(self.problem)
+            return False
+        self.say("Done.")
+        return True
+
+
+def _nearest(obj: SeenObject, others: typing.Sequence[SeenObject], radius: float = 0.02) -> bool:
+    """Whether one of ``others`` stands where ``obj`` stood (its footprint centre within ``radius``)."""
+    here = np.asarray(obj.segment.centroid, dtype=float)[:2]
+    return any(np.linalg.norm(np.asarray(o.segment.centroid, dtype=float)[:2] - here) < radius for o in others)
+
+
+def _and(names: typing.Sequence[str]) -> str:
+    names = list(names)
+    return names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
+
+
+def _what(text: str) -> str:
+    """The description as the person said it, for "I can't find ..." ("put the purple one in the bin" -> "the purple one")."""
+    words = text.strip().rstrip(".!").split()
+    for i, w in enumerate(words):
+        if w.lower() in ("the", "a", "an", "all", "every", "any"):
+            tail = [x for x in words[i:] if x.lower() not in ("in", "into", "bin")]
+            cut = next((k for k, x in enumerate(words[i:]) if x.lower() in ("in", "into", "to", "on")), None)
+            return " ".join(words[i:i + cut] if cut else tail)
+    return f"\"{text.strip()}\""
