@@ -102,12 +102,13 @@ class PickPlaceTask:
         if result.status != "ok":
             self.problem = f"I can't see the table: {result.reason}"
             return []
-        if self.bin_xyz is None and getattr(result, "bin", None) is not None:
-            self.bin_xyz = np.asarray(result.bin.floor_centre, dtype=float)
-        if not result.segments:
+        if self.bin_xyz is None and result.bin is not None:
+            self.bin_xyz = np.asarray(result.bin.centre, dtype=float)
+        on_table = [s for s in result.segments if not s.in_bin]  # what is in the bin already is not on offer
+        if not on_table:
             return []
-        X = np.vstack([feature_vector(frame, s) for s in result.segments])
-        return [SeenObject(s, b) for s, b in zip(result.segments, self._attribute_model().predict_proba(X))]
+        X = np.vstack([feature_vector(frame, s) for s in on_table])
+        return [SeenObject(s, b) for s, b in zip(on_table, self._attribute_model().predict_proba(X))]
 
     def look(self) -> bool:
         """Fold the arm out of view and take the table in."""

@@ -1,3 +1,81 @@
-"""The perception/tabletop plugin (hooks are added as its parts land)."""
+"""The tabletop perception plugin: ``groundling train attributes`` and ``groundling eval attributes``.
+
+The attribute classifiers learn from generated labelled scenes rendered in
+simulation (:mod:`.training`); the shipped model is
+``data/models/tabletop/attributes.npz``. Segmentation and the classifiers
+themselves are used by the pick-and-place task directly.
+"""
 
 from __future__ import annotations
+
+import argparse
+import sys
+
+from groundling import hookimpl
+
+
+def _seeds(text: str) -> range:
+    """``A:B`` (B excluded) or a count ``N`` from the default start."""
+    try:
+        if ":" in text:
+            a, b = (int(x) for x in text.split(":", 1))
+        else:
+            a, b = -1, int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected N or A:B, not {text!r}") from None
+    if a == -1:
+        return range(b)
+    if b <= a:
+        raise argparse.ArgumentTypeError(f"{text}: the range is empty")
+    return range(a, b)
+
+
+def _train(args: argparse.Namespace) -> int:
+    from groundling.cli.common import print_json
+    from groundling.plugins.perception.tabletop.training import TRAIN_SEEDS, default_model_path, train
+
+    seeds = TRAIN_SEEDS if args.scenes is None else range(TRAIN_SEEDS.start + args.scenes.start, TRAIN_SEEDS.start + args.scenes.stop)
+    model, counts = train(seeds, C=args.C)
+    out = args.out or str(default_model_path())
+    model.save(out)
+    print(f"attribute model from {counts['matched']} objects in {counts['scenes']} scenes written to {out}", file=sys.stderr)
+    if args.json:
+        print_json({"out": out, **counts})
+    return 0
+
+
+def _eval(args: argparse.Namespace) -> int:
+    from groundling.cli.common import BadInput, print_json
+    from groundling.plugins.perception.tabletop.training import TEST_SEEDS, evaluate, load_model
+
+    try:
+        model = load_model(args.model)
+    except ValueError as exc:
+        raise BadInput(str(exc)) from None
+    seeds = TEST_SEEDS if args.scenes is None else range(TEST_SEEDS.start + args.scenes.start, TEST_SEEDS.start + args.scenes.stop)
+    report = evaluate(model, seeds)
+    for attribute in ("color", "shape"):
+        r = report[attribute]
+        print(f"{attribute}: accuracy {r['accuracy']:.3f}, macro F1 {r['macro_f1']:.3f} over {report['n']} held-out objects; "
+              + ", ".join(f"{v} {f:.2f}" for v, f in r["f1"].items()), file=sys.stderr)
+    if args.json:
+        print_json(report)
+    return 0
+
+
+@hookimpl
+def groundling_add_commands(subparsers: argparse._SubParsersAction, groups: dict[str, argparse._SubParsersAction]) -> None:
+    t = groups["train"].add_parser("attributes", help="learn the colour and shape classifiers from generated scenes")
+    t.add_argument("--scenes", type=_seeds, metavar="N|A:B", help="training scenes (default: the 120 training seeds)")
+    t.add_argument("--C", type=float, default=1.0, help="inverse regularisation of the logistic regressions")
+    t.add_argument("--out", metavar="F", help="model file (default: the shipped model)")
+    t.add_argument("--json", action="store_true")
+    t.set_defaults(func=_train)
+
+    e = groups["eval"].add_parser("attributes", help="per-attribute F1 of the classifiers on held-out generated scenes")
+    e.add_argument("--model", metavar="F", help="a model from 'groundling train attributes' (default: the shipped one)")
+    e.add_argument("--scenes", type=_seeds, metavar="N|A:B", help="held-out scenes (default: the 40 test seeds)")
+    e.add_argument("--json", action="store_true")
+    e.set_defaults(func=_eval)
+
+
