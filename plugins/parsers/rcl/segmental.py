@@ -173,6 +173,22 @@ class SegmentalParser:
 
     _PARAMS = ("max_segment", "max_statements", "epochs", "learning_rate", "l2", "unknown_rate", "beam", "stem", "min_known", "seed")
 
+    # The term language, as hooks a subclass may replace to learn another one (the attribute parser does):
+    # the saved format, how a training target becomes statements, how a run of statements becomes a template,
+    # and how a saved template is read back. Readings are turned into outputs by ``_programs``.
+    FORMAT = FORMAT
+    VERSION = VERSION
+
+    def _read_target(self, text: str) -> list[typing.Any]:
+        """The statements of a training target (RCL text); ValueError when it does not type-check."""
+        return statements(read_program(text))
+
+    def _abstract(self, run: typing.Sequence[typing.Any]) -> tuple[Template, str | None, int | None] | None:
+        return abstract(run)
+
+    def _read_template(self, text: str) -> Template:
+        return Template.read(text)
+
     def __init__(self, max_segment: int = 12, max_statements: int = 3, epochs: int = 8, learning_rate: float = 0.3,
                  l2: float = 1e-5, unknown_rate: float = 0.5, beam: int = 8,
                  stem: int = 0, min_known: float = 0.5, seed: int = 0) -> None:
@@ -203,10 +219,10 @@ class SegmentalParser:
         """
         data = []
         for text, rcl in pairs:
-            program = read_program(rcl)
+            stmts = self._read_target(rcl)
             tokens, values = tokenize(text, marks=True)
             if tokens:
-                data.append((tokens, values, statements(program)))
+                data.append((tokens, values, stmts))
         if not data:
             raise ValueError("no training pairs with words")
         seen = collections.Counter(t for tokens, _, _ in data for t in tokens)
@@ -262,7 +278,7 @@ class SegmentalParser:
         for _, _, stmts in data:
             for start in range(len(stmts)):
                 for stop in range(start + 1, min(len(stmts), start + self.max_statements) + 1):
-                    found = abstract(stmts[start:stop])
+                    found = self._abstract(stmts[start:stop])
                     if found is not None:
                         runs[found[0]] += 1
         self.templates_ = sorted((t for t, n in runs.items() if len(t.statements) == 1 or n >= 2), key=str)
@@ -324,7 +340,7 @@ class SegmentalParser:
         options = []
         for start in range(len(stmts)):
             for stop in range(start + 1, min(len(stmts), start + self.max_statements) + 1):
-                found = abstract(stmts[start:stop])
+                found = self._abstract(stmts[start:stop])
                 if found is None or found[0] not in self._template_ids:
                     continue
                 template, side, count = found
@@ -657,8 +673,8 @@ class SegmentalParser:
         """Write ``model.json`` and ``weights.npz`` into ``directory`` (made if missing)."""
         os.makedirs(directory, exist_ok=True)
         header = {
-            "format": FORMAT,
-            "version": VERSION,
+            "format": self.FORMAT,
+            "version": self.VERSION,
             "params": self.get_params(),
             "vocabulary": self.vocabulary_,
             "counts": self.counts_,
@@ -675,7 +691,7 @@ class SegmentalParser:
     def load(cls, directory: str | os.PathLike) -> SegmentalParser:
         """A parser saved by :meth:`save`; ValueError (one line) for a missing, corrupt or incompatible model."""
         try:
-            header = read_header(directory, FORMAT, VERSION, cls._PARAMS)
+            header = read_header(directory, cls.FORMAT, cls.VERSION, cls._PARAMS)
             parser = cls(**header["params"])
             parser.vocabulary_ = [str(w) for w in header["vocabulary"]]
             parser.counts_ = [int(n) for n in header["counts"]]
@@ -683,7 +699,7 @@ class SegmentalParser:
                 raise ValueError("counts do not match the vocabulary")
             parser.bigrams_ = [str(b) for b in header["bigrams"]]
             parser.stems_ = [str(b) for b in header["stems"]]
-            parser.templates_ = [Template.read(str(t)) for t in header["templates"]]
+            parser.templates_ = [parser._read_template(str(t)) for t in header["templates"]]
             V, B, Y = len(parser.vocabulary_), len(parser.bigrams_), len(parser.templates_)
             shapes = {"bias": (Y,), "word": (V, Y), "stem": (len(parser.stems_), Y), "bigram": (B, Y), "first": (V, Y), "last": (V, Y),
                       "before": (V + 1, Y), "after": (V + 1, Y), "skip_next": (B,), "skip_prev": (B,),
