@@ -8,8 +8,9 @@ specs into pybullet bodies.
 
 Shapes: ``box`` (size: x, y, z), ``cylinder`` (radius, height) and ``sphere``
 (radius) are centred on their position; ``mesh`` (size: one scale factor,
-``mesh``: ``"<family>/<type>"`` of a chess piece from :mod:`.chess_meshes`)
-stands on its position, which is the centre of the piece's foot.
+``mesh``: ``"<family>/<type>"`` of a chess piece from :mod:`.chess_meshes`, or
+``"toys/<kind>"`` of a toy block from :mod:`.toy_meshes`) stands on its
+position, which is the centre of the piece's foot.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ import numpy as np
 import pybullet
 import pybullet_data
 
-from groundling.plugins.actuators.simarm import chess_meshes
+from groundling.plugins.actuators.simarm import chess_meshes, toy_meshes
 
 PANDA_URDF = "franka_panda/panda.urdf"
 TABLE_TOP_Z = 0.0
@@ -32,6 +33,11 @@ TABLE_RGBA = (0.62, 0.50, 0.38, 1.0)
 FLOOR_Z = -0.75
 FLOOR_RGBA = (0.45, 0.46, 0.50, 1.0)
 SHAPES = ("box", "cylinder", "sphere", "mesh")
+
+
+def mesh_library(name: str) -> typing.Any:
+    """The module that names, builds and caches a mesh: the toys' for ``toys/...``, the chess pieces' for the rest."""
+    return toy_meshes if str(name).partition("/")[0] == toy_meshes.FAMILY else chess_meshes
 
 
 @dataclasses.dataclass
@@ -55,7 +61,7 @@ class ObjectSpec:
         if self.shape == "mesh":
             if len(self.size) != 1 or not (0.1 <= self.size[0] <= 10):
                 raise ValueError(f"a mesh takes 1 size value (its scale, 0.1..10), got {self.size}")
-            chess_meshes.parse_name(self.mesh)
+            mesh_library(self.mesh).parse_name(self.mesh)
         elif self.mesh:
             raise ValueError(f"only shape 'mesh' takes a mesh name, not a {self.shape}")
         elif len(self.size) != expected[self.shape] or any(not (0 < s < 2) for s in self.size):
@@ -128,10 +134,11 @@ def build_object(client: int, spec: ObjectSpec, *, static: bool = False) -> int:
     else:
         # pybullet makes a convex hull of an OBJ's vertices for collision: the coarse file is plenty for that
         scale = [spec.size[0]] * 3
+        library = mesh_library(spec.mesh)
         try:
-            shape = pybullet.createCollisionShape(pybullet.GEOM_MESH, fileName=str(chess_meshes.mesh_path(spec.mesh, collision=True)),
+            shape = pybullet.createCollisionShape(pybullet.GEOM_MESH, fileName=str(library.mesh_path(spec.mesh, collision=True)),
                                                   meshScale=scale, physicsClientId=client)
-            visual = pybullet.createVisualShape(pybullet.GEOM_MESH, fileName=str(chess_meshes.mesh_path(spec.mesh)), meshScale=scale,
+            visual = pybullet.createVisualShape(pybullet.GEOM_MESH, fileName=str(library.mesh_path(spec.mesh)), meshScale=scale,
                                                 rgbaColor=spec.rgba, physicsClientId=client)
         except (OSError, pybullet.error) as exc:
             raise ValueError(f"cannot load the mesh {spec.mesh}: {exc}") from None
