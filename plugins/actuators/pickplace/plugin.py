@@ -1,7 +1,13 @@
-"""The pick-and-place plugin: the behaviours of trees/pick_and_place.yaml (and, as they land, `groundling tabletop run` and `groundling eval selection`)."""
+"""The pick-and-place plugin: the behaviours of trees/pick_and_place.yaml, ``groundling tabletop run`` and ``groundling eval selection``.
+
+Both commands run in simulation (:mod:`.runs`): a private arm, a scene
+spawned on the world side, the robot seeing it through the shoulder camera.
+"""
 
 from __future__ import annotations
 
+import argparse
+import sys
 import typing
 
 from groundling import hookimpl
@@ -12,3 +18,72 @@ def groundling_behaviours() -> dict[str, typing.Any]:
     from groundling.plugins.actuators.pickplace.behaviours import BEHAVIOURS
 
     return dict(BEHAVIOURS)
+
+
+def _run(args: argparse.Namespace, runtime: object = None) -> int:
+    from groundling.cli.common import BadInput, print_json
+    from groundling.plugins.actuators.pickplace.runs import run_tabletop
+    from groundling.plugins.actuators.simarm.tabletop_scenes import load_scene
+
+    if not args.say.strip():
+        raise BadInput("--say needs a sentence, e.g. --say \"put the red cubes in the bin\"")
+    try:
+        load_scene(args.scene)
+    except (OSError, ValueError) as exc:
+        raise BadInput(str(exc).splitlines()[0]) from None
+    report = run_tabletop(args.scene, args.say, model=args.model)
+    print(f"{report['status']}: chose {', '.join(report['selected']) or 'nothing'}; in the bin: {', '.join(report['in_bin']) or 'nothing'}",
+          file=sys.stderr)
+    if args.json:
+        print_json(report)
+    return 0 if report["status"] == "success" else 1
+
+
+def _eval(args: argparse.Namespace, runtime: object = None) -> int:
+    from groundling.cli.common import BadInput, print_json
+    from groundling.plugins.actuators.pickplace.runs import eval_selection, read_cases
+
+    try:
+        cases = read_cases(args.data)
+        from groundling.plugins.actuators.simarm.tabletop_scenes import load_scene
+
+        for scene in sorted({c["scene"] for c in cases}):
+            load_scene(scene)
+        if args.model:
+            from groundling.plugins.perception.tabletop.training import load_model
+
+            load_model(args.model)
+    except (OSError, ValueError) as exc:
+        raise BadInput(str(exc).splitlines()[0]) from None
+    report = eval_selection(args.data, model=args.model, nbest=args.nbest)
+    print(f"selection over {report['n']} cases in {report['scenes']} scenes: precision {report['precision']:.3f}, "
+          f"recall {report['recall']:.3f}, F1 {report['f1']:.3f}, scene success {report['scene_success']:.3f}", file=sys.stderr)
+    if args.json:
+        print_json(report)
+    return 0
+
+
+@hookimpl
+def groundling_add_commands(subparsers: argparse._SubParsersAction, groups: typing.Any) -> None:
+    if not hasattr(groups, "group"):
+        return
+    tabletop = groups.group("tabletop", help="pick-and-place from language on the simulated table")
+    r = tabletop.add_parser("run", help="put the objects a sentence describes in the bin")
+    r.add_argument("--scene", required=True, metavar="F", help="a scene JSON file (DESIGN.md) or a shipped scene's name")
+    r.add_argument("--say", required=True, metavar="TEXT")
+    r.add_argument("--model", metavar="F", help="an attribute model from 'groundling train attributes' (default: the shipped one)")
+    r.add_argument("--json", action="store_true")
+    r.set_defaults(func=_run)
+
+    e = groups["eval"].add_parser("selection", help="set-selection precision, recall, F1 and scene success on selection cases")
+    e.add_argument("--data", metavar="F", default=str(_shipped_cases()), help="selection cases JSONL (default: the shipped corpus)")
+    e.add_argument("--model", metavar="F", help="an attribute model (default: the shipped one)")
+    e.add_argument("--nbest", type=int, default=5, metavar="K", help="parses the grounding sums over")
+    e.add_argument("--json", action="store_true")
+    e.set_defaults(func=_eval)
+
+
+def _shipped_cases() -> typing.Any:
+    from groundling.resources import shipped_data_dir
+
+    return shipped_data_dir() / "tabletop" / "selection" / "cases.jsonl"

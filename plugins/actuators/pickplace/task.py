@@ -37,6 +37,10 @@ __all__ = ["PickPlaceTask", "SeenObject", "TaskSettings", "describe_beliefs"]
 
 log = logging.getLogger("groundling.tabletop")
 
+# Where in the bin successive objects are let go (metres from its centre): a toy dropped on another
+# may topple out over the wall, one beside it stays in. Within a 16 cm bin, for toys up to 6 cm.
+DROP_SPOTS = ((0.035, 0.035), (-0.035, -0.035), (0.035, -0.035), (-0.035, 0.035), (0.0, 0.0))
+
 
 @dataclasses.dataclass
 class SeenObject:
@@ -149,7 +153,8 @@ class PickPlaceTask:
             self.problem = "I don't know where the bin is."
             return False
         index = self.queue.pop(0)
-        outcome = put_in_bin(self.arm, self.seen[index].segment, self.bin_xyz, self.settings.pick)
+        drop = self.bin_xyz + np.array([*DROP_SPOTS[len(self.outcomes) % len(DROP_SPOTS)], 0.0])
+        outcome = put_in_bin(self.arm, self.seen[index].segment, drop, self.settings.pick)
         self.outcomes[index] = outcome
         log.info("object %d (%s): %s", index, describe_beliefs(self.seen[index].beliefs),
                  "in the bin" if outcome.ok else f"{outcome.cause}: {outcome.detail}")
@@ -159,7 +164,7 @@ class PickPlaceTask:
         return True  # one object failing does not stop the others; check() reports it
 
     def check(self) -> bool:
-        """Look again: every chosen object gone from the table, every other one still there."""
+        """Look again: every chosen object gone from the table, every other one still there, nothing new on it."""
         if self.grounding is None:
             return False
         before = self.seen
@@ -169,9 +174,12 @@ class PickPlaceTask:
         chosen = set(self.grounding.selected)
         left = [i for i in chosen if still[i]]
         gone = [i for i in range(len(before)) if i not in chosen and not still[i]]
+        strays = [o for o in after if not _nearest(o, before)]  # something on the table where nothing stood: dropped there
         self.seen = after
-        if left or gone:
+        if left or gone or strays:
             parts = []
+            if strays:
+                parts.append("a " + _and([describe_beliefs(o.beliefs) for o in strays]) + " on the table that should be in the bin")
             if left:
                 parts.append("the " + _and([describe_beliefs(before[i].beliefs) for i in left]) + " still on the table")
             if gone:

@@ -30,7 +30,7 @@ def _seeds(text: str) -> range:
     return range(a, b)
 
 
-def _train(args: argparse.Namespace) -> int:
+def _train(args: argparse.Namespace, runtime: object = None) -> int:
     from groundling.cli.common import print_json
     from groundling.plugins.perception.tabletop.training import TRAIN_SEEDS, default_model_path, train
 
@@ -44,7 +44,7 @@ def _train(args: argparse.Namespace) -> int:
     return 0
 
 
-def _eval(args: argparse.Namespace) -> int:
+def _eval(args: argparse.Namespace, runtime: object = None) -> int:
     from groundling.cli.common import BadInput, print_json
     from groundling.plugins.perception.tabletop.training import TEST_SEEDS, evaluate, load_model
 

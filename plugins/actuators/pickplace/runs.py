@@ -1,0 +1,179 @@
+"""Pick-and-place in simulation: what ``groundling tabletop run`` and ``groundling eval selection`` run.
+
+Both start a private simulated arm, spawn a scene through the world side and
+let the robot see it only through the shoulder camera. The world side also
+plays referee: scene object ids are matched to the robot's segments by where
+the objects really stand (nearest within 2.5 cm), only to *report* what was
+chosen in the scene's ids, and the bin is checked for what really landed in
+it. The robot's choices come from its segments, its classifiers and the
+parser alone.
+
+``run_tabletop`` runs ``trees/pick_and_place.yaml`` on one scene and one
+sentence. ``eval_selection`` scores only the choice (no arm motion), scene by
+scene: set-selection precision, recall and F1 over (case, object) pairs, and
+whole-scene success (the chosen set is exactly the target).
+
+The module holds :func:`run_tabletop` and :func:`eval_selection`.
+"""
+
+from __future__ import annotations
+
+import collections
+import json
+import math
+import sys
+import time
+import typing
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["eval_selection", "read_cases", "run_tabletop"]
+
+MATCH_RADIUS_M = 0.025
+
+
+def read_cases(path: str | Path) -> list[dict[str, typing.Any]]:
+    """Selection cases (DESIGN.md JSONL), scene paths made absolute; a one-line ValueError for a bad line."""
+    path = Path(path)
+    cases = []
+    with path.open(encoding="utf-8") as f:
+        for number, line in enumerate(f, 1):
+            if not line.strip():
+                continue
+            try:
+                case = json.loads(line)
+                scene, text, target = case["scene"], case["text"], case["target"]
+                if not isinstance(text, str) or not isinstance(target, list):
+                    raise TypeError("text must be a string and target a list")
+            except (json.JSONDecodeError, KeyError, TypeError) as exc:
+                raise ValueError(f"{path}:{number}: not a selection case ({exc})") from None
+            cases.append({"scene": str((path.parent / scene).resolve()), "text": text, "target": [str(t) for t in target]})
+    if not cases:
+        raise ValueError(f"{path}: no cases")
+    return cases
+
+
+def _settle(sim: typing.Any, seconds: float) -> None:
+    until = sim.arm.state().stamp + seconds
+    while sim.arm.state().stamp < until:
+        sim.arm.state(newer_than=time.monotonic())
+
+
+def _ids_of_segments(sim: typing.Any, scene: typing.Any, seen: typing.Sequence[typing.Any]) -> list[str | None]:
+    """The scene id standing under each seen object (the referee's matching), None where nothing does."""
+    positions = {o["id"]: np.asarray(o["position"][:2]) for o in sim.world.list()}
+    ids = [o.id for o in scene.objects if o.id in positions]
+    centres = np.array([positions[i] for i in ids]) if ids else np.zeros((0, 2))
+    out: list[str | None] = []
+    for obj in seen:
+        if not len(centres):
+            out.append(None)
+            continue
+        d = np.linalg.norm(centres - np.asarray(obj.segment.centroid[:2]), axis=1)
+        out.append(ids[int(np.argmin(d))] if d.min() <= MATCH_RADIUS_M else None)
+    return out
+
+
+def _parser(runtime: typing.Any) -> typing.Callable[[str, int], list[tuple[typing.Any, float]]]:
+    from groundling.plugins.actuators.pickplace.behaviours import parser_of
+
+    return parser_of(runtime)
+
+
+def eval_selection(cases_path: str | Path, *, model: str | None = None, nbest: int = 5,
+                   progress: typing.TextIO | None = sys.stderr) -> dict[str, typing.Any]:
+    """Precision, recall, F1 and scene success of the chosen sets over the cases of ``cases_path``."""
+    from groundling.plugins.actuators.pickplace.grounding import ground
+    from groundling.plugins.actuators.pickplace.task import PickPlaceTask, TaskSettings
+    from groundling.plugins.actuators.simarm import tabletop_scenes
+    from groundling.plugins.actuators.simarm.session import SimSession
+    from groundling.runtime import Runtime
+
+    cases = read_cases(cases_path)
+    by_scene: dict[str, list[dict[str, typing.Any]]] = collections.defaultdict(list)
+    for case in cases:
+        by_scene[case["scene"]].append(case)
+    scenes = {name: tabletop_scenes.load_scene(name) for name in by_scene}  # bad scene files fail before any simulation
+    tp = fp = fn = exact = done = 0
+    failures: list[dict[str, typing.Any]] = []
+    started = time.monotonic()
+    with Runtime.create() as runtime, SimSession(seed=0) as sim:
+        parse = _parser(runtime)
+        task = PickPlaceTask(sim.arm, say=lambda text: None, parse=parse, settings=TaskSettings(model_path=model, nbest=nbest))
+        if not sim.arm.tuck(timeout=60):
+            raise RuntimeError("the arm did not fold out of the camera's view")
+        for name, scene_cases in by_scene.items():
+            scene = scenes[name]
+            sim.world.reset()
+            tabletop_scenes.spawn_scene(sim.world, scene)
+            _settle(sim, 0.5)
+            seen = task.perceive(sim.arm.request_frame("shoulder"))
+            ids = _ids_of_segments(sim, scene, seen)
+            beliefs = [o.beliefs for o in seen]
+            for case in scene_cases:
+                chosen = ground(parse(case["text"], nbest), beliefs).selected
+                selected = {ids[i] or f"unknown{i}" for i in chosen}
+                target = set(case["target"])
+                tp += len(selected & target)
+                fp += len(selected - target)
+                fn += len(target - selected)
+                exact += selected == target
+                done += 1
+                if selected != target and len(failures) < 20:
+                    failures.append({"scene": Path(name).name, "text": case["text"], "target": sorted(target), "selected": sorted(selected)})
+            if progress is not None:
+                print(f"\rcases {done}/{len(cases)}: scene success {exact / done:.3f}", end="", file=progress, flush=True)
+    if progress is not None:
+        print(file=progress)
+    precision = tp / (tp + fp) if tp + fp else math.nan
+    recall = tp / (tp + fn) if tp + fn else math.nan
+    f1 = 2 * precision * recall / (precision + recall) if precision + recall > 0 else math.nan
+    return {"precision": precision, "recall": recall, "f1": f1, "scene_success": exact / done if done else math.nan, "n": done,
+            "scenes": len(by_scene), "wall_seconds": round(time.monotonic() - started, 1), "failures": failures}
+
+
+def run_tabletop(scene_path: str | Path, text: str, *, model: str | None = None,
+                 progress: typing.TextIO | None = sys.stderr) -> dict[str, typing.Any]:
+    """Run the pick-and-place tree on one scene for one sentence; the report says what was chosen and what is in the bin."""
+    from groundling.config import Config
+    from groundling.plugins.actuators.pickplace.behaviours import TASK_KEY
+    from groundling.plugins.actuators.pickplace.task import PickPlaceTask, TaskSettings
+    from groundling.plugins.actuators.simarm import tabletop_scenes
+    from groundling.plugins.actuators.simarm.session import SimSession
+    from groundling.resources import find_tree
+    from groundling.runtime import Runtime
+    from groundling.trees.loader import load_tree
+    from groundling.trees.runner import TreeRunner
+
+    scene = tabletop_scenes.load_scene(scene_path)
+    said: list[str] = []
+    with SimSession(seed=0) as sim:
+        tabletop_scenes.spawn_scene(sim.world, scene)
+        _settle(sim, 0.5)
+        with Runtime.create(Config(robot=sim.robot, bus=sim.client_config)) as runtime:
+            def say(sentence: str) -> None:
+                said.append(sentence)
+                runtime.say(sentence)
+
+            task = PickPlaceTask(sim.arm, say=say, parse=_parser(runtime), settings=TaskSettings(model_path=model))
+            runtime.shared(TASK_KEY, lambda: task)
+            tree_path = find_tree("pick_and_place")
+            assert tree_path is not None, "trees/pick_and_place.yaml is not installed"
+            tree = load_tree(tree_path, runtime.behaviours(), runtime.plugins.unavailable())
+            looked: list[str | None] = []
+            original_look = task.look
+
+            def look_and_note() -> bool:  # the referee notes which scene object each seen one is, before anything moves
+                ok = original_look()
+                looked[:] = _ids_of_segments(sim, scene, task.seen)
+                return ok
+
+            task.look = look_and_note  # type: ignore[method-assign]
+            result = TreeRunner(tree, runtime, rate_hz=20.0).run({"/task/text": text})
+        chosen = task.grounding.selected if task.grounding is not None else ()
+        selected = [looked[i] or f"unknown{i}" for i in chosen] if looked else []
+        _settle(sim, 1.0)
+        in_bin = tabletop_scenes.objects_in_bin(sim.world, scene)
+    return {"selected": selected, "in_bin": in_bin, "status": result.status, "reason": result.reason, "said": said,
+            "problem": task.problem}

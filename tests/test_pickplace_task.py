@@ -1,0 +1,93 @@
+"""The pick-and-place task's choices and words (no simulator), the selection corpus, and one run end to end (slow)."""
+
+from __future__ import annotations
+
+import json
+import random
+import types
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from groundling.plugins.actuators.pickplace.selection_corpus import cases_for, target_of
+from groundling.plugins.actuators.pickplace.task import PickPlaceTask, SeenObject
+from groundling.plugins.actuators.simarm.tabletop_scenes import Scene, SceneObject, generate_scene
+from groundling.plugins.parsers.attributes.logical_forms import read_lf
+from groundling.plugins.perception.tabletop.vocabulary import COLORS, SHAPES
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def believed(color: str, shape: str, xy: tuple[float, float]) -> SeenObject:
+    def peaked(names, value):
+        return {n: 0.93 if n == value else 0.07 / (len(names) - 1) for n in names}
+
+    segment = types.SimpleNamespace(centroid=np.array([xy[0], xy[1], 0.02]), top_z=0.04, yaw=0.0, extent=(0.04, 0.04))
+    return SeenObject(segment, {"color": peaked(COLORS, color), "shape": peaked(SHAPES, shape)})
+
+
+def task_seeing(*objects: SeenObject, readings: dict[str, str]) -> tuple[PickPlaceTask, list[str]]:
+    said: list[str] = []
+    parse = lambda text, nbest: [(read_lf(readings[text]), 1.0)] if text in readings else []  # noqa: E731
+    task = PickPlaceTask(types.SimpleNamespace(), say=said.append, parse=parse)  # type: ignore[arg-type]
+    task.seen = list(objects)
+    return task, said
+
+
+def test_the_red_cubes_are_chosen_and_said():
+    task, said = task_seeing(believed("red", "cube", (0.4, 0.0)), believed("blue", "cube", (0.5, 0.0)), believed("red", "cube", (0.45, 0.1)),
+                             readings={"put the red cubes in the bin": "lambda x. color(x, red) & shape(x, cube)"})
+    assert task.understand("put the red cubes in the bin")
+    assert task.queue == [0, 2] and said == ["I'll put the red cube and red cube in the bin."]
+
+
+def test_a_description_of_nothing_present_moves_nothing_and_says_so():
+    task, said = task_seeing(believed("red", "cube", (0.4, 0.0)), readings={"put the purple one in the bin": "lambda x. color(x, purple)"})
+    assert not task.understand("put the purple one in the bin")
+    assert task.queue == [] and said == ["I can't find the purple one on the table."]
+    assert not task.put_next() or task.queue == []  # nothing to move
+
+
+def test_a_sentence_with_no_reading_is_said_to_be_not_understood():
+    task, said = task_seeing(believed("red", "cube", (0.4, 0.0)), readings={})
+    assert not task.understand("flibber the wug")
+    assert said == ['I don\'t understand "flibber the wug".']
+
+
+def test_targets_follow_the_words_of_the_scene():
+    scene = Scene([SceneObject("o1", "cube", "red", (0.0, 0.0)), SceneObject("o2", "ball", "red", (0.1, 0.0)),
+                   SceneObject("o3", "cube", "blue", (0.0, 0.1))])
+    assert target_of(read_lf("lambda x. color(x, red)"), scene.objects) == ["o1", "o2"]
+    assert target_of(read_lf("all - (lambda x. shape(x, cube))"), scene.objects) == ["o2"]
+    assert target_of(read_lf("(lambda x. color(x, blue)) | (lambda x. shape(x, ball))"), scene.objects) == ["o2", "o3"]
+
+
+def test_cases_are_seeded_and_mostly_name_something_present():
+    scene = generate_scene(7003)
+    first, again = cases_for(scene, random.Random(1)), cases_for(scene, random.Random(1))
+    assert first == again and len(first) == 6
+    ids = {o.id for o in scene.objects}
+    assert all(set(c["target"]) <= ids for c in first)
+
+
+def test_the_shipped_selection_corpus_has_at_least_500_cases_on_existing_scenes():
+    path = REPO / "data" / "tabletop" / "selection" / "cases.jsonl"
+    cases = [json.loads(line) for line in path.read_text(encoding="utf-8").splitlines() if line.strip()]
+    assert len(cases) >= 500
+    assert len({c["text"] for c in cases}) > 0.8 * len(cases)  # varied phrasing
+    assert all((path.parent / c["scene"]).exists() for c in cases)
+    assert 0 < sum(not c["target"] for c in cases) < 0.2 * len(cases)
+
+
+@pytest.mark.slow
+def test_tabletop_run_puts_the_named_objects_in_the_bin_and_nothing_else(tmp_path: Path):
+    from groundling.plugins.actuators.pickplace.runs import run_tabletop
+    from groundling.plugins.actuators.simarm.tabletop_scenes import save_scene
+
+    scene = Scene([SceneObject("o1", "cube", "red", (0.02, 0.05)), SceneObject("o2", "cylinder", "blue", (0.10, -0.05)),
+                   SceneObject("o3", "cube", "red", (-0.06, 0.12)), SceneObject("o4", "ball", "green", (0.08, 0.15))])
+    save_scene(scene, tmp_path / "red_cubes.json")
+    report = run_tabletop(tmp_path / "red_cubes.json", "put the red cubes in the bin")
+    assert sorted(report["selected"]) == ["o1", "o3"]
+    assert sorted(report["in_bin"]) == ["o1", "o3"], report
