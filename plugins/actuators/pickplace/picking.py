@@ -5,7 +5,8 @@ gripper: the jaws close across the footprint's minor axis (the segment's
 ``yaw`` is its major axis, and :func:`~groundling.plugins.actuators.arm.kinematics.top_down`
 closes the fingers across its heading), at half the object's height, where a
 ball is widest and a prism still has two faces to hold. The jaws open a
-little wider than the object's minor extent, so a neighbour touching its long
+little wider than the object's minor extent (than its diagonal, for a nearly
+square footprint whose axes are a guess), so a neighbour touching its long
 side is not pushed. Whether the grasp held is read from the gripper
 (``holding``), as a real gripper reports it; the bin is reached from above
 and the object let go inside its walls. After each object the arm folds out
@@ -80,33 +81,58 @@ def _grasp_yaw(major_axis: float) -> float:
     return yaw
 
 
+def _opening(seen: _Seen, s: PickSettings) -> float:
+    """How wide to open: past the minor extent, and past the diagonal of a nearly square footprint.
+
+    A square footprint's axes are a guess between its two pairs of faces (or
+    its diagonals, on a rotated cube): the jaws must clear its corners
+    whichever way they come down, or a fingertip lands on one and the grasp
+    pinches an edge.
+    """
+    length, width = (float(e) for e in seen.extent)
+    clear = width
+    if width > 0.8 * length:
+        clear = math.hypot(length, width)
+    return min(s.max_open_m, clear + s.open_margin_m)
+
+
 def put_in_bin(arm: Arm, seen: _Seen, bin_xyz: typing.Sequence[float], settings: PickSettings | None = None) -> PickOutcome:
     """Pick ``seen`` from the table and let it go over the bin whose floor centre is ``bin_xyz`` (base frame)."""
     s = settings or PickSettings()
     centre = np.asarray(seen.centroid, dtype=float)
     grasp = np.array([centre[0], centre[1], max(s.min_grasp_z, s.grasp_fraction * float(seen.top_z))])
     orientation = top_down(_grasp_yaw(float(seen.yaw)))
-    opening = min(s.max_open_m, float(seen.extent[1]) + s.open_margin_m)
+    opening = _opening(seen, s)
     above = grasp + [0.0, 0.0, max(s.above_m, float(seen.top_z) - grasp[2] + 0.05)]
     bin_above = np.asarray(bin_xyz, dtype=float) + [0.0, 0.0, s.drop_above_m]
     try:
+        arm.solve(np.array([grasp[0], grasp[1], s.carry_height_m]), orientation)
         arm.solve(above, orientation)
         arm.solve(grasp, orientation)
     except IKError as exc:
         return PickOutcome(False, "unreachable", f"no arm pose reaches the object at {np.round(grasp, 3).tolist()}: {exc}")
     if not arm.start_gripper("width", opening).wait():
         return PickOutcome(False, "arm", "the gripper did not open")
-    if not arm.move_pose(above, orientation, speed=s.speed, timeout=s.timeout_s):
+    # joint-space moves are not straight lines: from the folded parking pose (or anywhere low) a direct one
+    # sweeps the hand through the toys; the ready pose, then a point high over the object, keep it above them
+    high = np.array([grasp[0], grasp[1], s.carry_height_m])
+    if arm.pose()[2, 3] < s.carry_height_m - 0.02 and not arm.home(speed=s.speed, timeout=s.timeout_s):
+        return PickOutcome(False, "arm", "did not reach the ready pose")
+    if not arm.move_pose(high, orientation, speed=s.speed, timeout=s.timeout_s):
+        return PickOutcome(False, "arm", "did not reach the pose high over the object")
+    if not arm.start_linear(above, orientation, timeout=s.timeout_s).wait():
         return PickOutcome(False, "arm", "did not reach the pose above the object")
     if not arm.start_linear(grasp, orientation, timeout=s.timeout_s).wait():
         return PickOutcome(False, "arm", "did not reach the grasp")
     held = arm.close_gripper()
+    closed_mm = arm.state().gripper_width * 1000
     lift = np.array([grasp[0], grasp[1], s.carry_height_m])
     if not arm.start_linear(lift, orientation, timeout=s.timeout_s).wait():
         return PickOutcome(False, "arm", "could not lift")
     if not held or not arm.state().holding:
         arm.open_gripper()
-        return PickOutcome(False, "grasp", f"the jaws closed on nothing ({arm.state().gripper_width * 1000:.0f} mm apart)")
+        what = "closed on nothing" if not held else "lost it on the lift"
+        return PickOutcome(False, "grasp", f"the jaws {what} ({closed_mm:.0f} mm apart when closed)")
     try:
         carried = arm.move_pose(bin_above, orientation, speed=s.speed, timeout=s.timeout_s)
     except IKError as exc:

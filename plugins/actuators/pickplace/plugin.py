@@ -63,6 +63,24 @@ def _eval(args: argparse.Namespace, runtime: object = None) -> int:
     return 0
 
 
+def _eval_pickplace(args: argparse.Namespace, runtime: object = None) -> int:
+    from groundling.cli.common import BadInput, print_json
+    from groundling.plugins.actuators.pickplace.runs import eval_pickplace, read_cases
+
+    if args.limit < 1:
+        raise BadInput("--limit must be at least 1")
+    try:
+        read_cases(args.data)
+    except (OSError, ValueError) as exc:
+        raise BadInput(str(exc).splitlines()[0]) from None
+    report = eval_pickplace(args.data, limit=args.limit, model=args.model)
+    print(f"{report['in_bin']}/{report['chosen']} chosen objects in the bin ({report['in_bin_rate']:.3f}), "
+          f"{report['others_in_bin']} others; {report['clean_runs']}/{report['n']} runs exactly right", file=sys.stderr)
+    if args.json:
+        print_json(report)
+    return 0
+
+
 @hookimpl
 def groundling_add_commands(subparsers: argparse._SubParsersAction, groups: typing.Any) -> None:
     if not hasattr(groups, "group"):
@@ -81,6 +99,13 @@ def groundling_add_commands(subparsers: argparse._SubParsersAction, groups: typi
     e.add_argument("--nbest", type=int, default=5, metavar="K", help="parses the grounding sums over")
     e.add_argument("--json", action="store_true")
     e.set_defaults(func=_eval)
+
+    p = groups["eval"].add_parser("pickplace", help="the whole task on selection cases: chosen objects that ended in the bin")
+    p.add_argument("--data", metavar="F", default=str(_shipped_cases()), help="selection cases JSONL (default: the shipped corpus)")
+    p.add_argument("--limit", type=int, default=20, metavar="N", help="the first N cases that name something")
+    p.add_argument("--model", metavar="F", help="an attribute model (default: the shipped one)")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=_eval_pickplace)
 
 
 def _shipped_cases() -> typing.Any:

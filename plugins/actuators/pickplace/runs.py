@@ -13,7 +13,8 @@ sentence. ``eval_selection`` scores only the choice (no arm motion), scene by
 scene: set-selection precision, recall and F1 over (case, object) pairs, and
 whole-scene success (the chosen set is exactly the target).
 
-The module holds :func:`run_tabletop` and :func:`eval_selection`.
+The module holds :func:`run_tabletop`, :func:`eval_selection` and
+:func:`eval_pickplace` (whole runs over selection cases: what ended in the bin).
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["eval_selection", "read_cases", "run_tabletop"]
+__all__ = ["eval_pickplace", "eval_selection", "read_cases", "run_tabletop"]
 
 MATCH_RADIUS_M = 0.025
 
@@ -177,3 +178,32 @@ def run_tabletop(scene_path: str | Path, text: str, *, model: str | None = None,
         in_bin = tabletop_scenes.objects_in_bin(sim.world, scene)
     return {"selected": selected, "in_bin": in_bin, "status": result.status, "reason": result.reason, "said": said,
             "problem": task.problem}
+
+
+def eval_pickplace(cases_path: str | Path, *, limit: int = 20, model: str | None = None,
+                   progress: typing.TextIO | None = sys.stderr) -> dict[str, typing.Any]:
+    """The whole task on the first ``limit`` cases that name something: how many chosen objects ended in the bin, and others.
+
+    Every case is a fresh simulation of its scene. ``in_bin_rate`` is over
+    the objects the robot chose; ``others_in_bin`` counts objects it did not
+    choose that ended there (knocked in); ``clean_runs`` the runs where the
+    bin held exactly what was chosen.
+    """
+    cases = [c for c in read_cases(cases_path) if c["target"]][:limit]
+    chosen = landed = others = clean = 0
+    runs = []
+    for k, case in enumerate(cases):
+        report = run_tabletop(case["scene"], case["text"], model=model, progress=None)
+        picked, binned = set(report["selected"]), set(report["in_bin"])
+        chosen += len(picked)
+        landed += len(picked & binned)
+        others += len(binned - picked)
+        clean += binned == picked
+        runs.append({"scene": Path(case["scene"]).name, "text": case["text"], "target": case["target"], **report})
+        if progress is not None:
+            print(f"\rruns {k + 1}/{len(cases)}: {landed}/{chosen} chosen objects in the bin, {others} others", end="", file=progress,
+                  flush=True)
+    if progress is not None:
+        print(file=progress)
+    return {"n": len(cases), "chosen": chosen, "in_bin": landed, "in_bin_rate": landed / chosen if chosen else math.nan,
+            "others_in_bin": others, "clean_runs": clean, "runs": runs}
