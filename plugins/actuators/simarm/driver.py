@@ -296,8 +296,9 @@ class Driver:
         As a real gripper knows it: told to close, yet stopped short of closed
         (the width has not changed by 0.5 mm over the last 0.1 s). Once held,
         the grasp stands while the width stays within HOLD_EPSILON of where the
-        jaws stopped, as Franka's grasp tolerance does: a piece that shifts in
-        the jaws while the arm moves is still held, one that slips out is not.
+        jaws last stopped, as Franka's grasp tolerance does: a piece that shifts
+        in the jaws while the arm moves, or gives a little and stops the jaws
+        again, is still held; one that slips out (the jaws run on) is not.
         """
         states = pybullet.getJointStates(self.robot, self.finger_ids, physicsClientId=self.client)
         width = float(sum(s[0] for s in states))
@@ -307,12 +308,13 @@ class Driver:
         span = max(w for _, w in self._widths) - min(w for _, w in self._widths)
         settled = self.sim_time - self._widths[0][0] >= 0.05 and span < 5e-4
         if self.holding:
-            holding = self.closing and width > HOLD_MIN_WIDTH and abs(width - self._held_width) < HOLD_EPSILON
+            holding = self.closing and width > HOLD_MIN_WIDTH and (settled or abs(width - self._held_width) < HOLD_EPSILON)
         else:
             holding = self.closing and width > HOLD_MIN_WIDTH and settled
+        if holding and settled:
+            self._held_width = width  # the jaws stopped again (a piece that gave a little): hold from there
         if holding != self.holding:
             self.holding = holding
-            self._held_width = width
             self.event("grasp" if holding else "released", f"gripper width {width * 1000:.1f} mm")
         return width, holding
 
