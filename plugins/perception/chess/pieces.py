@@ -54,16 +54,15 @@ Example::
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import os
 import typing
 import warnings
-import zipfile
 
 import cv2
 import numpy as np
 
+from groundling.array_files import read_arrays, write_arrays
 from groundling.plugins.perception.chess.palm_views import PalmView
 
 __all__ = ["BagOfWords", "Detection", "EMPTY", "LinearModel", "PIECE_TYPES", "PieceRecognizer", "Recognition", "SquareDetector",
@@ -699,28 +698,20 @@ class PieceRecognizer:
         self._check_fitted()
         assert self.detector_ is not None and self.vocabulary_ is not None and self.occupancy_ is not None and self.colour_ is not None
         assert self.detector_.template_ is not None and self.vocabulary_.centres_ is not None
-        arrays: dict[str, np.ndarray] = {"header": np.frombuffer(json.dumps(self._header()).encode("utf-8"), dtype=np.uint8),
-                                         "detector.template": self.detector_.template_,
+        arrays: dict[str, np.ndarray] = {"detector.template": self.detector_.template_,
                                          "detector.coarse_template": self.detector_.coarse_template_,
                                          "vocabulary.centres": self.vocabulary_.centres_}
         arrays.update(self.occupancy_.arrays("occupancy"))
         arrays.update(self.colour_.arrays("colour"))
         for colour, model in self.types_.items():
             arrays.update(model.arrays(f"type.{colour}"))
-        with open(path, "wb") as f:
-            np.savez(f, **arrays)
+        write_arrays(path, self._header(), arrays)
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> PieceRecognizer:
         """A model written by :meth:`save`; a one-line ValueError for a missing, corrupt or foreign file."""
         try:
-            with np.load(path, allow_pickle=False) as data:
-                arrays = {k: data[k] for k in data.files}
-            header = json.loads(arrays["header"].tobytes().decode("utf-8"))
-            if not isinstance(header, dict) or header.get("format") != MODEL_FORMAT:
-                raise ValueError("not a piece-recognition model")
-            if header.get("version") != MODEL_VERSION:
-                raise ValueError(f"model version {header.get('version')!r}, this groundling reads version {MODEL_VERSION}")
+            header, arrays = read_arrays(path, MODEL_FORMAT, MODEL_VERSION)
             model = cls(words=header["words"], levels=header["levels"], encoding=header["encoding"], type_squares=header["type_squares"],
                         C=header["C"], occupancy_C=header["occupancy_C"], colour_C=header["colour_C"], augment=header["augment"],
                         detect=header["detect"], seed=header["seed"])
@@ -740,9 +731,7 @@ class PieceRecognizer:
             model.types_ = {c: LinearModel.from_arrays(arrays, f"type.{c}") for c in ("white", "black")}
             if model.vocabulary_.centres_.ndim != 2 or model.vocabulary_.centres_.shape[1] != 128:
                 raise ValueError("the vocabulary has the wrong shape")
-        except FileNotFoundError:
-            raise ValueError(f"{path}: no such model file") from None
-        except (OSError, ValueError, KeyError, TypeError, EOFError, zipfile.BadZipFile, json.JSONDecodeError, UnicodeDecodeError) as exc:
+        except (ValueError, KeyError, TypeError) as exc:
             reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
             raise ValueError(f"{path}: not a usable piece model ({reason})") from None
         return model

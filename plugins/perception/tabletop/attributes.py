@@ -16,13 +16,13 @@ The module holds :class:`AttributeClassifier` and :class:`AttributeModel`.
 from __future__ import annotations
 
 import dataclasses
-import json
 import os
 import typing
 import warnings
 
 import numpy as np
 
+from groundling.array_files import read_arrays, write_arrays
 from groundling.plugins.perception.tabletop.vocabulary import ATTRIBUTES
 
 __all__ = ["MODEL_FORMAT", "MODEL_VERSION", "AttributeClassifier", "AttributeModel"]
@@ -120,30 +120,22 @@ class AttributeModel:
         """One ``.npz``: a JSON header and the arrays (no pickle)."""
         header = {"format": MODEL_FORMAT, "version": MODEL_VERSION, "attributes": sorted(self.classifiers),
                   "features": list(self.feature_names), "info": self.info}
-        arrays = {"header": np.frombuffer(json.dumps(header).encode("utf-8"), dtype=np.uint8)}
+        arrays: dict[str, np.ndarray] = {}
         for attribute, classifier in self.classifiers.items():
             arrays.update(classifier.arrays(attribute))
-        os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-        with open(path, "wb") as f:
-            np.savez(f, **arrays)
+        write_arrays(path, header, arrays)
 
     @classmethod
     def load(cls, path: str | os.PathLike[str], *, feature_names: typing.Sequence[str] | None = None) -> AttributeModel:
         """A model written by :meth:`save`; one-line ValueError if it is missing, damaged, foreign or for other features."""
         try:
-            with np.load(path, allow_pickle=False) as data:
-                arrays = {k: data[k] for k in data.files}
-            header = json.loads(arrays["header"].tobytes().decode("utf-8"))
-            if not isinstance(header, dict) or header.get("format") != MODEL_FORMAT:
-                raise ValueError("not a tabletop attribute model")
-            if header.get("version") != MODEL_VERSION:
-                raise ValueError(f"model version {header.get('version')!r}, this groundling reads version {MODEL_VERSION}")
+            header, arrays = read_arrays(path, MODEL_FORMAT, MODEL_VERSION)
             names = tuple(header["features"])
             if feature_names is not None and tuple(feature_names) != names:
                 raise ValueError("it was trained on other features (retrain it)")
             classifiers = {a: AttributeClassifier.from_arrays(arrays, a) for a in header["attributes"]}
             if any(c.mean.shape != (len(names),) for c in classifiers.values()):
                 raise ValueError("its arrays do not match its feature list")
-        except (OSError, KeyError, ValueError, json.JSONDecodeError) as exc:
+        except (KeyError, ValueError, TypeError) as exc:
             raise ValueError(f"cannot load the attribute model {os.fspath(path)}: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}") from None
         return cls(classifiers, names, dict(header.get("info", {})))
