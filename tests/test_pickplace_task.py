@@ -55,6 +55,40 @@ def test_a_sentence_with_no_reading_is_said_to_be_not_understood():
     assert said == ['I don\'t understand "flibber the wug".']
 
 
+class _LookingAgain(PickPlaceTask):
+    """A task whose second look sees ``after`` (the camera and the segmenter are tested elsewhere)."""
+
+    after: list[SeenObject] = []
+
+    def perceive(self, frame):
+        return list(self.after)
+
+
+def checked(before: list[SeenObject], chosen_text: str, lf: str, after: list[SeenObject]) -> tuple[bool, list[str]]:
+    said: list[str] = []
+    arm = types.SimpleNamespace(tuck=lambda **k: True, request_frame=lambda *a, **k: None)
+    task = _LookingAgain(arm, say=said.append, parse=lambda text, nbest: [(read_lf(lf), 1.0)])  # type: ignore[arg-type]
+    task.after = after
+    task.seen = before
+    assert task.understand(chosen_text)
+    return task.check(), said[1:]
+
+
+def test_check_passes_when_the_chosen_are_gone_and_a_nudged_neighbour_is_still_there():
+    before = [believed("red", "cube", (0.40, 0.0)), believed("orange", "ball", (0.45, 0.0))]
+    ok, said = checked(before, "the red cube", "lambda x. color(x, red) & shape(x, cube)", [believed("orange", "ball", (0.47, 0.03))])
+    assert ok and said == ["Done."]
+
+
+def test_check_names_what_is_left_gone_or_new():
+    before = [believed("red", "cube", (0.40, 0.0)), believed("orange", "ball", (0.45, 0.1)), believed("blue", "cube", (0.5, -0.1))]
+    after = [believed("red", "cube", (0.41, 0.0)), believed("orange", "ball", (0.30, -0.2))]
+    ok, said = checked(before, "the red cube", "lambda x. color(x, red) & shape(x, cube)", after)
+    assert not ok
+    assert said == ["I see an orange ball on the table that was not there before and the red cube still on the table and "
+                    "the orange ball and blue cube gone from the table."]
+
+
 def test_targets_follow_the_words_of_the_scene():
     scene = Scene([SceneObject("o1", "cube", "red", (0.0, 0.0)), SceneObject("o2", "ball", "red", (0.1, 0.0)),
                    SceneObject("o3", "cube", "blue", (0.0, 0.1))])

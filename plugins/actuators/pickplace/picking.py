@@ -1,16 +1,20 @@
-"""Putting one seen object in the bin: a top grasp across the segment's narrow side, lift, carry, drop.
+"""Putting one seen object in the bin: a closer look, a top grasp across its narrow side, lift, carry, let go.
 
 Toys are 3-6 cm and stand apart enough on the table for a top-down parallel
 gripper: the jaws close across the footprint's minor axis (the segment's
 ``yaw`` is its major axis, and :func:`~groundling.plugins.actuators.arm.kinematics.top_down`
 closes the fingers across its heading), at half the object's height, where a
-ball is widest and a prism still has two faces to hold. The jaws open a
-little wider than the object's minor extent (than its diagonal, for a nearly
-square footprint whose axes are a guess), so a neighbour touching its long
-side is not pushed. Whether the grasp held is read from the gripper
-(``holding``), as a real gripper reports it; the bin is reached from above
-and the object let go inside its walls. After each object the arm folds out
-of the camera's view, so the next look sees the whole table.
+ball is widest and a prism still has two faces to hold. Before going down the
+hand may stop with the palm camera above the object (``look``, see
+:mod:`.closer_look`): the shoulder's slanted view puts a prism's heading 5-20
+degrees off, and jaws that far off pinch two corners and turn it out. The
+jaws open a little wider than the object's minor extent (than its diagonal,
+for a nearly square footprint seen only from the shoulder, whose axes are a
+guess), so a neighbour touching its long side is not pushed, and close with
+a gentle force. Whether the grasp held is read from the gripper
+(``holding``), as a real gripper reports it; the object is let go with its
+bottom just over the bin's rim. After each object the arm folds out of the
+camera's view, so the next look sees the whole table.
 
 Everything here comes from the segment (perception) and the arm's own state;
 the world is never read.
@@ -43,7 +47,11 @@ class _Seen(typing.Protocol):
 
 @dataclasses.dataclass
 class PickSettings:
-    """Heights and widths of the pick, metres; ``speed`` is the joint-speed fraction of the moves."""
+    """Heights and widths of the pick, metres; ``speed`` is the joint-speed fraction of the moves.
+
+    ``grip_force_n`` holds a 60 g toy many times over; squeezing harder only
+    sinks the fingers into the contact and turns a prism out of the jaws.
+    """
 
     above_m: float = 0.10
     grasp_fraction: float = 0.5
@@ -51,7 +59,7 @@ class PickSettings:
     open_margin_m: float = 0.02
     max_open_m: float = 0.08
     carry_height_m: float = 0.25
-    drop_above_m: float = 0.10
+    grip_force_n: float = 20.0
     speed: float = 0.6
     timeout_s: float = 30.0
 
@@ -81,30 +89,67 @@ def _grasp_yaw(major_axis: float) -> float:
     return yaw
 
 
-def _opening(seen: _Seen, s: PickSettings) -> float:
+def _opening(seen: _Seen, s: PickSettings, *, seen_from_above: bool = False) -> float:
     """How wide to open: past the minor extent, and past the diagonal of a nearly square footprint.
 
-    A square footprint's axes are a guess between its two pairs of faces (or
-    its diagonals, on a rotated cube): the jaws must clear its corners
-    whichever way they come down, or a fingertip lands on one and the grasp
-    pinches an edge.
+    A square footprint's axes, from the shoulder's slanted view, are a guess
+    between its two pairs of faces (or its diagonals, on a rotated cube): the
+    jaws must clear its corners whichever way they come down, or a fingertip
+    lands on one and the grasp pinches an edge. Seen from straight above, the
+    sides are known, and the narrower opening keeps the fingers off neighbours.
     """
     length, width = (float(e) for e in seen.extent)
     clear = width
-    if width > 0.8 * length:
+    if width > 0.8 * length and not seen_from_above:
         clear = math.hypot(length, width)
     return min(s.max_open_m, clear + s.open_margin_m)
 
 
-def put_in_bin(arm: Arm, seen: _Seen, bin_xyz: typing.Sequence[float], settings: PickSettings | None = None) -> PickOutcome:
-    """Pick ``seen`` from the table and let it go over the bin whose floor centre is ``bin_xyz`` (base frame)."""
+class _View(typing.Protocol):
+    xy: np.ndarray
+    yaw: float
+    extent: tuple[float, float]
+
+
+@dataclasses.dataclass(frozen=True)
+class _Refined:
+    """A segment with the centre, heading and size a closer look gave it."""
+
+    centroid: np.ndarray
+    top_z: float
+    yaw: float
+    extent: tuple[float, float]
+
+
+def put_in_bin(arm: Arm, seen: _Seen, drop_xyz: typing.Sequence[float], settings: PickSettings | None = None, *,
+               look: typing.Callable[[_Seen], _View | None] | None = None) -> PickOutcome:
+    """Pick ``seen`` from the table and let it go with its bottom at ``drop_xyz`` (base frame: just over the bin's rim).
+
+    The hand is lowered as far as the object hangs below it, so a small toy
+    falls no further than a large one and does not bounce out.
+
+    ``look`` (e.g. a :class:`~.closer_look.CloserLook` bound to the object)
+    moves the palm camera above the object and returns its footprint seen from
+    there, or None; its centre, heading and size then replace the segment's.
+    """
     s = settings or PickSettings()
+    view = None
+    if look is not None:
+        if arm.pose()[2, 3] < s.carry_height_m - 0.02 and not arm.home(speed=s.speed, timeout=s.timeout_s):
+            return PickOutcome(False, "arm", "did not reach the ready pose")
+        view = look(seen)
+    if view is not None:
+        z = float(seen.centroid[2])
+        # from above, a ball's or a prism's sides project short onto the plane of its top: open for the larger size
+        extent = (max(view.extent[0], seen.extent[0]), max(view.extent[1], seen.extent[1]))
+        seen = _Refined(np.array([view.xy[0], view.xy[1], z]), float(seen.top_z), float(view.yaw), extent)
     centre = np.asarray(seen.centroid, dtype=float)
     grasp = np.array([centre[0], centre[1], max(s.min_grasp_z, s.grasp_fraction * float(seen.top_z))])
     orientation = top_down(_grasp_yaw(float(seen.yaw)))
-    opening = _opening(seen, s)
+    opening = _opening(seen, s, seen_from_above=view is not None)
     above = grasp + [0.0, 0.0, max(s.above_m, float(seen.top_z) - grasp[2] + 0.05)]
-    bin_above = np.asarray(bin_xyz, dtype=float) + [0.0, 0.0, s.drop_above_m]
+    table_z = 2.0 * centre[2] - float(seen.top_z)  # the centroid is at mid height
+    bin_above = np.asarray(drop_xyz, dtype=float) + [0.0, 0.0, grasp[2] - table_z]
     try:
         arm.solve(np.array([grasp[0], grasp[1], s.carry_height_m]), orientation)
         arm.solve(above, orientation)
@@ -116,28 +161,37 @@ def put_in_bin(arm: Arm, seen: _Seen, bin_xyz: typing.Sequence[float], settings:
     # joint-space moves are not straight lines: from the folded parking pose (or anywhere low) a direct one
     # sweeps the hand through the toys; the ready pose, then a point high over the object, keep it above them
     high = np.array([grasp[0], grasp[1], s.carry_height_m])
-    if arm.pose()[2, 3] < s.carry_height_m - 0.02 and not arm.home(speed=s.speed, timeout=s.timeout_s):
-        return PickOutcome(False, "arm", "did not reach the ready pose")
-    if not arm.move_pose(high, orientation, speed=s.speed, timeout=s.timeout_s):
-        return PickOutcome(False, "arm", "did not reach the pose high over the object")
+    if view is None:  # after a closer look the hand is already above the toys, a few centimetres away
+        if arm.pose()[2, 3] < s.carry_height_m - 0.02 and not arm.home(speed=s.speed, timeout=s.timeout_s):
+            return PickOutcome(False, "arm", "did not reach the ready pose")
+        if not arm.move_pose(high, orientation, speed=s.speed, timeout=s.timeout_s):
+            return PickOutcome(False, "arm", "did not reach the pose high over the object")
     if not arm.start_linear(above, orientation, timeout=s.timeout_s).wait():
         return PickOutcome(False, "arm", "did not reach the pose above the object")
     if not arm.start_linear(grasp, orientation, timeout=s.timeout_s).wait():
         return PickOutcome(False, "arm", "did not reach the grasp")
-    held = arm.close_gripper()
+    held = arm.close_gripper(force=s.grip_force_n)
     closed_mm = arm.state().gripper_width * 1000
     lift = np.array([grasp[0], grasp[1], s.carry_height_m])
     if not arm.start_linear(lift, orientation, timeout=s.timeout_s).wait():
         return PickOutcome(False, "arm", "could not lift")
-    if not held or not arm.state().holding:
+    # the gripper's word after the lift is the one that counts: a close that settled slowly may read "nothing"
+    # a moment before the jaws report the grasp, and a grasp can be lost as the object leaves the table
+    if not arm.state().holding:
         arm.open_gripper()
         what = "closed on nothing" if not held else "lost it on the lift"
         return PickOutcome(False, "grasp", f"the jaws {what} ({closed_mm:.0f} mm apart when closed)")
+    # over the bin at carrying height first, then straight down: a joint-space move to the low drop pose
+    # could swing the object through the bin's wall
+    over_bin = np.array([bin_above[0], bin_above[1], max(s.carry_height_m, bin_above[2])])
     try:
-        carried = arm.move_pose(bin_above, orientation, speed=s.speed, timeout=s.timeout_s)
+        carried = arm.move_pose(over_bin, orientation, speed=s.speed, timeout=s.timeout_s)
     except IKError as exc:
         return PickOutcome(False, "unreachable", f"the bin is out of reach: {exc}")
+    if carried:
+        carried = arm.start_linear(bin_above, orientation, timeout=s.timeout_s).wait()
     if not carried:
+        arm.open_gripper()
         return PickOutcome(False, "arm", "did not reach the bin")
     still = arm.state().holding
     arm.open_gripper()

@@ -73,7 +73,7 @@ def _eval_pickplace(args: argparse.Namespace, runtime: object = None) -> int:
         read_cases(args.data)
     except (OSError, ValueError) as exc:
         raise BadInput(str(exc).splitlines()[0]) from None
-    report = eval_pickplace(args.data, limit=args.limit, model=args.model)
+    report = eval_pickplace(args.data, limit=args.limit, stride=args.stride, model=args.model)
     print(f"{report['in_bin']}/{report['chosen']} chosen objects in the bin ({report['in_bin_rate']:.3f}), "
           f"{report['others_in_bin']} others; {report['clean_runs']}/{report['n']} runs exactly right", file=sys.stderr)
     if args.json:
@@ -103,6 +103,7 @@ def groundling_add_commands(subparsers: argparse._SubParsersAction, groups: typi
     p = groups["eval"].add_parser("pickplace", help="the whole task on selection cases: chosen objects that ended in the bin")
     p.add_argument("--data", metavar="F", default=str(_shipped_cases()), help="selection cases JSONL (default: the shipped corpus)")
     p.add_argument("--limit", type=int, default=20, metavar="N", help="the first N cases that name something")
+    p.add_argument("--stride", type=int, default=1, metavar="K", help="every K-th of those cases (the shipped corpus has 6 per scene: 6 spreads the runs over the scenes)")
     p.add_argument("--model", metavar="F", help="an attribute model (default: the shipped one)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_eval_pickplace)

@@ -180,16 +180,21 @@ def run_tabletop(scene_path: str | Path, text: str, *, model: str | None = None,
             "problem": task.problem}
 
 
-def eval_pickplace(cases_path: str | Path, *, limit: int = 20, model: str | None = None,
+def eval_pickplace(cases_path: str | Path, *, limit: int = 20, stride: int = 1, model: str | None = None,
                    progress: typing.TextIO | None = sys.stderr) -> dict[str, typing.Any]:
-    """The whole task on the first ``limit`` cases that name something: how many chosen objects ended in the bin, and others.
+    """The whole task on ``limit`` cases that name something, every ``stride``-th: how many chosen objects ended in the bin, and others.
+
+    The shipped corpus has six cases per scene in a row, so ``stride`` 6
+    spreads the runs over the scenes (about one each).
 
     Every case is a fresh simulation of its scene. ``in_bin_rate`` is over
     the objects the robot chose; ``others_in_bin`` counts objects it did not
     choose that ended there (knocked in); ``clean_runs`` the runs where the
     bin held exactly what was chosen.
     """
-    cases = [c for c in read_cases(cases_path) if c["target"]][:limit]
+    if stride < 1:
+        raise ValueError("stride must be at least 1")
+    cases = [c for c in read_cases(cases_path) if c["target"]][::stride][:limit]
     chosen = landed = others = clean = 0
     runs = []
     for k, case in enumerate(cases):

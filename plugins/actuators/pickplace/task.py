@@ -27,6 +27,7 @@ import typing
 
 import numpy as np
 
+from groundling.plugins.actuators.pickplace.closer_look import CloserLook
 from groundling.plugins.actuators.pickplace.grounding import Grounding, ground
 from groundling.plugins.actuators.pickplace.picking import PickOutcome, PickSettings, put_in_bin
 
@@ -37,9 +38,12 @@ __all__ = ["PickPlaceTask", "SeenObject", "TaskSettings", "describe_beliefs"]
 
 log = logging.getLogger("groundling.tabletop")
 
-# Where in the bin successive objects are let go (metres from its centre): a toy dropped on another
-# may topple out over the wall, one beside it stays in. Within a 16 cm bin, for toys up to 6 cm.
-DROP_SPOTS = ((0.035, 0.035), (-0.035, -0.035), (0.035, -0.035), (-0.035, 0.035), (0.0, 0.0))
+# Where in the bin successive objects are let go, as fractions of the half inner side from its centre
+# (in the bin's own frame): a toy dropped on another may topple out over the wall, one beside it stays
+# in. A 3 x 3 grid, corners first; in a 16 cm bin the spots are 5 cm apart, room for toys up to 6 cm.
+DROP_SPOTS = ((0.6, 0.6), (-0.6, -0.6), (0.6, -0.6), (-0.6, 0.6), (0.0, 0.6), (0.0, -0.6), (0.6, 0.0), (-0.6, 0.0), (0.0, 0.0))
+RIM_CLEARANCE_M = 0.02  # an object is let go with its bottom this far over the rim
+DEFAULT_RIM_M = 0.05  # the rim's height over the table when the bin is given, not seen
 
 
 @dataclasses.dataclass
@@ -48,6 +52,7 @@ class SeenObject:
 
     segment: typing.Any
     beliefs: dict[str, dict[str, float]]
+    colour: np.ndarray | None = None  # Lab of its top, as the palm camera's closer look matches it
 
     def likeliest(self) -> dict[str, str]:
         return {a: max(d, key=d.get) for a, d in self.beliefs.items()}
@@ -68,6 +73,7 @@ class TaskSettings:
     nbest: int = 5
     bin_xyz: tuple[float, float, float] | None = None
     pick: PickSettings = dataclasses.field(default_factory=PickSettings)
+    closer_look: bool = True  # the palm camera above each object before its grasp
 
 
 class PickPlaceTask:
@@ -87,6 +93,8 @@ class PickPlaceTask:
         self.outcomes: dict[int, PickOutcome] = {}
         self.problem = ""
         self._model: typing.Any = None
+        self._closer: CloserLook | None = None
+        self._bin: typing.Any = None  # the bin as last seen (rim height, inner size), when seen
 
     # -- perception ----------------------------------------------------------------------
 
@@ -99,8 +107,9 @@ class PickPlaceTask:
 
     def perceive(self, frame: typing.Any) -> list[SeenObject]:
         """Segments of one shoulder frame, with their attribute beliefs; the bin too, if seen."""
-        from groundling.plugins.perception.tabletop.features import feature_vector
+        from groundling.plugins.perception.tabletop.features import feature_vector, top_pixels
         from groundling.plugins.perception.tabletop.segmentation import segment_frame
+        from groundling.plugins.perception.tabletop.top_view import object_lab
 
         result = segment_frame(frame)
         if result.status != "ok":
@@ -108,11 +117,13 @@ class PickPlaceTask:
             return []
         if self.bin_xyz is None and result.bin is not None:
             self.bin_xyz = np.asarray(result.bin.centre, dtype=float)
+            self._bin = result.bin
         on_table = [s for s in result.segments if not s.in_bin]  # what is in the bin already is not on offer
         if not on_table:
             return []
         X = np.vstack([feature_vector(frame, s) for s in on_table])
-        return [SeenObject(s, b) for s, b in zip(on_table, self._attribute_model().predict_proba(X))]
+        beliefs = self._attribute_model().predict_proba(X)
+        return [SeenObject(s, b, object_lab(frame, top_pixels(s))) for s, b in zip(on_table, beliefs)]
 
     def look(self) -> bool:
         """Fold the arm out of view and take the table in."""
@@ -153,8 +164,8 @@ class PickPlaceTask:
             self.problem = "I don't know where the bin is."
             return False
         index = self.queue.pop(0)
-        drop = self.bin_xyz + np.array([*DROP_SPOTS[len(self.outcomes) % len(DROP_SPOTS)], 0.0])
-        outcome = put_in_bin(self.arm, self.seen[index].segment, drop, self.settings.pick)
+        drop = self._drop_point(len(self.outcomes))
+        outcome = put_in_bin(self.arm, self.seen[index].segment, drop, self.settings.pick, look=self._look_for(self.seen[index]))
         self.outcomes[index] = outcome
         log.info("object %d (%s): %s", index, describe_beliefs(self.seen[index].beliefs),
                  "in the bin" if outcome.ok else f"{outcome.cause}: {outcome.detail}")
@@ -163,27 +174,61 @@ class PickPlaceTask:
             self.say(self.problem)
         return True  # one object failing does not stop the others; check() reports it
 
+    def _drop_point(self, k: int) -> np.ndarray:
+        """Where the ``k``-th object's bottom is let go: spot ``k`` of :data:`DROP_SPOTS`, just over the rim."""
+        fx, fy = DROP_SPOTS[k % len(DROP_SPOTS)]
+        assert self.bin_xyz is not None
+        if self._bin is None:  # given, not seen: a 16 cm bin with a 5 cm wall, as the world side builds it
+            half, yaw, rim = (0.08, 0.08), 0.0, float(self.bin_xyz[2]) + DEFAULT_RIM_M
+        else:
+            half, yaw, rim = (self._bin.inner[0] / 2, self._bin.inner[1] / 2), self._bin.yaw, float(self._bin.rim_z)
+        local = np.array([fx * half[0], fy * half[1]])
+        c, s = np.cos(yaw), np.sin(yaw)
+        xy = self.bin_xyz[:2] + np.array([c * local[0] - s * local[1], s * local[0] + c * local[1]])
+        return np.array([xy[0], xy[1], rim + RIM_CLEARANCE_M])
+
+    def _look_for(self, obj: SeenObject) -> typing.Callable[[typing.Any], typing.Any] | None:
+        """The palm camera's closer look at ``obj``, for :func:`~.picking.put_in_bin`; None when it is switched off."""
+        if not self.settings.closer_look or obj.colour is None:
+            return None
+        if self._closer is None:
+            self._closer = CloserLook(self.arm, speed=self.settings.pick.speed, timeout=self.settings.pick.timeout_s)
+        closer, colour = self._closer, obj.colour
+
+        def look(segment: typing.Any) -> typing.Any:
+            table_z = 2.0 * float(segment.centroid[2]) - float(segment.top_z)
+            view = closer.look(segment.centroid[:2], table_z, float(segment.top_z), float(segment.yaw), segment.extent, colour)
+            log.info("closer look: %s", view if view is not None else "nothing plain, keeping the shoulder's estimate")
+            return view
+
+        return look
+
     def check(self) -> bool:
-        """Look again: every chosen object gone from the table, every other one still there, nothing new on it."""
+        """Look again: every chosen object gone from the table, every other one still on it, nothing new there.
+
+        Objects are followed from the first look to this one by colour and
+        place (:func:`_follow`): a neighbour nudged a few centimetres by a
+        grasp is still the same object, and is no failure.
+        """
         if self.grounding is None:
             return False
         before = self.seen
         self.arm.tuck(timeout=60)
         after = self.perceive(self.arm.request_frame("shoulder"))
-        still = [_nearest(o, after) for o in before]
+        followed = _follow(before, after)
         chosen = set(self.grounding.selected)
-        left = [i for i in chosen if still[i]]
-        gone = [i for i in range(len(before)) if i not in chosen and not still[i]]
-        strays = [o for o in after if not _nearest(o, before)]  # something on the table where nothing stood: dropped there
+        left = [i for i in sorted(chosen) if i in followed]
+        gone = [i for i in range(len(before)) if i not in chosen and i not in followed]
+        strays = [o for j, o in enumerate(after) if j not in followed.values()]  # where nothing was: dropped there
         self.seen = after
         if left or gone or strays:
             parts = []
             if strays:
-                parts.append("a " + _and([describe_beliefs(o.beliefs) for o in strays]) + " on the table that should be in the bin")
+                parts.append(_and([_a(describe_beliefs(o.beliefs)) for o in strays]) + " on the table that was not there before")
             if left:
                 parts.append("the " + _and([describe_beliefs(before[i].beliefs) for i in left]) + " still on the table")
             if gone:
-                parts.append("the " + _and([describe_beliefs(before[i].beliefs) for i in gone]) + " moved too")
+                parts.append("the " + _and([describe_beliefs(before[i].beliefs) for i in gone]) + " gone from the table")
             self.problem = "I see " + " and ".join(parts) + "."
             self.say(self.problem)
             return False
@@ -191,10 +236,36 @@ class PickPlaceTask:
         return True
 
 
-def _nearest(obj: SeenObject, others: typing.Sequence[SeenObject], radius: float = 0.02) -> bool:
-    """Whether one of ``others`` stands where ``obj`` stood (its footprint centre within ``radius``)."""
-    here = np.asarray(obj.segment.centroid, dtype=float)[:2]
-    return any(np.linalg.norm(np.asarray(o.segment.centroid, dtype=float)[:2] - here) < radius for o in others)
+FOLLOW_RADIUS_M = 0.08  # how far a grasp may push a neighbour and it is still taken for the same object
+
+
+def _follow(before: typing.Sequence[SeenObject], after: typing.Sequence[SeenObject]) -> dict[int, int]:
+    """Which object of ``after`` each of ``before`` became: the same likeliest colour, nearest first, within :data:`FOLLOW_RADIUS_M`.
+
+    Colour, not shape: the classifiers read colour without error but a toy
+    knocked onto its side changes shape. Pairs are taken greedily, closest
+    first, so an object that stayed put keeps its own match.
+    """
+    pairs = []
+    for i, b in enumerate(before):
+        for j, a in enumerate(after):
+            if b.likeliest().get("color") != a.likeliest().get("color"):
+                continue
+            d = float(np.linalg.norm(np.asarray(b.segment.centroid, float)[:2] - np.asarray(a.segment.centroid, float)[:2]))
+            if d < FOLLOW_RADIUS_M:
+                pairs.append((d, i, j))
+    followed: dict[int, int] = {}
+    taken: set[int] = set()
+    for _, i, j in sorted(pairs):
+        if i not in followed and j not in taken:
+            followed[i] = j
+            taken.add(j)
+    return followed
+
+
+def _a(name: str) -> str:
+    """'a red cube', 'an orange ball'."""
+    return ("an " if name[:1].lower() in "aeiou" else "a ") + name
 
 
 def _and(names: typing.Sequence[str]) -> str:

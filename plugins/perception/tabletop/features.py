@@ -46,7 +46,7 @@ import numpy as np
 from groundling.bus.sensors import RGBDFrame
 from groundling.plugins.perception.tabletop.segmentation import Segment
 
-__all__ = ["COLOUR_NAMES", "FEATURE_NAMES", "SHAPE_NAMES", "colour_features", "feature_vector", "shape_features"]
+__all__ = ["COLOUR_NAMES", "FEATURE_NAMES", "SHAPE_NAMES", "colour_features", "feature_vector", "shape_features", "top_pixels"]
 
 COLOUR_NAMES = ("L", "a", "b", "chroma", "hue_cos", "hue_sin", "L_p10", "L_p90", "a_p10", "a_p90", "b_p10", "b_p90",
                 "chroma_r", "chroma_g")
@@ -61,7 +61,8 @@ _CELL_M = 0.003       # footprint grid, about one pixel's footprint at the shoul
 _BINS = 8             # profile slices per axis
 
 
-def _top_pixels(segment: Segment) -> np.ndarray:
+def top_pixels(segment: Segment) -> np.ndarray:
+    """The segment's pixels on its top (the faces facing up, which carry its colour best)."""
     heights = segment.heights if len(segment.heights) == len(segment.pixels) else segment.points[:, 2]
     top = heights >= _TOP_FRACTION * max(segment.height, float(np.max(heights)) if len(heights) else 0.0)
     return segment.pixels[top] if top.sum() >= 10 else segment.pixels
@@ -69,7 +70,7 @@ def _top_pixels(segment: Segment) -> np.ndarray:
 
 def colour_features(frame: RGBDFrame, segment: Segment) -> dict[str, float]:
     """Robust Lab statistics of the segment's top-facing pixels (see the module docstring)."""
-    px = _top_pixels(segment)
+    px = top_pixels(segment)
     rgb = frame.rgb[px[:, 0], px[:, 1]].astype(np.float32)
     lab = cv2.cvtColor((rgb / 255.0)[:, None, :], cv2.COLOR_RGB2Lab)[:, 0, :]
     L, a, b = np.median(lab, axis=0)
