@@ -111,7 +111,7 @@ def test_held_out_sentences_are_parsed_at_a_measured_rate(trained) -> None:
     for p in test:
         found = parser.parse(p["text"], 1)
         correct += bool(found) and found[0][0] == read_lf(p["lf"])
-    # measured 0.983 (118/120) with 320 training pairs, 3 epochs; the full corpus gives 0.987 on 311
+    # measured 0.942 (113/120) with 320 training pairs, 3 epochs; the full corpus gives 0.993 on 289
     assert correct / len(test) >= 0.85
 
 
@@ -144,3 +144,56 @@ def test_the_plugin_answers_for_attributes_only() -> None:
     results = plugin.groundling_parse("put the balls in the bin", "attributes", 3)
     assert read_lf(results[0].program) == Description((Group.of(shape="ball"),))
     assert 0 < results[0].probability <= 1
+
+
+# -- colour coordination, "all of the ...", doubled quantifiers ------------------------
+
+def _shipped_best(text: str) -> Description:
+    from groundling.plugins.parsers.attributes.plugin import load_model
+
+    found = load_model().parse(text, 1)
+    assert found, text
+    return found[0][0]
+
+
+@pytest.mark.parametrize("text", ["the red and blue cubes", "pick up the red and blue cubes", "all but the red and blue cubes"])
+def test_colours_coordinated_before_a_noun_share_it(text: str) -> None:
+    red_and_blue_cubes = (RED_CUBE, Group.of(color="blue", shape="cube"))
+    assert _shipped_best(text) == Description(red_and_blue_cubes, exclude=text.startswith("all but"))
+
+
+def test_colour_coordination_is_written_with_share_and_reads_back() -> None:
+    shared = description_of(["(color red)", "(share)", "(color blue)", "(shape cube)"])
+    assert shared == Description((RED_CUBE, Group.of(color="blue", shape="cube")))
+    assert ("(color red)", "(share)", "(color blue)", "(shape cube)") in statements_of(shared)
+    # a part with the last part's attributes shares nothing; a shape before (share) is no coordination
+    assert description_of(["(color red)", "(shape cube)", "(share)", "(color blue)", "(shape ball)"]) == Description((RED_CUBE, BLUE_BALL))
+    with pytest.raises(ValueError):
+        description_of(["(shape ball)", "(share)", "(color red)", "(shape cube)"])
+    assert _shipped_best("the red and blue ones") == Description((Group.of(color="red"), Group.of(color="blue")))
+    assert _shipped_best("the red cube and the blue ball") == Description((RED_CUBE, BLUE_BALL))
+
+
+@pytest.mark.xfail(strict=True, reason="known gap: the corpus's universe phrasings ('take all the toys', 'all the toys "
+                   "except ...') teach 'all the toys' to evoke (all-but); see the attribute parser's notes")
+def test_all_of_the_toys_that_are_a_colour_is_no_exclusion() -> None:
+    assert _shipped_best("all of the toys which are orange") == Description((Group.of(color="orange"),))
+
+
+def test_exclusions_and_everything_still_parse() -> None:
+    assert _shipped_best("take all the toys") == Description((), exclude=True)
+    assert _shipped_best("all the toys except the orange ones") == Description((Group.of(color="orange"),), exclude=True)
+    assert _shipped_best("everything but the red cube") == Description((RED_CUBE,), exclude=True)
+
+
+def test_the_corpus_coordinates_colours_and_never_doubles_a_quantifier() -> None:
+    pairs = generate(1500, seed=0)
+    assert not [p["text"] for p in pairs if "both both" in p["text"]]
+    coordinated = [p for p in pairs if " and blue " in p["text"] or " red and " in p["text"]]
+    shared = [p for p in coordinated if len(read_lf(p["lf"]).groups) > 1
+              and len({g.get("shape") for g in read_lf(p["lf"]).groups}) == 1]
+    assert {p["split"] for p in shared} == {"train", "test"}
+    rng = random.Random(0)
+    two = Description((RED_CUBE, BLUE_BALL))
+    for _ in range(400):  # "both {a} and {b}" never takes a "both of the ..." inside
+        assert "both both" not in describe(two, rng, split="test")

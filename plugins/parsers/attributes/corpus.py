@@ -7,7 +7,8 @@
 Sentences are built from phrasing pieces — commands ("put X in the bin",
 "these are X, pick them up"), determiners, noun phrases for a group ("the red
 cube", "the blocks that are red", "the orange thing"), unions ("X and Y",
-"X, Y and Z") and exclusions ("all but X", "everything except X", "leave X
+"X, Y and Z"), colour coordinations sharing one noun ("the red and blue
+cubes": a red cube and a blue cube) and exclusions ("all but X", "everything except X", "leave X
 and take the rest") — with synonyms (block/box for cube, sphere for ball,
 brick for rectangle, wedge for triangle, tube for cylinder) and singular or
 plural at random. Each piece is marked ``train`` or ``test``:
@@ -80,6 +81,10 @@ _FRAMES = (("{X}", _TRAIN), ("put {X} in the bin", _TRAIN), ("pick up {X}", _TRA
 _UNION2 = (("{a} and {b}", _TRAIN), ("{a}, {b}", _TRAIN), ("{a} and {b}", _TRAIN), ("{a} and also {b}", _TEST),
            ("both {a} and {b}", _TEST))
 _UNION3 = (("{a}, {b} and {c}", _TRAIN), ("{a}, {b}, and {c}", _TRAIN), ("{a} and {b} and {c}", _TEST))
+# colour coordination sharing the noun: "{cs}" the colours ("red and blue"), "{n}" the plural noun or head
+_SHARED = (("{cs} {n}", _TRAIN), ("{cs} coloured {n}", _TRAIN), ("{cs} {n}", _TRAIN), ("{cs} colored {n}", _TEST))
+_COLORS2 = (("{a} and {b}", _TRAIN),)
+_COLORS3 = (("{a}, {b} and {c}", _TRAIN), ("{a}, {b}, and {c}", _TRAIN), ("{a} and {b} and {c}", _TEST))
 _EXCLUDE = (("all but {U}", _TRAIN), ("everything except {U}", _TRAIN), ("everything but {U}", _TRAIN),
             ("all the toys except {U}", _TRAIN), ("all the objects but {U}", _TRAIN),
             ("everything apart from {U}", _TRAIN),
@@ -105,7 +110,14 @@ class _Phraser:
         self.novel |= novel
         return text
 
-    def noun_phrase(self, group: Group, plural: bool, determiner: bool = True) -> str:
+    def determiner(self, plural: bool, avoid: str = "") -> str:
+        """A determiner, one not starting with ``avoid`` when given (no "both both of the ...")."""
+        pieces = _DETS_PL if plural else _DETS_SG
+        if avoid:
+            pieces = tuple(p for p in pieces if not p[0].startswith(avoid))
+        return self.pick(pieces)
+
+    def noun_phrase(self, group: Group, plural: bool, determiner: bool = True, avoid: str = "") -> str:
         color, shape = group.get("color"), group.get("shape")
         number = 1 if plural else 0
         be = "are" if plural else "is"
@@ -119,20 +131,68 @@ class _Phraser:
         head = self.pick(_HEADS)[number] if not shape else ""
         phrase = form.format(c=color, n=noun, h=head, be=be)
         if determiner:
-            det = self.pick(_DETS_PL if plural else _DETS_SG)
-            phrase = f"{det} {phrase}".strip()
+            phrase = f"{self.determiner(plural, avoid)} {phrase}".strip()
         return phrase
 
+    def shared_phrase(self, groups: Sequence[Group], determiner: bool = True, avoid: str = "") -> str:
+        """Groups that differ only in colour, their colours coordinated before one plural noun: "the red and blue cubes"."""
+        colors = [g.get("color") for g in groups]
+        shape = groups[0].get("shape")
+        if len(colors) == 2:
+            cs = self.pick(_COLORS2).format(a=colors[0], b=colors[1])
+        else:
+            cs = self.pick(_COLORS3).format(a=colors[0], b=colors[1], c=", ".join(colors[2:]))
+        noun = self.rng.choice(SHAPE_NOUNS[shape])[1] if shape else self.pick(_HEADS)[1]
+        phrase = self.pick(_SHARED).format(cs=cs, n=noun)
+        if determiner:
+            phrase = f"{self.determiner(True, 'both' if len(colors) > 2 else avoid)} {phrase}".strip()
+        return phrase
+
+    def chunks(self, groups: Sequence[Group], plural: bool | None) -> list[list[Group]]:
+        """The groups in the order given, those differing only in colour gathered (at random) to share a noun."""
+        out: list[list[Group]] = []
+        shared: dict[tuple, list[Group]] = {}
+        for g in groups:
+            if plural is not False and g.get("color") is not None:
+                key = tuple(lit for lit in g.literals if lit[0] != "color")
+                if key in shared:
+                    shared[key].append(g)
+                    continue
+                shared[key] = [g]
+                out.append(shared[key])
+            else:
+                out.append([g])
+        split = []
+        for chunk in out:
+            if len(chunk) > 1 and self.rng.random() >= 0.7:
+                split += [[g] for g in chunk]
+            else:
+                split.append(chunk)
+        return split
+
     def union(self, groups: Sequence[Group], plural: bool | None) -> tuple[str, bool]:
-        plurals = [self.rng.random() < 0.6 if plural is None else plural for _ in groups]
-        elide = len(groups) > 1 and self.rng.random() < 0.25
-        phrases = [self.noun_phrase(g, p, determiner=not (elide and k > 0)) for k, (g, p) in enumerate(zip(groups, plurals))]
+        chunks = self.chunks(groups, plural)
+        plurals = [len(c) > 1 or (self.rng.random() < 0.6 if plural is None else plural) for c in chunks]
+        elide = len(chunks) > 1 and self.rng.random() < 0.25
+        form = self.pick(_UNION2) if len(chunks) == 2 else self.pick(_UNION3) if len(chunks) > 2 else ""
+        avoid = "both" if form.startswith("both") else ""  # "both {a} and {b}" takes no "both of the" inside
+        phrases = []
+        for k, (chunk, p) in enumerate(zip(chunks, plurals)):
+            det = not (elide and k > 0)
+            if len(chunk) > 1:
+                phrases.append(self.shared_phrase(chunk, determiner=det, avoid=avoid))
+            else:
+                phrases.append(self.noun_phrase(chunk[0], p, determiner=det, avoid=avoid))
+        for k in range(1, len(phrases)):
+            # "the ones that are red and blue cubes" would read as a shared noun: the second phrase takes "the"
+            if phrases[k - 1].split()[-1] in COLORS and phrases[k].split()[0] in COLORS:
+                phrases[k] = "the " + phrases[k]
         if len(phrases) == 1:
             text = phrases[0]
         elif len(phrases) == 2:
-            text = self.pick(_UNION2).format(a=phrases[0], b=phrases[1])
+            text = form.format(a=phrases[0], b=phrases[1])
         else:
-            text = self.pick(_UNION3).format(a=phrases[0], b=phrases[1], c=", ".join(phrases[2:]))
+            text = form.format(a=phrases[0], b=phrases[1], c=", ".join(phrases[2:]))
         return text, len(phrases) > 1 or plurals[0]
 
     def sentence(self, d: Description, plural: bool | None) -> str:
@@ -179,13 +239,23 @@ def _random_group(rng: random.Random, allowed: typing.Callable[[Group], bool]) -
 
 
 def random_description(rng: random.Random, allowed: typing.Callable[[Group], bool] = lambda group: True) -> Description:
-    """A random description: mostly one group, some unions of two or three, some exclusions, a few "everything"."""
+    """A random description: mostly one group, some unions of two or three, some exclusions, a few "everything".
+
+    About a third of the unions are of groups that differ only in colour ("the
+    red and blue cubes", "the red and green ones"), which may share one noun.
+    """
     r = rng.random()
     if r < 0.03:
         return Description((), exclude=True)
     n = 1 if r < 0.68 else 2 if r < 0.90 else 3
     exclude = rng.random() < 0.16 and n < 3
     groups: list[Group] = []
+    if n > 1 and rng.random() < 0.35:
+        shape = rng.choice(SHAPES) if rng.random() < 0.75 else None
+        colors = rng.sample(COLORS, n)
+        groups = [Group.of(color=c, shape=shape) if shape else Group.of(color=c) for c in colors]
+        if not all(allowed(g) for g in groups):
+            groups = []
     while len(groups) < n:
         g = _random_group(rng, allowed)
         if g not in groups:

@@ -18,18 +18,27 @@ term language (``_read_target``, ``_abstract``, ``_read_template``, the
 format name) and how a reading becomes an output.
 
 **What is not shared.** The term language. A description is written for the
-learner as a sequence of *statements* over a term table of sixteen:
+learner as a sequence of *statements* over a term table of seventeen:
 ``(color V)`` for the eight colours, ``(shape V)`` for the six shapes,
-``(union)`` between groups and ``(all-but)`` for an exclusion::
+``(union)`` between groups, ``(share)`` between colours that share the noun
+after them and ``(all-but)`` for an exclusion (alone: everything)::
 
     all - ((lambda x. color(x, red) & shape(x, cube)) | (lambda x. shape(x, ball)))
     -> (all-but) (color red) (shape cube) (union) (shape ball)
+    the red and blue cubes: (lambda x. color(x, red) & shape(x, cube)) | (lambda x. color(x, blue) & shape(x, cube))
+    -> (color red) (share) (color blue) (shape cube)     or the plain union of the two groups
+
+A colour before ``(share)`` takes the other literals of the last part ("the
+red and blue cubes"); a part with all the last part's attributes takes nothing
+("the red ones and the blue ones" may be said either way); anything else
+before ``(share)`` ("balls and red cubes") writes no description.
 
 The templates (the lexicon's meanings) are induced from the training pairs'
 statements, one statement each (``max_statements=1``), so every colour and
 shape is learned on its own and combinations never seen in training parse. A
 logical form fixes no order of its groups, of a group's literals, or of where
-"all but" is said ("leave the green ones and take the rest"), so the gold of
+"all but" is said ("leave the green ones and take the rest"), or of whether
+colours share a noun, so the gold of
 a pair is *every* order: :meth:`AttributeParser._gold_options` writes them as
 one lattice of statement states (a trie with one final state), over which the
 learner's forward-backward already sums — the order is as hidden as the
@@ -68,10 +77,11 @@ __all__ = ["FORMAT", "STATEMENTS", "VERSION", "AttributeParser", "statements_of"
 
 FORMAT = "groundling-attributes-segmental"
 VERSION = 1
-UNION, ALL_BUT = "(union)", "(all-but)"
-STATEMENTS = tuple(f"({a} {v})" for a, values in ATTRIBUTES.items() for v in values) + (UNION, ALL_BUT)
-"""The term table: one statement per attribute value, and the two connectives."""
+UNION, SHARE, ALL_BUT = "(union)", "(share)", "(all-but)"
+STATEMENTS = tuple(f"({a} {v})" for a, values in ATTRIBUTES.items() for v in values) + (UNION, SHARE, ALL_BUT)
+"""The term table: one statement per attribute value, and the connectives."""
 _LITERAL = {f"({a} {v})": (a, v) for a, values in ATTRIBUTES.items() for v in values}
+_SHARED_ATTRIBUTE = "color"  # "the red and blue cubes": colours coordinated, the rest shared
 
 
 class _Orders(list):  # type: ignore[type-arg]
@@ -80,25 +90,92 @@ class _Orders(list):  # type: ignore[type-arg]
     orders: list[tuple[str, ...]]
 
 
+def _literal_orders(literals: Sequence[tuple[str, str]]) -> list[tuple[str, ...]]:
+    return [tuple(f"({a} {v})" for a, v in p) for p in itertools.permutations(literals)]
+
+
+def _chunk_orders(chunk: Sequence[Group]) -> list[tuple[str, ...]]:
+    """The ways to say one group, or groups differing only in colour with their colours coordinated."""
+    if len(chunk) == 1:
+        return _literal_orders(chunk[0].literals)
+    out = []
+    for order in itertools.permutations(chunk):
+        head = [stmt for g in order[:-1] for stmt in (f"({_SHARED_ATTRIBUTE} {g.get(_SHARED_ATTRIBUTE)})", SHARE)]
+        out += [(*head, *last) for last in _literal_orders(order[-1].literals)]
+    return out
+
+
+def _chunkings(groups: Sequence[Group]) -> list[list[tuple[Group, ...]]]:
+    """The groups as said one by one, and with each set of groups that differ only in colour said together."""
+    classes: dict[tuple, list[Group]] = {}
+    for g in groups:
+        if g.get(_SHARED_ATTRIBUTE) is not None:
+            classes.setdefault(tuple(lit for lit in g.literals if lit[0] != _SHARED_ATTRIBUTE), []).append(g)
+    shared = [tuple(c) for c in classes.values() if len(c) > 1]
+    out = []
+    for together in itertools.product((False, True), repeat=len(shared)):
+        joined = [c for c, t in zip(shared, together) if t]
+        chunks = joined + [(g,) for g in groups if not any(g in c for c in joined)]
+        out.append(chunks)
+    return out
+
+
 def statements_of(d: Description, max_orders: int = 400) -> list[tuple[str, ...]]:
-    """Every statement sequence that writes ``d``: groups, literals and "all but" in any order."""
+    """Every statement sequence that writes ``d``: groups, literals and "all but" in any order.
+
+    Groups that differ only in colour may also be said together, their colours
+    joined by ``(share)`` before the literals they share ("the red and blue
+    cubes": ``(color red) (share) (color blue) (shape cube)``).
+    """
     if not d.groups:
         return [(ALL_BUT,)]
-    per_group = [[tuple(f"({a} {v})" for a, v in p) for p in itertools.permutations(g.literals)] for g in d.groups]
     out: dict[tuple[str, ...], None] = {}
-    for order in itertools.permutations(range(len(d.groups))):
-        for choice in itertools.product(*(per_group[k] for k in order)):
-            body: list[str] = []
-            for k, literals in enumerate(choice):
-                body += ([UNION] if k else []) + list(literals)
-            if d.exclude:
-                out[(ALL_BUT, *body)] = None
-                out[(*body, ALL_BUT)] = None
-            else:
-                out[tuple(body)] = None
-            if len(out) >= max_orders:
-                return list(out)
+    for chunks in _chunkings(d.groups):
+        for order in itertools.permutations(chunks):
+            for choice in itertools.product(*(_chunk_orders(c) for c in order)):
+                body: list[str] = []
+                for k, stmts in enumerate(choice):
+                    body += ([UNION] if k else []) + list(stmts)
+                if d.exclude:
+                    out[(ALL_BUT, *body)] = None
+                    out[(*body, ALL_BUT)] = None
+                else:
+                    out[tuple(body)] = None
+                if len(out) >= max_orders:
+                    return list(out)
     return list(out)
+
+
+def _chunk(stmts: Sequence[str]) -> list[Group]:
+    """The groups of ``(color red) (share) (color blue) (shape cube)``: a colour before ``(share)`` takes the rest of the last part.
+
+    A part before ``(share)`` is a colour alone (it takes the last part's other
+    literals) or has the last part's attributes (it shares nothing, as in "the
+    red ones and the blue ones"); anything else ("balls and red cubes") is no
+    coordination and writes no description.
+    """
+    parts: list[list[tuple[str, str]]] = [[]]
+    for s in stmts:
+        if s == SHARE:
+            parts.append([])
+        elif s in _LITERAL:
+            parts[-1].append(_LITERAL[s])
+        else:
+            raise ValueError(f"{s} inside a group")
+    if any(not p for p in parts):
+        raise ValueError("an empty group")
+    last = parts[-1]
+    attributes = {a for a, _ in last}
+    groups = []
+    for p in parts:
+        own = {a for a, _ in p}
+        if own == attributes:
+            groups.append(Group(tuple(p)))
+        elif own == {_SHARED_ATTRIBUTE} and _SHARED_ATTRIBUTE in attributes:
+            groups.append(Group(tuple(p) + tuple(lit for lit in last if lit[0] != _SHARED_ATTRIBUTE)))
+        else:
+            raise ValueError("only colours are coordinated before a shared noun")
+    return groups
 
 
 def description_of(stmts: Sequence[str]) -> Description:
@@ -113,17 +190,16 @@ def description_of(stmts: Sequence[str]) -> Description:
         if exclude:
             return Description((), exclude=True)
         raise ValueError("says nothing")
-    groups, current = [], []
+    groups: list[Group] = []
+    current: list[str] = []
     for s in stmts + [UNION]:
         if s == UNION:
             if not current:
                 raise ValueError("an empty group")
-            groups.append(Group(tuple(current)))
+            groups += _chunk(current)
             current = []
-        elif s in _LITERAL:
-            current.append(_LITERAL[s])
         else:
-            raise ValueError(f"{s} inside a description")
+            current.append(s)
     return Description(tuple(groups), exclude=exclude)
 
 
@@ -157,7 +233,7 @@ class AttributeParser(SegmentalParser):
 
     def _read_target(self, text: str) -> list[typing.Any]:
         orders = statements_of(read_lf(text))
-        out = _Orders(orders[0])
+        out = _Orders(max(orders, key=lambda o: len(set(o))))  # one using every connective, so each is induced
         out.orders = orders
         return out
 
