@@ -82,11 +82,12 @@ def test_check_passes_when_the_chosen_are_gone_and_a_nudged_neighbour_is_still_t
 
 def test_check_names_what_is_left_gone_or_new():
     before = [believed("red", "cube", (0.40, 0.0)), believed("orange", "ball", (0.45, 0.1)), believed("blue", "cube", (0.5, -0.1))]
-    after = [believed("red", "cube", (0.41, 0.0)), believed("orange", "ball", (0.30, -0.2))]
+    after = [believed("red", "cube", (0.41, 0.0)), believed("orange", "ball", (0.30, -0.2)), believed("green", "ball", (0.5, 0.2))]
     ok, said = checked(before, "the red cube", "lambda x. color(x, red) & shape(x, cube)", after)
     assert not ok
-    assert said == ["I see an orange ball on the table that was not there before and the red cube still on the table and "
-                    "the orange ball and blue cube gone from the table."]
+    # the orange ball knocked 34 cm away is still the orange ball; nothing green was there before
+    assert said == ["I see a green ball on the table that was not there before and the red cube still on the table and "
+                    "the blue cube gone from the table."]
 
 
 def test_targets_follow_the_words_of_the_scene():

@@ -82,3 +82,9 @@ def test_gives_up_on_a_silhouette_far_larger_than_the_segment() -> None:
     # two red toys touching read as one: too large to be the object the shoulder saw
     frame = _frame([((0.45, 0.0), 0.0, 0.04, 0.04, 0.03, RED), ((0.45, 0.04), 0.0, 0.04, 0.04, 0.03, RED)])
     assert footprint_from_above(frame, (0.45, 0.0), (0.04, 0.04), 0.03, _red_lab()) is None
+
+
+def test_finds_an_object_nudged_since_the_shoulder_saw_it_and_not_its_twin_further_off() -> None:
+    frame = _frame([((0.47, 0.02), 0.2, 0.04, 0.03, 0.03, RED), ((0.39, -0.05), 0.0, 0.04, 0.03, 0.03, RED)])
+    view = footprint_from_above(frame, (0.45, 0.0), (0.04, 0.03), 0.03, _red_lab())
+    assert view is not None and np.allclose(view.xy, [0.47, 0.02], atol=0.001)

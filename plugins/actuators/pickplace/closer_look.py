@@ -24,11 +24,23 @@ from groundling.plugins.perception.tabletop.top_view import TopView, footprint_f
 if typing.TYPE_CHECKING:
     from groundling.plugins.actuators.arm.client import Arm
 
-__all__ = ["CloserLook"]
+__all__ = ["CloserLook", "outline_height"]
+
+
+def outline_height(shape: str, table_z: float, top_z: float) -> float:
+    """The height of a toy's widest section, which is its silhouette from above: a ball's middle, a prism's base, else its top."""
+    if shape == "ball":
+        return (table_z + top_z) / 2
+    if shape == "triangle":
+        return table_z
+    return top_z
 
 
 class CloserLook:
-    """``look(xy, table_z, top_z, yaw, extent, colour) -> TopView | None``: the palm camera's view of one object.
+    """``look(xy, table_z, outline_z, yaw, extent, colour) -> TopView | None``: the palm camera's view of one object.
+
+    ``outline_z`` is the height of the object's widest section (see
+    :func:`~groundling.plugins.perception.tabletop.top_view.footprint_from_above`).
 
     ``width`` x ``height`` is the palm frame asked for: at 0.18 m a 320 x 240
     view has about 0.8 mm pixels, which is plenty for a 3-6 cm toy.
@@ -44,6 +56,7 @@ class CloserLook:
         self.speed = speed
         self.timeout = timeout
         self.camera_offset: np.ndarray | None = None  # the camera's position in the tool frame, once measured
+        self.recentre_m = 0.01  # an object found this far from where the camera was centred is looked at again
 
     def _pose_over(self, xy: np.ndarray, table_z: float, yaw: float) -> tuple[np.ndarray, np.ndarray]:
         """Tool position and orientation that put the camera ``height_m`` straight above ``xy``."""
@@ -59,10 +72,19 @@ class CloserLook:
             return None  # measured; the caller moves again with it
         return frame
 
-    def look(self, xy: typing.Sequence[float], table_z: float, top_z: float, yaw: float, extent: typing.Sequence[float],
+    def look(self, xy: typing.Sequence[float], table_z: float, outline_z: float, yaw: float, extent: typing.Sequence[float],
              colour: np.ndarray) -> TopView | None:
         """Go above the object and read it; None when the arm cannot get there or the view does not show it plainly."""
         xy = np.asarray(xy[:2], dtype=float)
+        view = self._look_once(xy, table_z, outline_z, yaw, extent, colour)
+        if view is not None and float(np.linalg.norm(view.xy - xy)) > self.recentre_m:
+            # it was nudged since the shoulder saw it: seen from the side its sides show, so look again from above it
+            again = self._look_once(view.xy, table_z, outline_z, view.yaw, extent, colour)
+            view = again if again is not None else view
+        return view
+
+    def _look_once(self, xy: np.ndarray, table_z: float, outline_z: float, yaw: float, extent: typing.Sequence[float],
+                   colour: np.ndarray) -> TopView | None:
         for _ in range(2):
             for turn in (0.0, np.pi):  # the camera sees the same turned half a turn; the wrist may reach only one
                 position, orientation = self._pose_over(xy, table_z, yaw + turn)
@@ -77,5 +99,5 @@ class CloserLook:
                 return None
             frame = self._frame()
             if frame is not None:
-                return footprint_from_above(frame, xy, extent, top_z, colour)
+                return footprint_from_above(frame, xy, extent, outline_z, colour)
         return None

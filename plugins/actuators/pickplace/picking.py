@@ -89,6 +89,18 @@ def _grasp_yaw(major_axis: float) -> float:
     return yaw
 
 
+def _tool_yaw(pose: np.ndarray) -> float:
+    """The heading of the tool's x axis (what :func:`top_down` turns) in a tool pose."""
+    return math.atan2(float(pose[1, 0]), float(pose[0, 0]))
+
+
+def _headings_near(major_axis: float, current: float, *, square: bool) -> list[float]:
+    """The tool headings that grasp the same footprint (every half turn; every quarter for a square one), nearest ``current`` first."""
+    step = math.pi / 2 if square else math.pi
+    base = current + ((major_axis - current + step / 2) % step - step / 2)
+    return sorted((base + k * step for k in range(-2, 3)), key=lambda y: abs(y - current))[:2]
+
+
 def _opening(seen: _Seen, s: PickSettings, *, seen_from_above: bool = False) -> float:
     """How wide to open: past the minor extent, and past the diagonal of a nearly square footprint.
 
@@ -102,6 +114,8 @@ def _opening(seen: _Seen, s: PickSettings, *, seen_from_above: bool = False) -> 
     clear = width
     if width > 0.8 * length and not seen_from_above:
         clear = math.hypot(length, width)
+    elif width > 0.87 * length:  # seen from above, a square one may be taken across either pair of faces
+        clear = length
     return min(s.max_open_m, clear + s.open_margin_m)
 
 
@@ -145,17 +159,25 @@ def put_in_bin(arm: Arm, seen: _Seen, drop_xyz: typing.Sequence[float], settings
         seen = _Refined(np.array([view.xy[0], view.xy[1], z]), float(seen.top_z), float(view.yaw), extent)
     centre = np.asarray(seen.centroid, dtype=float)
     grasp = np.array([centre[0], centre[1], max(s.min_grasp_z, s.grasp_fraction * float(seen.top_z))])
-    orientation = top_down(_grasp_yaw(float(seen.yaw)))
     opening = _opening(seen, s, seen_from_above=view is not None)
     above = grasp + [0.0, 0.0, max(s.above_m, float(seen.top_z) - grasp[2] + 0.05)]
     table_z = 2.0 * centre[2] - float(seen.top_z)  # the centroid is at mid height
     bin_above = np.asarray(drop_xyz, dtype=float) + [0.0, 0.0, grasp[2] - table_z]
-    try:
-        arm.solve(np.array([grasp[0], grasp[1], s.carry_height_m]), orientation)
-        arm.solve(above, orientation)
-        arm.solve(grasp, orientation)
-    except IKError as exc:
-        return PickOutcome(False, "unreachable", f"no arm pose reaches the object at {np.round(grasp, 3).tolist()}: {exc}")
+    headings = [_grasp_yaw(float(seen.yaw))]
+    if view is not None:  # the hand is above the object already: the grasp nearest its heading turns the wrist least
+        headings = _headings_near(float(seen.yaw), _tool_yaw(arm.pose()), square=seen.extent[1] > 0.87 * seen.extent[0]) + headings
+    orientation, problem = None, ""
+    for yaw in headings:
+        try:
+            for point in (np.array([grasp[0], grasp[1], s.carry_height_m]), above, grasp):
+                arm.solve(point, top_down(yaw))
+        except IKError as exc:
+            problem = str(exc)
+            continue
+        orientation = top_down(yaw)
+        break
+    if orientation is None:
+        return PickOutcome(False, "unreachable", f"no arm pose reaches the object at {np.round(grasp, 3).tolist()}: {problem}")
     if not arm.start_gripper("width", opening).wait():
         return PickOutcome(False, "arm", "the gripper did not open")
     # joint-space moves are not straight lines: from the folded parking pose (or anywhere low) a direct one
@@ -195,6 +217,9 @@ def put_in_bin(arm: Arm, seen: _Seen, drop_xyz: typing.Sequence[float], settings
         return PickOutcome(False, "arm", "did not reach the bin")
     still = arm.state().holding
     arm.open_gripper()
+    # straight up out of the bin before going anywhere: a toy that leans on a finger as the jaws open is left
+    # behind in the bin, not carried off sideways
+    arm.start_linear(over_bin, orientation, timeout=s.timeout_s).wait()
     if not still:
         return PickOutcome(False, "dropped", "the object slipped out on the way to the bin")
     return PickOutcome(True)

@@ -27,7 +27,7 @@ import typing
 
 import numpy as np
 
-from groundling.plugins.actuators.pickplace.closer_look import CloserLook
+from groundling.plugins.actuators.pickplace.closer_look import CloserLook, outline_height
 from groundling.plugins.actuators.pickplace.grounding import Grounding, ground
 from groundling.plugins.actuators.pickplace.picking import PickOutcome, PickSettings, put_in_bin
 
@@ -118,6 +118,10 @@ class PickPlaceTask:
         if self.bin_xyz is None and result.bin is not None:
             self.bin_xyz = np.asarray(result.bin.centre, dtype=float)
             self._bin = result.bin
+        if result.bin is None and self._bin is not None:
+            # a full bin, toys leaning on its walls, may not segment as a bin: it has not moved since it was seen
+            for s in result.segments:
+                s.in_bin = bool(self._bin.contains(np.asarray(s.centroid, dtype=float)[None, :2])[0])
         on_table = [s for s in result.segments if not s.in_bin]  # what is in the bin already is not on offer
         if not on_table:
             return []
@@ -166,6 +170,10 @@ class PickPlaceTask:
         index = self.queue.pop(0)
         drop = self._drop_point(len(self.outcomes))
         outcome = put_in_bin(self.arm, self.seen[index].segment, drop, self.settings.pick, look=self._look_for(self.seen[index]))
+        if outcome.cause == "grasp" and self.settings.closer_look:
+            # the jaws closed on nothing or lost it on the lift: the object is still near, look again and try once more
+            log.info("object %d (%s): %s; trying once more", index, describe_beliefs(self.seen[index].beliefs), outcome.detail)
+            outcome = put_in_bin(self.arm, self.seen[index].segment, drop, self.settings.pick, look=self._look_for(self.seen[index]))
         self.outcomes[index] = outcome
         log.info("object %d (%s): %s", index, describe_beliefs(self.seen[index].beliefs),
                  "in the bin" if outcome.ok else f"{outcome.cause}: {outcome.detail}")
@@ -193,11 +201,12 @@ class PickPlaceTask:
             return None
         if self._closer is None:
             self._closer = CloserLook(self.arm, speed=self.settings.pick.speed, timeout=self.settings.pick.timeout_s)
-        closer, colour = self._closer, obj.colour
+        closer, colour, shape = self._closer, obj.colour, obj.likeliest().get("shape", "")
 
         def look(segment: typing.Any) -> typing.Any:
             table_z = 2.0 * float(segment.centroid[2]) - float(segment.top_z)
-            view = closer.look(segment.centroid[:2], table_z, float(segment.top_z), float(segment.yaw), segment.extent, colour)
+            outline_z = outline_height(shape, table_z, float(segment.top_z))
+            view = closer.look(segment.centroid[:2], table_z, outline_z, float(segment.yaw), segment.extent, colour)
             log.info("closer look: %s", view if view is not None else "nothing plain, keeping the shoulder's estimate")
             return view
 
@@ -236,15 +245,17 @@ class PickPlaceTask:
         return True
 
 
-FOLLOW_RADIUS_M = 0.08  # how far a grasp may push a neighbour and it is still taken for the same object
+FOLLOW_RADIUS_M = 0.08  # how far a grasp may push a neighbour and it is still surely the same object
 
 
 def _follow(before: typing.Sequence[SeenObject], after: typing.Sequence[SeenObject]) -> dict[int, int]:
-    """Which object of ``after`` each of ``before`` became: the same likeliest colour, nearest first, within :data:`FOLLOW_RADIUS_M`.
+    """Which object of ``after`` each of ``before`` became: the same likeliest colour, nearest first.
 
     Colour, not shape: the classifiers read colour without error but a toy
-    knocked onto its side changes shape. Pairs are taken greedily, closest
-    first, so an object that stayed put keeps its own match.
+    knocked onto its side changes shape. Pairs within :data:`FOLLOW_RADIUS_M`
+    are taken first, closest first, so an object that stayed put keeps its own
+    match; then what is left pairs at any distance (a toy knocked far off, a
+    chosen one dropped on the way).
     """
     pairs = []
     for i, b in enumerate(before):
@@ -252,11 +263,10 @@ def _follow(before: typing.Sequence[SeenObject], after: typing.Sequence[SeenObje
             if b.likeliest().get("color") != a.likeliest().get("color"):
                 continue
             d = float(np.linalg.norm(np.asarray(b.segment.centroid, float)[:2] - np.asarray(a.segment.centroid, float)[:2]))
-            if d < FOLLOW_RADIUS_M:
-                pairs.append((d, i, j))
+            pairs.append((d > FOLLOW_RADIUS_M, d, i, j))
     followed: dict[int, int] = {}
     taken: set[int] = set()
-    for _, i, j in sorted(pairs):
+    for _, _, i, j in sorted(pairs):
         if i not in followed and j not in taken:
             followed[i] = j
             taken.add(j)

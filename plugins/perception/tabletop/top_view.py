@@ -15,9 +15,10 @@ is compared with the table's colour (the median of the view, which is mostly
 table) and the object's (from the shoulder segment), in Lab with lightness
 counted half, since shading changes lightness more than hue. The object is
 the connected part of the object-coloured pixels at the expected place. Its
-pixels' rays are cut with the horizontal plane at the object's top, which
-seen from straight above is the footprint (a prism's roof covers its whole
-footprint), and the minimum-area rectangle of those points is the answer.
+pixels' rays are cut with the horizontal plane of its widest section (the
+caller knows it from the shape it believes: a box's top, a ball's middle, a
+prism's base, which its roof covers), and the minimum-area rectangle of those
+points is the answer.
 
 A neighbour of the same colour touching the object joins its silhouette; the
 answer is then too large or off-centre and :func:`footprint_from_above`
@@ -44,7 +45,7 @@ log = logging.getLogger("groundling.tabletop")
 
 _L_WEIGHT = 0.5          # lightness counts half: faces turned from the light are darker, not another hue
 _MAX_COLOUR_DIST = 30.0  # an object pixel is within this (weighted Lab) of the object's colour
-_MAX_SHIFT_M = 0.015     # the closer look may move the centre this far from the shoulder's estimate
+_MAX_SHIFT_M = 0.05      # how far the object may stand from where the shoulder saw it (a grasp nearby may nudge it)
 _AREA_RANGE = (0.45, 1.6)  # and find a footprint this many times the shoulder's
 
 
@@ -83,23 +84,19 @@ def _rays_to_plane(frame: RGBDFrame, rows: np.ndarray, cols: np.ndarray, z: floa
     return origin[:2] + t[:, None] * rays[:, :2]
 
 
-def _pixel_of(frame: RGBDFrame, point: np.ndarray) -> tuple[float, float] | None:
-    """(row, col) of a base-frame point, or None behind the camera."""
-    T = frame.T_base_camera
-    p = T[:3, :3].T @ (np.asarray(point, dtype=float) - T[:3, 3])
-    if p[2] <= 1e-6:
-        return None
-    return frame.fy * p[1] / p[2] + frame.cy, frame.fx * p[0] / p[2] + frame.cx
-
-
 def _none(why: str) -> None:
     log.info("closer look: %s", why)
     return None
 
 
 def footprint_from_above(frame: RGBDFrame, expected_xy: typing.Sequence[float], expected_extent: typing.Sequence[float],
-                         top_z: float, colour: np.ndarray) -> TopView | None:
+                         outline_z: float, colour: np.ndarray) -> TopView | None:
     """The footprint of the object of ``colour`` (:func:`object_lab`) expected at ``expected_xy``, from a palm ``frame`` above it.
+
+    ``outline_z`` is the height (base frame) of the object's widest section,
+    whose edge is the silhouette seen from above: its top for a box or a
+    standing cylinder, its middle for a ball, the table for a prism's roof.
+    Cut at another height the size comes out scaled by the ratio of distances.
 
     ``None`` when no such silhouette is there or it is not plausibly the same
     object (moved too far, or of another size: merged with a neighbour, half hidden).
@@ -116,32 +113,36 @@ def footprint_from_above(frame: RGBDFrame, expected_xy: typing.Sequence[float], 
     count, labels, stats, centres = cv2.connectedComponentsWithStats(mask, connectivity=8)
     if count < 2:
         return _none("nothing of the object's colour in view")
-    where = _pixel_of(frame, np.array([expected_xy[0], expected_xy[1], top_z]))
-    if where is None:
-        return _none("the object is behind the camera")
-    r, c = where
-    # the component under the expected centre, else the nearest one's centre of area
-    ri, ci = int(round(r)), int(round(c))
-    inside = 0 <= ri < frame.height and 0 <= ci < frame.width
-    pick = int(labels[ri, ci]) if inside else 0
-    if pick == 0:
-        d = np.hypot(centres[1:, 1] - r, centres[1:, 0] - c)
-        pick = int(np.argmin(d)) + 1
-    rows, cols = np.nonzero(labels == pick)
-    if len(rows) < 20:
-        return _none(f"only {len(rows)} pixels of the object's colour there")
-    if rows.min() == 0 or cols.min() == 0 or rows.max() == frame.height - 1 or cols.max() == frame.width - 1:
-        return _none("the silhouette runs off the image")
-    xy = _rays_to_plane(frame, rows, cols, top_z)
+    expected = np.asarray(expected_xy[:2], dtype=float)
+    expected_area = max(float(expected_extent[0]) * float(expected_extent[1]), 1e-6)
+    best: TopView | None = None
+    best_shift = math.inf
+    seen = []
+    for k in range(1, count):
+        if stats[k, cv2.CC_STAT_AREA] < 20:
+            continue
+        x0, y0 = stats[k, cv2.CC_STAT_LEFT], stats[k, cv2.CC_STAT_TOP]
+        x1, y1 = x0 + stats[k, cv2.CC_STAT_WIDTH], y0 + stats[k, cv2.CC_STAT_HEIGHT]
+        if x0 == 0 or y0 == 0 or x1 == frame.width or y1 == frame.height:
+            continue  # cut by the image border: not a whole footprint
+        rows, cols = np.nonzero(labels[y0:y1, x0:x1] == k)
+        view = _footprint(frame, rows + y0, cols + x0, outline_z)
+        shift = float(np.linalg.norm(view.xy - expected))
+        ratio = view.extent[0] * view.extent[1] / expected_area
+        seen.append(f"{shift * 1000:.0f} mm away, {ratio:.2f} times the area")
+        if shift <= _MAX_SHIFT_M and _AREA_RANGE[0] <= ratio <= _AREA_RANGE[1] and shift < best_shift:
+            best, best_shift = view, shift
+    if best is None:
+        return _none("no silhouette of the object's colour and size near it (" + ("; ".join(seen) or "none whole in view") + ")")
+    return best
+
+
+def _footprint(frame: RGBDFrame, rows: np.ndarray, cols: np.ndarray, z: float) -> TopView:
+    """The minimum-area rectangle of a silhouette's pixels cut with the horizontal plane at ``z``."""
+    xy = _rays_to_plane(frame, rows, cols, z)
     (cx, cy), (w, h), angle = cv2.minAreaRect(xy.astype(np.float32))
     yaw = math.radians(angle) if w >= h else math.radians(angle) + math.pi / 2
     yaw = (yaw + math.pi / 2) % math.pi - math.pi / 2
     length, width = max(w, h), min(w, h)
     centre = np.array([cx, cy])
-    expected_area = max(float(expected_extent[0]) * float(expected_extent[1]), 1e-6)
-    ratio = length * width / expected_area
-    shift = float(np.linalg.norm(centre - np.asarray(expected_xy[:2], dtype=float)))
-    if shift > _MAX_SHIFT_M or not _AREA_RANGE[0] <= ratio <= _AREA_RANGE[1]:
-        return _none(f"a silhouette {shift * 1000:.0f} mm away, {ratio:.2f} times the expected area "
-                     f"({length * 1000:.0f} x {width * 1000:.0f} mm)")
     return TopView(centre, float(yaw), (float(length), float(width)), int(len(rows)))
