@@ -78,8 +78,8 @@ def layout(seed: int):
         yaw = float(rng.uniform(-math.pi, math.pi))
         if kind == "box":
             size, z = [s, s, s], s / 2
-        elif kind == "brick":
-            size, z = [1.8 * s, 0.7 * s, 0.7 * s], 0.35 * s
+        elif kind == "brick":  # the task's brick: as long as the toy's size, half as wide and high
+            size, z = [s, 0.5 * s, 0.5 * s], 0.25 * s
         elif kind == "cylinder":
             size, z = [s / 2, s], s / 2
         else:
@@ -156,7 +156,7 @@ def main() -> int:
     parser.add_argument("--seed", type=int, default=11)
     parser.add_argument("--fresh", action="store_true", help="record the frames again")
     args = parser.parse_args()
-    key = hashlib.sha1(f"{args.frames}:{args.seed}:v1".encode()).hexdigest()[:12]
+    key = hashlib.sha1(f"{args.frames}:{args.seed}:v2".encode()).hexdigest()[:12]
     path = CACHE / f"frames-{key}.npz"
     if args.fresh or not path.exists():
         record(args.frames, args.seed, path)

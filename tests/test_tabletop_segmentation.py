@@ -18,7 +18,7 @@ from groundling.bus.sensors import RGBDFrame
 from groundling.camera import Intrinsics
 from groundling.plugins.perception.tabletop.features import (FEATURE_NAMES, colour_features, feature_vector,
                                                              shape_features)
-from groundling.plugins.perception.tabletop.segmentation import NO_TABLE, OK, segment_frame
+from groundling.plugins.perception.tabletop.segmentation import NO_TABLE, OK, Segmenter, segment_frame
 
 MM = 1e-3
 TABLE_RGB = (158, 128, 97)
@@ -154,10 +154,23 @@ def test_three_separated_objects():
 
 
 def test_elongated_box_yaw_and_extent():
-    brick = Prim("box", (0.45, 0.0), (0.08, 0.03, 0.03), YELLOW, 0.6)
+    brick = Prim("box", (0.45, 0.0), (0.06, 0.025, 0.025), YELLOW, 0.6)  # the longest toy brick
     seg, = segment_frame(render([brick])).segments
-    assert abs(seg.extent[0] - 0.08) < 6 * MM and abs(seg.extent[1] - 0.03) < 6 * MM
+    assert abs(seg.extent[0] - 0.06) < 6 * MM and abs(seg.extent[1] - 0.025) < 6 * MM
     assert abs(((seg.yaw - 0.6) + math.pi / 2) % math.pi - math.pi / 2) < math.radians(4)
+
+
+def test_touching_toys_of_one_colour_are_split_when_longer_than_any_toy():
+    twins = [Prim("box", (0.45, -0.0205), (0.04, 0.04, 0.04), RED), Prim("box", (0.45, 0.0205), (0.04, 0.04, 0.04), RED)]
+    frame = render(twins)
+    result = segment_frame(frame)
+    assert len(result.segments) == 2, result.segments
+    for prim in twins:
+        seg = nearest(result.segments, prim.xy)
+        assert np.hypot(*(seg.centroid[:2] - prim.xy)) < 8 * MM, (prim, seg)
+    # the size prior is the segmenter's: without it, one 8 cm segment
+    whole = Segmenter(max_toy_length_m=math.inf).segment(frame)
+    assert len(whole.segments) == 1 and abs(whole.segments[0].extent[0] - 0.081) < 6 * MM, whole.segments
 
 
 def test_touching_objects_of_different_colours_are_split():
@@ -243,7 +256,7 @@ def test_segments_a_simulated_frame():
     specs = [ObjectSpec("t_box", "box", [0.04, 0.04, 0.04], [0.8, 0.1, 0.1, 1.0], position=[0.40, -0.15, 0.02]),
              ObjectSpec("t_cyl", "cylinder", [0.025, 0.05], [0.1, 0.2, 0.8, 1.0], position=[0.55, 0.10, 0.025]),
              ObjectSpec("t_ball", "sphere", [0.025], [0.1, 0.6, 0.2, 1.0], position=[0.35, 0.15, 0.025]),
-             ObjectSpec("t_brick", "box", [0.08, 0.03, 0.03], [0.9, 0.8, 0.1, 1.0], position=[0.60, -0.05, 0.015],
+             ObjectSpec("t_brick", "box", [0.06, 0.03, 0.03], [0.9, 0.8, 0.1, 1.0], position=[0.60, -0.05, 0.015],
                         orientation=[0.0, 0.0, math.sin(0.3), math.cos(0.3)])]
     with SimSession(seed=2) as sim:
         sim.arm.tuck(timeout=90)  # best effort on a loaded machine: an arm left in view is excluded as too tall

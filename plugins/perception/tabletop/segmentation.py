@@ -29,6 +29,10 @@ operations over the whole image (no per-pixel Python):
    (or a hand); a wide, low one with a hollow footprint is the bin, reported as
    :class:`BinEstimate` so a picker can place into it; anything else too large
    to be a toy is left out. The rest are :class:`Segment` objects.
+6. **Twins.** Touching toys of one colour and height leave no cut between
+   them. A segment longer than any toy (``max_toy_length_m``; toys are 3-6 cm)
+   is two of them, and is measured again as two halves split across its major
+   axis where the two means of its points along that axis meet.
 
 Geometry of a segment is measured on its base-frame points dropped onto the
 table plane: yaw from the footprint's principal axis (from the minimum-area
@@ -241,6 +245,14 @@ def footprint_axes(xy: np.ndarray) -> float:
     return _wrap_axis(yaw)
 
 
+def _major_coordinate(segment: Segment, plane: np.ndarray) -> np.ndarray:
+    """Each of the segment's points (pixels) along its major axis, on the table, from its centre (m)."""
+    n = np.asarray(plane[:3], dtype=float)
+    flat = segment.points - segment.heights[:, None] * n if len(segment.heights) == len(segment.points) else segment.points
+    axis = np.array([math.cos(segment.yaw), math.sin(segment.yaw)])
+    return (flat[:, :2] - segment.centroid[:2]) @ axis
+
+
 def _robust_range(values: np.ndarray, trim: float = 1.0) -> tuple[float, float]:
     lo, hi = np.percentile(values, [trim, 100.0 - trim])
     return float(lo), float(hi)
@@ -255,7 +267,8 @@ class Segmenter:
 
     Sizes in metres: ``min_height_m`` above the table to count as an object,
     ``max_object_height_m`` and ``max_object_extent_m`` for a toy (taller is the
-    arm, larger is the bin or something else), ``min_object_width_m`` (narrower
+    arm, larger is the bin or something else), ``max_toy_length_m`` (a longer
+    segment is split in two: touching toys of one colour), ``min_object_width_m`` (narrower
     is a sliver of the bin or the arm), ``min_area_m2`` of visible
     surface for a component to count; ``height_jump_m`` per pixel and
     ``chroma_edge`` (chromaticity per pixel) for the cuts; ``seed`` seeds the RANSAC.
@@ -264,6 +277,7 @@ class Segmenter:
     min_height_m: float = 0.006
     max_object_height_m: float = 0.12
     max_object_extent_m: float = 0.13
+    max_toy_length_m: float = 0.072
     min_area_m2: float = 1.0e-4
     min_object_width_m: float = 0.015
     height_jump_m: float = 0.012
@@ -327,7 +341,7 @@ class Segmenter:
         candidates = []
         for group in groups:
             pr, pc = group // roi_w + r0, group % roi_w + q0
-            candidates.append(self._measure(frame, plane, depth, pr, pc, smooth, gain, float(c0)))
+            candidates += self._measure_split(frame, plane, depth, pr, pc, smooth, gain, float(c0))
         bins = [c for c in candidates if c is not None and c[0] == "bin"]
         if bins:
             result.bin = max(bins, key=lambda c: len(c[1].pixels))[1]
@@ -363,6 +377,35 @@ class Segmenter:
                 edge += cx * cx + cy * cy
             cut |= edge > (8.0 * self.chroma_edge) ** 2
         return cut
+
+    def _measure_split(self, frame: RGBDFrame, plane: np.ndarray, depth: np.ndarray, pr: np.ndarray, pc: np.ndarray,
+                       smooth: np.ndarray, gain: np.ndarray, c0: float, depth_left: int = 2) -> list:
+        """:meth:`_measure`, and a segment too long for one toy measured again as two halves.
+
+        Touching toys of one colour and height leave no cut between them; their
+        footprint is longer than any toy's (``max_toy_length_m``), so it is
+        split across its major axis where two means of the points along that
+        axis meet: two toys side by side put it near their common face.
+        """
+        measured = self._measure(frame, plane, depth, pr, pc, smooth, gain, c0)
+        if measured is None or measured[0] != "object" or depth_left == 0 or measured[1].extent[0] <= self.max_toy_length_m:
+            return [measured]
+        seg = measured[1]
+        u = _major_coordinate(seg, plane)
+        pr, pc = seg.pixels[:, 0], seg.pixels[:, 1]  # the pixels its points came from (those with depth, raised)
+        if len(u) != len(pr):
+            return [measured]
+        lo, hi = np.percentile(u, [25, 75])
+        for _ in range(10):  # 1-D two-means
+            cut = (lo + hi) / 2
+            left, right = u < cut, u >= cut
+            if not left.any() or not right.any():
+                return [measured]
+            lo, hi = float(u[left].mean()), float(u[right].mean())
+        halves = []
+        for side in (u < (lo + hi) / 2, u >= (lo + hi) / 2):
+            halves += self._measure_split(frame, plane, depth, pr[side], pc[side], smooth, gain, c0, depth_left - 1)
+        return halves if any(h is not None and h[0] == "object" for h in halves) else [measured]
 
     def _measure(self, frame: RGBDFrame, plane: np.ndarray, depth: np.ndarray, pr: np.ndarray, pc: np.ndarray,
                  smooth: np.ndarray, gain: np.ndarray, c0: float):
