@@ -472,3 +472,19 @@ def test_recognition_on_held_out_views_of_a_staunton_set(tmp_path):
     assert labels == [*P.PIECE_TYPES, "empty"] and np.asarray(result["confusion"]["matrix"]).shape == (7, 7)
     assert cv2.imread(str(tmp_path / "confusion.png")) is not None
     assert P.PieceRecognizer.load(tmp_path / "staunton.npz").types_
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(600)
+def test_the_robot_collects_labelled_palm_views_through_a_sim_session():
+    # the wiring eval-recognition runs on (the long test above learns from it): a private arm, its palm size, the views
+    from groundling.plugins.actuators.simarm import chess_sets
+    from groundling.plugins.actuators.simarm.session import SimSession
+    from groundling.plugins.perception.chess.piece_eval import Scene, collect_views
+
+    spec = chess_sets.load_set("staunton")
+    with SimSession(seed=5, settings={"realtime": True, "palm": {"width": 320, "height": 240}}, world_timeout=20.0) as sim:
+        assert sim.palm_size == (320, 240)
+        got = collect_views(sim, spec, [Scene("4k3/8/8/8/8/8/8/4K3", 5, 0)], empties=1, label="test views")
+    assert set(got.labels) <= {"", "K", "k"} and "" in got.labels  # the two kings and one empty square
+    assert len(got.views) == len(got.labels) == 3 - got.unreachable - got.unstable >= 2

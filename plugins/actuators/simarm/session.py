@@ -95,6 +95,14 @@ class SimSession:
             raise
         return self
 
+    @property
+    def palm_size(self) -> tuple[int, int]:
+        """The palm camera's frame size (width, height) the driver was started with: what a palm view asks for."""
+        from groundling.plugins.actuators.simarm.settings import ArmSettings
+
+        palm = ArmSettings.from_mapping(self.settings).palm
+        return palm.width, palm.height
+
     def __exit__(self, *exc: object) -> None:
         for closing in ("arm", "bus"):
             handle = getattr(self, closing, None)
