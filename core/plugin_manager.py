@@ -6,7 +6,10 @@ The manager never imports a plugin by name and never lets one plugin take the
 runtime down: a plugin that fails to import, declares a hook the runtime does
 not know, or whose ``groundling_behaviours`` raises is recorded as *failed* with
 its reason and left out; a hook that raises later is logged with the plugin's
-name and skipped for that call.
+name and skipped for that call, and the plugin is listed *degraded* from then on
+with the hook and the reason, so ``groundling plugins`` never calls a plugin
+"ok" that has already failed a call. A degraded plugin's behaviours stay usable:
+one hook's fault (a speaker unplugged) need not take the rest away.
 
 Plugins can be switched off by name, before they are imported, with
 ``GROUNDLING_DISABLE_PLUGINS=a,b`` or the command line's ``-p no:NAME``.
@@ -35,7 +38,8 @@ DISABLE_ENV = "GROUNDLING_DISABLE_PLUGINS"
 
 _BEHAVIOUR_KEY = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 
-Status = typing.Literal["ok", "failed", "disabled"]
+Status = typing.Literal["ok", "degraded", "failed", "disabled"]
+USABLE: frozenset[str] = frozenset({"ok", "degraded"})
 
 
 @dataclasses.dataclass
@@ -50,6 +54,7 @@ class PluginRecord:
     status: Status = "ok"
     reason: str = ""
     behaviours: dict[str, type[py_trees.behaviour.Behaviour]] = dataclasses.field(default_factory=dict)
+    hook_errors: dict[str, str] = dataclasses.field(default_factory=dict)  # hook name -> last call-time failure
 
     def as_dict(self) -> dict[str, typing.Any]:
         """A JSON-ready summary (behaviour classes by their keys)."""
@@ -62,7 +67,15 @@ class PluginRecord:
             "status": self.status,
             "reason": self.reason,
             "behaviours": sorted(self.behaviours),
+            "hook_errors": dict(self.hook_errors),
         }
+
+    def hook_failed(self, hook_name: str, reason: str) -> None:
+        """A hook raised when called: the plugin is degraded, with the latest reason per hook."""
+        self.hook_errors[hook_name] = reason
+        if self.status in USABLE:
+            self.status = "degraded"
+            self.reason = "; ".join(f"{hook} raised {why}" for hook, why in self.hook_errors.items())
 
 
 def disabled_from_env(environ: Mapping[str, str] | None = None) -> set[str]:
@@ -171,17 +184,17 @@ class PluginManager:
         return {
             f"{record.name}.{key}": cls
             for record in self.records.values()
-            if record.status == "ok"
+            if record.status in USABLE
             for key, cls in record.behaviours.items()
         }
 
     def unavailable(self) -> dict[str, str]:
         """Plugins that exist but cannot be used, with the reason, for error messages."""
-        usable = {r.name for r in self.records.values() if r.status == "ok"}
+        usable = {r.name for r in self.records.values() if r.status in USABLE}
         return {
             r.name: "disabled" if r.status == "disabled" else f"failed to load ({r.reason})"
             for r in self.records.values()
-            if r.status != "ok" and r.name not in usable
+            if r.status not in USABLE and r.name not in usable
         }
 
     def implements(self, hook_name: str) -> bool:
@@ -204,6 +217,9 @@ class PluginManager:
                 result = impl.function(**{arg: kwargs[arg] for arg in impl.argnames})
             except Exception as exc:
                 log.warning("plugin %r: %s raised %s; skipped", impl.plugin_name, hook_name, _reason(exc))
+                record = self.records.get(impl.plugin_name)
+                if record is not None:
+                    record.hook_failed(hook_name, _reason(exc))
                 continue
             if result is not None:
                 results.append(result)

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import REPO, install_fake_plugin, run_cli
+from conftest import REPO, Record, install_fake_plugin, run_cli
 from groundling import hookimpl
 from groundling.plugin_manager import PluginManager, disabled_from_env
 
@@ -141,6 +141,30 @@ def test_a_raising_hook_at_call_time_costs_only_its_own_answer(caplog):
         pm.call("groundling_say", text="hello")
     assert said == ["hello"]
     assert "plugin 'loud': groundling_say raised OSError: speaker unplugged; skipped" in caplog.text
+
+
+def test_a_plugin_whose_hook_raised_is_listed_degraded_not_ok():
+    class Loud:
+        @staticmethod
+        @hookimpl
+        def groundling_say(text: str) -> None:
+            raise OSError("speaker unplugged")
+
+        @staticmethod
+        @hookimpl
+        def groundling_behaviours() -> dict:
+            return {"blink": Record}
+
+    pm = PluginManager()
+    pm.register("loud", Loud, "dialogue")
+    assert pm.records["loud"].status == "ok"
+    pm.call("groundling_say", text="hello")
+    record = pm.records["loud"].as_dict()
+    assert record["status"] == "degraded"
+    assert record["reason"] == "groundling_say raised OSError: speaker unplugged"
+    assert record["hook_errors"] == {"groundling_say": "OSError: speaker unplugged"}
+    assert "loud.blink" in pm.behaviours()  # one hook's fault leaves the rest usable
+    assert "loud" not in pm.unavailable()
 
 
 def test_firstresult_hooks_take_the_first_answer():

@@ -27,6 +27,6 @@ def run(args: argparse.Namespace, runtime: Runtime) -> int:
         if r["behaviours"]:
             names = ", ".join(f"{r['name']}.{b}" for b in r["behaviours"])
             print(f"{'':<11} behaviours: {names}")
-        if r["reason"] and r["status"] != "ok":
+        if r["reason"] and r["status"] != "ok":  # failed, disabled, or degraded by a hook that raised
             print(f"{'':<11} reason: {r['reason']}")
     return EXIT_OK
