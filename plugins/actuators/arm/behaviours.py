@@ -16,15 +16,18 @@ from py_trees.common import Status
 
 from groundling.plugins.actuators.arm.client import Arm, ArmTimeout, Motion
 from groundling.plugins.actuators.arm.kinematics import IKError, top_down
+from groundling.plugins.actuators.arm.link import LinkMonitor
 from groundling.plugins.actuators.arm.transforms import matrix_to_quaternion
 
 SHARED_KEY = "arm.client"
+LINK_KEY = "arm.link"
 
 
 def arm_of(runtime: typing.Any) -> Arm:
-    """The runtime's one Arm client, made on first use."""
+    """The runtime's one Arm client, made on first use, with the watch that reports a lost link."""
     if runtime is None:
         raise RuntimeError("arm behaviours need the groundling runtime (run them with groundling run or the daemon)")
+    runtime.shared(LINK_KEY, lambda: LinkMonitor(runtime.bus))
     return runtime.shared(SHARED_KEY, lambda: Arm(runtime.bus))
 
 
