@@ -9,7 +9,14 @@ Loading is strict and safe: YAML is read with a safe loader, only registered
 behaviours can be named, a behaviour's ``with:`` is checked against its
 constructor, subtree includes are resolved relative to the including file and
 cycles are refused. Every failure is a :class:`TreeError` whose text starts with
-``FILE:LINE:``.
+``FILE:LINE:``, is one line, and quotes the file only in short clips.
+
+Trees are bounded as well as checked (a task request may carry one inline, see
+:func:`load_tree_text`): the YAML limits of :mod:`groundling.trees.source`, numbers
+within :data:`MAX_NUMBER`, includes at most :data:`MAX_INCLUDE_DEPTH` deep and at
+most :data:`MAX_BEHAVIOURS` behaviours in one loaded tree (a tree that includes a
+subtree twice, which includes another twice, ... grows exponentially otherwise).
+An inline tree may not include files at all.
 
 Built-in forms become py_trees' own classes (``Sequence``, ``Retry``,
 ``Timer``, ``SetBlackboardVariable`` ...) with no wrapper in between, so a
@@ -32,12 +39,19 @@ from pathlib import Path
 import py_trees
 from py_trees.behaviour import Behaviour
 
-from groundling.trees.errors import TreeError, display_path
+from groundling.trees.errors import TreeError, display_path, one_line, quote
 from groundling.trees.nodes import CheckAbsent, Say
 from groundling.trees.parameters import ParameterError, check_parameters
-from groundling.trees.source import LineList, LineMap, plain, read_yaml
+from groundling.trees.source import MAX_TREE_BYTES, LineList, LineMap, parse_yaml, plain, read_yaml
 
 TOP_LEVEL_KEYS = ("name", "description", "blackboard", "root")
+INLINE_ORIGIN = "<inline>"
+MAX_NUMBER = 10**9
+"""The largest ``times:``, ``seconds:`` or ``wait:`` a tree may give."""
+MAX_INCLUDE_DEPTH = 16
+"""How deep ``subtree:`` includes may nest."""
+MAX_BEHAVIOURS = 10_000
+"""The most behaviours one loaded tree may have, subtrees included."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -54,7 +68,11 @@ class NodeSource:
 
 @dataclasses.dataclass
 class LoadedTree:
-    """A tree ready to run: its root behaviour, initial blackboard and node sources."""
+    """A tree ready to run: its root behaviour, initial blackboard and node sources.
+
+    ``file`` is the tree file's resolved path, or ``Path("<inline>")`` (the
+    ``origin`` given) for a tree loaded from text by :func:`load_tree_text`.
+    """
 
     name: str
     file: Path
@@ -94,9 +112,9 @@ def blackboard_key(key: str) -> str:
 def storable_key(key: typing.Any) -> str | None:
     """Why ``key`` cannot hold an initial value, or None. py_trees reads a '.' as attribute access."""
     if not isinstance(key, str) or not key.strip("/"):
-        return f"blackboard key {key!r} must be a string such as /task/text"
+        return f"blackboard key {quote(key)} must be a string such as /task/text"
     if "." in key:
-        return f"blackboard key {key!r} may not contain '.' (py_trees reads it as attribute access)"
+        return f"blackboard key {quote(key)} may not contain '.' (py_trees reads it as attribute access)"
     return None
 
 
@@ -110,9 +128,10 @@ class _Form:
 class _Builder:
     """Builds one tree, recursing through subtrees; tracks the include chain for cycles."""
 
-    def __init__(self, registry: Mapping[str, type[Behaviour]], unavailable: Mapping[str, str]) -> None:
+    def __init__(self, registry: Mapping[str, type[Behaviour]], unavailable: Mapping[str, str], *, inline: bool = False) -> None:
         self.registry = registry
         self.unavailable = unavailable
+        self.inline = inline  # text from a request: includes would read files, so none are allowed
         self.sources: dict[uuid.UUID, NodeSource] = {}
         self.blackboard: dict[str, typing.Any] = {}
         self.include_chain: list[Path] = []
@@ -133,11 +152,13 @@ class _Builder:
             if path not in self._documents:
                 self._documents[path] = read_yaml(path)
             doc = self._documents[path]
-            if not isinstance(doc, LineMap):
-                raise self.error(getattr(doc, "line", 1), f"expected a mapping with keys {', '.join(TOP_LEVEL_KEYS)}; got {_kind(doc)}")
+            if not isinstance(doc, LineMap):  # the whole document: say what it is, never quote it
+                raise self.error(getattr(doc, "line", 1), f"expected a mapping with keys {', '.join(TOP_LEVEL_KEYS)}; got {_kind(doc, content=False)}")
+            if doc and "name" not in doc and "root" not in doc:  # some other file: quote none of its keys
+                raise self.error(doc.line, f"not a tree file: expected a mapping with keys {', '.join(TOP_LEVEL_KEYS)}")
             for key in doc:
                 if key not in TOP_LEVEL_KEYS:
-                    raise self.error(doc.line_of(key), f"unknown top-level key {key!r}; expected one of: {', '.join(TOP_LEVEL_KEYS)}{_suggest(key, TOP_LEVEL_KEYS)}")
+                    raise self.error(doc.line_of(key), f"unknown top-level key {quote(key)}; expected one of: {', '.join(TOP_LEVEL_KEYS)}{_suggest(key, TOP_LEVEL_KEYS)}")
             name = doc.get("name")
             if not isinstance(name, str) or not name.strip():
                 got = f"; got {_kind(name)} (quote it)" if "name" in doc else ""
@@ -179,11 +200,13 @@ class _Builder:
             raise self.error(getattr(spec, "line", line), f"expected a node (a mapping with one of: {', '.join(FORMS)}); got {_kind(spec)}{hint}")
         if not spec:
             raise self.error(spec.line, f"empty node; expected a mapping with one of: {', '.join(FORMS)}")
+        if len(self.sources) >= MAX_BEHAVIOURS:
+            raise self.error(spec.line, f"too many behaviours in one tree (the limit is {MAX_BEHAVIOURS}, subtrees included)")
         forms = [key for key in spec if key in FORMS]
         if not forms:
             unknown = next(iter(spec), None)
             hint = f"; did you mean 'do: {unknown}'?" if isinstance(unknown, str) and "." in unknown else _suggest(unknown, FORMS)
-            raise self.error(spec.line_of(unknown), f"unknown node form {unknown!r}; expected one of: {', '.join(FORMS)}{hint}")
+            raise self.error(spec.line_of(unknown), f"unknown node form {quote(unknown)}; expected one of: {', '.join(FORMS)}{hint}")
         if len(forms) > 1:
             raise self.error(spec.line_of(forms[1]), f"one node per mapping, but this one has both {forms[0]!r} and {forms[1]!r}; put several nodes in a sequence")
         form = forms[0]
@@ -191,7 +214,7 @@ class _Builder:
         allowed = (form, "name", *rule.attributes)
         for key in spec:
             if key not in allowed:
-                raise self.error(spec.line_of(key), f"unknown key {key!r} in a {form!r} node; expected: {', '.join(allowed[1:]) or 'nothing else'}{_suggest(key, allowed)}")
+                raise self.error(spec.line_of(key), f"unknown key {quote(key)} in a {form!r} node; expected: {', '.join(allowed[1:]) or 'nothing else'}{_suggest(key, allowed)}")
         for key in rule.required:
             if key not in spec:
                 raise self.error(spec.line, f"a {form!r} node needs '{key}:'")
@@ -216,16 +239,18 @@ class _Builder:
     def number(self, spec: LineMap, key: str, *, integer: bool, minimum: float, allow: tuple[int, ...] = ()) -> typing.Any:
         value = spec[key]
         kind_ok = isinstance(value, int) if integer else isinstance(value, (int, float))
-        if isinstance(value, bool) or not kind_ok or not math.isfinite(value) or (value < minimum and value not in allow):
+        kind_ok = kind_ok and not isinstance(value, bool)
+        # magnitude first: math.isfinite raises OverflowError on an int too large for a float
+        if not kind_ok or abs(value) > MAX_NUMBER or not math.isfinite(value) or (value < minimum and value not in allow):
             what = "an integer" if integer else "a number"
             extra = f" (or {', '.join(map(str, allow))})" if allow else ""
-            raise self.error(spec.line_of(key), f"'{key}' expects {what} >= {minimum:g}{extra}; got {value!r}")
+            raise self.error(spec.line_of(key), f"'{key}' expects {what} >= {minimum:g}{extra} and at most 10^9; got {quote(value)}")
         return value
 
     def flag(self, spec: LineMap, key: str, default: bool) -> bool:
         value = spec.get(key, default)
         if not isinstance(value, bool):
-            raise self.error(spec.line_of(key), f"'{key}' expects true or false; got {value!r}")
+            raise self.error(spec.line_of(key), f"'{key}' expects true or false; got {quote(value)}")
         return value
 
     def string(self, spec: LineMap, key: str, what: str) -> str:
@@ -239,14 +264,17 @@ def _unavailable_reason(reason: str) -> str:
     return "is disabled" if reason == "disabled" else reason
 
 
-def _kind(value: typing.Any) -> str:
+def _kind(value: typing.Any, *, content: bool = True) -> str:
+    """What ``value`` is, for an error: its kind and (with ``content``) a short clip of it."""
     if value is None:
         return "nothing"
     if isinstance(value, dict):
         return "a mapping"
     if isinstance(value, list):
         return "a list" if value else "an empty list"
-    return f"{type(value).__name__} {value!r}"
+    if not content:
+        return "a string" if isinstance(value, str) else f"a single value ({type(value).__name__})"
+    return f"{type(value).__name__} {quote(value)}"
 
 
 def _suggest(word: typing.Any, choices: typing.Iterable[str]) -> str:
@@ -275,7 +303,7 @@ def _parallel(b: _Builder, spec: LineMap, form: str) -> Behaviour:
     policy_name = spec.get("policy", "all")
     policies = {"all": py_trees.common.ParallelPolicy.SuccessOnAll, "one": py_trees.common.ParallelPolicy.SuccessOnOne}
     if not isinstance(policy_name, str) or policy_name not in policies:
-        raise b.error(spec.line_of("policy"), f"'policy' expects all or one; got {policy_name!r}")
+        raise b.error(spec.line_of("policy"), f"'policy' expects all or one; got {quote(policy_name)}")
     return py_trees.composites.Parallel(_name(spec, form), policy=policies[policy_name](), children=b.children(spec, form))
 
 
@@ -286,15 +314,15 @@ def _do(b: _Builder, spec: LineMap, form: str) -> Behaviour:
     if cls is None:
         plugin, _, key = ref.partition(".")
         if not key:
-            raise b.error(line, f"'do' expects <plugin>.<behaviour>, e.g. console.ask; got {ref!r}")
+            raise b.error(line, f"'do' expects <plugin>.<behaviour>, e.g. console.ask; got {quote(ref)}")
         if plugin in b.unavailable:
-            raise b.error(line, f"unknown behaviour {ref!r}: plugin {plugin!r} {_unavailable_reason(b.unavailable[plugin])}")
+            raise b.error(line, f"unknown behaviour {quote(ref)}: plugin {quote(plugin)} {_unavailable_reason(b.unavailable[plugin])}")
         offered = sorted(k for k in b.registry if k.startswith(plugin + "."))
         if offered:
-            raise b.error(line, f"plugin {plugin!r} has no behaviour {key!r}; it offers: {', '.join(offered)}{_suggest(ref, offered)}")
+            raise b.error(line, f"plugin {quote(plugin)} has no behaviour {quote(key)}; it offers: {', '.join(offered)}{_suggest(ref, offered)}")
         known = sorted(b.registry)
         listing = ", ".join(known) if known else "none (is the plugin installed?)"
-        raise b.error(line, f"unknown behaviour {ref!r}; registered behaviours: {listing}{_suggest(ref, known)}")
+        raise b.error(line, f"unknown behaviour {quote(ref)}; registered behaviours: {listing}{_suggest(ref, known)}")
     params = spec.get("with")
     if params is None:
         params = LineMap()
@@ -309,17 +337,21 @@ def _do(b: _Builder, spec: LineMap, form: str) -> Behaviour:
     try:
         return cls(name=_name(spec, ref), **plain(params))
     except Exception as exc:
-        raise b.error(line, f"{ref}: constructing the behaviour failed: {type(exc).__name__}: {exc}") from None
+        raise b.error(line, f"{ref}: constructing the behaviour failed: {type(exc).__name__}: {one_line(str(exc), 120)}") from None
 
 
 def _subtree(b: _Builder, spec: LineMap, form: str) -> Behaviour:
     written = b.string(spec, form, "a path to a tree file, relative to this file")
+    if b.inline:
+        raise b.error(spec.line_of(form), "'subtree' includes are not allowed in an inline tree (they would read files)")
+    if len(b.include_chain) > MAX_INCLUDE_DEPTH:
+        raise b.error(spec.line_of(form), f"subtree includes nested too deeply (the limit is {MAX_INCLUDE_DEPTH})")
     path = (b.file().parent / written).resolve()
     if path in b.include_chain:
         chain = " -> ".join(p.name for p in [*b.include_chain[b.include_chain.index(path):], path])
         raise b.error(spec.line_of(form), f"include cycle: {chain}")
     if not path.is_file():
-        raise b.error(spec.line_of(form), f"subtree file {written!r} not found (looked for {path})")
+        raise b.error(spec.line_of(form), f"subtree file {quote(written)} not found (looked for {display_path(path)})")
     name, _, root = b.load_file(path)
     root.name = _name(spec, name)
     return root
@@ -421,5 +453,27 @@ def load_tree(
     """
     file = Path(path).resolve()
     builder = _Builder(registry or {}, unavailable or {})
+    name, description, root = builder.load_file(file)
+    return LoadedTree(name=name, file=file, root=root, blackboard=builder.blackboard, sources=builder.sources, description=description)
+
+
+def load_tree_text(
+    text: str,
+    registry: Mapping[str, type[Behaviour]] | None = None,
+    unavailable: Mapping[str, str] | None = None,
+    *,
+    origin: str = INLINE_ORIGIN,
+    max_bytes: int = MAX_TREE_BYTES,
+) -> LoadedTree:
+    """Load a tree from YAML text, e.g. one carried inline in a task request.
+
+    The same checks and limits as :func:`load_tree` (``max_bytes`` may lower the
+    size limit), except that ``subtree:`` includes are refused: an inline tree
+    cannot make the loader read files. Errors are ``<inline>:LINE: ...`` (or
+    ``origin``); the tree's ``file`` is ``Path(origin)``.
+    """
+    file = Path(origin)
+    builder = _Builder(registry or {}, unavailable or {}, inline=True)
+    builder._documents[file] = parse_yaml(text, origin, max_bytes=min(max_bytes, MAX_TREE_BYTES))
     name, description, root = builder.load_file(file)
     return LoadedTree(name=name, file=file, root=root, blackboard=builder.blackboard, sources=builder.sources, description=description)

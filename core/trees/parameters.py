@@ -5,7 +5,8 @@ a parameter name fails in ``groundling validate`` rather than halfway through a
 task. The constructor's signature is the single source of truth: required
 parameters are those without defaults, and parameters annotated with a plain
 type (``int``, ``float``, ``str``, ``bool``, ``list``, ``dict``, or one of those
-``| None``) have their values' types checked too.
+``| None``) have their values' types checked too. Values are quoted in errors
+only as short clips (:func:`groundling.trees.errors.quote`).
 """
 
 from __future__ import annotations
@@ -13,6 +14,8 @@ from __future__ import annotations
 import inspect
 import types
 import typing
+
+from groundling.trees.errors import quote
 
 _PLAIN = (int, float, str, bool, list, dict)
 
@@ -77,11 +80,11 @@ def check_parameters(cls: type, params: typing.Mapping[str, typing.Any]) -> None
             if takes_any:
                 continue
             expected = ", ".join(parameters) or "no parameters"
-            raise ParameterError(f"unknown parameter {key!r}; expected: {expected}", key)
+            raise ParameterError(f"unknown parameter {quote(key)}; expected: {expected}", key)
         accepted = _accepted(hints.get(key, parameters[key].annotation))
         if accepted is not None and not _matches(value, accepted):
             raise ParameterError(
-                f"parameter {key!r} expects {_type_name(accepted)}, got {type(value).__name__} {value!r}", key
+                f"parameter {key!r} expects {_type_name(accepted)}, got {type(value).__name__} {quote(value)}", key
             )
     missing = [n for n, p in parameters.items() if p.default is p.empty and n not in params]
     if missing:
