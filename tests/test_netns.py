@@ -17,6 +17,7 @@ import signal
 import subprocess
 import sys
 import textwrap
+import time
 import typing
 import uuid
 from pathlib import Path
@@ -240,3 +241,180 @@ def test_learner_cannot_reach_the_arm_with_the_veth_down(netns, driver, tmp_path
     again = run_learner(netns, driver, tmp_path, "probe", wait=20)
     print("link up again:", json.dumps(again))
     assert again["reached"], f"{again}\n--- arm log:\n{arm_log(driver)}"
+
+
+# -- a live link cut mid-task ------------------------------------------------------------
+
+REST = [0.0, -0.7853981633974483, 0.0, -2.356194490192345, 0.0, 1.5707963267948966, 0.7853981633974483]
+SWEEP_TREE = {
+    "name": "netns_sweep",
+    "description": "two slow joint moves, long enough to cut the link in the middle of one",
+    "root": {"sequence": [
+        {"do": "arm.move_to", "with": {"joints": [1.2, *REST[1:]], "speed": 0.12, "timeout": 40}},
+        {"do": "arm.move_to", "with": {"joints": REST, "speed": 0.12, "timeout": 40}},
+    ]},
+}
+
+OBSERVER = textwrap.dedent('''
+    """On the arm's side of the link: every joint target that reaches the arm and the driver's mode, stamped."""
+    import json, sys, threading, time
+    from groundling.bus.codec import decode
+    from groundling.bus.commands import JointTargets
+    from groundling.bus.sensors import JointState
+    from groundling.bus.session import Bus
+    from groundling.config import BusConfig
+
+    endpoint, robot, out, seconds = sys.argv[1], sys.argv[2], sys.argv[3], float(sys.argv[4])
+    lock = threading.Lock()
+    commands, modes = [], []
+    last_mode = [None]
+
+    def on_target(_k, payload):
+        msg = decode(payload, JointTargets)
+        with lock:
+            commands.append([time.time(), msg.stamp])
+
+    def on_state(_k, payload):
+        state = decode(payload, JointState)
+        with lock:
+            speed = float(abs(state.velocity).max())
+            if state.mode != last_mode[0] or not modes or time.time() - modes[-1][0] > 0.05:
+                modes.append([time.time(), state.mode, speed])
+                last_mode[0] = state.mode
+
+    bus = Bus(BusConfig(listen=[], connect=[endpoint], multicast_scouting=False), robot).open()
+    bus.subscribe("cmd/joint_targets", on_target)
+    bus.subscribe("sensor/joint_state", on_state)
+    print("observing", flush=True)
+    time.sleep(seconds)
+    bus.close()
+    with lock, open(out, "w") as f:
+        json.dump({"commands": commands, "modes": modes}, f)
+''')
+
+WATCHER = textwrap.dedent('''
+    """On the learner's side: the learner's own events (event/learner/**), stamped."""
+    import json, sys, time
+    from groundling.bus.session import Bus
+    from groundling.config import BusConfig
+    from groundling.bus.codec import decode
+    from groundling.plugins.actuators.arm.link import LinkEvent
+
+    endpoint, robot, out, seconds = sys.argv[1], sys.argv[2], sys.argv[3], float(sys.argv[4])
+    events = []
+    bus = Bus(BusConfig(listen=[], connect=[endpoint], multicast_scouting=False), robot).open()
+    bus.subscribe("event/learner/link", lambda _k, p: events.append([time.time(), decode(p, LinkEvent).state]))
+    print("watching", flush=True)
+    time.sleep(seconds)
+    bus.close()
+    with open(out, "w") as f:
+        json.dump(events, f)
+''')
+
+
+def _started(process: subprocess.Popen[str], word: str, timeout: float = 20) -> None:
+    """Wait for a helper script's first line (it prints once its session is open)."""
+    assert process.stdout is not None
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        line = process.stdout.readline()
+        if word in line:
+            return
+        if process.poll() is not None:
+            break
+    pytest.fail(f"helper did not start (exit {process.poll()}): {process.stderr.read() if process.stderr else ''}")
+
+
+def _first_after(rows: list[list[typing.Any]], t: float, predicate: typing.Callable[[list[typing.Any]], bool]) -> list[typing.Any] | None:
+    return next((row for row in rows if row[0] >= t and predicate(row)), None)
+
+
+def test_a_live_link_cut_mid_task_holds_the_arm_reports_the_outage_and_ends_cleanly(netns, driver, tmp_path):
+    """The learner's daemon runs a task that streams joint targets across the veth; mid-move the link
+    goes down for 2 s and comes back. The arm must hold within 0.5 s of the cut (dead-man), the learner
+    must say so on event/learner/link, the task must end (succeeded, or failed with a reason) after the
+    link returns, and no joint target may reach the arm twice."""
+    trees = tmp_path / "trees"
+    trees.mkdir()
+    (trees / "netns_sweep.yaml").write_text(json.dumps(SWEEP_TREE))
+    local = f"tcp/127.0.0.1:{PORT + 1}"  # the daemon's own listener, for clients inside the learner's namespace
+    learner_config = {"robot": driver.robot, "trees_path": [str(trees)],
+                      "bus": {"listen": [local], "connect": [netns.endpoint], "multicast_scouting": False}}
+    client_config = {"robot": driver.robot, "bus": {"listen": [], "connect": [local], "multicast_scouting": False}}
+    (tmp_path / "learner.yaml").write_text(json.dumps(learner_config))
+    (tmp_path / "client.yaml").write_text(json.dumps(client_config))
+    (tmp_path / "observer.py").write_text(OBSERVER)
+    (tmp_path / "watcher.py").write_text(WATCHER)
+    env = dict(os.environ)
+    log = (tmp_path / "daemon.log").open("wb")
+    daemon = subprocess.Popen(in_namespace(netns.learner, sys.executable, "-m", "groundling.cli.main", "daemon",
+                                           "--config", str(tmp_path / "learner.yaml")),
+                              stdout=log, stderr=subprocess.STDOUT, cwd=REPO, env=env)
+    helpers: list[subprocess.Popen[str]] = []
+    try:
+        observer = subprocess.Popen(in_namespace(netns.arm, sys.executable, str(tmp_path / "observer.py"), netns.endpoint,
+                                                 driver.robot, str(tmp_path / "arm_side.json"), "40"),
+                                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO, env=env)
+        helpers.append(observer)
+        watcher = subprocess.Popen(in_namespace(netns.learner, sys.executable, str(tmp_path / "watcher.py"), local,
+                                                driver.robot, str(tmp_path / "learner_side.json"), "40"),
+                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO, env=env)
+        helpers.append(watcher)
+        _started(observer, "observing")
+        _started(watcher, "watching")
+        submit = subprocess.Popen(in_namespace(netns.learner, sys.executable, "-m", "groundling.cli.main", "task", "submit",
+                                               "netns_sweep", "--wait", "--json", "--connect-timeout", "20", "--timeout", "90",
+                                               "--config", str(tmp_path / "client.yaml")),
+                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO, env=env)
+        helpers.append(submit)
+        time.sleep(3.0)  # the task starts and the arm is well into its first, 10-second move
+        t_cut = time.time()
+        assert _ip("-n", netns.learner, "link", "set", netns.learner_dev, "down").returncode == 0
+        time.sleep(2.0)
+        t_restore = time.time()
+        assert _ip("-n", netns.learner, "link", "set", netns.learner_dev, "up").returncode == 0
+        try:
+            out, err = submit.communicate(timeout=100)
+        except subprocess.TimeoutExpired:
+            pytest.fail(f"the task did not end within 100 s of the link coming back\n{(tmp_path / 'daemon.log').read_text()[-3000:]}")
+        for helper in helpers[:2]:
+            helper.wait(timeout=60)
+    finally:
+        for helper in helpers:
+            if helper.poll() is None:
+                helper.kill()
+                helper.wait(timeout=5)
+        daemon.send_signal(signal.SIGTERM)
+        try:
+            daemon.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            daemon.kill()
+        log.close()
+    daemon_log = (tmp_path / "daemon.log").read_text(errors="replace")
+    assert submit.returncode in (0, 1), f"submit exited {submit.returncode}: {err}\n{daemon_log[-3000:]}"
+    final = json.loads([line for line in out.splitlines() if line.startswith("{")][-1])
+    assert final["state"] in ("succeeded", "failed"), final
+    assert final["state"] == "succeeded" or final["reason"], final  # a failure says why
+
+    arm_side = json.loads((tmp_path / "arm_side.json").read_text())
+    commands, modes = arm_side["commands"], arm_side["modes"]
+    streaming_before = [m for m in modes if t_cut - 0.5 <= m[0] <= t_cut and m[1] == "streaming"]
+    assert streaming_before, f"the arm was not streaming when the link was cut: {[m for m in modes if abs(m[0] - t_cut) < 1]}"
+    held = _first_after(modes, t_cut, lambda m: m[1] == "holding")
+    assert held is not None, f"the arm never held after the cut: {[m for m in modes if t_cut <= m[0] <= t_restore]}"
+    last_command = max((c[0] for c in commands if c[0] <= held[0]), default=t_cut)
+    hold_after_cut = held[0] - t_cut
+    hold_after_last_command = held[0] - last_command
+    still = _first_after(modes, held[0] + 0.5, lambda m: True)
+    print(f"link cut: holding {hold_after_cut:.3f} s after the cut, {hold_after_last_command:.3f} s after the last "
+          f"command received; joint speed 0.5 s later {still[2] if still else float('nan'):.4f} rad/s; task {final['state']}")
+    assert hold_after_cut <= 0.5 + 0.1, f"held {hold_after_cut:.3f} s after the cut"
+    assert still is not None and still[1] == "holding" and still[2] < 0.05, still
+    stamps = [c[1] for c in commands]
+    assert len(stamps) == len(set(stamps)), "a joint target reached the arm twice"
+
+    learner_side = json.loads((tmp_path / "learner_side.json").read_text())
+    lost = _first_after(learner_side, t_cut, lambda e: e[1] == "lost")
+    assert lost is not None, f"the learner never reported the outage: {learner_side}"
+    assert lost[0] - t_cut <= 1.0, f"the outage was reported {lost[0] - t_cut:.2f} s after the cut"
+    assert _first_after(learner_side, t_restore, lambda e: e[1] == "restored") is not None, learner_side
