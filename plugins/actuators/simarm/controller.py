@@ -6,7 +6,10 @@ joint's velocity limit and with bounded acceleration, so a jumpy stream never
 becomes a jumpy arm. When the stream stops for ``deadman_s`` the controller
 holds where the arm *is* (not where it was told to go): that is the dead-man.
 Open loop, it interpolates a timed trajectory. Every target is clamped to the
-joint limits first.
+joint limits first, and a target or trajectory that is not finite or not the
+right shape is refused with ``ValueError`` before it changes any state: the
+driver checks its commands before they get here, and this is the second
+line, so a NaN can never become a set-point.
 
 The controller is plain numpy with an explicit clock, so it is tested without
 a simulator.
@@ -48,18 +51,29 @@ class JointController:
         self.speed_scale = 1.0
         self.mode = Mode.IDLE
         self.last_target_at = -np.inf
+        self.deadman_at: float | None = None  # wall time the dead-man last engaged
         self.clamped = False
         self._trajectory: tuple[np.ndarray, np.ndarray, float] | None = None
 
+    def _joints(self, q: typing.Any, what: str) -> np.ndarray:
+        """``q`` as finite joint angles of the right number, or ValueError."""
+        q = np.asarray(q, dtype=float)
+        if q.shape != self.setpoint.shape or not np.all(np.isfinite(q)):
+            raise ValueError(f"{what} must be {self.setpoint.size} finite joint angles")
+        return q
+
     def clamp(self, q: np.ndarray) -> np.ndarray:
         """Joint limits are enforced on every target; ``clamped`` says whether this one needed it."""
-        q = np.asarray(q, dtype=float)
+        q = self._joints(q, "a target")
         clipped = np.clip(q, self.limits.lower, self.limits.upper)
         self.clamped = bool(np.any(clipped != q))
         return clipped
 
     def stream_target(self, q: np.ndarray, now: float, speed: float = 1.0) -> None:
         """A closed-loop target from the learner's stream, received at wall time ``now``."""
+        speed = float(speed)
+        if not (np.isfinite(speed) and np.isfinite(now)):
+            raise ValueError("speed and receipt time must be finite")
         self.target = self.clamp(q)
         self.speed_scale = float(np.clip(speed, 1e-3, 1.0))
         self.last_target_at = now
@@ -68,8 +82,12 @@ class JointController:
 
     def start_trajectory(self, times: np.ndarray, positions: np.ndarray, sim_now: float) -> None:
         """An open-loop timed trajectory, starting from the current setpoint at ``sim_now``."""
-        positions = np.array([self.clamp(p) for p in positions])
         times = np.asarray(times, dtype=float)
+        positions = np.asarray(positions, dtype=float)
+        if (times.ndim != 1 or len(times) == 0 or positions.shape != (len(times), self.setpoint.size)
+                or not np.all(np.isfinite(times)) or times[0] < 0 or np.any(np.diff(times) <= 0)):
+            raise ValueError("a trajectory needs finite times from >= 0, increasing, and one finite waypoint per time")
+        positions = np.array([self.clamp(p) for p in positions])
         if times[0] > 0:  # start from where the arm is commanded now
             times = np.concatenate([[0.0], times])
             positions = np.vstack([self.setpoint, positions])
@@ -83,6 +101,11 @@ class JointController:
         self.speed[:] = 0.0
         self._trajectory = None
 
+    def stop_here(self, q: np.ndarray) -> None:
+        """Hold at ``q`` and leave any stream or trajectory: what the driver does after a command failed."""
+        self.hold(q)
+        self.mode = Mode.HOLDING
+
     def step(self, dt: float, sim_now: float, wall_now: float, measured: typing.Callable[[], np.ndarray]) -> np.ndarray:
         """Advance by ``dt`` seconds of simulated time; returns the new setpoint.
 
@@ -91,6 +114,7 @@ class JointController:
         """
         if self.mode is Mode.STREAMING and wall_now - self.last_target_at > self.deadman_s:
             self.mode = Mode.HOLDING
+            self.deadman_at = wall_now
             self.hold(measured())
             return self.setpoint
         feed = None

@@ -7,8 +7,24 @@ steps pybullet, and publishes what a real arm would report: joint states
 rendered in a separate process so rendering never stalls the control loop)
 and events (``event/arm``). It takes ``cmd/joint_targets`` (closed loop),
 ``cmd/trajectory`` (open loop), ``cmd/gripper`` and ``cmd/camera``, and
-answers the world side on ``world/request``. Bad messages are counted and
-dropped by the bus; they never reach the physics.
+answers the world side on ``world/request``.
+
+No command can stop it. Commands arrive as raw bytes and pass
+:mod:`~.admission` in the bus thread (decoded, every field the driver uses
+checked, stale, future-dated and replayed stamps refused); a command that
+fails is answered with an ``event/arm`` of kind ``refused`` naming the key and
+the field (at most ``refusals_per_s`` such events a second, the rest counted)
+and never reaches the physics. In the loop, each command is applied under a
+guard: one that raises anyway is dropped, refused, and the arm holds where it
+is. Each part of a step (commands, control, physics, joint states, cameras,
+world side) has its own guard as well, so an unexpected error is logged once,
+counted in :class:`ArmStatus` ``errors`` and the loop and the joint-state
+stream go on. The renderer process is expendable: when it dies or hangs it is
+replaced (``renderer_restarted``) and the frame it owed is asked for again.
+
+The dead-man counts from the receipt of the last accepted joint-targets
+message (wall monotonic time); its ``deadman`` event carries the measured
+``since_last_s``, receipt to holding.
 """
 
 from __future__ import annotations
@@ -27,13 +43,15 @@ import pybullet
 
 from groundling.bus.codec import MessageError, decode, encode, message
 from groundling.bus.commands import ArmEvent, CameraRequest, GripperCommand, JointTargets, Trajectory
+from groundling.bus.keys import suffix_of
 from groundling.bus.sensors import JointState, RGBDFrame
 from groundling.bus.session import Bus
 from groundling.plugins.actuators.arm.kinematics import PANDA
-from groundling.plugins.actuators.simarm import scene
+from groundling.plugins.actuators.simarm import admission, scene
+from groundling.plugins.actuators.simarm.admission import EventBudget, Freshness, Refusal
 from groundling.plugins.actuators.simarm.controller import ControllerLimits, JointController, Mode
 from groundling.plugins.actuators.simarm.render_protocol import RenderRequest, RenderResult
-from groundling.plugins.actuators.simarm.renderer import Renderer
+from groundling.plugins.actuators.simarm.renderer import Renderer, RenderError, RendererDied
 from groundling.plugins.actuators.simarm.settings import ArmSettings, CameraSettings
 from groundling.plugins.actuators.simarm.world import WORLD_KEY, World, WorldReply, WorldRequest
 
@@ -51,12 +69,21 @@ HOLD_MIN_WIDTH = 0.004   # closed on something rather than on each other
 HOLD_EPSILON = 0.003     # a grasp holds while the jaws stay this close to where they stopped
 STATUS_KEY = "arm/status"
 SERVICE_PERIOD_S = 0.002  # how often the loop looks after the renderer and the world side
+RESTART_BACKOFF_S = (0.0, 0.5, 1.0, 2.0, 5.0, 10.0, 30.0)  # after the 1st, 2nd ... death in a row without a frame
+
+T = typing.TypeVar("T")
 
 
-@message("arm_status", schema=1)
+@message("arm_status", schema=2)
 @dataclasses.dataclass
 class ArmStatus:
-    """The driver's health: clocks, rates, what it published and what it dropped."""
+    """The driver's health: clocks, rates, what it published, dropped and refused, and what went wrong.
+
+    ``refused`` counts refused commands by kind (malformed, invalid, stale,
+    replayed, ...); ``errors`` counts unexpected exceptions by the part of the
+    step they happened in (none in a healthy run); ``renderer_recovery_s`` is
+    the last restart's time from detecting the renderer's death to its next frame.
+    """
 
     sim_time: float
     wall_time: float
@@ -66,6 +93,11 @@ class ArmStatus:
     frames: dict[str, int]
     render_seconds: float
     dropped: dict[str, int]
+    refused: dict[str, int] = dataclasses.field(default_factory=dict)
+    refusals_suppressed: int = 0
+    errors: dict[str, int] = dataclasses.field(default_factory=dict)
+    renderer_restarts: int = 0
+    renderer_recovery_s: float = 0.0
 
 
 @dataclasses.dataclass
@@ -76,6 +108,7 @@ class _Camera:
     with_depth: bool
     next_due: float = 0.0
     pending_once: bool = False
+    retried: bool = False  # the one-shot frame in flight is already a retry after a renderer death
 
 
 class Driver:
@@ -102,44 +135,93 @@ class Driver:
         self._joint_states = 0
         self._frames_sent = {name: 0 for name in self._cameras}
         self._render_seconds = 0.0
-        self._deadman_reported = False
+        self._deadman_reported_at: float | None = None
         self._trajectory_id: str | None = None
         self._sent_version = -1
         self._sent_setpoint: np.ndarray | None = None
         self._sent_fingers: tuple[float, float] | None = None
+        self._freshness = Freshness(settings.max_staleness_s, settings.clock_samples)
+        self._budget = EventBudget(settings.refusals_per_s)
+        self._refused: collections.Counter[str] = collections.Counter()
+        self._errors: collections.Counter[str] = collections.Counter()
+        self._logged_errors: set[tuple[str, str]] = set()
+        self.renderer: Renderer | None = None
+        self._renderer_restarts = 0
+        self._renderer_deaths = 0          # in a row, without a frame in between
+        self._renderer_due = 0.0           # when a dead renderer may be started again
+        self._renderer_died_at: float | None = None
+        self._renderer_recovery_s = 0.0
+        self._in_flight: str | None = None  # the camera whose frame the renderer owes
 
     def status(self) -> ArmStatus:
         wall = time.monotonic() - self._wall_start
-        return ArmStatus(self.sim_time, wall, self.steps, self.sim_time / wall if wall > 0 else 0.0, self._joint_states,
-                         dict(self._frames_sent), self._render_seconds, dict(self.bus.dropped))
-
-    # -- bus callbacks (zenoh threads): store, never touch pybullet ----------------
-
-    def _on_targets(self, _key: str, msg: JointTargets) -> None:
-        if msg.position.shape != (len(ARM_JOINTS),):
-            raise MessageError("wrong-size", f"joint targets need {len(ARM_JOINTS)} values, got {msg.position.shape}")
         with self._lock:
-            self._targets = (msg, time.monotonic())
+            refused, errors = dict(self._refused), dict(self._errors)
+        return ArmStatus(self.sim_time, wall, self.steps, self.sim_time / wall if wall > 0 else 0.0, self._joint_states,
+                         dict(self._frames_sent), self._render_seconds, dict(self.bus.dropped), refused,
+                         self._budget.suppressed, errors, self._renderer_restarts, self._renderer_recovery_s)
 
-    def _on_trajectory(self, _key: str, msg: Trajectory) -> None:
-        if msg.positions.shape[1] != len(ARM_JOINTS):
-            raise MessageError("wrong-size", f"trajectory waypoints need {len(ARM_JOINTS)} values")
+    # -- bus callbacks (zenoh threads): admit and store, never touch pybullet ----------
+
+    def _admitting(self, cls: type[T], check: typing.Callable[[T], None],
+                   store: typing.Callable[[T, float], None]) -> typing.Callable[[str, bytes], None]:
+        """A raw-bytes handler: decode as ``cls``, ``check``, test the stamp's freshness, then ``store``."""
+        stamped = "stamp" in {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+
+        def handler(full_key: str, payload: bytes) -> None:
+            received_wall, received = time.time(), time.monotonic()
+            key = suffix_of(self.bus.robot, full_key)
+            try:
+                msg = decode(payload, cls, max_bytes=self.bus.max_bytes)
+                check(msg)
+            except Exception as exc:  # noqa: BLE001 - MessageError, FieldError, or a check that tripped over a value
+                self.refuse(Refusal.from_error(key, exc, cls))
+                return
+            if stamped:
+                verdict = self._freshness.check(cls.__name__, float(msg.stamp), received_wall)  # type: ignore[attr-defined]
+                if verdict is not None:
+                    self.refuse(Refusal(key, f"{cls.__name__}.stamp", verdict[1], verdict[0]))
+                    return
+            store(msg, received)
+
+        return handler
+
+    def refuse(self, refusal: Refusal) -> None:
+        """Count a refused command and, within the event budget, say so on ``event/arm``."""
+        with self._lock:
+            self._refused[refusal.kind] += 1
+        self.bus.drop(refusal.kind, refusal.detail)
+        suppressed = self._budget.take()
+        if suppressed is None:
+            return
+        data: dict[str, typing.Any] = refusal.data
+        if suppressed:
+            data["suppressed"] = suppressed
+        try:
+            self.event("refused", refusal.detail, **data)
+        except Exception as exc:  # noqa: BLE001 - a refusal must never fail its caller (bus closing)
+            self._error("refusal-event", exc)
+
+    def _store_targets(self, msg: JointTargets, received: float) -> None:
+        with self._lock:
+            self._targets = (msg, received)
+
+    def _store_trajectory(self, msg: Trajectory, _received: float) -> None:
         with self._lock:
             self._trajectory = msg
 
-    def _on_gripper(self, _key: str, msg: GripperCommand) -> None:
+    def _store_gripper(self, msg: GripperCommand, _received: float) -> None:
         with self._lock:
             self._gripper = msg
 
-    def _on_camera(self, _key: str, msg: CameraRequest) -> None:
-        camera = self._cameras.get(msg.camera)
-        if camera is None:
-            raise MessageError("unknown-camera", f"no camera {msg.camera!r}; cameras: {', '.join(self._cameras)}")
-        width = msg.width or camera.settings.width
-        height = msg.height or camera.settings.height
+    def _store_camera(self, msg: CameraRequest, _received: float) -> None:
+        camera = self._cameras[msg.camera]
         with self._lock:
+            width = msg.width or camera.settings.width
+            height = msg.height or camera.settings.height
             camera.settings = CameraSettings(width, height, msg.rate_hz if msg.rate_hz > 0 else camera.settings.rate_hz)
             camera.pending_once = camera.pending_once or msg.rate_hz == 0
+            camera.retried = False
 
     def _on_world(self, _key: str, payload: bytes) -> list[tuple[str, bytes]]:
         try:
@@ -195,16 +277,20 @@ class Driver:
 
     def _declare(self) -> None:
         bus = self.bus
-        bus.subscribe_messages("cmd/joint_targets", JointTargets, self._on_targets)
-        bus.subscribe_messages("cmd/trajectory", Trajectory, self._on_trajectory)
-        bus.subscribe_messages("cmd/gripper", GripperCommand, self._on_gripper)
-        bus.subscribe_messages("cmd/camera", CameraRequest, self._on_camera)
+        joints = len(ARM_JOINTS)
+        bus.subscribe("cmd/joint_targets", self._admitting(
+            JointTargets, lambda m: admission.check_joint_targets(m, joints), self._store_targets))
+        bus.subscribe("cmd/trajectory", self._admitting(
+            Trajectory, lambda m: admission.check_trajectory(m, joints), self._store_trajectory))
+        bus.subscribe("cmd/gripper", self._admitting(GripperCommand, admission.check_gripper, self._store_gripper))
+        bus.subscribe("cmd/camera", self._admitting(
+            CameraRequest, lambda m: admission.check_camera(m, tuple(self._cameras)), self._store_camera))
         bus.queryable(WORLD_KEY, self._on_world)
         bus.queryable(STATUS_KEY, lambda key, _p: [(key, encode(self.status()))])
         self._state_pub = bus.publisher("sensor/joint_state")
         self._frame_pubs = {name: bus.publisher(f"sensor/camera/{name}/rgbd") for name in self._cameras}
 
-    def event(self, kind: str, detail: str = "", **data: typing.Any) -> None:
+    def event(self, kind: str, detail: str = "", /, **data: typing.Any) -> None:
         self.bus.put("event/arm", encode(ArmEvent(self.sim_time, kind, detail, data)))
 
     def run(self) -> None:
@@ -223,29 +309,71 @@ class Driver:
         try:
             while not self.stop.is_set():
                 now = time.monotonic()
-                self._apply_commands(now)
-                setpoint = self.controller.step(dt, self.sim_time, now, lambda: self._measured()[0])
-                if self.controller.mode is Mode.HOLDING and self._deadman_reported is False:
-                    self._deadman_reported = True
-                    self.event("deadman", f"no joint targets for {self.settings.deadman_s:g}s: holding position")
-                self._actuate(setpoint)
-                pybullet.stepSimulation(physicsClientId=self.client)
+                self._guarded("commands", self._apply_commands, now)
+                self._guarded("control", self._control, now, dt)
+                self._guarded("physics", self._physics)
                 self.sim_time += dt
                 self.steps += 1
                 if now >= next_state:
                     next_state = max(next_state + state_period, now - state_period)  # keep the rate, skip a backlog
-                    self._publish_state()
+                    self._guarded("joint_state", self._publish_state)
                 if now >= next_service:  # cameras and the world side need not be polled every physics step
                     next_service = now + SERVICE_PERIOD_S
-                    self._cameras_step(now)
-                    self._world_step()
+                    self._guarded("cameras", self._cameras_step, now)
+                    self._guarded("world", self._world_step)
                 if self.settings.realtime:
                     lag = wall_start + self.sim_time - time.monotonic()
                     if lag > 0:
                         time.sleep(lag)
         finally:
-            self.renderer.close()
+            if self.renderer is not None:
+                self.renderer.close()
             pybullet.disconnect(physicsClientId=self.client)
+
+    # -- guards ------------------------------------------------------------------
+
+    def _error(self, part: str, exc: BaseException) -> None:
+        """Count an unexpected error in ``part`` of the step; log the first of each kind with its traceback."""
+        with self._lock:
+            self._errors[part] += 1
+        kind = (part, type(exc).__name__)
+        if kind not in self._logged_errors:
+            self._logged_errors.add(kind)
+            log.error("unexpected %s in the driver's %s step (further ones are counted in arm/status): %s",
+                      type(exc).__name__, part, exc, exc_info=exc)
+
+    def _guarded(self, part: str, step: typing.Callable[..., None], *args: typing.Any) -> None:
+        """Run one part of a step; an exception is counted and logged, and the loop goes on."""
+        try:
+            step(*args)
+        except Exception as exc:  # noqa: BLE001 - the loop must outlive any one step
+            self._error(part, exc)
+            if part == "control":
+                self._hold_safely()
+
+    def _hold_safely(self) -> None:
+        """Hold the arm where it is after a failure; if even that fails, keep the last set-point."""
+        try:
+            self.controller.stop_here(self._measured()[0])
+            self._actuate(self.controller.setpoint)
+        except Exception as exc:  # noqa: BLE001
+            self._error("hold", exc)
+
+    def _physics(self) -> None:
+        pybullet.stepSimulation(physicsClientId=self.client)
+
+    def _control(self, now: float, dt: float) -> None:
+        """One controller step to the motors, and the dead-man's event when it has just engaged."""
+        setpoint = self.controller.step(dt, self.sim_time, now, lambda: self._measured()[0])
+        if not np.all(np.isfinite(setpoint)):
+            raise FloatingPointError("the controller produced a non-finite set-point")
+        self._actuate(setpoint)
+        engaged = self.controller.deadman_at
+        if engaged is not None and engaged != self._deadman_reported_at:
+            self._deadman_reported_at = engaged
+            since = time.monotonic() - self.controller.last_target_at  # receipt of the last target -> holding sent
+            self.event("deadman", f"no joint targets for {since:.3f} s: holding position",
+                       since_last_s=round(since, 6), deadman_s=self.settings.deadman_s)
 
     def _measured(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         states = pybullet.getJointStates(self.robot, self.arm_ids, physicsClientId=self.client)
@@ -257,23 +385,43 @@ class Driver:
             trajectory, self._trajectory = self._trajectory, None
             gripper, self._gripper = self._gripper, None
         if targets is not None:
-            msg, received = targets
-            self.controller.stream_target(msg.position, received, msg.speed)
-            self._deadman_reported = False
-            if self.controller.clamped:
-                self.event("limit", "joint targets clamped to the joint limits")
+            self._apply_guarded("cmd/joint_targets", self._apply_targets, targets)
         if trajectory is not None:
-            self.controller.start_trajectory(trajectory.times, trajectory.positions, self.sim_time)
-            self._trajectory_id = trajectory.id
+            self._apply_guarded("cmd/trajectory", self._apply_trajectory, trajectory)
         if (self.controller.mode is Mode.IDLE and self._trajectory_id is not None
                 and not self.controller.trajectory_running):
             self.event("trajectory_done", self._trajectory_id)
             self._trajectory_id = None
         if gripper is not None:
-            self.finger_force = float(np.clip(gripper.force, 1.0, 70.0))
-            self.closing = gripper.action == "close"
-            self.finger_target = {"open": FINGER_MAX, "close": 0.0}.get(gripper.action, (gripper.width or 0.0) / 2)
-            self.finger_target = float(np.clip(self.finger_target, 0.0, FINGER_MAX))
+            self._apply_guarded("cmd/gripper", self._apply_gripper, gripper)
+
+    def _apply_guarded(self, key: str, apply: typing.Callable[[T], None], command: T) -> None:
+        """Apply one command; one that raises is dropped, refused, counted, and the arm holds where it is."""
+        try:
+            apply(command)
+        except Exception as exc:  # noqa: BLE001 - no command may stop the loop
+            self._error("command", exc)
+            self.refuse(Refusal.from_error(key, exc))
+            self._hold_safely()
+
+    def _apply_targets(self, targets: tuple[JointTargets, float]) -> None:
+        msg, received = targets
+        self.controller.stream_target(msg.position, received, msg.speed)
+        if self.controller.clamped:
+            self.event("limit", "joint targets clamped to the joint limits")
+
+    def _apply_trajectory(self, trajectory: Trajectory) -> None:
+        self.controller.start_trajectory(trajectory.times, trajectory.positions, self.sim_time)
+        self._trajectory_id = trajectory.id
+
+    def _apply_gripper(self, gripper: GripperCommand) -> None:
+        """Work out the jaws' target and force first, then change them all at once."""
+        force = float(np.clip(float(gripper.force), 1.0, 70.0))
+        width = {"open": 2 * FINGER_MAX, "close": 0.0}.get(gripper.action, float(gripper.width or 0.0))
+        target = float(np.clip(width / 2, 0.0, FINGER_MAX))
+        if not (np.isfinite(force) and np.isfinite(target)):
+            raise ValueError("gripper target and force must be finite")
+        self.finger_force, self.finger_target, self.closing = force, target, gripper.action == "close"
 
     def _actuate(self, setpoint: np.ndarray) -> None:
         """Hand changed setpoints to pybullet's motors (they keep their targets between steps)."""
@@ -334,9 +482,59 @@ class Driver:
         return scene.pose_matrix(state[4], state[5]) @ scene.PALM_OFFSET
 
     def _cameras_step(self, now: float) -> None:
-        result = self.renderer.poll()
-        if result is not None:
-            self._publish_frame(result)
+        """Collect a finished frame and ask for the next one due; replace a renderer that died."""
+        if self.renderer is None:
+            if now < self._renderer_due:
+                return
+            self._start_renderer()
+        try:
+            self._render_step(now)
+        except RendererDied as exc:
+            self._renderer_died(str(exc), now)
+
+    def _start_renderer(self) -> None:
+        self._renderer_restarts += 1
+        self.renderer = Renderer(self.settings.seed + self._renderer_restarts)
+        self._sent_version = -1  # a new process has no scene yet: send every spec
+        down = time.monotonic() - self._renderer_died_at if self._renderer_died_at is not None else 0.0
+        log.warning("renderer restarted (restart %d, pid %s)", self._renderer_restarts, self.renderer.pid)
+        self.event("renderer_restarted", f"camera renderer restarted (restart {self._renderer_restarts})",
+                   restarts=self._renderer_restarts, pid=self.renderer.pid, down_s=round(down, 6))
+
+    def _renderer_died(self, reason: str, now: float) -> None:
+        """Discard the dead process, ask again for the frame it owed (once), and restart now or after a back-off."""
+        log.warning("camera renderer lost: %s", reason)
+        old, self.renderer = self.renderer, None
+        if old is not None:
+            try:
+                old.close(timeout=0.0)
+            except Exception as exc:  # noqa: BLE001 - it is gone either way
+                self._error("renderer-close", exc)
+        self._renderer_died_at = time.monotonic()
+        owed = self._cameras.get(self._in_flight or "")
+        self._in_flight = None
+        if owed is not None:
+            with self._lock:
+                gave_up = owed.retried  # the retry died too: the request itself may be what kills it
+                owed.pending_once, owed.retried = not gave_up, not gave_up
+            if gave_up:
+                self.event("render_failed", f"{owed.name}: the renderer died twice on this frame; not asked again",
+                           camera=owed.name, error=reason)
+        self._renderer_deaths += 1
+        self._renderer_due = now + RESTART_BACKOFF_S[min(self._renderer_deaths, len(RESTART_BACKOFF_S)) - 1]
+        if self._renderer_due <= now:
+            self._start_renderer()
+
+    def _render_step(self, now: float) -> None:
+        assert self.renderer is not None
+        reply = self.renderer.poll()
+        if isinstance(reply, RenderResult):
+            self._in_flight = None
+            self._publish_frame(reply)
+        elif isinstance(reply, RenderError):
+            self._in_flight = None
+            self._sent_version = -1  # the renderer may have lost its scene: send every spec again
+            self.event("render_failed", f"{reply.camera}: {reply.error}", camera=reply.camera, error=reply.error)
         if self.renderer.busy:
             return
         with self._lock:
@@ -356,6 +554,7 @@ class Driver:
             joints=self._all_joint_positions(), poses=self.world.poses(), scene_version=version,
             specs=[s.as_dict() for s in self.world.specs.values()] if version != self._sent_version else None,
         ))
+        self._in_flight = camera.name
         self._sent_version = version
 
     def _all_joint_positions(self) -> list[float]:
@@ -364,11 +563,19 @@ class Driver:
         return [s[0] for s in pybullet.getJointStates(self.robot, list(range(count)), physicsClientId=self.client)]
 
     def _publish_frame(self, result: RenderResult) -> None:
+        if result.camera not in self._frame_pubs:
+            raise ValueError(f"the renderer answered for an unknown camera {result.camera!r}")
         frame = RGBDFrame(result.stamp, result.camera, result.rgb.shape[1], result.rgb.shape[0], result.fx, result.fy,
                           result.cx, result.cy, result.pose, result.rgb, result.depth, result.seq, f"{result.camera}_optical")
         self._frame_pubs[result.camera].put(encode(frame))
         self._frames_sent[result.camera] += 1
         self._render_seconds = result.render_seconds
+        self._renderer_deaths = 0
+        self._cameras[result.camera].retried = False
+        if self._renderer_died_at is not None:
+            self._renderer_recovery_s = time.monotonic() - self._renderer_died_at
+            self._renderer_died_at = None
+            log.info("camera frames flowing again %.2f s after the renderer was lost", self._renderer_recovery_s)
 
     # -- world -------------------------------------------------------------------
 
@@ -378,4 +585,9 @@ class Driver:
                 request, future = self._world_queue.get_nowait()
             except queue.Empty:
                 return
-            future.set_result(self.world.handle(request))
+            try:
+                reply = self.world.handle(request)
+            except Exception as exc:  # noqa: BLE001 - answer, never leave the caller waiting
+                self._error("world", exc)
+                reply = WorldReply(False, error=f"the simulation failed on this request ({type(exc).__name__})")
+            future.set_result(reply)

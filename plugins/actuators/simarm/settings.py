@@ -23,7 +23,14 @@ class CameraSettings:
 
 @dataclasses.dataclass
 class ArmSettings:
-    """How the driver simulates: physics clock, pacing, publishing rates, cameras, dead-man."""
+    """How the driver simulates: physics clock, pacing, publishing rates, cameras, dead-man, command admission.
+
+    ``max_staleness_s`` is how much longer than the least delayed recent
+    command a command may have taken to arrive (see
+    :mod:`~.admission`); ``clock_samples`` how many recent commands that
+    least delay is taken over; ``refusals_per_s`` caps the ``refused``
+    events a flood of bad commands can cause (the rest are counted).
+    """
 
     physics_hz: float = 240.0
     realtime: bool = False
@@ -31,6 +38,9 @@ class ArmSettings:
     joint_state_hz: float = 200.0
     deadman_s: float = 0.5
     seed: int = 0
+    max_staleness_s: float = 0.25
+    clock_samples: int = 100
+    refusals_per_s: float = 10.0
     shoulder: CameraSettings = dataclasses.field(default_factory=lambda: CameraSettings(640, 480, 30.0))
     palm: CameraSettings = dataclasses.field(default_factory=lambda: CameraSettings(640, 480, 0.0))
 
@@ -41,6 +51,12 @@ class ArmSettings:
             raise ValueError("joint_state_hz must be >= 100")
         if self.deadman_s <= 0:
             raise ValueError("deadman_s must be > 0")
+        if not 0 < self.max_staleness_s <= 60:
+            raise ValueError("max_staleness_s must be in (0, 60]")
+        if isinstance(self.clock_samples, bool) or not isinstance(self.clock_samples, int) or not 1 <= self.clock_samples <= 10_000:
+            raise ValueError("clock_samples must be an integer in 1..10000")
+        if not 0 < self.refusals_per_s <= 1000:
+            raise ValueError("refusals_per_s must be in (0, 1000]")
 
     @classmethod
     def from_mapping(cls, data: typing.Mapping[str, typing.Any]) -> ArmSettings:

@@ -1,0 +1,233 @@
+"""The simulated arm driver survives any command: refusals name the field, the loop and the renderer recover.
+
+Bad commands go out as raw bytes on a client bus, as a peer on the network
+would send them; the driver runs in this process (pybullet DIRECT) so the
+tests can read its counters and kill its renderer.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+
+import numpy as np
+import pytest
+
+from driver_rig import DriverRig
+from groundling.bus.codec import encode
+from groundling.bus.commands import CameraRequest, GripperCommand, JointTargets, Trajectory
+from groundling.plugins.actuators.arm.kinematics import PANDA
+from groundling.plugins.actuators.simarm.admission import EventBudget, Freshness, Refusal, check_gripper
+from groundling.plugins.actuators.simarm.render_protocol import RenderRequest, RenderResult
+from groundling.plugins.actuators.simarm.renderer import Renderer, RenderError
+from groundling.plugins.actuators.simarm.settings import ArmSettings, CameraSettings
+
+
+def _with(msg: object, **fields: object) -> bytes:
+    """``msg`` encoded with some fields replaced after construction, as a hostile sender would frame it."""
+    for name, value in fields.items():
+        setattr(msg, name, value)
+    return encode(msg)
+
+
+def _targets(**fields: object) -> bytes:
+    return _with(JointTargets(time.time(), PANDA.rest.copy(), 0.5), **fields)
+
+
+def _gripper(action: str = "close", **fields: object) -> bytes:
+    return _with(GripperCommand(time.time(), action), **fields)
+
+
+BAD_INPUTS = {
+    "speed as a string": ("cmd/joint_targets", lambda: _targets(speed="0.5"), "JointTargets.speed"),
+    "three joints": ("cmd/joint_targets", lambda: _targets(position=np.zeros(3)), "JointTargets.position"),
+    "force as a string": ("cmd/gripper", lambda: _gripper(force="x"), "GripperCommand.force"),
+    "force null": ("cmd/gripper", lambda: _gripper(force=None), "GripperCommand.force"),
+    "force a list": ("cmd/gripper", lambda: _gripper(force=[1, 2]), "GripperCommand.force"),
+    "open with width a string": ("cmd/gripper", lambda: _gripper("open", width="x"), "GripperCommand.width"),
+    "trajectory times with NaN": ("cmd/trajectory", lambda: _with(
+        Trajectory(time.time(), np.array([0.5, 1.0]), np.vstack([PANDA.rest, PANDA.rest]), "nan"),
+        times=np.array([0.5, np.nan])), "Trajectory.times"),
+    "camera width 640.5": ("cmd/camera", lambda: _with(CameraRequest("shoulder"), width=640.5), "CameraRequest.width"),
+}
+
+
+@pytest.fixture(scope="module")
+def rig():
+    settings = ArmSettings(realtime=False, shoulder=CameraSettings(160, 120, 0.0), palm=CameraSettings(160, 120, 0.0))
+    with DriverRig(settings) as rig:
+        yield rig
+        assert rig.alive, f"the driver stopped: {rig.failure!r}"
+
+
+def _refusal(rig: DriverRig, key: str, after: int, timeout: float = 10.0):
+    return rig.event(lambda e: e.kind == "refused" and e.data.get("key") == key, timeout, f"refusal on {key}", since=after)
+
+
+@pytest.mark.parametrize("case", list(BAD_INPUTS))
+def test_a_bad_command_is_refused_naming_its_field_and_the_arm_goes_on(rig, case):
+    key, make, field = BAD_INPUTS[case]
+    mode_before = rig.more_states(1)[-1].mode
+    seen = len(rig.snapshot()[0])
+    rig.send(key, make())
+    event = _refusal(rig, key, seen)
+    assert event.data["field"] == field, event.detail
+    assert event.detail.startswith(f"{key}: {field}: ") and "\n" not in event.detail
+    print(f"{case}: {event.detail}")
+    after = rig.more_states(20)                       # still publishing joint states ...
+    assert rig.alive and rig.status().errors == {}    # ... and nothing got past admission into the loop
+    if key == "cmd/joint_targets":
+        assert after[-1].mode == mode_before           # a refused target never reached the controller
+
+
+def test_garbage_bytes_are_refused_as_malformed(rig):
+    seen = len(rig.snapshot()[0])
+    rig.send("cmd/gripper", b"\x00garbage")
+    event = _refusal(rig, "cmd/gripper", seen)
+    assert event.data["kind"] == "malformed" and event.data["field"] == ""
+    assert rig.more_states(10) and rig.alive
+
+
+def test_a_stale_command_is_refused(rig):
+    for _ in range(5):  # a fresh stream first: the sender's clock offset is learnt from it
+        rig.send("cmd/joint_targets", encode(JointTargets(time.time(), PANDA.rest.copy(), 0.5)))
+        time.sleep(0.02)
+    seen = len(rig.snapshot()[0])
+    rig.send("cmd/joint_targets", encode(JointTargets(time.time() - 2.0, PANDA.rest.copy(), 0.5)))
+    event = _refusal(rig, "cmd/joint_targets", seen)
+    assert event.data["kind"] == "stale" and event.data["field"] == "JointTargets.stamp", event.detail
+    assert rig.more_states(10) and rig.alive
+
+
+def test_a_replayed_command_is_refused_and_applied_once(rig):
+    payload = encode(GripperCommand(time.time(), "width", 0.05))
+    refused_before = rig.status().refused.get("replayed", 0)
+    seen = len(rig.snapshot()[0])
+    rig.send("cmd/gripper", payload)
+    rig.send("cmd/gripper", payload)
+    event = _refusal(rig, "cmd/gripper", seen)
+    assert event.data["kind"] == "replayed", event.detail
+    assert rig.status().refused["replayed"] == refused_before + 1   # the first copy was accepted
+
+
+def test_a_flood_of_bad_commands_is_counted_not_echoed(rig):
+    before = rig.status()
+    seen = len(rig.snapshot()[0])
+    for _ in range(200):
+        rig.send("cmd/gripper", _gripper(force="x"))
+    rig.wait_for(lambda: sum(rig.status().refused.values()) >= sum(before.refused.values()) + 200, 20, "200 refusals")
+    after = rig.status()
+    events = [e for e in rig.snapshot()[0][seen:] if e.kind == "refused"]
+    assert after.refusals_suppressed > before.refusals_suppressed
+    assert len(events) < 200 and len(events) + after.refusals_suppressed - before.refusals_suppressed == 200
+    assert rig.more_states(10) and rig.alive and after.errors == {}
+
+
+def test_good_commands_still_move_the_arm_after_all_that(rig):
+    target = PANDA.rest + np.array([0.2, 0, 0, 0, 0, 0, 0])
+    deadline = time.monotonic() + 20
+    while abs(rig.more_states(1)[-1].position[0] - target[0]) > 0.01:
+        assert time.monotonic() < deadline, "the arm did not follow good targets"
+        rig.send("cmd/joint_targets", encode(JointTargets(time.time(), target, 1.0)))
+        time.sleep(0.05)
+
+
+# -- the pieces on their own clocks ---------------------------------------------------
+
+
+def test_freshness_learns_the_senders_clock_offset_and_refuses_stale_future_and_replayed():
+    fresh = Freshness(max_staleness_s=0.25, samples=10)
+    offset = 1000.0  # the sender's clock is 1000 s behind the arm's
+    for k in range(5):
+        sent = 50.0 + 0.05 * k
+        assert fresh.check("JointTargets", sent - offset, sent + 0.002) is None
+    assert fresh.offset == pytest.approx(offset + 0.002)
+    assert fresh.check("JointTargets", 50.5 - offset, 50.5 + 0.1) is None           # a little late: fine
+    assert fresh.check("JointTargets", 50.6 - offset, 50.6 + 0.4)[0] == "stale"    # waited 0.4 s somewhere
+    assert fresh.check("JointTargets", 51.0 - offset, 50.6)[0] == "future"         # ahead of the sender's own clock
+    assert fresh.check("JointTargets", 50.5 - offset, 51.0 - 0.25)[0] == "stale"  # after the future sample moved the floor
+    assert fresh.check("GripperCommand", 50.0 - offset, 50.01)[0] == "stale"
+
+
+def test_freshness_refuses_a_replay_of_its_kind_only():
+    fresh = Freshness(max_staleness_s=0.25, samples=10)
+    assert fresh.check("GripperCommand", 10.0, 10.01) is None
+    assert fresh.check("GripperCommand", 10.0, 10.02)[0] == "replayed"
+    assert fresh.check("JointTargets", 10.0, 10.02) is None  # another kind keeps its own order
+
+
+def test_event_budget_allows_a_burst_then_its_rate():
+    now = [0.0]
+    budget = EventBudget(rate=10.0, clock=lambda: now[0])
+    sent = [budget.take() for _ in range(30)]
+    assert sum(s is not None for s in sent) == 10 and budget.suppressed == 20
+    now[0] = 0.5
+    allowed = [budget.take() for _ in range(10)]
+    assert allowed[0] == 20 and sum(a is not None for a in allowed) == 5
+
+
+def test_a_refusal_is_one_line_naming_key_and_field():
+    msg = GripperCommand(1.0, "close")
+    msg.force = "x"
+    with pytest.raises(ValueError) as caught:
+        check_gripper(msg)
+    refusal = Refusal.from_error("cmd/gripper", caught.value)
+    assert refusal.detail == "cmd/gripper: GripperCommand.force: expected a number, got str"
+    assert refusal.data == {"key": "cmd/gripper", "field": "GripperCommand.force", "reason": "expected a number, got str",
+                            "kind": "invalid"}
+
+
+def _request(seq: int, specs: list[dict] | None = None) -> RenderRequest:
+    pose = np.eye(4)
+    pose[:3, 3] = [0.0, 0.0, 1.5]
+    return RenderRequest(seq, 0.0, "shoulder", 160, 120, 60.0, pose.ravel().tolist(), False, [], {}, seq, specs)
+
+
+def _reply(renderer: Renderer, timeout: float = 60.0) -> RenderResult | RenderError:
+    deadline = time.monotonic() + timeout
+    while (reply := renderer.poll()) is None:
+        assert time.monotonic() < deadline, "the renderer did not answer"
+        time.sleep(0.01)
+    return reply
+
+
+def test_a_request_the_renderer_cannot_serve_gets_an_error_reply_not_a_dead_process():
+    renderer = Renderer(seed=1)
+    try:
+        renderer.request(_request(1, specs=[{"id": "broken"}]))  # well framed, but no object can be built from it
+        reply = _reply(renderer)
+        assert isinstance(reply, RenderError) and reply.seq == 1 and "\n" not in reply.error, reply
+        print(f"renderer's error reply: {reply.error}")
+        assert renderer.alive
+        renderer.request(_request(2, specs=[]))
+        good = _reply(renderer)
+        assert isinstance(good, RenderResult) and good.seq == 2 and good.rgb.shape == (120, 160, 3)
+    finally:
+        renderer.close()
+
+
+@pytest.mark.slow
+def test_a_killed_renderer_is_restarted_and_joint_states_never_stop():
+    settings = ArmSettings(realtime=True, shoulder=CameraSettings(160, 120, 10.0))
+    with DriverRig(settings) as rig:
+        rig.wait_for(lambda: len(rig.snapshot()[2]) >= 3, 60, "3 frames before the kill")
+        pid = rig.driver.renderer.pid
+        start = len(rig.snapshot()[1])
+        frames_before = len(rig.snapshot()[2])
+        killed_at = time.monotonic()
+        os.kill(pid, signal.SIGKILL)
+        restarted = rig.event(lambda e: e.kind == "renderer_restarted", 30, "renderer_restarted event")
+        rig.wait_for(lambda: len(rig.snapshot()[2]) >= frames_before + 3, 60, "3 frames after the restart")
+        resumed_after = time.monotonic() - killed_at
+        stamps = np.array([s.stamp for s in rig.snapshot()[1][start:]])
+        status = rig.status()
+        assert rig.alive and rig.driver.renderer.pid != pid
+        period = 1.0 / settings.joint_state_hz
+        gap = float(np.max(np.diff(stamps)))
+        print(f"renderer killed: frames again after {resumed_after:.2f} s (driver: {status.renderer_recovery_s:.2f} s from "
+              f"detection), {status.renderer_restarts} restart(s), largest joint-state gap {gap * 1000:.1f} ms "
+              f"over {len(stamps)} states")
+        assert gap <= 10 * period
+        assert status.renderer_restarts == 1 and restarted.data["restarts"] == 1
+        assert status.errors == {}
