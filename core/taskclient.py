@@ -3,7 +3,8 @@
 The client chooses the task id and subscribes to the task's events *before*
 sending the request, so no event can slip past between the daemon's answer and
 the subscription; it also asks for the latest event now and then, so a dropped
-sample only delays the outcome instead of hiding it.
+sample only delays the outcome instead of hiding it. :func:`cancel` asks the
+daemon to cancel a task by id and, if asked, follows it to its end.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ import typing
 
 from groundling.bus import keys
 from groundling.bus.codec import MessageError, decode, encode
-from groundling.bus.messages import TaskEvent, TaskRequest
+from groundling.bus.messages import TASK_CANCEL_KEY, TaskCancel, TaskEvent, TaskRequest
 from groundling.bus.session import Bus
 
 
@@ -47,6 +48,41 @@ def submit(
     if not wait or first.final:
         return first
     return _follow(bus, request.id, first, events, timeout, on_event)
+
+
+def cancel(
+    bus: Bus,
+    task_id: str,
+    reason: str = "",
+    *,
+    wait: bool = False,
+    connect_timeout: float = 5.0,
+    timeout: float | None = None,
+    on_event: typing.Callable[[TaskEvent], None] | None = None,
+) -> TaskEvent:
+    """Ask the daemon to cancel ``task_id``; return its latest event, or with ``wait`` its final one.
+
+    The answer is ``cancelled`` for a task that was queued, ``running`` for one
+    being interrupted (its ``cancelled`` event follows), the final event of a
+    task already ended, or a ``bad_input`` refusal for an id the daemon does not know.
+    """
+    request = TaskCancel(task_id, reason)  # ValueError for an id that cannot be one
+    events: queue.Queue[TaskEvent] = queue.Queue()
+    if wait:
+        bus.subscribe_messages(f"{keys.TASK_EVENTS}/{task_id}", TaskEvent, lambda _k, e: events.put(e))
+    replies = bus.query(TASK_CANCEL_KEY, encode(request), timeout=2.0, wait_for_answer=connect_timeout)
+    if not replies:
+        raise NoDaemon(f"no daemon answered on {bus.key(TASK_CANCEL_KEY)} within {connect_timeout:g}s "
+                       f"(is 'groundling daemon' running for robot {bus.robot!r}?)")
+    try:
+        first = decode(replies[0][1], TaskEvent)
+    except MessageError as exc:
+        raise NoDaemon(f"the daemon's answer did not decode: {exc}") from None
+    if on_event is not None:
+        on_event(first)
+    if not wait or first.final or first.bad_input:
+        return first
+    return _follow(bus, task_id, first, events, timeout, on_event)
 
 
 def _follow(

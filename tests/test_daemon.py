@@ -84,15 +84,16 @@ def test_unknown_and_invalid_trees_are_refused_at_once(served, write):
     assert unknown.state == "failed" and unknown.bad_input
     assert unknown.reason.startswith("unknown tree 'no-such-tree'; available: ")
     bad = write("broken.yaml", "name: broken\nroot:\n  retry: succeed\n")
-    invalid = _submit(served, str(bad))
-    assert invalid.bad_input and invalid.reason.startswith(f"{bad}:3: a 'retry' node needs 'times:'")
+    invalid = _submit(served, "broken")
+    assert invalid.bad_input and invalid.reason.startswith("broken.yaml:3: a 'retry' node needs 'times:'")
+    assert str(bad.parent) not in invalid.reason  # the daemon's folders are nobody's business
 
 
 def test_malformed_task_messages_are_refused_and_counted(served, write):
     replies = served.client.query(keys.TASK, b"not a groundling frame", wait_for_answer=5)
     event = decode(replies[0][1], TaskEvent)
     assert event.state == "failed" and event.bad_input and "malformed task message" in event.reason
-    wrong_schema = encode(TaskRequest(tree="x")).replace(b'"schema":1', b'"schema":9')
+    wrong_schema = encode(TaskRequest(tree="x")).replace(f'"schema":{TaskRequest.SCHEMA}'.encode(), b'"schema":9')
     assert "schema 9" in decode(served.client.query(keys.TASK, wrong_schema)[0][1], TaskEvent).reason
     heard: list[TaskEvent] = []
     served.client.subscribe_messages(f"{keys.TASK_EVENTS}/rejected", TaskEvent, lambda _k, e: heard.append(e))
@@ -116,7 +117,7 @@ def test_a_repeated_request_runs_once(served, write, journal):
     assert journal.events == ["ran"]
 
 
-def test_shutdown_interrupts_the_running_task_and_fails_the_queued(served, write, journal):
+def test_shutdown_cancels_the_running_task_and_the_queued(served, write, journal):
     write("long.yaml", "name: long\nroot:\n  do: probe.busy\n  with: {label: long}\n")
     running = _submit(served, "long", wait=False)
     queued = _submit(served, "long", wait=False)
@@ -126,8 +127,9 @@ def test_shutdown_interrupts_the_running_task_and_fails_the_queued(served, write
     served.stop.set()
     served.thread.join(10)
     assert not served.thread.is_alive()
-    assert served.daemon._latest[running.id].reason == "interrupted: the daemon is shutting down"
-    assert served.daemon._latest[queued.id].reason == "the daemon shut down before the task ran"
+    ended, never_ran = served.daemon.latest(running.id), served.daemon.latest(queued.id)
+    assert (ended.state, ended.reason) == ("cancelled", "interrupted: the daemon is shutting down")
+    assert (never_ran.state, never_ran.reason) == ("cancelled", "the daemon shut down before the task ran")
     assert journal.events == ["long terminated"]
 
 

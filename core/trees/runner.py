@@ -3,9 +3,10 @@
 :class:`TreeRunner` is the one tick loop the CLI and the daemon share. It sets
 the tree up (passing ``runtime=`` to every behaviour's ``setup``), ticks at a
 fixed rate until the root succeeds or fails, records each node's last status,
-and, when its stop event is set (Ctrl-C, SIGTERM, daemon shutdown) or a
+and, when its stop event is set (Ctrl-C, SIGTERM, daemon shutdown), its cancel
+event is set (a task cancelled by id), its deadline passes (``timeout_s``) or a
 behaviour raises, stops the root so every running behaviour's ``terminate``
-runs before the tree is shut down.
+runs (a threaded step halts its actuator there) before the tree is shut down.
 """
 
 from __future__ import annotations
@@ -22,7 +23,8 @@ from py_trees.common import Status
 
 from groundling.trees.loader import LoadedTree
 
-Outcome = typing.Literal["success", "failure", "interrupted", "error"]
+Outcome = typing.Literal["success", "failure", "interrupted", "cancelled", "timeout", "error"]
+INTERRUPTIONS: frozenset[str] = frozenset({"interrupted", "cancelled", "timeout"})  # outcomes where the run was stopped from outside
 
 
 @dataclasses.dataclass
@@ -42,7 +44,8 @@ class NodeStatus:
 
 @dataclasses.dataclass
 class RunResult:
-    """How a run ended. ``status`` is success, failure, interrupted or error (a behaviour raised)."""
+    """How a run ended. ``status`` is success, failure, interrupted (the stop event), cancelled (the cancel
+    event), timeout (the deadline passed) or error (a behaviour raised)."""
 
     tree: str
     status: Outcome
@@ -50,6 +53,7 @@ class RunResult:
     seconds: float
     reason: str = ""
     nodes: list[NodeStatus] = dataclasses.field(default_factory=list)
+    interruption: str = ""  # interrupted / cancelled / timeout when the run was stopped from outside, even if stopping then raised
 
     def as_dict(self) -> dict[str, typing.Any]:
         return {
@@ -83,6 +87,8 @@ class TreeRunner:
 
     ``rate_hz`` of 0 ticks as fast as possible. ``show`` (a text stream) gets
     py_trees' unicode drawing of the tree whenever a tick changes a status.
+    ``cancel`` (an event) and ``timeout_s`` (seconds from the start of
+    :meth:`run`) interrupt the run like ``stop``, with their own outcome.
     """
 
     def __init__(
@@ -94,13 +100,19 @@ class TreeRunner:
         stop: threading.Event | None = None,
         show: typing.TextIO | None = None,
         setup_timeout: float = 30.0,
+        cancel: threading.Event | None = None,
+        timeout_s: float | None = None,
     ) -> None:
+        if timeout_s is not None and not timeout_s > 0:
+            raise ValueError("timeout_s must be above 0 seconds")
         self.tree = tree
         self.runtime = runtime
         self.period = 1.0 / rate_hz if rate_hz > 0 else 0.0
         self.stop = stop or threading.Event()
         self.show = show
         self.setup_timeout = setup_timeout
+        self.cancel = cancel or threading.Event()
+        self.timeout_s = timeout_s
         self._recorder = _LastStatus()
 
     def run(self, blackboard: typing.Mapping[str, typing.Any] | None = None) -> RunResult:
@@ -124,8 +136,13 @@ class TreeRunner:
             self._close(bt)
             return self._result("error", 0, started, f"setup failed: {self._culprit(exc)} raised {type(exc).__name__}: {exc}")
         previous: dict[uuid.UUID, Status] | None = None
+        deadline = started + self.timeout_s if self.timeout_s is not None else None
         try:
-            while not self.stop.is_set():
+            while True:
+                interruption = self._interruption(deadline)
+                if interruption is not None:
+                    status, reason = interruption
+                    break
                 tick_start = time.monotonic()
                 ticks += 1
                 try:
@@ -144,12 +161,36 @@ class TreeRunner:
                     status, reason = "failure", self._failure_reason()
                     break
                 if self.period:
-                    self.stop.wait(max(0.0, self.period - (time.monotonic() - tick_start)))
+                    pause = self.period - (time.monotonic() - tick_start)
+                    if deadline is not None:
+                        pause = min(pause, deadline - time.monotonic())
+                    self._pause(pause)
         finally:
             problem = self._close(bt)
+        interruption = status if status in INTERRUPTIONS else ""
         if problem and status != "error":
             status, reason = "error", problem
-        return self._result(status, ticks, started, reason)
+        result = self._result(status, ticks, started, reason)
+        result.interruption = interruption
+        return result
+
+    def _pause(self, seconds: float) -> None:
+        """Wait until the next tick is due, waking early for the stop event and (within 20 ms) a cancel."""
+        end = time.monotonic() + seconds
+        while not self.cancel.is_set():
+            remaining = end - time.monotonic()
+            if remaining <= 0 or self.stop.wait(min(remaining, 0.02)):
+                return
+
+    def _interruption(self, deadline: float | None) -> tuple[Outcome, str] | None:
+        """Why the run must stop before the next tick, if it must."""
+        if self.stop.is_set():
+            return "interrupted", "stopped on request"
+        if self.cancel.is_set():
+            return "cancelled", "cancelled on request"
+        if deadline is not None and time.monotonic() >= deadline:
+            return "timeout", f"the deadline of {self.timeout_s:g}s passed"
+        return None
 
     def _close(self, bt: py_trees.trees.BehaviourTree) -> str:
         """Stop what still runs (each running behaviour's ``terminate``), then shut the tree down.

@@ -14,12 +14,27 @@ The task's state is one object per runtime, found by :meth:`ThreadedStep.subject
 ``problem`` attribute, if it has one, carries the reason to the next step (an
 "ask for help" fallback, say).
 
+Interrupting. When a step is stopped while its work still runs (a timeout
+decorator, a cancelled task, SIGTERM), :meth:`ThreadedStep.terminate` sets the
+step's :attr:`~ThreadedStep.cancelled` event (work that loops should check it),
+calls :meth:`~ThreadedStep.on_cancel` (by default ``subject.cancel()`` if the
+subject has one; a plugin overrides it to halt its actuator, e.g. abort the
+arm so every move in progress fails at once), and waits a bounded time
+(:attr:`~ThreadedStep.cancel_wait_s`) for the work to unwind. When it has,
+:meth:`~ThreadedStep.on_resume` (``subject.resume()``) readies the subject for
+the next task; when it has not, the next work on that worker resumes first.
+A tick is therefore never blocked for more than ``cancel_wait_s``, and the core
+knows no plugin by name.
+
 The module holds :class:`Worker` and :class:`ThreadedStep`.
 """
 
 from __future__ import annotations
 
 import concurrent.futures
+import logging
+import queue
+import threading
 import typing
 
 import py_trees
@@ -27,28 +42,80 @@ from py_trees.common import Status
 
 __all__ = ["ThreadedStep", "Worker"]
 
+log = logging.getLogger("groundling.trees.threaded")
+
+_Job = tuple[concurrent.futures.Future, typing.Callable[..., typing.Any], tuple[typing.Any, ...]]
+
 
 class Worker:
-    """The one thread a task's steps run on; closed with the runtime."""
+    """The one thread a task's steps run on; closed with the runtime.
+
+    A daemon thread of its own rather than a thread pool's: work that does not
+    unwind after a cancel (a plugin ignoring it) must not keep the process from
+    exiting, and :meth:`close` waits for it only a bounded time.
+    """
 
     def __init__(self, name: str = "groundling-step") -> None:
-        self.pool = concurrent.futures.ThreadPoolExecutor(max_workers=1, thread_name_prefix=name)
+        self.name = name
+        self._jobs: queue.SimpleQueue[_Job | None] = queue.SimpleQueue()
+        self._thread = threading.Thread(target=self._loop, name=name, daemon=True)
+        self._closed = False
+        self._thread.start()
 
-    def close(self) -> None:
-        self.pool.shutdown(wait=True, cancel_futures=True)
+    def submit(self, fn: typing.Callable[..., typing.Any], *args: typing.Any) -> concurrent.futures.Future:
+        """Run ``fn(*args)`` after the work submitted before it; the future holds its answer or exception."""
+        if self._closed:
+            raise RuntimeError(f"worker {self.name} is closed")
+        future: concurrent.futures.Future = concurrent.futures.Future()
+        self._jobs.put((future, fn, args))
+        return future
+
+    def _loop(self) -> None:
+        while True:
+            job = self._jobs.get()
+            if job is None:
+                return
+            future, fn, args = job
+            if not future.set_running_or_notify_cancel():
+                continue
+            try:
+                future.set_result(fn(*args))
+            except BaseException as exc:  # noqa: BLE001 - the step reads it from the future
+                future.set_exception(exc)
+
+    def close(self, timeout: float = 5.0) -> None:
+        """Cancel queued work and wait up to ``timeout`` seconds for the running one."""
+        self._closed = True
+        while True:
+            try:
+                job = self._jobs.get_nowait()
+            except queue.Empty:
+                break
+            if job is not None:
+                job[0].cancel()
+        self._jobs.put(None)
+        self._thread.join(timeout)
+        if self._thread.is_alive():
+            log.warning("worker %s still busy %gs after close; leaving it", self.name, timeout)
 
 
 class ThreadedStep(py_trees.behaviour.Behaviour):
-    """Subclasses give :meth:`subject` and :meth:`work`; set ``threaded = False`` for a check answered on the tick."""
+    """Subclasses give :meth:`subject` and :meth:`work`; set ``threaded = False`` for a check answered on the tick.
+
+    ``cancelled`` is set when the step is stopped while its work runs; ``cancel_wait_s``
+    bounds how long :meth:`terminate` waits for the work to end.
+    """
 
     threaded = True
     worker_key = "groundling.worker"
     needs = "the groundling runtime (run them with groundling run or the daemon)"
+    cancel_wait_s = 2.0
 
     def __init__(self, name: str) -> None:
         super().__init__(name)
         self.runtime: typing.Any = None
         self.future: concurrent.futures.Future[typing.Any] | None = None
+        self.cancelled = threading.Event()
 
     def setup(self, **kwargs: typing.Any) -> None:
         self.runtime = kwargs.get("runtime")
@@ -62,12 +129,36 @@ class ThreadedStep(py_trees.behaviour.Behaviour):
     def work(self, subject: typing.Any) -> bool:
         raise NotImplementedError
 
+    # -- cancellation hooks ------------------------------------------------------------
+
+    def on_cancel(self, subject: typing.Any) -> None:
+        """Halt what the work drives (called on the tick thread while the work still runs): ``subject.cancel()``."""
+        cancel = getattr(subject, "cancel", None)
+        if callable(cancel):
+            cancel()
+
+    def on_resume(self, subject: typing.Any) -> None:
+        """Undo :meth:`on_cancel` once no work of this step runs: ``subject.resume()``."""
+        resume = getattr(subject, "resume", None)
+        if callable(resume):
+            resume()
+
+    # -- lifecycle -----------------------------------------------------------------------
+
+    def _run(self, subject: typing.Any, cancelled: threading.Event) -> bool:
+        """On the worker: skip work stopped before it began; otherwise ready the subject and work."""
+        if cancelled.is_set():
+            return False
+        self.on_resume(subject)  # work left over from a cancel that did not unwind in time has ended now
+        return self.work(subject)
+
     def initialise(self) -> None:
         self.future = None
         self.feedback_message = ""
+        self.cancelled = threading.Event()
         if self.threaded:
             worker = self.runtime.shared(self.worker_key, lambda: Worker(self.worker_key.replace(".", "-")))
-            self.future = worker.pool.submit(self.work, self.subject())
+            self.future = worker.submit(self._run, self.subject(), self.cancelled)
 
     def update(self) -> Status:
         if not self.threaded:
@@ -86,3 +177,29 @@ class ThreadedStep(py_trees.behaviour.Behaviour):
         if not ok:
             self.feedback_message = str(getattr(subject, "problem", ""))
         return Status.SUCCESS if ok else Status.FAILURE
+
+    def terminate(self, new_status: Status) -> None:
+        """Stopped while the work runs: signal it, halt the actuator, wait for it a bounded time."""
+        future = self.future
+        if new_status != Status.INVALID or future is None or future.done():
+            return
+        self.cancelled.set()
+        if future.cancel():  # queued behind other work: it never starts
+            return
+        subject = self.subject()
+        try:
+            self.on_cancel(subject)
+        except Exception as exc:  # noqa: BLE001 - stopping goes on: the wait below still bounds it
+            log.warning("%s: cancelling raised %s: %s", self.name, type(exc).__name__, exc)
+        try:
+            future.result(timeout=self.cancel_wait_s)
+        except concurrent.futures.TimeoutError:
+            log.warning("%s: its work did not end within %gs of the cancel; it is left to finish", self.name, self.cancel_wait_s)
+            self.feedback_message = f"stopped; its work did not end within {self.cancel_wait_s:g}s"
+            return
+        except Exception:  # noqa: BLE001 - the work ended (by failing, as a cancelled move does)
+            pass
+        try:
+            self.on_resume(subject)
+        except Exception as exc:  # noqa: BLE001
+            log.warning("%s: resuming raised %s: %s", self.name, type(exc).__name__, exc)

@@ -12,6 +12,14 @@ them from ``update``; the blocking methods (``move_joints``, ``move_pose``,
 ``close_gripper`` ...) start a motion and wait for it. Closed-loop motions
 stream joint targets every ``stream_period`` seconds from a background
 thread; the driver smooths the stream and holds position if it stops.
+
+:meth:`Arm.abort` is the learner's stop for a task that is cancelled: every
+motion in progress fails at once (a blocking move returns False), the stream
+sends the measured position once so the driver holds where the arm is, and
+until :meth:`Arm.resume` new motions fail at once and trajectories and camera
+requests raise :class:`ArmAborted`, so work that ignores the cancel still
+unwinds in moments without moving the arm. Reading joint states and frames
+already received still works.
 """
 
 from __future__ import annotations
@@ -38,6 +46,10 @@ TUCKED = np.array([-2.6, 0.0, 0.0, -3.0, 0.0, 1.5, 0.785])
 
 class ArmTimeout(TimeoutError):
     """The arm did not report (or arrive) in time."""
+
+
+class ArmAborted(RuntimeError):
+    """The arm was aborted (its task cancelled) and takes no commands until resumed."""
 
 
 class Motion:
@@ -137,6 +149,8 @@ class Arm:
         self._motion: Motion | None = None
         self._gripper_motion: _GripperMotion | None = None
         self._closed = threading.Event()
+        self._aborted = ""  # the reason while aborted
+        self._send_lock = threading.Lock()  # orders the stream's targets against an abort's hold
         bus.subscribe_messages("sensor/joint_state", JointState, self._on_state)
         bus.subscribe_messages("sensor/camera/*/rgbd", RGBDFrame, self._on_frame)
         bus.subscribe_messages("event/arm", ArmEvent, lambda _k, e: self.events.append(e))
@@ -191,14 +205,54 @@ class Arm:
                 if time.monotonic() > motion.deadline:
                     motion.finish("failed", f"did not reach the target within {motion.timeout:g}s")
                     continue
-                self._targets.put(encode(JointTargets(time.time(), motion.target(), motion.speed)))
+                with self._send_lock:  # never after an abort's hold: a stale target would move the arm on
+                    if motion.status() == "running" and not self._aborted:
+                        self._targets.put(encode(JointTargets(time.time(), motion.target(), motion.speed)))
 
     def _start(self, motion: Motion) -> Motion:
         with self._lock:
-            previous, self._motion = self._motion, motion
+            aborted = self._aborted
+            if not aborted:
+                previous, self._motion = self._motion, motion
+        if aborted:
+            motion.cancel(f"the arm is stopped: {aborted}")
+            return motion
         if previous is not None:
             previous.cancel("superseded by a new motion")
         return motion
+
+    # -- aborting a task --------------------------------------------------------------
+
+    @property
+    def aborted(self) -> str:
+        """The reason the arm was aborted, or '' when it takes commands."""
+        with self._lock:
+            return self._aborted
+
+    def abort(self, reason: str = "the task was cancelled") -> None:
+        """Stop now: end every motion (it fails at once), hold where the arm is, refuse commands until :meth:`resume`."""
+        with self._lock:
+            self._aborted = reason or "aborted"
+            motion, self._motion = self._motion, None
+            gripper, self._gripper_motion = self._gripper_motion, None
+            state = self._state
+            self._lock.notify_all()
+        for ended in (motion, gripper):
+            if ended is not None:
+                ended.cancel(f"aborted: {self._aborted}")
+        if state is not None:  # the measured position as the target: the driver holds there (its dead-man takes over after)
+            with self._send_lock:
+                self._targets.put(encode(JointTargets(time.time(), np.array(state.position, dtype=float))))
+
+    def resume(self) -> None:
+        """Take commands again after :meth:`abort` (the next task)."""
+        with self._lock:
+            self._aborted = ""
+
+    def _refuse_if_aborted(self, what: str) -> None:
+        reason = self.aborted
+        if reason:
+            raise ArmAborted(f"{what} refused: the arm is stopped ({reason})")
 
     # -- motions (non-blocking) ---------------------------------------------------------
 
@@ -240,7 +294,12 @@ class Arm:
         """Open, close (until it meets something) or go to ``width`` metres."""
         motion = _GripperMotion(action, timeout)
         with self._lock:
-            previous, self._gripper_motion = self._gripper_motion, motion
+            aborted = self._aborted
+            if not aborted:
+                previous, self._gripper_motion = self._gripper_motion, motion
+        if aborted:  # the jaws keep what they hold
+            motion.cancel(f"the arm is stopped: {aborted}")
+            return motion
         if previous is not None:
             previous.cancel("superseded")
         self.bus.put("cmd/gripper", encode(GripperCommand(time.time(), action, width, force)))
@@ -292,6 +351,7 @@ class Arm:
 
     def send_trajectory(self, times: typing.Sequence[float], positions: typing.Sequence[typing.Sequence[float]], trajectory_id: str = "") -> None:
         """Open loop: the driver runs the timed waypoints on its own clock."""
+        self._refuse_if_aborted("a trajectory")
         with self._lock:
             motion, self._motion = self._motion, None
         if motion is not None:
@@ -317,6 +377,7 @@ class Arm:
 
     def request_frame(self, camera: str = "palm", *, width: int = 0, height: int = 0, timeout: float = 10.0) -> RGBDFrame:
         """Ask for one frame now and wait for it (the palm camera sends only on request)."""
+        self._refuse_if_aborted(f"a {camera} frame")
         stamp = self.state().stamp
         self.bus.put("cmd/camera", encode(CameraRequest(camera, 0.0, width, height)))
         return self.frame(camera, not_before=stamp, timeout=timeout)
@@ -332,4 +393,4 @@ class Arm:
         self.close()
 
 
-__all__ = ["Arm", "ArmTimeout", "IKError", "Motion"]
+__all__ = ["Arm", "ArmAborted", "ArmTimeout", "IKError", "Motion"]

@@ -6,7 +6,9 @@ behaviour must never block a tick. So a step is a
 thread: RUNNING until it is done, then SUCCESS or FAILURE by its answer; an
 exception (a :class:`~.game.GameError`, a dead engine) is a FAILURE whose
 feedback message says why. Quick checks (whose turn, is it over) answer at
-once on the tick.
+once on the tick. A step interrupted while it works (a cancelled task,
+SIGTERM) aborts the arm: its moves fail at once and its camera requests raise,
+so even a wait for the opponent ends in moments, with the arm holding.
 
 The game is one object per runtime (``runtime.shared("chessplay.game")``):
 ``chessplay.setup`` makes it from its parameters unless an evaluation has put
@@ -56,6 +58,17 @@ class _GameBehaviour(ThreadedStep):
 
     def work(self, game: ChessGame) -> bool:
         raise NotImplementedError
+
+    def on_cancel(self, game: ChessGame) -> None:
+        """The game is interrupted mid-step: abort the arm (moves fail at once, camera requests raise, the arm holds)."""
+        abort = getattr(game.arm, "abort", None)
+        if callable(abort):
+            abort(f"{self.name} was interrupted")
+
+    def on_resume(self, game: ChessGame) -> None:
+        resume = getattr(game.arm, "resume", None)
+        if callable(resume):
+            resume()
 
 
 class Setup(_GameBehaviour):

@@ -1,7 +1,9 @@
 """The pick-and-place tree's behaviours: each step of :class:`~.task.PickPlaceTask` as a py_trees leaf.
 
 Steps run on the task's worker thread (:class:`~groundling.trees.threaded.ThreadedStep`),
-so a pick that takes seconds never blocks a tick. The task is one object per
+so a pick that takes seconds never blocks a tick; a step interrupted mid-pick
+(a timeout, a cancelled task, SIGTERM) aborts the arm, so the pick's moves fail
+at once and the arm holds where it is. The task is one object per
 runtime (``runtime.shared("pickplace.task")``), made on first use with the
 runtime's arm, its dialogue plugins for speech and its parser plugins for
 the description (target ``attributes``); an evaluation may put its own there
@@ -59,6 +61,17 @@ class _Step(ThreadedStep):
 
     def work(self, task: PickPlaceTask) -> bool:
         raise NotImplementedError
+
+    def on_cancel(self, task: PickPlaceTask) -> None:
+        """The task is interrupted mid-step: abort the arm, so the step's moves fail at once and the arm holds."""
+        abort = getattr(task.arm, "abort", None)
+        if callable(abort):
+            abort(f"{self.name} was interrupted")
+
+    def on_resume(self, task: PickPlaceTask) -> None:
+        resume = getattr(task.arm, "resume", None)
+        if callable(resume):
+            resume()
 
 
 class Look(_Step):
