@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 import py_trees
 
+from groundling import atomic
 from groundling.cli.common import EXIT_FAILED, EXIT_OK, BadInput, note, parse_assignments, print_json
 from groundling.resources import find_tree
 from groundling.runtime import Runtime
@@ -93,7 +93,7 @@ def show_tree(args: argparse.Namespace, runtime: Runtime) -> int:
             print(f"  {key}: {value!r}")
     if args.dot:
         try:
-            Path(args.dot).write_text(py_trees.display.dot_tree(tree.root).to_string(), encoding="utf-8")
+            atomic.write_text(args.dot, py_trees.display.dot_tree(tree.root).to_string())
         except OSError as exc:
             raise BadInput(f"{args.dot}: cannot write: {exc.strerror}") from None
         note(f"wrote {args.dot}")

@@ -30,6 +30,8 @@ import random
 import typing
 from pathlib import Path
 
+from groundling import atomic
+
 __all__ = ["SCENE_SEEDS", "cases_for", "target_of", "write"]
 
 SCENE_SEEDS = range(7000, 7100)  # apart from the attribute model's training (1000-1119) and test (5000-5039) scenes
@@ -121,9 +123,7 @@ def write(out_dir: str | os.PathLike[str], seeds: typing.Iterable[int] = SCENE_S
         save_scene(scene, root / name)
         for case in cases_for(scene, rng, per_scene):
             lines.append(json.dumps({"scene": name, **case}))
-    tmp = root / "cases.jsonl.tmp"
-    tmp.write_text("\n".join(lines) + "\n", encoding="utf-8")
-    os.replace(tmp, root / "cases.jsonl")
+    atomic.write_text(root / "cases.jsonl", "\n".join(lines) + "\n")
     return len(lines)
 
 

@@ -44,6 +44,7 @@ from pathlib import Path
 
 import numpy as np
 
+from groundling import atomic
 FAMILIES = ("staunton", "lewis", "ball")
 PIECE_TYPES = ("king", "queen", "rook", "bishop", "knight", "pawn")
 SQUARE_M = 0.05  # the square the meshes are drawn for at scale 1
@@ -499,15 +500,7 @@ def cache_dir() -> Path:
 
 
 def _write_atomically(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, temporary = tempfile.mkstemp(prefix=path.name, suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
+    atomic.write_text(path, text)
 
 
 def mesh_path(name: str, *, collision: bool = False) -> Path:

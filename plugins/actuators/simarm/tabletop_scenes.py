@@ -33,12 +33,12 @@ import json
 import math
 import os
 import random
-import tempfile
 import typing
 from pathlib import Path
 
 import numpy as np
 
+from groundling import atomic
 from groundling.plugins.actuators.simarm.scene import TABLE_CENTRE, TABLE_SIZE, TABLE_TOP_Z, ObjectSpec
 from groundling.plugins.actuators.simarm.toy_meshes import PROPORTIONS, REFERENCE_M
 from groundling.plugins.perception.tabletop.vocabulary import COLORS, SHAPES
@@ -249,15 +249,7 @@ def scene_to_json(scene: Scene) -> str:
 def save_scene(scene: Scene, path: str | os.PathLike[str]) -> None:
     """Write ``scene`` through a temporary file and a rename: a bad scene or a failed write leaves the old file as it was."""
     text = scene_to_json(Scene.from_dict(json.loads(scene_to_json(scene))))  # refuse what load_scene would refuse
-    target = Path(path)
-    fd, temporary = tempfile.mkstemp(prefix=target.name, suffix=".tmp", dir=target.parent if str(target.parent) else ".")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        os.replace(temporary, target)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
+    atomic.write_text(path, text)
 
 
 # -- footprints -----------------------------------------------------------------------------------

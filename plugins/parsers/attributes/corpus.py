@@ -40,6 +40,8 @@ import sys
 import typing
 from collections.abc import Sequence
 
+from groundling import atomic
+
 from .logical_forms import COLORS, SHAPES, Description, Group, lf_text, read_lf
 
 __all__ = ["HELD_OUT_COMBINATIONS", "describe", "generate", "random_description", "read_pairs", "write"]
@@ -309,8 +311,7 @@ def generate(n: int = 1500, seed: int = 0, test_share: float = 0.4) -> list[dict
 def write(path: str | os.PathLike, n: int = 1500, seed: int = 0) -> int:
     """Write :func:`generate`'s pairs as JSONL to ``path``; the number written."""
     pairs = generate(n, seed)
-    os.makedirs(os.path.dirname(os.fspath(path)) or ".", exist_ok=True)
-    with open(path, "w", encoding="utf-8") as f:
+    with atomic.atomic_open(path, "w") as f:
         for pair in pairs:
             f.write(json.dumps(pair) + "\n")
     return len(pairs)

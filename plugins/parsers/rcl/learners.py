@@ -17,9 +17,10 @@ hint.
 from __future__ import annotations
 
 import importlib
-import json
 import os
 import typing
+
+from groundling.array_files import read_json
 
 __all__ = ["DEFAULT", "LEARNERS", "learner", "load"]
 
@@ -42,8 +43,7 @@ def load(directory: str | os.PathLike) -> typing.Any:
     """The parser saved in ``directory`` by any learner; ValueError (one line) when it cannot be read."""
     path = os.path.join(directory, "model.json")
     try:
-        with open(path, encoding="utf-8") as f:
-            header = json.load(f)
+        header = read_json(path)
         fmt = header.get("format") if isinstance(header, dict) else None
     except (OSError, ValueError) as error:
         reason = getattr(error, "strerror", None) or str(error).splitlines()[0]

@@ -36,9 +36,12 @@ from collections.abc import Iterable
 
 import numpy as np
 
+from groundling.array_files import read_npz
+from groundling.atomic import atomic_directory
+
 from . import meaning as M
 from .ccg import expectations, parse_chart
-from .model_files import read_header, refusal
+from .model_files import MODEL_FILES, read_header, refusal
 from .language import Expr, RCLError, canonical, check, read_program
 from .lexicon import induce
 from .ordinals import PLACEHOLDER, tokenize
@@ -224,8 +227,10 @@ class RclParser:
     # -- saving ------------------------------------------------------------------------
 
     def save(self, directory: str | os.PathLike) -> None:
-        """Write ``model.json`` and ``weights.npz`` into ``directory`` (made if missing)."""
-        os.makedirs(directory, exist_ok=True)
+        """Write ``model.json`` and ``weights.npz`` as folder ``directory``, swapped in whole (a reader never sees a mix).
+
+        An existing ``directory`` holding other files is left alone (FileExistsError).
+        """
         header = {
             "format": FORMAT,
             "version": VERSION,
@@ -234,9 +239,10 @@ class RclParser:
             "vocabulary": self.vocabulary_,
             "features": self.features_,
         }
-        with open(os.path.join(directory, "model.json"), "w", encoding="utf-8") as f:
-            json.dump(header, f, indent=1)
-        np.savez(os.path.join(directory, "weights.npz"), weights=self.weights_)
+        with atomic_directory(directory, replaces=MODEL_FILES) as folder:
+            with open(folder / "model.json", "w", encoding="utf-8") as f:
+                json.dump(header, f, indent=1)
+            np.savez(folder / "weights.npz", weights=self.weights_)
 
     @classmethod
     def load(cls, directory: str | os.PathLike) -> RclParser:
@@ -252,8 +258,8 @@ class RclParser:
                 lexicon.append((words, M.read(entry["meaning"])))
             features = [str(k) for k in header["features"]]
             vocabulary = [str(w) for w in header["vocabulary"]]
-            with np.load(os.path.join(directory, "weights.npz"), allow_pickle=False) as data:
-                weights = np.asarray(data["weights"], dtype=np.float64)
+            data = read_npz(os.path.join(directory, "weights.npz"))
+            weights = np.asarray(data["weights"], dtype=np.float64)
             if weights.shape != (len(features),) or not np.all(np.isfinite(weights)):
                 raise ValueError(f"{weights.shape[0] if weights.ndim else 0} weights for {len(features)} features")
         except Exception as error:  # noqa: BLE001 - any damage is refused in one line

@@ -2,27 +2,33 @@
 
 A model is a folder with ``model.json`` (format name, version, hyper-parameters
 and learned tables as text) and ``weights.npz`` (arrays, no pickle). Whatever
-is wrong with it — missing, not JSON, another format or version, other
+is wrong with it — missing, not JSON, too large, another format or version, other
 hyper-parameters, damaged arrays — the user gets one line naming the folder
-and the reason, never a traceback.
+and the reason, never a traceback. The header's size is checked before it is
+parsed (:func:`groundling.array_files.read_json`), the weights archive's before
+it is unpacked (:func:`groundling.array_files.read_npz`); the folder is saved
+as a whole (:func:`groundling.atomic.atomic_directory`).
 
 The module holds :func:`read_header` and :func:`refusal`.
 """
 
 from __future__ import annotations
 
-import json
 import os
 import typing
 from collections.abc import Collection
 
-__all__ = ["read_header", "refusal"]
+from groundling.array_files import read_json
+
+__all__ = ["MODEL_FILES", "read_header", "refusal"]
+
+MODEL_FILES = ("model.json", "weights.npz")
+"""The files of a saved parser model folder (and all that saving may replace)."""
 
 
 def read_header(directory: str | os.PathLike, fmt: str, version: int, params: Collection[str]) -> dict[str, typing.Any]:
     """The header of the model in ``directory``, checked for ``fmt``, ``version`` and exactly ``params``."""
-    with open(os.path.join(directory, "model.json"), encoding="utf-8") as f:
-        header = json.load(f)
+    header = read_json(os.path.join(directory, "model.json"))
     if not isinstance(header, dict) or header.get("format") != fmt:
         raise ValueError(f"not a {fmt} model")
     if header.get("version") != version:

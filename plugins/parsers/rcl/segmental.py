@@ -68,7 +68,10 @@ from collections.abc import Iterable
 
 import numpy as np
 
-from .model_files import read_header, refusal
+from groundling.array_files import read_npz
+from groundling.atomic import atomic_directory
+
+from .model_files import MODEL_FILES, read_header, refusal
 from .language import Expr, RCLError, check, read_program
 from .ordinals import NUMBER_WORDS, PLACEHOLDER, tokenize
 from .spelling import Speller
@@ -670,8 +673,10 @@ class SegmentalParser:
     # -- saving ------------------------------------------------------------------------
 
     def save(self, directory: str | os.PathLike) -> None:
-        """Write ``model.json`` and ``weights.npz`` into ``directory`` (made if missing)."""
-        os.makedirs(directory, exist_ok=True)
+        """Write ``model.json`` and ``weights.npz`` as folder ``directory``, swapped in whole (a reader never sees a mix).
+
+        An existing ``directory`` holding other files is left alone (FileExistsError).
+        """
         header = {
             "format": self.FORMAT,
             "version": self.VERSION,
@@ -682,10 +687,10 @@ class SegmentalParser:
             "stems": self.stems_,
             "templates": [str(t) for t in self.templates_],
         }
-        with open(os.path.join(directory, "model.json"), "w", encoding="utf-8") as f:
-            json.dump(header, f, indent=0)
-        np.savez_compressed(os.path.join(directory, "weights.npz"),
-                            **{name: w.astype(np.float32) for name, w in self.weights_.items()})
+        with atomic_directory(directory, replaces=MODEL_FILES) as folder:
+            with open(folder / "model.json", "w", encoding="utf-8") as f:
+                json.dump(header, f, indent=0)
+            np.savez_compressed(folder / "weights.npz", **{name: w.astype(np.float32) for name, w in self.weights_.items()})
 
     @classmethod
     def load(cls, directory: str | os.PathLike) -> SegmentalParser:
@@ -706,12 +711,12 @@ class SegmentalParser:
                       "length": (parser.max_segment, Y), "side": (V, 2), "skip": (V,), "count_default": (Y,),
                       "count_word": (Y,)}
             weights = {}
-            with np.load(os.path.join(directory, "weights.npz"), allow_pickle=False) as data:
-                for name, shape in shapes.items():
-                    array = np.asarray(data[name], dtype=np.float64)
-                    if array.shape != shape or not np.all(np.isfinite(array)):
-                        raise ValueError(f"weights {name!r} have shape {array.shape}, expected {shape}")
-                    weights[name] = array
+            data = read_npz(os.path.join(directory, "weights.npz"))
+            for name, shape in shapes.items():
+                array = np.asarray(data[name], dtype=np.float64)
+                if array.shape != shape or not np.all(np.isfinite(array)):
+                    raise ValueError(f"weights {name!r} have shape {array.shape}, expected {shape}")
+                weights[name] = array
             if not parser.vocabulary_ or parser.vocabulary_[0] != UNKNOWN:
                 raise ValueError("the vocabulary does not start with the unknown-word token")
         except Exception as error:  # noqa: BLE001 - any damage is refused in one line

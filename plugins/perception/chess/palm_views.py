@@ -52,6 +52,7 @@ import chess
 import cv2
 import numpy as np
 
+from groundling.array_files import ArchiveLimits, read_npz, write_npz
 from groundling.bus.sensors import RGBDFrame
 from groundling.camera import project
 from groundling.plugins.actuators.arm.kinematics import IKError, forward
@@ -61,6 +62,9 @@ if typing.TYPE_CHECKING:  # the arm client is only needed to move; views can be 
 
 __all__ = ["BoardGeometry", "BoardLike", "PalmCamera", "PalmView", "is_light", "load_views", "save_views", "square_index", "square_window",
            "DEFAULT_PX_PER_SQUARE", "DEFAULT_WINDOW_SQUARES"]
+
+VIEW_LIMITS = ArchiveLimits(members=16, total_bytes=1 << 30, ratio=500.0)
+"""A cache of collected views may be large and its rendered images compress well; still bounded."""
 
 DEFAULT_PX_PER_SQUARE = 64
 DEFAULT_WINDOW_SQUARES = 2.0
@@ -299,21 +303,21 @@ class PalmCamera:
 
 
 def save_views(path: str | Path, views: typing.Sequence[PalmView], labels: typing.Sequence[str] | None = None) -> None:
-    """Views (and optional labels) in one ``.npz`` of plain arrays, no pickle: for caching collected data."""
+    """Views (and optional labels) in one ``.npz`` of plain arrays, no pickle, written atomically at exactly ``path``."""
     if not views:
         raise ValueError("no views to save")
     images = np.stack([v.image for v in views])
-    np.savez_compressed(path, images=images, squares=np.array([v.square for v in views], dtype=np.int16),
-                        px_per_square=np.array([v.px_per_square for v in views], dtype=np.float32),
-                        light=np.array([v.light for v in views], dtype=bool), stamps=np.array([v.stamp for v in views]),
-                        labels=np.array(list(labels) if labels is not None else [""] * len(views), dtype="U2"))
+    write_npz(path, {"images": images, "squares": np.array([v.square for v in views], dtype=np.int16),
+                     "px_per_square": np.array([v.px_per_square for v in views], dtype=np.float32),
+                     "light": np.array([v.light for v in views], dtype=bool), "stamps": np.array([v.stamp for v in views], dtype=np.float64),
+                     "labels": np.array(list(labels) if labels is not None else [""] * len(views), dtype="U2")}, compressed=True)
 
 
 def load_views(path: str | Path) -> tuple[list[PalmView], list[str]]:
-    """What :func:`save_views` wrote; a one-line ValueError for anything else."""
+    """What :func:`save_views` wrote; a one-line ValueError for anything else (the archive checked before it is unpacked)."""
     try:
-        with np.load(path, allow_pickle=False) as data:
-            images, squares, pps, light, stamps, labels = (data[k] for k in ("images", "squares", "px_per_square", "light", "stamps", "labels"))
+        data = read_npz(path, VIEW_LIMITS)
+        images, squares, pps, light, stamps, labels = (data[k] for k in ("images", "squares", "px_per_square", "light", "stamps", "labels"))
     except (OSError, ValueError, KeyError, EOFError) as exc:
         raise ValueError(f"{path}: not a file of palm views ({type(exc).__name__}: {exc})".splitlines()[0]) from None
     views = [PalmView(int(s), np.ascontiguousarray(im), float(p), bool(li), float(t)) for im, s, p, li, t in zip(images, squares, pps, light, stamps)]

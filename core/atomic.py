@@ -1,0 +1,152 @@
+"""Atomic saves: a reader sees the old file (or model folder) or the new one, never half of one.
+
+A model or data file written in place can be read half-written by another
+process, or left half-written by a crash or a full disk, and a model that is a
+folder of files (the RCL parser's ``model.json`` + ``weights.npz``) can be read
+with a new header and old weights. Every writer of models and data therefore
+goes through this module:
+
+* :func:`atomic_open` (and :func:`write_bytes` / :func:`write_text`): the data
+  goes to a temporary file in the destination's own folder (so the rename never
+  crosses file systems), is flushed and ``fsync``-ed, then ``os.replace``-d over
+  the destination, and the folder is ``fsync``-ed so the rename itself is durable;
+* :func:`atomic_directory`: a whole folder is written as a temporary sibling,
+  every file in it synced, then swapped in: the old folder is renamed away, the
+  new one renamed in, the old one removed. A reader that opens the folder's files
+  by path sees one model; in the instant between the two renames the path is
+  absent (a reader then finds no model rather than a mixed one). An existing
+  destination holding files the writer does not write is never replaced, so
+  saving into a folder of other things cannot delete them.
+
+A failure leaves the destination as it was and removes the temporary; the
+errors are the ``OSError`` the file system raised.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+import tempfile
+import typing
+import uuid
+from pathlib import Path
+
+__all__ = ["atomic_directory", "atomic_open", "fsync_directory", "write_bytes", "write_text"]
+
+
+def fsync_directory(path: str | os.PathLike[str]) -> None:
+    """Make a rename in folder ``path`` durable (a no-op where folders cannot be opened, as on Windows)."""
+    try:
+        fd = os.open(os.fspath(path), os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:  # some file systems refuse fsync on a folder; the data itself is synced
+        pass
+    finally:
+        os.close(fd)
+
+
+def _parent(path: Path) -> Path:
+    parent = path.absolute().parent
+    parent.mkdir(parents=True, exist_ok=True)
+    return parent
+
+
+@contextlib.contextmanager
+def atomic_open(path: str | os.PathLike[str], mode: str = "wb", *, encoding: str | None = None) -> typing.Iterator[typing.IO[typing.Any]]:
+    """A file object to write ``path``'s new content to; it replaces ``path`` only when the block ends without error.
+
+    ``mode`` is ``"wb"`` or ``"w"`` (text, UTF-8 unless ``encoding`` says otherwise).
+    """
+    if mode not in ("w", "wb"):
+        raise ValueError(f"atomic_open writes whole files: mode 'w' or 'wb', not {mode!r}")
+    target = Path(path)
+    parent = _parent(target)
+    fd, temporary = tempfile.mkstemp(dir=parent, prefix=f".{target.name}.", suffix=".tmp")
+    try:
+        kwargs = {"encoding": encoding or "utf-8", "newline": ""} if mode == "w" else {}
+        with os.fdopen(fd, mode, **kwargs) as f:
+            yield f
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(temporary, target)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(temporary)
+        raise
+    fsync_directory(parent)
+
+
+def write_bytes(path: str | os.PathLike[str], data: bytes) -> None:
+    """Replace ``path`` with ``data`` atomically."""
+    with atomic_open(path, "wb") as f:
+        f.write(data)
+
+
+def write_text(path: str | os.PathLike[str], text: str, encoding: str = "utf-8") -> None:
+    """Replace ``path`` with ``text`` atomically (written as given: no newline translation)."""
+    with atomic_open(path, "w", encoding=encoding) as f:
+        f.write(text)
+
+
+def _sync_tree(folder: Path) -> None:
+    """fsync every file and folder under ``folder`` (files its writer wrote with plain ``open``)."""
+    for root, _dirs, files in os.walk(folder):
+        for name in files:
+            fd = os.open(os.path.join(root, name), os.O_RDONLY)
+            try:
+                os.fsync(fd)
+            finally:
+                os.close(fd)
+        fsync_directory(root)
+
+
+@contextlib.contextmanager
+def atomic_directory(path: str | os.PathLike[str], *, replaces: typing.Collection[str] | None = None) -> typing.Iterator[Path]:
+    """A fresh folder to write ``path``'s new content into; swapped in as a whole when the block ends without error.
+
+    ``replaces`` names the entries an existing ``path`` may hold (the files the
+    writer writes; None means whatever the new folder holds): an existing folder
+    with anything else in it, or an existing file, is left alone and
+    ``FileExistsError`` raised before anything is written.
+    """
+    target = Path(os.path.abspath(path))  # "." or "out/" name the folder itself
+    parent = _parent(target)
+    if target.is_symlink() or target.exists():
+        if not target.is_dir() or target.is_symlink():
+            raise FileExistsError(f"{target}: exists and is not a folder; not replacing it")
+    temporary = Path(tempfile.mkdtemp(dir=parent, prefix=f".{target.name}.", suffix=".new"))
+    try:
+        yield temporary
+        allowed = set(os.listdir(temporary)) if replaces is None else set(replaces)
+        if target.is_dir():
+            others = sorted(set(os.listdir(target)) - allowed)
+            if others:
+                raise FileExistsError(f"{target}: holds other files ({', '.join(others[:3])}); not replacing it")
+        _sync_tree(temporary)
+    except BaseException:
+        shutil.rmtree(temporary, ignore_errors=True)
+        raise
+    _swap_in(temporary, target, parent)
+
+
+def _swap_in(new: Path, target: Path, parent: Path) -> None:
+    """Rename ``target`` away (if present), ``new`` in, then remove the old folder."""
+    old = parent / f".{target.name}.{uuid.uuid4().hex[:12]}.old"
+    moved = False
+    try:
+        if target.exists():
+            os.rename(target, old)
+            moved = True
+        os.rename(new, target)
+    except BaseException:
+        if moved and not target.exists():
+            os.rename(old, target)  # put the old model back
+        shutil.rmtree(new, ignore_errors=True)
+        raise
+    fsync_directory(parent)
+    if moved:
+        shutil.rmtree(old, ignore_errors=True)
