@@ -46,9 +46,8 @@ from groundling.bus.codec import MessageError, decode, encode
 from groundling.bus.messages import TASK_CANCEL_KEY, TaskCancel, TaskEvent, TaskRequest, clip
 from groundling.resources import available_trees, find_named_tree
 from groundling.runtime import Runtime
-from groundling.trees import loader
 from groundling.trees.errors import TreeError
-from groundling.trees.loader import LoadedTree, load_tree
+from groundling.trees.loader import LoadedTree, load_tree, load_tree_text
 from groundling.trees.runner import RunResult, TreeRunner
 
 log = logging.getLogger("groundling.daemon")
@@ -151,10 +150,7 @@ class Daemon:
                 if path is None:
                     return f"unknown tree {request.tree!r}; available: {', '.join(available_trees(dirs)) or 'none'}"
                 return load_tree(path, registry, unavailable)
-            load_text = getattr(loader, "load_tree_text", None)
-            if load_text is None:
-                return "this daemon's loader cannot read inline trees; name a tree from its folders"
-            return load_text(request.tree_text, registry, unavailable, origin=f"<task {request.id}>")
+            return load_tree_text(request.tree_text, registry, unavailable, origin=f"<task {request.id}>")
         except TreeError as exc:
             reason = str(exc)
             if path is not None:  # name the tree, not where the daemon keeps it
