@@ -15,27 +15,60 @@ message type is a dataclass registered with :func:`message` under a type name
 and a schema version; decoding checks both, so a sender built against another
 schema is refused with a clear reason instead of being misread. Nothing is ever
 unpickled.
+
+Frames come from the network, so decoding trusts nothing: the header is at most
+:data:`MAX_HEADER_BYTES` and its JSON nesting at most :data:`MAX_DEPTH` deep
+(counted on the bytes before the parser can recurse), an integer literal longer
+than :data:`MAX_INT_DIGITS` is never converted (its field's check refuses it by
+name), arrays at most :data:`MAX_NDIM` dimensions and
+exactly the bytes the frame holds; then every field is checked against its
+declared type and limits (:mod:`groundling.bus.fields`) before the message
+type's own ``__post_init__`` runs. :func:`decode` raises only
+:class:`MessageError`, whatever the bytes; ``kind`` says which check refused
+the frame and, for ``invalid-field``, ``field`` names the field. An unexpected
+exception is still turned into ``MessageError("internal", ...)`` as the last line
+of defence, and counted (:func:`boundary_escapes`) so the fuzzer
+(``bench/fuzz_codec.py``) can show that it is never reached.
 """
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import functools
 import json
-import math
+import logging
+import re
 import struct
+import threading
 import typing
 
 import numpy as np
 
+from groundling.bus.fields import FieldError, HugeInteger, check_values, spec_of
+
+log = logging.getLogger("groundling.bus")
+
 MAGIC = b"GLNG"
 _HEAD = struct.Struct("<4sI")
 DEFAULT_MAX_BYTES = 64 * 1024 * 1024  # a 640x480 RGB-D frame is ~2.1 MB
+MAX_HEADER_BYTES = 1024 * 1024        # the JSON header; a frame's is a few hundred bytes
+MAX_DEPTH = 32                        # JSON nesting of the header (the header itself is 1)
+MAX_INT_DIGITS = 30                   # characters of an integer literal converted (fields hold |x| < 2**53)
+MAX_NDIM = 4                          # dimensions of an array
+_HEADER_KEYS = frozenset({"type", "schema", "fields", "arrays"})
+_ARRAY_KEYS = frozenset({"field", "dtype", "shape"})
 _ALLOWED_DTYPES = {"uint8", "uint16", "int16", "int32", "int64", "float32", "float64", "bool"}
+_JSON_STRING = re.compile(rb'"[^"\\]*(?:\\.[^"\\]*)*"', re.S)
+_BRACKET_STEP = np.zeros(256, dtype=np.int8)
+_BRACKET_STEP[[ord("["), ord("{")]] = 1
+_BRACKET_STEP[[ord("]"), ord("}")]] = -1
 
 T = typing.TypeVar("T")
 
 _REGISTRY: dict[str, type] = {}
+_ESCAPES: collections.Counter[str] = collections.Counter()
+_ESCAPES_LOCK = threading.Lock()
 
 
 @functools.lru_cache(maxsize=None)
@@ -50,27 +83,52 @@ def _dtype(name: str) -> np.dtype | None:
 
 
 class MessageError(ValueError):
-    """A frame that cannot be decoded; ``kind`` groups errors for counting and logging once."""
+    """A frame that cannot be decoded; ``kind`` groups errors for counting and logging once.
 
-    def __init__(self, kind: str, detail: str) -> None:
+    ``field`` names the offending field for ``invalid-field`` errors about one
+    field (None otherwise); ``detail`` is the one-line reason without the kind.
+    """
+
+    def __init__(self, kind: str, detail: str, field: str | None = None) -> None:
         super().__init__(f"{kind}: {detail}")
         self.kind = kind
+        self.detail = detail
+        self.field = field
 
 
 def message(type_name: str, schema: int) -> typing.Callable[[type[T]], type[T]]:
-    """Class decorator: register a dataclass as a bus message type."""
+    """Class decorator: register a dataclass as a bus message type.
+
+    The field checks are compiled here when the annotations can already be
+    resolved (an unsupported annotation is a TypeError at import), else on first use.
+    """
 
     def register(cls: type[T]) -> type[T]:
         if not dataclasses.is_dataclass(cls):
             raise TypeError(f"{cls.__name__} must be a dataclass to be a message")
         if type_name in _REGISTRY and _REGISTRY[type_name] is not cls:
             raise TypeError(f"message type {type_name!r} is already registered by {_REGISTRY[type_name].__name__}")
+        try:
+            spec_of(cls)
+        except NameError:
+            pass  # a forward reference the module defines later: compiled on first decode
         cls.MESSAGE_TYPE = type_name  # type: ignore[attr-defined]
         cls.SCHEMA = schema  # type: ignore[attr-defined]
         _REGISTRY[type_name] = cls
         return cls
 
     return register
+
+
+def registered_types() -> dict[str, type]:
+    """Every registered message type by its type name (a copy)."""
+    return dict(_REGISTRY)
+
+
+def boundary_escapes() -> dict[str, int]:
+    """How many unexpected exceptions, by type name, the last line of defence in :func:`decode` caught."""
+    with _ESCAPES_LOCK:
+        return dict(_ESCAPES)
 
 
 def encode(msg: object) -> bytes:
@@ -93,12 +151,29 @@ def encode(msg: object) -> bytes:
         {"type": cls.MESSAGE_TYPE, "schema": cls.SCHEMA, "fields": fields, "arrays": arrays},  # type: ignore[attr-defined]
         separators=(",", ":"),
     ).encode("utf-8")
+    if len(header) > MAX_HEADER_BYTES:
+        raise ValueError(f"{cls.__name__}: header of {len(header)} bytes exceeds the limit of {MAX_HEADER_BYTES}")
     return b"".join([_HEAD.pack(MAGIC, len(header)), header, *buffers])  # the one copy of each array
 
 
 def decode(data: bytes | bytearray | memoryview, expected: type[T] | None = None, *, max_bytes: int = DEFAULT_MAX_BYTES) -> T:
-    """Decode a frame, checking size, magic, type, schema version and fields."""
-    view = memoryview(data)
+    """Decode a frame, checking size, magic, header, type, schema version, arrays and every field.
+
+    Raises only :class:`MessageError`.
+    """
+    try:
+        return _decode(data, expected, max_bytes)
+    except MessageError:
+        raise
+    except Exception as exc:  # the last line of defence; counted, and the fuzzer shows it is not reached
+        with _ESCAPES_LOCK:
+            _ESCAPES[type(exc).__name__] += 1
+        log.error("unexpected %s while decoding a frame: %s", type(exc).__name__, exc, exc_info=True)
+        raise MessageError("internal", f"unexpected {type(exc).__name__} while decoding") from None
+
+
+def _decode(data: bytes | bytearray | memoryview, expected: type[T] | None, max_bytes: int) -> T:
+    view = _byte_view(data)
     if len(view) > max_bytes:
         raise MessageError("oversized", f"{len(view)} bytes exceeds the limit of {max_bytes}")
     if len(view) < _HEAD.size:
@@ -106,43 +181,133 @@ def decode(data: bytes | bytearray | memoryview, expected: type[T] | None = None
     magic, header_len = _HEAD.unpack_from(view)
     if magic != MAGIC:
         raise MessageError("malformed", "not a groundling frame (bad magic)")
+    if header_len > MAX_HEADER_BYTES:
+        raise MessageError("oversized", f"header of {header_len} bytes exceeds the limit of {MAX_HEADER_BYTES}")
     body = _HEAD.size + header_len
     if body > len(view):
         raise MessageError("malformed", "header runs past the end of the frame")
-    try:
-        header = json.loads(bytes(view[_HEAD.size:body]).decode("utf-8"))
-        type_name, schema, fields, arrays = header["type"], header["schema"], header["fields"], header["arrays"]
-    except (ValueError, KeyError, TypeError) as exc:
-        raise MessageError("malformed", f"unreadable header ({exc})") from None
+    type_name, schema, fields, arrays = _read_header(bytes(view[_HEAD.size:body]))
     cls = _REGISTRY.get(type_name)
     if cls is None:
-        raise MessageError("unknown-type", f"no message type {type_name!r}")
+        raise MessageError("unknown-type", f"no message type {_clip(type_name)}")
     if expected is not None and cls is not expected:
-        raise MessageError("wrong-type", f"expected {expected.MESSAGE_TYPE!r}, got {type_name!r}")  # type: ignore[attr-defined]
+        raise MessageError("wrong-type", f"expected {getattr(expected, 'MESSAGE_TYPE', expected.__name__)!r}, got {type_name!r}")
     if schema != cls.SCHEMA:  # type: ignore[attr-defined]
         raise MessageError("wrong-version", f"{type_name} schema {schema!r}, this build reads schema {cls.SCHEMA}")  # type: ignore[attr-defined]
-    if not isinstance(fields, dict) or not isinstance(arrays, list):
-        raise MessageError("malformed", "header fields/arrays have the wrong shape")
-    offset = body
+    names = _field_names(cls)
+    unknown = set(fields).difference(names)
+    if unknown:
+        raise MessageError("malformed", f"{type_name} has no field(s) {_short(', '.join(sorted(unknown)), 120)}")
     values = dict(fields)
-    for spec in arrays:
-        try:
-            dtype, shape, name = _dtype(spec["dtype"]), tuple(int(n) for n in spec["shape"]), spec["field"]
-        except (KeyError, TypeError, ValueError) as exc:
-            raise MessageError("malformed", f"bad array description ({exc})") from None
-        if dtype is None or any(n < 0 for n in shape):
-            raise MessageError("malformed", f"array {name!r} has unsupported dtype or shape")
-        nbytes = math.prod(shape) * dtype.itemsize
-        if offset + nbytes > len(view):
-            raise MessageError("malformed", f"array {name!r} runs past the end of the frame")
-        values[name] = np.frombuffer(view, dtype=dtype, count=nbytes // dtype.itemsize if dtype.itemsize else 0, offset=offset).reshape(shape)
-        offset += nbytes
+    offset = _read_arrays(view, body, arrays, names, values, type_name)
     if offset != len(view):
         raise MessageError("malformed", f"{len(view) - offset} trailing bytes")
-    unknown = set(values).difference(_field_names(cls))
-    if unknown:
-        raise MessageError("malformed", f"{type_name} has no field(s) {', '.join(sorted(unknown))}")
+    return _construct(cls, values)  # type: ignore[return-value]
+
+
+def _byte_view(data: bytes | bytearray | memoryview) -> memoryview:
+    if not isinstance(data, (bytes, bytearray, memoryview)):
+        raise MessageError("malformed", f"expected bytes, got {type(data).__name__}")
+    view = memoryview(data)
+    if view.format != "B" or view.ndim != 1:
+        if not view.c_contiguous:
+            raise MessageError("malformed", "frame buffer is not contiguous")
+        view = view.cast("B")
+    return view
+
+
+def _nesting_depth(header: bytes) -> int:
+    """An upper bound on the JSON nesting depth, found without recursing (brackets in strings ignored)."""
+    opens = header.count(b"[") + header.count(b"{")
+    if opens <= MAX_DEPTH:
+        return opens
+    stripped = _JSON_STRING.sub(b"", header)
+    steps = _BRACKET_STEP[np.frombuffer(stripped, dtype=np.uint8)]
+    return int(np.cumsum(steps, dtype=np.int64).max(initial=0))
+
+
+def _parse_int(text: str) -> int | HugeInteger:
+    """An integer literal; a longer one than any field holds stays unconverted, for its field to refuse."""
+    if len(text) > MAX_INT_DIGITS:
+        return HugeInteger(len(text.lstrip("-")))
+    return int(text)
+
+
+_JSON = json.JSONDecoder(parse_int=_parse_int)  # NaN and Infinity parse; the field checks refuse them
+
+
+def _read_header(raw: bytes) -> tuple[str, int, dict[str, typing.Any], list[typing.Any]]:
+    """The header's type name, schema, fields and array descriptions, or MessageError("malformed")."""
+    depth = _nesting_depth(raw)
+    if depth > MAX_DEPTH:
+        raise MessageError("malformed", f"header nests {depth} deep (at most {MAX_DEPTH})")
     try:
-        return cls(**values)  # type: ignore[return-value]
-    except (TypeError, ValueError) as exc:
-        raise MessageError("malformed", f"{type_name}: {exc}") from None
+        header = _JSON.decode(raw.decode("utf-8"))
+    except ValueError as exc:  # JSONDecodeError, UnicodeDecodeError, an over-long integer
+        raise MessageError("malformed", f"unreadable header ({_short(str(exc), 120)})") from None
+    if not isinstance(header, dict) or set(header) != _HEADER_KEYS:
+        raise MessageError("malformed", "header must be an object with exactly type, schema, fields and arrays")
+    type_name, schema, fields, arrays = header["type"], header["schema"], header["fields"], header["arrays"]
+    if not isinstance(type_name, str) or not isinstance(schema, int) or isinstance(schema, bool):
+        raise MessageError("malformed", "header type must be a string and schema an integer")
+    if not isinstance(fields, dict) or not isinstance(arrays, list):
+        raise MessageError("malformed", "header fields/arrays have the wrong shape")
+    return type_name, schema, fields, arrays
+
+
+def _read_arrays(view: memoryview, offset: int, arrays: list[typing.Any], names: tuple[str, ...],
+                 values: dict[str, typing.Any], type_name: str) -> int:
+    """Put each described array (a read-only view on the frame) into ``values``; the offset after them."""
+    if len(arrays) > len(names):
+        raise MessageError("malformed", f"{len(arrays)} arrays for a {type_name} of {len(names)} fields")
+    for spec in arrays:
+        if not isinstance(spec, dict) or set(spec) != _ARRAY_KEYS:
+            raise MessageError("malformed", "an array description must hold exactly field, dtype and shape")
+        name, dtype_name, shape = spec["field"], spec["dtype"], spec["shape"]
+        if not isinstance(name, str) or name not in names:
+            raise MessageError("malformed", f"{type_name} has no field {_clip(name)}")
+        if name in values:
+            raise MessageError("malformed", f"{type_name}.{name} is given twice")
+        dtype = _dtype(dtype_name) if isinstance(dtype_name, str) else None
+        if dtype is None:
+            raise MessageError("malformed", f"array {name!r} has unsupported dtype {_clip(dtype_name)}")
+        if not isinstance(shape, list) or len(shape) > MAX_NDIM:
+            raise MessageError("malformed", f"array {name!r} shape must be a list of at most {MAX_NDIM} sizes")
+        remaining = len(view) - offset
+        count = 1
+        for n in shape:
+            if not isinstance(n, int) or isinstance(n, bool) or not 0 <= n <= remaining:
+                raise MessageError("malformed", f"array {name!r} has a bad size in its shape")
+            count *= n  # at most remaining**4: no overflow in Python integers
+        nbytes = count * dtype.itemsize
+        if nbytes > remaining:
+            raise MessageError("malformed", f"array {name!r} runs past the end of the frame")
+        values[name] = np.frombuffer(view, dtype=dtype, count=count, offset=offset).reshape(shape)
+        offset += nbytes
+    return offset
+
+
+def _construct(cls: type, values: dict[str, typing.Any]) -> object:
+    """Check every field, then build the message (its ``__post_init__`` sees only well-typed values)."""
+    try:
+        checked = check_values(cls, values)
+    except FieldError as exc:
+        raise MessageError("invalid-field", f"{cls.__name__}.{exc.field}{exc.where}: {exc.why}", exc.field) from None
+    except (TypeError, NameError) as exc:  # an annotation the checker cannot read: the type's fault
+        raise MessageError("unsupported-type", f"{cls.__name__} cannot be checked ({exc})") from None
+    try:
+        return cls(**checked)
+    except FieldError as exc:
+        raise MessageError("invalid-field", f"{cls.__name__}.{exc.field}{exc.where}: {exc.why}", exc.field) from None
+    except ValueError as exc:
+        raise MessageError("invalid-field", f"{cls.__name__}: {_short(str(exc), 200)}") from None
+
+
+def _short(text: str, width: int) -> str:
+    """``text`` cut to ``width`` characters, so no error line quotes a whole payload."""
+    return text if len(text) <= width else text[: width - 3] + "..."
+
+
+def _clip(value: object, width: int = 60) -> str:
+    """``repr`` of a value from the wire, shortened."""
+    return _short(repr(value), width)

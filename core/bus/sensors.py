@@ -4,6 +4,12 @@ Conventions follow ROS: SI units, the robot base frame with x forward, y left,
 z up (REP-103), and camera optical frames with x right, y down, z forward
 (REP-104). Every message carries a stamp (the robot's clock, seconds) and the
 name of its frame. Missing depth is NaN (REP-118).
+
+Each field declares its type and limits (:mod:`groundling.bus.fields`), which
+the codec checks on decode: frames by dtype and shape only (never pixel by
+pixel, so a 640x480 frame costs microseconds), small values in full.
+Construction checks only what ties fields together (one value per joint, image
+sizes that match ``width`` and ``height``), so the driver's hot loop stays cheap.
 """
 
 from __future__ import annotations
@@ -13,7 +19,17 @@ import dataclasses
 import numpy as np
 
 from groundling.bus.codec import message
+from groundling.bus.fields import FieldError, limits
 from groundling.camera import Intrinsics, back_project
+
+MAX_JOINTS = 32          # joints reported in one state
+MAX_IMAGE_WIDTH = 4096   # pixels: any camera we render or read
+MAX_IMAGE_HEIGHT = 4096
+MAX_NAME = 64            # a joint, camera, mode or frame name
+
+_NAME = limits(max_len=MAX_NAME)
+_JOINT_ARRAY = limits(dtypes=("float64", "float32"), shape=((0, MAX_JOINTS),))
+_FOCAL = limits(min=0.0, min_open=True)
 
 
 @message("joint_state", schema=1)
@@ -28,21 +44,21 @@ class JointState:
     """
 
     stamp: float
-    names: list[str]
-    position: np.ndarray
-    velocity: np.ndarray
-    effort: np.ndarray
-    gripper_width: float
+    names: list[str] = dataclasses.field(metadata=limits(max_len=MAX_JOINTS))
+    position: np.ndarray = dataclasses.field(metadata=_JOINT_ARRAY)
+    velocity: np.ndarray = dataclasses.field(metadata=_JOINT_ARRAY)
+    effort: np.ndarray = dataclasses.field(metadata=_JOINT_ARRAY)
+    gripper_width: float = dataclasses.field(metadata=limits(min=0.0, max=1.0))
     holding: bool
-    mode: str = "idle"
-    frame_id: str = "base"
+    mode: str = dataclasses.field(default="idle", metadata=_NAME)
+    frame_id: str = dataclasses.field(default="base", metadata=_NAME)
 
     def __post_init__(self) -> None:
         n = len(self.names)
         for field in ("position", "velocity", "effort"):
             value = getattr(self, field)
             if not isinstance(value, np.ndarray) or value.shape != (n,):
-                raise ValueError(f"{field} must be an array of {n} values, one per joint")
+                raise FieldError(field, f"must be an array of {n} values, one per joint")
 
 
 @message("rgbd_frame", schema=1)
@@ -56,26 +72,26 @@ class RGBDFrame:
     """
 
     stamp: float
-    camera: str
-    width: int
-    height: int
-    fx: float
-    fy: float
+    camera: str = dataclasses.field(metadata=_NAME)
+    width: int = dataclasses.field(metadata=limits(min=1, max=MAX_IMAGE_WIDTH))
+    height: int = dataclasses.field(metadata=limits(min=1, max=MAX_IMAGE_HEIGHT))
+    fx: float = dataclasses.field(metadata=_FOCAL)
+    fy: float = dataclasses.field(metadata=_FOCAL)
     cx: float
     cy: float
-    pose: list[float]
-    rgb: np.ndarray
-    depth: np.ndarray | None = None
-    seq: int = 0
-    frame_id: str = ""
+    pose: list[float] = dataclasses.field(metadata=limits(min_len=16, max_len=16))
+    rgb: np.ndarray = dataclasses.field(metadata=limits(dtypes=("uint8",), shape=(None, None, 3)))
+    depth: np.ndarray | None = dataclasses.field(default=None, metadata=limits(dtypes=("float32",), ndim=2))
+    seq: int = dataclasses.field(default=0, metadata=limits(min=0))
+    frame_id: str = dataclasses.field(default="", metadata=_NAME)
 
     def __post_init__(self) -> None:
         if not isinstance(self.rgb, np.ndarray) or self.rgb.shape != (self.height, self.width, 3) or self.rgb.dtype != np.uint8:
-            raise ValueError(f"rgb must be a uint8 array of shape ({self.height}, {self.width}, 3)")
+            raise FieldError("rgb", f"must be a uint8 array of shape ({self.height}, {self.width}, 3)")
         if self.depth is not None and (not isinstance(self.depth, np.ndarray) or self.depth.shape != (self.height, self.width)):
-            raise ValueError(f"depth must be an array of shape ({self.height}, {self.width})")
+            raise FieldError("depth", f"must be an array of shape ({self.height}, {self.width})")
         if len(self.pose) != 16:
-            raise ValueError("pose must be 16 floats (a row-major 4x4 transform)")
+            raise FieldError("pose", "must be 16 floats (a row-major 4x4 transform)")
 
     @property
     def K(self) -> np.ndarray:
