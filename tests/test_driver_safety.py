@@ -53,8 +53,9 @@ BAD_INPUTS = {
 }
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="class")
 def rig():
+    """One driver, run unpaced, for the whole class (torn down before the real-time tests start theirs)."""
     settings = ArmSettings(realtime=False, shoulder=CameraSettings(160, 120, 0.0), palm=CameraSettings(160, 120, 0.0))
     with DriverRig(settings) as rig:
         yield rig
@@ -65,72 +66,75 @@ def _refusal(rig: DriverRig, key: str, after: int, timeout: float = 10.0):
     return rig.event(lambda e: e.kind == "refused" and e.data.get("key") == key, timeout, f"refusal on {key}", since=after)
 
 
-@pytest.mark.parametrize("case", list(BAD_INPUTS))
-def test_a_bad_command_is_refused_naming_its_field_and_the_arm_goes_on(rig, case):
-    key, make, field = BAD_INPUTS[case]
-    mode_before = rig.more_states(1)[-1].mode
-    seen = len(rig.snapshot()[0])
-    rig.send(key, make())
-    event = _refusal(rig, key, seen)
-    assert event.data["field"] == field, event.detail
-    assert event.detail.startswith(f"{key}: {field}: ") and "\n" not in event.detail
-    print(f"{case}: {event.detail}")
-    after = rig.more_states(20)                       # still publishing joint states ...
-    assert rig.alive and rig.status().errors == {}    # ... and nothing got past admission into the loop
-    if key == "cmd/joint_targets":
-        assert after[-1].mode == mode_before           # a refused target never reached the controller
+class TestBadCommands:
+    """Bad input of every kind, on one driver: each refused naming its field; the driver goes on."""
+
+    @pytest.mark.parametrize("case", list(BAD_INPUTS))
+    def test_a_bad_command_is_refused_naming_its_field_and_the_arm_goes_on(self, rig, case):
+        key, make, field = BAD_INPUTS[case]
+        mode_before = rig.more_states(1)[-1].mode
+        seen = len(rig.snapshot()[0])
+        rig.send(key, make())
+        event = _refusal(rig, key, seen)
+        assert event.data["field"] == field, event.detail
+        assert event.detail.startswith(f"{key}: {field}: ") and "\n" not in event.detail
+        print(f"{case}: {event.detail}")
+        after = rig.more_states(20)                       # still publishing joint states ...
+        assert rig.alive and rig.status().errors == {}    # ... and nothing got past admission into the loop
+        if key == "cmd/joint_targets":
+            assert after[-1].mode == mode_before           # a refused target never reached the controller
 
 
-def test_garbage_bytes_are_refused_as_malformed(rig):
-    seen = len(rig.snapshot()[0])
-    rig.send("cmd/gripper", b"\x00garbage")
-    event = _refusal(rig, "cmd/gripper", seen)
-    assert event.data["kind"] == "malformed" and event.data["field"] == ""
-    assert rig.more_states(10) and rig.alive
+    def test_garbage_bytes_are_refused_as_malformed(self, rig):
+        seen = len(rig.snapshot()[0])
+        rig.send("cmd/gripper", b"\x00garbage")
+        event = _refusal(rig, "cmd/gripper", seen)
+        assert event.data["kind"] == "malformed" and event.data["field"] == ""
+        assert rig.more_states(10) and rig.alive
 
 
-def test_a_stale_command_is_refused(rig):
-    for _ in range(5):  # a fresh stream first: the sender's clock offset is learnt from it
-        rig.send("cmd/joint_targets", encode(JointTargets(time.time(), PANDA.rest.copy(), 0.5)))
-        time.sleep(0.02)
-    seen = len(rig.snapshot()[0])
-    rig.send("cmd/joint_targets", encode(JointTargets(time.time() - 2.0, PANDA.rest.copy(), 0.5)))
-    event = _refusal(rig, "cmd/joint_targets", seen)
-    assert event.data["kind"] == "stale" and event.data["field"] == "JointTargets.stamp", event.detail
-    assert rig.more_states(10) and rig.alive
+    def test_a_stale_command_is_refused(self, rig):
+        for _ in range(5):  # a fresh stream first: the sender's clock offset is learnt from it
+            rig.send("cmd/joint_targets", encode(JointTargets(time.time(), PANDA.rest.copy(), 0.5)))
+            time.sleep(0.02)
+        seen = len(rig.snapshot()[0])
+        rig.send("cmd/joint_targets", encode(JointTargets(time.time() - 2.0, PANDA.rest.copy(), 0.5)))
+        event = _refusal(rig, "cmd/joint_targets", seen)
+        assert event.data["kind"] == "stale" and event.data["field"] == "JointTargets.stamp", event.detail
+        assert rig.more_states(10) and rig.alive
 
 
-def test_a_replayed_command_is_refused_and_applied_once(rig):
-    payload = encode(GripperCommand(time.time(), "width", 0.05))
-    refused_before = rig.status().refused.get("replayed", 0)
-    seen = len(rig.snapshot()[0])
-    rig.send("cmd/gripper", payload)
-    rig.send("cmd/gripper", payload)
-    event = _refusal(rig, "cmd/gripper", seen)
-    assert event.data["kind"] == "replayed", event.detail
-    assert rig.status().refused["replayed"] == refused_before + 1   # the first copy was accepted
+    def test_a_replayed_command_is_refused_and_applied_once(self, rig):
+        payload = encode(GripperCommand(time.time(), "width", 0.05))
+        refused_before = rig.status().refused.get("replayed", 0)
+        seen = len(rig.snapshot()[0])
+        rig.send("cmd/gripper", payload)
+        rig.send("cmd/gripper", payload)
+        event = _refusal(rig, "cmd/gripper", seen)
+        assert event.data["kind"] == "replayed", event.detail
+        assert rig.status().refused["replayed"] == refused_before + 1   # the first copy was accepted
 
 
-def test_a_flood_of_bad_commands_is_counted_not_echoed(rig):
-    before = rig.status()
-    seen = len(rig.snapshot()[0])
-    for _ in range(200):
-        rig.send("cmd/gripper", _gripper(force="x"))
-    rig.wait_for(lambda: sum(rig.status().refused.values()) >= sum(before.refused.values()) + 200, 20, "200 refusals")
-    after = rig.status()
-    events = [e for e in rig.snapshot()[0][seen:] if e.kind == "refused"]
-    assert after.refusals_suppressed > before.refusals_suppressed
-    assert len(events) < 200 and len(events) + after.refusals_suppressed - before.refusals_suppressed == 200
-    assert rig.more_states(10) and rig.alive and after.errors == {}
+    def test_a_flood_of_bad_commands_is_counted_not_echoed(self, rig):
+        before = rig.status()
+        seen = len(rig.snapshot()[0])
+        for _ in range(200):
+            rig.send("cmd/gripper", _gripper(force="x"))
+        rig.wait_for(lambda: sum(rig.status().refused.values()) >= sum(before.refused.values()) + 200, 20, "200 refusals")
+        after = rig.status()
+        events = [e for e in rig.snapshot()[0][seen:] if e.kind == "refused"]
+        assert after.refusals_suppressed > before.refusals_suppressed
+        assert len(events) < 200 and len(events) + after.refusals_suppressed - before.refusals_suppressed == 200
+        assert rig.more_states(10) and rig.alive and after.errors == {}
 
 
-def test_good_commands_still_move_the_arm_after_all_that(rig):
-    target = PANDA.rest + np.array([0.2, 0, 0, 0, 0, 0, 0])
-    deadline = time.monotonic() + 20
-    while abs(rig.more_states(1)[-1].position[0] - target[0]) > 0.01:
-        assert time.monotonic() < deadline, "the arm did not follow good targets"
-        rig.send("cmd/joint_targets", encode(JointTargets(time.time(), target, 1.0)))
-        time.sleep(0.05)
+    def test_good_commands_still_move_the_arm_after_all_that(self, rig):
+        target = PANDA.rest + np.array([0.2, 0, 0, 0, 0, 0, 0])
+        deadline = time.monotonic() + 20
+        while abs(rig.more_states(1)[-1].position[0] - target[0]) > 0.01:
+            assert time.monotonic() < deadline, "the arm did not follow good targets"
+            rig.send("cmd/joint_targets", encode(JointTargets(time.time(), target, 1.0)))
+            time.sleep(0.05)
 
 
 # -- the pieces on their own clocks ---------------------------------------------------
@@ -227,7 +231,58 @@ def test_a_killed_renderer_is_restarted_and_joint_states_never_stop():
         gap = float(np.max(np.diff(stamps)))
         print(f"renderer killed: frames again after {resumed_after:.2f} s (driver: {status.renderer_recovery_s:.2f} s from "
               f"detection), {status.renderer_restarts} restart(s), largest joint-state gap {gap * 1000:.1f} ms "
-              f"over {len(stamps)} states")
+              f"over {len(stamps)} states; starting the process took the loop {restarted.data['start_s'] * 1000:.1f} ms")
         assert gap <= 10 * period
         assert status.renderer_restarts == 1 and restarted.data["restarts"] == 1
         assert status.errors == {}
+
+
+def test_a_command_that_raises_in_the_loop_is_refused_and_the_arm_holds(monkeypatch):
+    """Faults injected into the controller: the command is dropped and refused, the error counted, the stream goes on."""
+    settings = ArmSettings(realtime=False, shoulder=CameraSettings(160, 120, 0.0))
+    with DriverRig(settings) as rig:
+        controller = rig.driver.controller
+
+        def broken(*_args: object, **_kwargs: object) -> None:
+            raise RuntimeError("injected fault")
+
+        monkeypatch.setattr(controller, "stream_target", broken)
+        seen = len(rig.snapshot()[0])
+        rig.send("cmd/joint_targets", encode(JointTargets(time.time(), PANDA.rest + 0.1, 0.5)))
+        event = _refusal(rig, "cmd/joint_targets", seen)
+        assert event.data["kind"] == "error" and "injected fault" in event.detail
+        held = rig.more_states(20)
+        assert all(s.mode == "holding" for s in held[5:]) and rig.status().errors == {"command": 1}
+        monkeypatch.undo()
+
+        monkeypatch.setattr(controller, "step", broken)  # every control step now fails
+        before = rig.status().joint_states
+        rig.more_states(50)
+        status = rig.status()
+        assert status.errors["control"] > 10 and status.joint_states >= before + 50 and rig.alive
+        monkeypatch.undo()
+
+        target = PANDA.rest + np.array([0.1, 0, 0, 0, 0, 0, 0])
+        deadline = time.monotonic() + 20
+        while abs(rig.more_states(1)[-1].position[0] - target[0]) > 0.01:  # and good commands work again
+            assert time.monotonic() < deadline, "the arm did not follow good targets after the faults"
+            rig.send("cmd/joint_targets", encode(JointTargets(time.time(), target, 1.0)))
+            time.sleep(0.05)
+
+
+@pytest.mark.slow
+def test_a_frame_asked_of_a_dead_renderer_is_retried_on_a_new_one():
+    settings = ArmSettings(realtime=True, shoulder=CameraSettings(160, 120, 0.0), palm=CameraSettings(160, 120, 0.0))
+    with DriverRig(settings) as rig:
+        rig.send("cmd/camera", encode(CameraRequest("palm")))
+        rig.wait_for(lambda: len(rig.snapshot()[2]) >= 1, 60, "a first palm frame")
+        renderer = rig.driver.renderer
+        os.kill(renderer.pid, signal.SIGKILL)
+        rig.wait_for(lambda: not renderer.alive, 10, "the renderer's death")
+        seen = len(rig.snapshot()[0])
+        rig.send("cmd/camera", encode(CameraRequest("palm")))  # the renderer is found dead only when this is sent to it
+        rig.event(lambda e: e.kind == "renderer_restarted", 30, "renderer_restarted event", since=seen)
+        rig.wait_for(lambda: len(rig.snapshot()[2]) >= 2, 60, "the palm frame asked of the dead renderer")
+        status = rig.status()
+        print(f"one-shot frame after a renderer death: recovered in {status.renderer_recovery_s:.2f} s")
+        assert rig.snapshot()[2][-1].camera == "palm" and status.renderer_restarts == 1 and status.errors == {}

@@ -484,22 +484,34 @@ class Driver:
     def _cameras_step(self, now: float) -> None:
         """Collect a finished frame and ask for the next one due; replace a renderer that died."""
         if self.renderer is None:
-            if now < self._renderer_due:
+            if now < self._renderer_due or not self._start_renderer(now):
                 return
-            self._start_renderer()
         try:
             self._render_step(now)
         except RendererDied as exc:
             self._renderer_died(str(exc), now)
 
-    def _start_renderer(self) -> None:
+    def _start_renderer(self, now: float) -> bool:
+        """A new renderer process; if even starting one fails, try again after the back-off."""
         self._renderer_restarts += 1
-        self.renderer = Renderer(self.settings.seed + self._renderer_restarts)
+        started = time.monotonic()
+        try:
+            self.renderer = Renderer(self.settings.seed + self._renderer_restarts)
+        except Exception as exc:  # noqa: BLE001 - no processes left, say: the arm goes on without frames
+            self._error("renderer-start", exc)
+            self._schedule_restart(now)
+            return False
         self._sent_version = -1  # a new process has no scene yet: send every spec
         down = time.monotonic() - self._renderer_died_at if self._renderer_died_at is not None else 0.0
         log.warning("renderer restarted (restart %d, pid %s)", self._renderer_restarts, self.renderer.pid)
         self.event("renderer_restarted", f"camera renderer restarted (restart {self._renderer_restarts})",
-                   restarts=self._renderer_restarts, pid=self.renderer.pid, down_s=round(down, 6))
+                   restarts=self._renderer_restarts, pid=self.renderer.pid, down_s=round(down, 6),
+                   start_s=round(time.monotonic() - started, 6))
+        return True
+
+    def _schedule_restart(self, now: float) -> None:
+        self._renderer_deaths += 1
+        self._renderer_due = now + RESTART_BACKOFF_S[min(self._renderer_deaths, len(RESTART_BACKOFF_S)) - 1]
 
     def _renderer_died(self, reason: str, now: float) -> None:
         """Discard the dead process, ask again for the frame it owed (once), and restart now or after a back-off."""
@@ -520,10 +532,9 @@ class Driver:
             if gave_up:
                 self.event("render_failed", f"{owed.name}: the renderer died twice on this frame; not asked again",
                            camera=owed.name, error=reason)
-        self._renderer_deaths += 1
-        self._renderer_due = now + RESTART_BACKOFF_S[min(self._renderer_deaths, len(RESTART_BACKOFF_S)) - 1]
+        self._schedule_restart(now)
         if self._renderer_due <= now:
-            self._start_renderer()
+            self._start_renderer(now)
 
     def _render_step(self, now: float) -> None:
         assert self.renderer is not None
@@ -548,13 +559,13 @@ class Driver:
             size = (camera.settings.width, camera.settings.height)
         self._frame_seq += 1
         version = self.world.version
+        self._in_flight = camera.name  # owed from here on, even if sending finds the renderer dead
         self.renderer.request(RenderRequest(
             seq=self._frame_seq, stamp=self.sim_time, camera=camera.name, width=size[0], height=size[1],
             hfov_deg=camera.hfov_deg, pose=self._camera_pose(camera.name).ravel().tolist(), with_depth=camera.with_depth,
             joints=self._all_joint_positions(), poses=self.world.poses(), scene_version=version,
             specs=[s.as_dict() for s in self.world.specs.values()] if version != self._sent_version else None,
         ))
-        self._in_flight = camera.name
         self._sent_version = version
 
     def _all_joint_positions(self) -> list[float]:
