@@ -12,11 +12,14 @@ goes through this module:
   the destination, and the folder is ``fsync``-ed so the rename itself is durable;
 * :func:`atomic_directory`: a whole folder is written as a temporary sibling,
   every file in it synced, then swapped in: the old folder is renamed away, the
-  new one renamed in, the old one removed. A reader that opens the folder's files
-  by path sees one model; in the instant between the two renames the path is
-  absent (a reader then finds no model rather than a mixed one). An existing
-  destination holding files the writer does not write is never replaced, so
-  saving into a folder of other things cannot delete them.
+  new one renamed in, the old one removed. An existing destination holding
+  files the writer does not write is never replaced, so saving into a folder of
+  other things cannot delete them;
+* :func:`read_folder`: a reader opens a folder's files one after another, so a
+  swap between two opens would hand it the old header and the new weights.
+  It reads, then checks that the folder is still the one it started with
+  (same device and inode) and reads again if not (a failed read during a swap
+  is retried the same way), so it returns one model, never a mix.
 
 A failure leaves the destination as it was and removes the temporary; the
 errors are the ``OSError`` the file system raised.
@@ -32,7 +35,10 @@ import typing
 import uuid
 from pathlib import Path
 
-__all__ = ["atomic_directory", "atomic_open", "fsync_directory", "write_bytes", "write_text"]
+__all__ = ["atomic_directory", "atomic_open", "fsync_directory", "read_folder", "write_bytes", "write_text"]
+
+T = typing.TypeVar("T")
+_READ_ATTEMPTS = 5
 
 
 def fsync_directory(path: str | os.PathLike[str]) -> None:
@@ -150,3 +156,30 @@ def _swap_in(new: Path, target: Path, parent: Path) -> None:
     fsync_directory(parent)
     if moved:
         shutil.rmtree(old, ignore_errors=True)
+
+
+def _identity(path: str | os.PathLike[str]) -> tuple[int, int] | None:
+    try:
+        info = os.stat(path)
+    except OSError:
+        return None
+    return info.st_dev, info.st_ino
+
+
+def read_folder(path: str | os.PathLike[str], read: typing.Callable[[], T]) -> T:
+    """``read()`` (which reads files in folder ``path``), repeated until no swap of the folder happened during it.
+
+    A failure of ``read`` while the folder was not swapped is raised as it is;
+    a folder swapped during every one of several attempts is a ``ValueError``.
+    """
+    for attempt in range(_READ_ATTEMPTS):
+        before = _identity(path)
+        try:
+            result = read()
+        except Exception:
+            if attempt + 1 < _READ_ATTEMPTS and _identity(path) != before:
+                continue
+            raise
+        if before is not None and _identity(path) == before:
+            return result
+    raise ValueError(f"{os.fspath(path)}: the folder was replaced while it was read, {_READ_ATTEMPTS} times running")

@@ -234,6 +234,8 @@ class _Builder:
         items = spec[form]
         if not isinstance(items, LineList) or not items:
             raise self.error(spec.line_of(form), f"'{form}' expects a list of at least one node; got {_kind(items)}")
+        if len(self.sources) + len(items) > MAX_BEHAVIOURS:
+            raise self.error(spec.line_of(form), f"too many behaviours in one tree (the limit is {MAX_BEHAVIOURS}, subtrees included)")
         return [self.node(item, line) for item, line in zip(items, items.item_lines)]
 
     def number(self, spec: LineMap, key: str, *, integer: bool, minimum: float, allow: tuple[int, ...] = ()) -> typing.Any:

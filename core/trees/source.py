@@ -35,7 +35,7 @@ MAX_TREE_BYTES = 1 << 20
 """The largest tree file (or inline tree) read, in bytes of UTF-8."""
 MAX_DEPTH = 64
 """The deepest nesting of lists and mappings a tree file may have."""
-MAX_NODES = 100_000
+MAX_NODES = 20_000
 """The most YAML values (scalars, lists and mappings) one tree file may hold."""
 MAX_INTEGER = 10**18
 """The largest integer magnitude a tree file may write; larger ones are refused, never built."""

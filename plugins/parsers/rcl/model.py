@@ -37,7 +37,7 @@ from collections.abc import Iterable
 import numpy as np
 
 from groundling.array_files import read_npz
-from groundling.atomic import atomic_directory
+from groundling.atomic import atomic_directory, read_folder
 
 from . import meaning as M
 from .ccg import expectations, parse_chart
@@ -246,7 +246,14 @@ class RclParser:
 
     @classmethod
     def load(cls, directory: str | os.PathLike) -> RclParser:
-        """A parser saved by :meth:`save`; ValueError (one line) for a missing, corrupt or incompatible model."""
+        """A parser saved by :meth:`save`; ValueError (one line) for a missing, corrupt or incompatible model.
+
+        Read again if the folder is swapped by a save meanwhile, so header and weights are always one model's.
+        """
+        return read_folder(directory, lambda: cls._load_once(directory))
+
+    @classmethod
+    def _load_once(cls, directory: str | os.PathLike) -> RclParser:
         try:
             header = read_header(directory, FORMAT, VERSION, cls._PARAMS)
             parser = cls(**header["params"])

@@ -69,7 +69,7 @@ from collections.abc import Iterable
 import numpy as np
 
 from groundling.array_files import read_npz
-from groundling.atomic import atomic_directory
+from groundling.atomic import atomic_directory, read_folder
 
 from .model_files import MODEL_FILES, read_header, refusal
 from .language import Expr, RCLError, check, read_program
@@ -694,7 +694,14 @@ class SegmentalParser:
 
     @classmethod
     def load(cls, directory: str | os.PathLike) -> SegmentalParser:
-        """A parser saved by :meth:`save`; ValueError (one line) for a missing, corrupt or incompatible model."""
+        """A parser saved by :meth:`save`; ValueError (one line) for a missing, corrupt or incompatible model.
+
+        Read again if the folder is swapped by a save meanwhile, so header and weights are always one model's.
+        """
+        return read_folder(directory, lambda: cls._load_once(directory))
+
+    @classmethod
+    def _load_once(cls, directory: str | os.PathLike) -> SegmentalParser:
         try:
             header = read_header(directory, cls.FORMAT, cls.VERSION, cls._PARAMS)
             parser = cls(**header["params"])
