@@ -365,9 +365,10 @@ class Watch:
         with self._lock:
             return self.states[-1][1] if self.states else None
 
-    def since(self, stamp: float) -> list[JointState]:
+    def since(self, stamp: float) -> list[tuple[float, JointState]]:
+        """(arrival, state) pairs of the states stamped at or after ``stamp``."""
         with self._lock:
-            return [s for _, s in self.states if s.stamp >= stamp]
+            return [(t, s) for t, s in self.states if s.stamp >= stamp]
 
 
 def speed(state: JointState) -> float:
@@ -378,16 +379,17 @@ HELD_RAD_S = 0.02  # every joint slower than this: holding
 HOLD_BOUND_S = 0.5 + 0.5  # the issue's 0.5 s plus a margin for a loaded 2-core machine
 
 
-def hold_time(watch: Watch, signal_stamp: float, settle: float = 0.3) -> float:
-    """Robot-clock seconds from ``signal_stamp`` until the arm is still and stays still for ``settle`` seconds."""
+def hold_time(watch: Watch, signal_stamp: float, settle: float = 0.3) -> tuple[float, float]:
+    """When the arm is still, and stays still for ``settle`` seconds: (robot-clock seconds after ``signal_stamp``,
+    monotonic arrival time of that joint state here); infinities if it never is."""
     states = watch.since(signal_stamp)
-    for k, state in enumerate(states):
+    for k, (arrived, state) in enumerate(states):
         if speed(state) > HELD_RAD_S:
             continue
-        window = [s for s in states[k:] if s.stamp <= state.stamp + settle]
+        window = [s for _, s in states[k:] if s.stamp <= state.stamp + settle]
         if window and window[-1].stamp >= state.stamp + settle * 0.9 and all(speed(s) <= HELD_RAD_S for s in window):
-            return state.stamp - signal_stamp
-    return float("inf")
+            return state.stamp - signal_stamp, arrived
+    return float("inf"), float("inf")
 
 
 class PickScene(typing.NamedTuple):
@@ -449,6 +451,7 @@ def _interrupted(scene: PickScene, request: TaskRequest, interrupt: typing.Calla
     scene.client.subscribe_messages(f"event/task/{request.id}", TaskEvent, lambda _k, e: events.put(e))
     at = scene.watch.latest()
     assert at is not None and speed(at) > 0.2, "the arm should be moving when the task is interrupted"
+    interrupted_at = time.monotonic()
     interrupt()
     final = None
     deadline = time.monotonic() + 20
@@ -460,8 +463,11 @@ def _interrupted(scene: PickScene, request: TaskRequest, interrupt: typing.Calla
         final = event if event.final else None
     assert final is not None, "no final event"
     time.sleep(1.0)  # joint states for the settle window
-    held = hold_time(scene.watch, at.stamp)
-    print(f"\narm holding {held:.3f} s (robot clock) after the interrupt; moving at {speed(at):.2f} rad/s when it came")
+    held, arrived = hold_time(scene.watch, at.stamp)
+    modes = sorted({s.mode for _, s in scene.watch.since(at.stamp + held)})
+    print(f"\narm holding {held:.3f} s (robot clock, from the last joint state before the interrupt) after it, "
+          f"{arrived - interrupted_at:.3f} s by this process's clock until that state arrived; "
+          f"moving at {speed(at):.2f} rad/s when it came; modes after: {', '.join(modes)}")
     return final, held
 
 
