@@ -48,7 +48,7 @@ class JointState:
     position: np.ndarray = dataclasses.field(metadata=_JOINT_ARRAY)
     velocity: np.ndarray = dataclasses.field(metadata=_JOINT_ARRAY)
     effort: np.ndarray = dataclasses.field(metadata=_JOINT_ARRAY)
-    gripper_width: float = dataclasses.field(metadata=limits(min=0.0, max=1.0))
+    gripper_width: float  # finite; a hair below 0 when the jaws press on each other
     holding: bool
     mode: str = dataclasses.field(default="idle", metadata=_NAME)
     frame_id: str = dataclasses.field(default="base", metadata=_NAME)
