@@ -61,12 +61,12 @@ class _GameBehaviour(ThreadedStep):
 
     def on_cancel(self, game: ChessGame) -> None:
         """The game is interrupted mid-step: abort the arm (moves fail at once, camera requests raise, the arm holds)."""
-        abort = getattr(game.arm, "abort", None)
+        abort = getattr(getattr(game, "arm", None), "abort", None)
         if callable(abort):
             abort(f"{self.name} was interrupted")
 
     def on_resume(self, game: ChessGame) -> None:
-        resume = getattr(game.arm, "resume", None)
+        resume = getattr(getattr(game, "arm", None), "resume", None)
         if callable(resume):
             resume()
 

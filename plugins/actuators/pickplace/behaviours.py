@@ -64,12 +64,12 @@ class _Step(ThreadedStep):
 
     def on_cancel(self, task: PickPlaceTask) -> None:
         """The task is interrupted mid-step: abort the arm, so the step's moves fail at once and the arm holds."""
-        abort = getattr(task.arm, "abort", None)
+        abort = getattr(getattr(task, "arm", None), "abort", None)
         if callable(abort):
             abort(f"{self.name} was interrupted")
 
     def on_resume(self, task: PickPlaceTask) -> None:
-        resume = getattr(task.arm, "resume", None)
+        resume = getattr(getattr(task, "arm", None), "resume", None)
         if callable(resume):
             resume()
 
