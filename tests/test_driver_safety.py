@@ -19,6 +19,7 @@ from groundling.bus.codec import encode
 from groundling.bus.commands import CameraRequest, GripperCommand, JointTargets, Trajectory
 from groundling.plugins.actuators.arm.kinematics import PANDA
 from groundling.plugins.actuators.simarm.admission import EventBudget, Freshness, Refusal, check_gripper
+from groundling.plugins.actuators.simarm.controller import ControllerLimits, JointController, Mode
 from groundling.plugins.actuators.simarm.render_protocol import RenderRequest, RenderResult
 from groundling.plugins.actuators.simarm.renderer import Renderer, RenderError
 from groundling.plugins.actuators.simarm.settings import ArmSettings, CameraSettings
@@ -180,6 +181,29 @@ def test_a_refusal_is_one_line_naming_key_and_field():
     assert refusal.detail == "cmd/gripper: GripperCommand.force: expected a number, got str"
     assert refusal.data == {"key": "cmd/gripper", "field": "GripperCommand.force", "reason": "expected a number, got str",
                             "kind": "invalid"}
+
+
+def test_the_controller_refuses_what_is_not_finite_and_keeps_its_state():
+    limits = ControllerLimits(np.array([-1.0, -1.0]), np.array([1.0, 1.0]), np.array([0.5, 0.5]), np.array([2.0, 2.0]))
+    c = JointController(limits, np.zeros(2), deadman_s=0.5)
+    c.stream_target(np.array([0.5, 0.5]), now=0.0)
+    for bad in (lambda: c.stream_target(np.array([np.nan, 0.0]), now=0.1),
+                lambda: c.stream_target(np.array([0.1, 0.1, 0.1]), now=0.1),
+                lambda: c.stream_target(np.array([0.1, 0.1]), now=0.1, speed=float("nan")),
+                lambda: c.start_trajectory(np.array([0.5, np.nan]), np.zeros((2, 2)), sim_now=0.0),
+                lambda: c.start_trajectory(np.array([1.0, 0.5]), np.zeros((2, 2)), sim_now=0.0)):
+        with pytest.raises(ValueError):
+            bad()
+    assert c.mode is Mode.STREAMING and np.allclose(c.target, [0.5, 0.5]) and c.last_target_at == 0.0
+    c.stop_here(np.array([0.2, 0.1]))
+    assert c.mode is Mode.HOLDING and np.allclose(c.setpoint, [0.2, 0.1]) and c.deadman_at is None
+
+
+@pytest.mark.parametrize("setting", [{"max_staleness_s": 0}, {"clock_samples": 0}, {"clock_samples": 1.5},
+                                     {"refusals_per_s": -1}])
+def test_admission_settings_are_checked(setting):
+    with pytest.raises(ValueError):
+        ArmSettings.from_mapping(setting)
 
 
 def _request(seq: int, specs: list[dict] | None = None) -> RenderRequest:

@@ -100,7 +100,9 @@ class Refusal:
             field = str(getattr(exc, "field", None) or "")
             if field and "." not in field and message_type is not None:
                 field = f"{message_type.__name__}.{field}"
-            reason = _strip_prefix(_strip_prefix(str(exc), f"{exc.kind}: "), f"{field}: ") if field else _strip_prefix(str(exc), f"{exc.kind}: ")
+            reason = _strip_prefix(str(exc), f"{exc.kind}: ")
+            if field and reason.startswith(field):  # "T.f: why" -> "why"; "T.f[3]: why" -> "[3]: why"
+                reason = _strip_prefix(reason[len(field):], ": ")
             return cls(key, field, _one_line(reason), exc.kind)
         return cls(key, "", _one_line(f"{type(exc).__name__}: {exc}"), "error")
 
