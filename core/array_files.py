@@ -204,7 +204,13 @@ def read_json(path: str | os.PathLike[str], max_bytes: int = MAX_JSON_BYTES) -> 
 
 
 def write_npz(file: str | os.PathLike[str], arrays: typing.Mapping[str, np.ndarray], *, compressed: bool = False) -> None:
-    """Write ``arrays`` to one ``.npz`` at exactly ``file`` (no ``.npz`` appended), atomically."""
+    """Write ``arrays`` to one ``.npz`` at exactly ``file`` (no ``.npz`` appended), atomically.
+
+    Arrays of Python objects are refused (ValueError): they would be pickled, and no reader here unpickles.
+    """
+    for name, array in arrays.items():
+        if np.asarray(array).dtype.hasobject:
+            raise ValueError(f"array {name!r} holds Python objects; a model file holds plain arrays only")
     with atomic_open(file, "wb") as f:
         (np.savez_compressed if compressed else np.savez)(f, **arrays)
 
