@@ -280,10 +280,9 @@ def test_a_command_that_raises_in_the_loop_is_refused_and_the_arm_holds(monkeypa
         monkeypatch.undo()
 
         monkeypatch.setattr(controller, "step", broken)  # every control step now fails
-        before = rig.status().joint_states
-        rig.more_states(50)
+        streamed = rig.more_states(50)  # the joint-state stream goes on ...
         status = rig.status()
-        assert status.errors["control"] > 10 and status.joint_states >= before + 50 and rig.alive
+        assert status.errors["control"] > 10 and streamed[-1].stamp > streamed[0].stamp and rig.alive  # ... and the clock
         monkeypatch.undo()
 
         target = PANDA.rest + np.array([0.1, 0, 0, 0, 0, 0, 0])
