@@ -179,15 +179,15 @@ def _parse_json(data: bytes) -> typing.Any:
     try:
         return json.loads(data.decode("utf-8"))
     except UnicodeDecodeError:
-        raise ValueError("a JSON header that is not UTF-8") from None
+        raise ValueError("JSON that is not UTF-8") from None
     except RecursionError:
-        raise ValueError("a JSON header nested too deeply") from None
+        raise ValueError("JSON nested too deeply") from None
     except json.JSONDecodeError as exc:
-        raise ValueError(f"a JSON header that is not JSON (line {exc.lineno})") from None
+        raise ValueError(f"not JSON (line {exc.lineno})") from None
 
 
 def read_json(path: str | os.PathLike[str], max_bytes: int = MAX_JSON_BYTES) -> typing.Any:
-    """A JSON file (a model's ``model.json``), its size checked before it is read; one-line ValueError if refused.
+    """A JSON file (a model's ``model.json``, a scene), its size checked before it is read; one-line ValueError if refused.
 
     ``FileNotFoundError`` (an ``OSError``) for a missing file.
     """

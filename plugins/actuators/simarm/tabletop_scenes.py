@@ -39,6 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from groundling import atomic
+from groundling.array_files import read_json
 from groundling.plugins.actuators.simarm.scene import TABLE_CENTRE, TABLE_SIZE, TABLE_TOP_Z, ObjectSpec
 from groundling.plugins.actuators.simarm.toy_meshes import PROPORTIONS, REFERENCE_M
 from groundling.plugins.perception.tabletop.vocabulary import COLORS, SHAPES
@@ -51,6 +52,7 @@ __all__ = ["BIN_INNER_M", "BIN_WALL_HEIGHT_M", "BIN_XY", "COLOR_RGB", "WORK_AREA
            "scene_to_json", "shipped_scenes", "spawn_scene", "touching_pairs"]
 
 SCENES_KIND = "tabletop/scenes"  # data/tabletop/scenes/*.json
+SCENE_MAX_BYTES = 1 << 20  # a scene of a few dozen toys is a few kB; a larger file is refused before it is parsed
 
 # -- the bin: an open box of fixed parts ------------------------------------------------------
 BIN_XY = (-0.05, -0.30)  # table frame
@@ -230,8 +232,10 @@ def load_scene(path: str | os.PathLike[str]) -> Scene:
     if found is None:
         raise ValueError(f"no scene file {str(path)!r}")
     try:
-        data = json.loads(found.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        data = read_json(found, max_bytes=SCENE_MAX_BYTES)  # size checked before parsing
+    except OSError as exc:
+        raise ValueError(f"{found}: not a readable JSON scene ({exc.strerror or type(exc).__name__})") from None
+    except ValueError as exc:
         raise ValueError(f"{found}: not a readable JSON scene ({str(exc).splitlines()[0]})") from None
     try:
         return Scene.from_dict(data)
