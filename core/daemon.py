@@ -89,12 +89,14 @@ class Daemon:
 
     # -- events --------------------------------------------------------------
 
-    def _publish(self, event: TaskEvent) -> None:
-        with self._lock:
-            self._latest[event.id] = event
-            self._latest.move_to_end(event.id)
-            while len(self._latest) > HISTORY:
-                self._latest.popitem(last=False)
+    def _publish(self, event: TaskEvent, *, remember: bool = True) -> None:
+        """Send ``event``; remembered (for status queries and repeated ids) unless it answers no task id."""
+        if remember:
+            with self._lock:
+                self._latest[event.id] = event
+                self._latest.move_to_end(event.id)
+                while len(self._latest) > HISTORY:
+                    self._latest.popitem(last=False)
         level = logging.WARNING if event.state == "failed" else logging.INFO
         log.log(level, "task %s (%s): %s%s", event.id, event.tree or "?", event.state, f": {event.reason}" if event.reason else "")
         self.runtime.bus.put(f"{keys.TASK_EVENTS}/{event.id}", encode(event))
@@ -118,13 +120,22 @@ class Daemon:
         except MessageError as exc:
             self.runtime.bus.drop(exc.kind, str(exc))
             event = TaskEvent(id="rejected", state="failed", reason=f"malformed task message ({exc})", bad_input=True)
-            self._publish(event)
+            self._publish(event, remember=False)  # "rejected" is no task: a real task may still take that id
             return event
         with self._admitting:
-            known = self.latest(request.id)
+            known = self._known(request.id)
             if known is not None:  # a client repeating its request: answer, do not run it twice
                 return known
             return self._admit(request)
+
+    def _known(self, task_id: str) -> TaskEvent | None:
+        """The latest event of a task with this id, if one was ever taken (queued tasks are never forgotten)."""
+        with self._lock:
+            event = self._latest.get(task_id)
+            task = self._active.get(task_id)
+        if event is None and task is not None:  # its event fell out of the history while it waited
+            event = TaskEvent(task_id, "running" if task.started else "queued", task.label)
+        return event
 
     def _admit(self, request: TaskRequest) -> TaskEvent:
         """Find and load the request's tree and queue it, or refuse it; called with ``_admitting`` held."""
@@ -183,7 +194,6 @@ class Daemon:
         reason = reason or "cancelled on request"
         with self._lock:
             task = self._active.get(task_id)
-            latest = self._latest.get(task_id)
             first = task is not None and not task.cancel.is_set()  # a second cancel changes nothing
             if first:
                 task.cancel_reason = reason
@@ -195,8 +205,9 @@ class Daemon:
             event = TaskEvent(task_id, "cancelled", task.label, f"cancelled before it started: {reason}")
             self._publish(event)
             return event
-        if latest is not None:
-            return latest
+        known = self._known(task_id)
+        if known is not None:
+            return known
         return TaskEvent(task_id, "failed", reason=f"no task {task_id} is known to this daemon", bad_input=True)
 
     def _cancel_request(self, payload: bytes) -> TaskEvent:
