@@ -324,6 +324,8 @@ def test_inline_trees_load_and_name_no_file(runtime):
     assert {str(source) for source in tree.sources.values()} == {"<inline>:4", "<inline>:5", "<inline>:7"}
     with pytest.raises(TreeError, match=r"^task-7:3: unknown behaviour 'nobody.nothing'"):
         load_tree_text("name: t\nroot:\n  do: nobody.nothing\n", {}, origin="task-7")
+    with pytest.raises(TreeError, match=r"^<task a//\.\./b>:3: "):  # an origin is a name, not a path to normalise
+        load_tree_text("name: t\nroot:\n  do: nobody.nothing\n", {}, origin="<task a//../b>")
 
 
 def test_inline_trees_may_not_include_files(tmp_path, monkeypatch):

@@ -19,8 +19,10 @@ MESSAGE_LIMIT = 400
 
 
 def display_path(path: str | Path) -> str:
-    """A path as a user would write it: relative to the working folder when inside it."""
+    """A path as a user would write it: relative to the working folder when inside it; ``<inline>`` names as they are."""
     text = str(path)
+    if text.startswith("<") and text.endswith(">"):  # not a path: an inline tree's origin
+        return text
     try:
         relative = os.path.relpath(text)
     except ValueError:  # another drive

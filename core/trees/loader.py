@@ -128,10 +128,11 @@ class _Form:
 class _Builder:
     """Builds one tree, recursing through subtrees; tracks the include chain for cycles."""
 
-    def __init__(self, registry: Mapping[str, type[Behaviour]], unavailable: Mapping[str, str], *, inline: bool = False) -> None:
+    def __init__(self, registry: Mapping[str, type[Behaviour]], unavailable: Mapping[str, str], *, origin: str | None = None) -> None:
         self.registry = registry
         self.unavailable = unavailable
-        self.inline = inline  # text from a request: includes would read files, so none are allowed
+        self.origin = origin  # an inline tree's name for errors (text from a request: no includes, they would read files)
+        self.inline = origin is not None
         self.sources: dict[uuid.UUID, NodeSource] = {}
         self.blackboard: dict[str, typing.Any] = {}
         self.include_chain: list[Path] = []
@@ -142,8 +143,12 @@ class _Builder:
     def file(self) -> Path:
         return self.include_chain[-1]
 
+    def where(self) -> str:
+        """The current file as errors and sources name it."""
+        return self.origin if self.origin is not None else display_path(self.file())
+
     def error(self, line: int, message: str) -> TreeError:
-        return TreeError(self.file(), line, message)
+        return TreeError(self.where(), line, message)
 
     def load_file(self, path: Path) -> tuple[str, str, Behaviour]:
         """Read one tree file; returns (name, description, root behaviour)."""
@@ -221,7 +226,7 @@ class _Builder:
         if "name" in spec and (not isinstance(spec["name"], str) or not spec["name"]):
             raise self.error(spec.line_of("name"), "expected 'name:' to be a non-empty string")
         behaviour = rule.build(self, spec, form)
-        self.sources[behaviour.id] = NodeSource(display_path(self.file()), spec.line_of(form), form)
+        self.sources[behaviour.id] = NodeSource(self.where(), spec.line_of(form), form)
         return behaviour
 
     def child(self, spec: LineMap, form: str) -> Behaviour:
@@ -475,7 +480,7 @@ def load_tree_text(
     ``origin``); the tree's ``file`` is ``Path(origin)``.
     """
     file = Path(origin)
-    builder = _Builder(registry or {}, unavailable or {}, inline=True)
+    builder = _Builder(registry or {}, unavailable or {}, origin=origin)
     builder._documents[file] = parse_yaml(text, origin, max_bytes=min(max_bytes, MAX_TREE_BYTES))
     name, description, root = builder.load_file(file)
     return LoadedTree(name=name, file=file, root=root, blackboard=builder.blackboard, sources=builder.sources, description=description)
