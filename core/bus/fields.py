@@ -141,51 +141,55 @@ def _type_name(value: object) -> str:
 # -- scalars -----------------------------------------------------------------------
 
 
-def _range_check(lim: Limits) -> typing.Callable[[float], None] | None:
-    lo, hi = lim.min, lim.max
-    if lo is None and hi is None:
-        return None
+def _bounds(lim: Limits) -> tuple[float, float, typing.Callable[[float], None]]:
+    """(lo, hi, explain): ``lo <= x <= hi`` is the fast test (exclusive bounds nudged by one ulp)."""
+    lo = -math.inf if lim.min is None else (math.nextafter(lim.min, math.inf) if lim.min_open else float(lim.min))
+    hi = math.inf if lim.max is None else (math.nextafter(lim.max, -math.inf) if lim.max_open else float(lim.max))
 
-    def check(x: float) -> None:
-        if lo is not None and (x <= lo if lim.min_open else x < lo):
-            raise _Bad(f"{x!r} is below {'or at ' if lim.min_open else ''}the minimum {lo!r}")
-        if hi is not None and (x >= hi if lim.max_open else x > hi):
-            raise _Bad(f"{x!r} is above {'or at ' if lim.max_open else ''}the maximum {hi!r}")
+    def explain(x: float) -> None:
+        if x < lo:
+            raise _Bad(f"{x!r} is below {'or at ' if lim.min_open else ''}the minimum {lim.min!r}")
+        raise _Bad(f"{x!r} is above {'or at ' if lim.max_open else ''}the maximum {lim.max!r}")
 
-    return check
+    return lo, hi, explain
 
 
 def _float_checker(lim: Limits) -> Checker:
     finite = lim.finite is not False
-    in_range = _range_check(lim)
+    lo, hi, explain = _bounds(lim)
+    isfinite = math.isfinite
 
     def check(value: typing.Any) -> float:
-        if isinstance(value, int) and not isinstance(value, bool):
-            if not -MAX_INT < value < MAX_INT:
-                raise _Bad(f"number of {len(str(abs(value)))} digits is too large")
-            value = float(value)
-        elif not isinstance(value, float):
-            raise _Bad(f"expected a number, got {_type_name(value)}")
-        if finite and not math.isfinite(value):
+        if type(value) is not float:
+            if isinstance(value, int) and not isinstance(value, bool):
+                if not -MAX_INT < value < MAX_INT:
+                    raise _Bad(f"number of {len(str(abs(value)))} digits is too large")
+                value = float(value)
+            elif not isinstance(value, float):
+                raise _Bad(f"expected a number, got {_type_name(value)}")
+        if finite and not isfinite(value):
             raise _Bad(f"expected a finite number, got {value!r}")
-        if in_range is not None:
-            in_range(value)
+        if not lo <= value <= hi and not math.isnan(value):
+            explain(value)
         return value
 
     return check
 
 
 def _int_checker(lim: Limits) -> Checker:
-    in_range = _range_check(lim)
+    lo, hi, explain = _bounds(lim)
+    lo, hi = max(lo, -MAX_INT + 1), min(hi, MAX_INT - 1)
 
     def check(value: typing.Any) -> int:
-        if not isinstance(value, int) or isinstance(value, bool):
-            raise _Bad(f"expected an integer, got {_type_name(value)}{f' {value!r}' if isinstance(value, float) else ''}")
-        if not -MAX_INT < value < MAX_INT:
-            raise _Bad(f"integer of {len(str(abs(value)))} digits is too large")
-        if in_range is not None:
-            in_range(value)
-        return int(value)
+        if type(value) is not int:
+            if not isinstance(value, int) or isinstance(value, bool):
+                raise _Bad(f"expected an integer, got {_type_name(value)}{f' {value!r}' if isinstance(value, float) else ''}")
+            value = int(value)
+        if not lo <= value <= hi:
+            if not -MAX_INT < value < MAX_INT:
+                raise _Bad(f"integer of {len(str(abs(value)))} digits is too large")
+            explain(value)
+        return value
 
     return check
 
@@ -367,12 +371,15 @@ def _union_checker(options: list[Checker], allows_none: bool) -> Checker:
 # -- arrays ------------------------------------------------------------------------
 
 
-def _dim_ok(n: int, dim: Dim) -> bool:
-    if dim is None:
-        return True
-    if isinstance(dim, tuple):
-        return dim[0] <= n <= dim[1]
-    return n == dim
+def _dim_ranges(shape: tuple[Dim, ...]) -> tuple[tuple[int, int, int], ...]:
+    """(axis, lo, hi) for every constrained axis."""
+    out = []
+    for axis, dim in enumerate(shape):
+        if dim is None:
+            continue
+        lo, hi = dim if isinstance(dim, tuple) else (dim, dim)
+        out.append((axis, lo, hi))
+    return tuple(out)
 
 
 def _array_checker(lim: Limits) -> Checker:
@@ -380,6 +387,7 @@ def _array_checker(lim: Limits) -> Checker:
     dtype_names = " or ".join(sorted(lim.dtypes or ()))
     ndims = lim.ndim if lim.ndim is not None else (None if lim.shape is None else (len(lim.shape),))
     shape = lim.shape
+    ranges = _dim_ranges(shape) if shape is not None else ()
     finite = lim.finite is True
 
     def check(value: typing.Any) -> np.ndarray:
@@ -389,8 +397,10 @@ def _array_checker(lim: Limits) -> Checker:
             raise _Bad(f"array of dtype {value.dtype.name}, expected {dtype_names}")
         if ndims is not None and value.ndim not in ndims:
             raise _Bad(f"array of {value.ndim} dimensions, expected {' or '.join(map(str, ndims))}")
-        if shape is not None and not all(_dim_ok(n, d) for n, d in zip(value.shape, shape)):
-            raise _Bad(f"array of shape {tuple(value.shape)}, expected {_show_shape(shape)}")
+        sizes = value.shape
+        for axis, lo, hi in ranges:
+            if not lo <= sizes[axis] <= hi:
+                raise _Bad(f"array of shape {tuple(sizes)}, expected {_show_shape(shape)}")  # type: ignore[arg-type]
         if finite and value.dtype.kind == "f" and not np.isfinite(value).all():  # opted in: small arrays only
             raise _Bad("array holds NaN or infinite values")
         return value
@@ -479,10 +489,8 @@ def check_values(cls: type, values: dict[str, typing.Any]) -> dict[str, typing.A
     not fields are the caller's to refuse first.
     """
     spec = spec_of(cls)
-    missing = spec.required.difference(values)
-    if missing:
-        name = min(missing)
-        raise FieldError(name, "missing")
+    if not spec.required.issubset(values):
+        raise FieldError(min(spec.required.difference(values)), "missing")
     out = {}
     checkers = spec.checkers
     for name, value in values.items():

@@ -163,7 +163,7 @@ def _m_array(rng: random.Random, h: dict[str, typing.Any], raws: list[str]) -> N
         spec["shape"][k] = rng.choice([0, 1, spec["shape"][k] + 1, spec["shape"][k] - 1, 2 * spec["shape"][k], 10**6])
     elif choice == 3:
         spec["field"] = rng.choice(_all_field_names()) if rng.random() < 0.7 else _weird(rng, raws)
-    elif choice == 4:
+    elif choice == 4 and spec:
         del spec[rng.choice(sorted(spec))]
     elif choice == 5:
         arrays.append(dict(spec))  # the same array twice
