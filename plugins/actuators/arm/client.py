@@ -231,15 +231,16 @@ class Arm:
 
     def abort(self, reason: str = "the task was cancelled") -> None:
         """Stop now: end every motion (it fails at once), hold where the arm is, refuse commands until :meth:`resume`."""
+        reason = reason or "aborted"
         with self._lock:
-            self._aborted = reason or "aborted"
+            self._aborted = reason
             motion, self._motion = self._motion, None
             gripper, self._gripper_motion = self._gripper_motion, None
             state = self._state
             self._lock.notify_all()
         for ended in (motion, gripper):
             if ended is not None:
-                ended.cancel(f"aborted: {self._aborted}")
+                ended.cancel(f"aborted: {reason}")
         if state is not None:  # the measured position as the target: the driver holds there (its dead-man takes over after)
             with self._send_lock:
                 self._targets.put(encode(JointTargets(time.time(), np.array(state.position, dtype=float))))
@@ -302,7 +303,11 @@ class Arm:
             return motion
         if previous is not None:
             previous.cancel("superseded")
-        self.bus.put("cmd/gripper", encode(GripperCommand(time.time(), action, width, force)))
+        with self._send_lock:  # an abort between the check above and here wins: the command is not sent
+            if self._aborted:
+                motion.cancel(f"the arm is stopped: {self._aborted}")
+                return motion
+            self.bus.put("cmd/gripper", encode(GripperCommand(time.time(), action, width, force)))
         return motion
 
     def stop(self) -> None:
