@@ -238,6 +238,7 @@ def test_array_shapes_are_bounded_and_overflow_safe(shape):
     lambda h: h.update(schema=True),
     lambda h: h.update(extra=1),
     lambda h: h.update(fields=[]),
+    lambda h: h["fields"].update({"a\nb": 1}),  # an unknown field, quoted on one line
 ])
 def test_header_structure_is_checked(edit):
     header, buffers = _parts(encode(_targets()))

@@ -197,7 +197,7 @@ def _decode(data: bytes | bytearray | memoryview, expected: type[T] | None, max_
     names = _field_names(cls)
     unknown = set(fields).difference(names)
     if unknown:
-        raise MessageError("malformed", f"{type_name} has no field(s) {_short(', '.join(sorted(unknown)), 120)}")
+        raise MessageError("malformed", f"{type_name} has no field(s) {_short(', '.join(map(repr, sorted(unknown))), 120)}")
     values = dict(fields)
     offset = _read_arrays(view, body, arrays, names, values, type_name)
     if offset != len(view):
@@ -304,7 +304,8 @@ def _construct(cls: type, values: dict[str, typing.Any]) -> object:
 
 
 def _short(text: str, width: int) -> str:
-    """``text`` cut to ``width`` characters, so no error line quotes a whole payload."""
+    """``text`` on one line and cut to ``width`` characters, so no error quotes a whole payload."""
+    text = " ".join(text.split())
     return text if len(text) <= width else text[: width - 3] + "..."
 
 

@@ -383,7 +383,9 @@ def _dim_ranges(shape: tuple[Dim, ...]) -> tuple[tuple[int, int, int], ...]:
 
 
 def _array_checker(lim: Limits) -> Checker:
-    dtypes = None if lim.dtypes is None else frozenset(np.dtype(d).newbyteorder("<") for d in lim.dtypes)
+    # dtype objects, little-endian (as decoded) and native (as built here): a name lookup per check is slow
+    dtypes = None if lim.dtypes is None else frozenset(
+        t for d in lim.dtypes for t in (np.dtype(d), np.dtype(d).newbyteorder("<")))
     dtype_names = " or ".join(sorted(lim.dtypes or ()))
     ndims = lim.ndim if lim.ndim is not None else (None if lim.shape is None else (len(lim.shape),))
     shape = lim.shape
@@ -393,7 +395,7 @@ def _array_checker(lim: Limits) -> Checker:
     def check(value: typing.Any) -> np.ndarray:
         if not isinstance(value, np.ndarray):
             raise _Bad(f"expected an array, got {_type_name(value)}")
-        if dtypes is not None and value.dtype not in dtypes:  # dtype objects: a name lookup is slow
+        if dtypes is not None and value.dtype not in dtypes:
             raise _Bad(f"array of dtype {value.dtype.name}, expected {dtype_names}")
         if ndims is not None and value.ndim not in ndims:
             raise _Bad(f"array of {value.ndim} dimensions, expected {' or '.join(map(str, ndims))}")
@@ -416,9 +418,9 @@ def _show_shape(shape: tuple[Dim, ...]) -> str:
 # -- compiling annotations ---------------------------------------------------------
 
 
-def _compile(tp: typing.Any, lim: Limits, top: bool = True) -> Checker:
-    """A checker for annotation ``tp``; limits that concern the container apply at the top only."""
-    inner = lim if not top else dataclasses.replace(lim, min_len=0, max_len=None)
+def _compile(tp: typing.Any, lim: Limits) -> Checker:
+    """A checker for annotation ``tp``; lengths bound the outer container, the other limits its items too."""
+    inner = dataclasses.replace(lim, min_len=0, max_len=None) if lim.min_len or lim.max_len is not None else lim
     if tp is typing.Any or tp is object:
         return _any_checker(lim)
     if tp is float:
@@ -442,12 +444,12 @@ def _compile(tp: typing.Any, lim: Limits, top: bool = True) -> Checker:
         return _literal_checker(args)
     if origin is typing.Union or origin is types.UnionType:
         allows_none = type(None) in args
-        options = [_compile(a, lim, top) for a in args if a is not type(None)]
+        options = [_compile(a, lim) for a in args if a is not type(None)]
         return _union_checker(options, allows_none)
     if origin is list and len(args) == 1:
-        return _list_checker(_compile(args[0], inner, top=False), lim, inner if args[0] is float else None)
+        return _list_checker(_compile(args[0], inner), lim, inner if args[0] is float else None)
     if origin is dict and len(args) == 2 and args[0] is str:
-        return _dict_checker(_compile(args[1], inner, top=False), lim)
+        return _dict_checker(_compile(args[1], inner), lim)
     if origin is np.ndarray:
         return _array_checker(lim)
     raise TypeError(f"unsupported field annotation {tp!r} in a bus message")
