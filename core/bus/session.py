@@ -1,8 +1,11 @@
 """The zenoh session wrapper every part of groundling reuses.
 
 :class:`Bus` opens one zenoh session from a :class:`~groundling.config.BusConfig`
-(peer mode on loopback with multicast scouting by default, so processes on one
-machine find each other with no router), scopes every key under
+(peer mode on loopback with multicast scouting confined to this host by
+default, so processes on one machine find each other with no router and
+nothing is offered to the network), adds TLS, authentication and access
+control when the config has them, refuses to open a bus that reaches past
+loopback without them (see :mod:`groundling.security.exposure`), scopes every key under
 ``groundling/<robot>/``, and guards every callback: a handler that raises, or a
 message that does not decode, is counted and logged once per kind and then
 dropped, so no bad peer can stop a process.
@@ -21,7 +24,9 @@ import zenoh
 
 from groundling.bus import keys
 from groundling.bus.codec import DEFAULT_MAX_BYTES, MessageError, decode
-from groundling.config import BusConfig
+from groundling.config import DEFAULT_ROBOT, LOOPBACK_INTERFACE, BusConfig, ConfigError
+from groundling.security import exposure
+from groundling.security.policy import access_control
 
 log = logging.getLogger("groundling.bus")
 
@@ -29,16 +34,85 @@ T = typing.TypeVar("T")
 Handler = typing.Callable[[str, bytes], None]
 
 
-def zenoh_config(bus: BusConfig) -> zenoh.Config:
-    """Translate our settings into a zenoh configuration."""
+def _security_settings(bus: BusConfig, robot: str) -> dict[str, typing.Any]:
+    """zenoh settings for TLS (mutual), user/password and access control, as the config asks."""
+    settings: dict[str, typing.Any] = {}
+    if bus.tls is not None:
+        settings["transport/link/tls"] = {
+            "root_ca_certificate": bus.tls.ca,
+            "listen_certificate": bus.tls.cert, "listen_private_key": bus.tls.key,
+            "connect_certificate": bus.tls.cert, "connect_private_key": bus.tls.key,
+            "enable_mtls": True,  # both ends present a certificate signed by the deployment's CA
+            "verify_name_on_connect": bus.tls.verify_name,
+        }
+    if bus.auth is not None:
+        usrpwd: dict[str, typing.Any] = {"user": bus.auth.user, "password": bus.auth.password()}
+        if bus.auth.users_file is not None:
+            usrpwd["dictionary_file"] = bus.auth.users_file
+        settings["transport/auth/usrpwd"] = usrpwd
+    if bus.acl is not None:
+        settings["access_control"] = access_control(robot, bus.acl)
+    return settings
+
+
+def zenoh_config(bus: BusConfig, robot: str = DEFAULT_ROBOT) -> zenoh.Config:
+    """Translate our settings into a zenoh configuration (``robot`` scopes the access control rules).
+
+    Raw ``bus.zenoh`` settings are applied last, so they override ours.
+    """
     config = zenoh.Config()
     config.insert_json5("mode", json.dumps(bus.mode))
     config.insert_json5("listen/endpoints", json.dumps(bus.listen))
     config.insert_json5("connect/endpoints", json.dumps(bus.connect))
     config.insert_json5("scouting/multicast/enabled", json.dumps(bus.multicast_scouting))
-    for path, value in bus.zenoh.items():
+    if bus.multicast_scouting and bus.multicast_interface != "auto":
+        config.insert_json5("scouting/multicast/interface", json.dumps(bus.multicast_interface))
+        if bus.multicast_interface == LOOPBACK_INTERFACE:
+            config.insert_json5("scouting/multicast/ttl", "0")  # and no router forwards it off the host
+    for path, value in {**_security_settings(bus, robot), **bus.zenoh}.items():
         config.insert_json5(path, json.dumps(value))
     return config
+
+
+def _setting(config: zenoh.Config, path: str) -> typing.Any:
+    try:
+        return json.loads(config.get_json(path))
+    except (zenoh.ZError, ValueError):
+        return None
+
+
+def check_exposure(bus: BusConfig, config: zenoh.Config) -> None:
+    """Refuse (:class:`~groundling.security.exposure.InsecureBus`) a bus that reaches past loopback unprotected.
+
+    The endpoints are read back from the final zenoh configuration, so raw
+    ``bus.zenoh`` overrides are judged too. With ``bus.insecure`` the bus
+    opens, with one warning.
+    """
+    mode = _setting(config, "mode") or bus.mode
+    listen, connect = _setting(config, "listen/endpoints"), _setting(config, "connect/endpoints")
+    if isinstance(listen, dict):  # zenoh's per-mode defaults: only this mode's apply
+        listen = listen.get(mode, [])
+    scouting = bool(_setting(config, "scouting/multicast/enabled"))
+    interface = _setting(config, "scouting/multicast/interface") if scouting else None
+    found = exposure.exposures(listen, connect, (interface or "auto") if scouting else None)
+    if not found:
+        return
+    if bus.insecure:
+        log.warning("insecure bus: %s reach(es) beyond this host without protection (--insecure / bus.insecure)",
+                    ", ".join(e.what for e in found))
+        return
+    for item in found:
+        missing = []
+        if item.role != "scouting" and item.protocol not in exposure.SECURE_PROTOCOLS:
+            missing.append(f"plain {item.protocol}")
+        if bus.tls is None:
+            missing.append("no bus.tls")
+        if bus.auth is None:
+            missing.append("no bus.auth")
+        elif item.role == "listen" and bus.auth.users_file is None:
+            missing.append("no bus.auth.users_file to check who connects")
+        if missing:
+            raise exposure.InsecureBus(exposure.refusal(item, ", ".join(missing)))
 
 
 class Bus:
@@ -57,12 +131,25 @@ class Bus:
     # -- lifecycle -----------------------------------------------------------
 
     def open(self) -> Bus:
-        """Open the session (idempotent)."""
+        """Open the session (idempotent).
+
+        Raises :class:`ConnectionError` with a one-line reason: the session
+        cannot open, a secret cannot be read, or the bus would reach past
+        loopback without TLS and authentication
+        (:class:`~groundling.security.exposure.InsecureBus`).
+        """
         if self._session is None:
             try:
-                self._session = zenoh.open(zenoh_config(self.config))
+                config = zenoh_config(self.config, self.robot)
+            except ConfigError as exc:
+                raise ConnectionError(str(exc)) from None
             except zenoh.ZError as exc:
-                raise ConnectionError(f"cannot open the zenoh session: {exc}") from None
+                raise ConnectionError(f"invalid zenoh settings: {exc}") from None
+            check_exposure(self.config, config)
+            try:
+                self._session = zenoh.open(config)
+            except zenoh.ZError as exc:
+                raise ConnectionError(f"cannot open the zenoh session: {str(exc).splitlines()[0] if str(exc) else exc}") from None
         return self
 
     def close(self) -> None:

@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import logging
 import os
 import sys
 import typing
 
 from groundling import __version__
-from groundling.cli import daemon, plugins, trees
+from groundling.cli import daemon, plugins, security, trees
 from groundling.cli.common import EXIT_BAD_INPUT, BadInput, CommandGroups
 from groundling.config import Config, ConfigError, load_config
 from groundling.runtime import Runtime
@@ -28,6 +29,8 @@ def _common_options() -> argparse.ArgumentParser:
                         help="disable plugin NAME, as pytest's -p no:NAME (repeatable)")
     common.add_argument("--disable-plugin", dest="disable_plugins", metavar="NAME", action="append", default=argparse.SUPPRESS,
                         help="disable plugin NAME (repeatable; also $GROUNDLING_DISABLE_PLUGINS=a,b)")
+    common.add_argument("--insecure", action="store_true", default=argparse.SUPPRESS,
+                        help="allow plain (non-TLS, unauthenticated) endpoints beyond loopback (see docs/security.md)")
     common.add_argument("-v", "--verbose", action="count", default=argparse.SUPPRESS, help="more log output")
     common.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS, help="warnings and errors only")
     return common
@@ -57,6 +60,8 @@ def _load_config(options: argparse.Namespace) -> Config:
     robot = getattr(options, "robot", None)
     if robot is not None:
         config = Config(**{**config.__dict__, "robot": robot})
+    if getattr(options, "insecure", False):  # the flag can only loosen what the file says
+        config.bus = dataclasses.replace(config.bus, insecure=True)
     return config
 
 
@@ -68,7 +73,7 @@ def build_parser(runtime: Runtime, common: argparse.ArgumentParser) -> argparse.
     )
     parser.add_argument("--version", action="version", version=f"groundling {__version__}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    for module in (plugins, trees, daemon):
+    for module in (plugins, trees, daemon, security):
         module.add(subparsers, common)
     groups = CommandGroups(subparsers, {
         name: subparsers.add_parser(name, parents=[common], help=text).add_subparsers(dest=f"{name}_command", metavar="WHAT", required=True)
@@ -107,7 +112,7 @@ def main(argv: typing.Sequence[str] | None = None) -> int:
         if not hasattr(args, "func"):  # a plugin's command hook failed half way through
             raise BadInput(f"command {args.command!r} is not usable: its plugin failed while adding it (see the warning above)")
         return int(args.func(args, runtime))
-    except BadInput as exc:
+    except (BadInput, ConnectionError) as exc:  # ConnectionError: a bus that cannot or may not open
         print(f"groundling: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:

@@ -3,7 +3,9 @@
 By default the driver listens on ``tcp/127.0.0.1:7447`` (with multicast
 scouting on) so any groundling process on the machine finds it; a config file
 moves it elsewhere (``bus.listen``), which is how arm and learner run on two
-machines. Driver settings live in the config's ``plugins: {simarm: ...}``
+machines — with TLS, authentication and access control from ``groundling
+security init`` (a listener off loopback without them is refused; see
+docs/security.md). Driver settings live in the config's ``plugins: {simarm: ...}``
 section (see :class:`~.settings.ArmSettings`).
 """
 
@@ -23,9 +25,10 @@ DRIVER_ENDPOINT = "tcp/127.0.0.1:7447"
 
 
 def driver_bus_config(bus: BusConfig) -> BusConfig:
-    """The driver's bus: the configured one, listening on 7447 unless told otherwise."""
+    """The driver's bus: the configured one, listening on 7447 unless told otherwise (over TLS if it has ``tls``)."""
     if bus.listen == BusConfig().listen:
-        return dataclasses.replace(bus, listen=[DRIVER_ENDPOINT])
+        endpoint = DRIVER_ENDPOINT.replace("tcp/", "tls/", 1) if bus.tls is not None else DRIVER_ENDPOINT
+        return dataclasses.replace(bus, listen=[endpoint])
     return bus
 
 
