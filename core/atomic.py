@@ -22,7 +22,10 @@ goes through this module:
   is retried the same way), so it returns one model, never a mix.
 
 A failure leaves the destination as it was and removes the temporary; the
-errors are the ``OSError`` the file system raised.
+errors are the ``OSError`` the file system raised. Permissions are those a plain
+``open`` would give (the umask's), or the replaced file's own, or what the
+caller asks for (``permissions=0o600`` for a secret): the temporary is created
+owner-only, so a secret is never readable by others even for a moment.
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ from __future__ import annotations
 import contextlib
 import os
 import shutil
+import stat
 import tempfile
 import typing
 import uuid
@@ -39,6 +43,25 @@ __all__ = ["atomic_directory", "atomic_open", "fsync_directory", "read_folder", 
 
 T = typing.TypeVar("T")
 _READ_ATTEMPTS = 5
+
+
+def _read_umask() -> int:
+    mask = os.umask(0o022)  # the only way to read it; set back at once (at import, before threads write files)
+    os.umask(mask)
+    return mask
+
+
+_UMASK = _read_umask()
+
+
+def _mode_for(target: Path, default: int, permissions: int | None) -> int:
+    """The mode a new file or folder at ``target`` gets: asked for, else the old one's, else ``default`` less the umask."""
+    if permissions is not None:
+        return permissions
+    try:
+        return stat.S_IMODE(os.stat(target).st_mode)
+    except OSError:
+        return default & ~_UMASK
 
 
 def fsync_directory(path: str | os.PathLike[str]) -> None:
@@ -62,10 +85,12 @@ def _parent(path: Path) -> Path:
 
 
 @contextlib.contextmanager
-def atomic_open(path: str | os.PathLike[str], mode: str = "wb", *, encoding: str | None = None) -> typing.Iterator[typing.IO[typing.Any]]:
+def atomic_open(path: str | os.PathLike[str], mode: str = "wb", *, encoding: str | None = None,
+                permissions: int | None = None) -> typing.Iterator[typing.IO[typing.Any]]:
     """A file object to write ``path``'s new content to; it replaces ``path`` only when the block ends without error.
 
-    ``mode`` is ``"wb"`` or ``"w"`` (text, UTF-8 unless ``encoding`` says otherwise).
+    ``mode`` is ``"wb"`` or ``"w"`` (text, UTF-8 unless ``encoding`` says otherwise);
+    ``permissions`` (e.g. ``0o600``) overrides the file mode.
     """
     if mode not in ("w", "wb"):
         raise ValueError(f"atomic_open writes whole files: mode 'w' or 'wb', not {mode!r}")
@@ -78,6 +103,7 @@ def atomic_open(path: str | os.PathLike[str], mode: str = "wb", *, encoding: str
             yield f
             f.flush()
             os.fsync(f.fileno())
+        os.chmod(temporary, _mode_for(target, 0o666, permissions))
         os.replace(temporary, target)
     except BaseException:
         with contextlib.suppress(OSError):
@@ -86,9 +112,9 @@ def atomic_open(path: str | os.PathLike[str], mode: str = "wb", *, encoding: str
     fsync_directory(parent)
 
 
-def write_bytes(path: str | os.PathLike[str], data: bytes) -> None:
-    """Replace ``path`` with ``data`` atomically."""
-    with atomic_open(path, "wb") as f:
+def write_bytes(path: str | os.PathLike[str], data: bytes, *, permissions: int | None = None) -> None:
+    """Replace ``path`` with ``data`` atomically (``permissions``: see :func:`atomic_open`)."""
+    with atomic_open(path, "wb", permissions=permissions) as f:
         f.write(data)
 
 
@@ -133,6 +159,7 @@ def atomic_directory(path: str | os.PathLike[str], *, replaces: typing.Collectio
             if others:
                 raise FileExistsError(f"{target}: holds other files ({', '.join(others[:3])}); not replacing it")
         _sync_tree(temporary)
+        os.chmod(temporary, _mode_for(target, 0o777, None))
     except BaseException:
         shutil.rmtree(temporary, ignore_errors=True)
         raise

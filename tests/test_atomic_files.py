@@ -46,6 +46,23 @@ def test_a_file_is_replaced_whole_and_no_temporary_is_left(tmp_path):
     assert _entries(target.parent) == ["cases.jsonl"]
 
 
+@pytest.mark.skipif(os.name != "posix", reason="POSIX file modes")
+def test_permissions_are_a_plain_files_the_old_files_or_the_ones_asked_for(tmp_path):
+    mask = os.umask(0o022)
+    os.umask(mask)
+    plain = tmp_path / "plain"
+    atomic.write_text(plain, "x")  # the temporary is owner-only; the file gets what open() would give
+    assert os.stat(plain).st_mode & 0o777 == 0o666 & ~mask
+    os.chmod(plain, 0o640)
+    atomic.write_text(plain, "y")
+    assert os.stat(plain).st_mode & 0o777 == 0o640
+    atomic.write_bytes(tmp_path / "key", b"secret", permissions=0o600)
+    assert os.stat(tmp_path / "key").st_mode & 0o777 == 0o600
+    with atomic.atomic_directory(tmp_path / "model") as folder:
+        (folder / "model.json").write_text("{}", encoding="utf-8")
+    assert os.stat(tmp_path / "model").st_mode & 0o777 == 0o777 & ~mask  # not mkdtemp's 0700
+
+
 def test_a_failed_write_leaves_the_old_file_and_no_temporary(tmp_path):
     target = tmp_path / "model.json"
     target.write_text("old", encoding="utf-8")
