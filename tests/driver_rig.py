@@ -30,7 +30,6 @@ class DriverRig:
         self.events: list[ArmEvent] = []
         self.states: list[JointState] = []
         self.frames: list[RGBDFrame] = []
-        self.state_received: list[float] = []  # time.monotonic() at each joint state's arrival here
         self._lock = threading.Lock()
         self._thread: threading.Thread | None = None
         self.failure: BaseException | None = None
@@ -40,7 +39,7 @@ class DriverRig:
         self.driver_bus = Bus(server, self.robot).open()
         self.bus = Bus(client, self.robot).open()
         self.bus.subscribe_messages("event/arm", ArmEvent, lambda _k, e: self._add(self.events, e))
-        self.bus.subscribe_messages("sensor/joint_state", JointState, self._on_state)
+        self.bus.subscribe_messages("sensor/joint_state", JointState, lambda _k, s: self._add(self.states, s))
         self.bus.subscribe_messages("sensor/camera/*/rgbd", RGBDFrame, lambda _k, f: self._add(self.frames, f))
         self.driver = Driver(self.driver_bus, self.settings)
         self._thread = threading.Thread(target=self._run, name="simarm-driver", daemon=True)
@@ -56,11 +55,6 @@ class DriverRig:
             self.driver.run()
         except BaseException as exc:  # noqa: BLE001 - recorded, and asserted on by the tests
             self.failure = exc
-
-    def _on_state(self, _key: str, state: JointState) -> None:
-        with self._lock:
-            self.states.append(state)
-            self.state_received.append(time.monotonic())
 
     def _add(self, into: list[typing.Any], item: typing.Any) -> None:
         with self._lock:

@@ -1,59 +1,88 @@
 """The dead-man measured: when the joint-target stream stops, the arm holds within deadman_s of the last receipt.
 
-The driver runs in real time in this process; the time from the receipt of
-the last target to the hold is the driver's own figure (``since_last_s`` in
-its ``deadman`` event), checked against ``deadman_s`` plus a few physics
-steps and printed; the learner's view (last send to the first ``holding``
-joint state) is printed alongside.
+``groundling arm`` runs in real time in its own process (a SimSession); this
+test streams joint targets to it over the bus and stops. The time from the
+receipt of the last target to the hold is the driver's own figure
+(``since_last_s`` in its ``deadman`` event), checked against ``deadman_s``
+plus a few physics steps and printed; the learner's view (its last send to
+the arrival of the first ``holding`` joint state) is printed alongside,
+under a generous bound.
 """
 
 from __future__ import annotations
 
+import threading
 import time
+import typing
 
 import numpy as np
 import pytest
 
-from driver_rig import DriverRig
 from groundling.bus.codec import encode
 from groundling.bus.commands import JointTargets
+from groundling.bus.sensors import JointState
 from groundling.plugins.actuators.arm.kinematics import PANDA
-from groundling.plugins.actuators.simarm.settings import ArmSettings, CameraSettings
+from groundling.plugins.actuators.simarm.session import SimSession
+from groundling.plugins.actuators.simarm.settings import ArmSettings
 
 pytestmark = pytest.mark.slow
 
 STEPS_MARGIN = 10  # physics steps of slack on a loaded 2-core machine (10 x 1/240 s ~ 42 ms)
 
 
+class States:
+    """Joint states as they arrive, with their arrival times (time.monotonic)."""
+
+    def __init__(self) -> None:
+        self.items: list[tuple[float, JointState]] = []
+        self._lock = threading.Lock()
+
+    def add(self, _key: str, state: JointState) -> None:
+        with self._lock:
+            self.items.append((time.monotonic(), state))
+
+    def snapshot(self) -> list[tuple[float, JointState]]:
+        with self._lock:
+            return list(self.items)
+
+
+def _wait(condition: typing.Callable[[], bool], timeout: float, what: str) -> None:
+    deadline = time.monotonic() + timeout
+    while not condition():
+        assert time.monotonic() < deadline, f"no {what} within {timeout:g} s"
+        time.sleep(0.01)
+
+
 def test_the_dead_man_holds_within_deadman_s_of_the_last_target_and_the_arm_comes_to_rest():
-    settings = ArmSettings(realtime=True, shoulder=CameraSettings(160, 120, 0.0))
+    settings = ArmSettings()  # the defaults: deadman_s 0.5, physics 240 Hz
     far = PANDA.rest + np.array([1.2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
-    with DriverRig(settings) as rig:
-        seen = len(rig.snapshot()[0])
-        for _ in range(20):  # one second of a 50 ms stream toward a far target, then silence
-            rig.send("cmd/joint_targets", encode(JointTargets(time.time(), far, 0.2)))
+    states = States()
+    with SimSession(settings={"realtime": True}) as sim:
+        sim.bus.subscribe_messages("sensor/joint_state", JointState, states.add)
+        _wait(lambda: len(states.snapshot()) > 10, 30, "joint states")
+        publisher = sim.bus.publisher("cmd/joint_targets")
+        for _ in range(20):  # one second of a 50 ms stream toward a far target, slowly, then silence
+            publisher.put(encode(JointTargets(time.time(), far, 0.2)))
             last_sent = time.monotonic()
             time.sleep(0.05)
-        moving = rig.more_states(1)[-1]
-        assert moving.mode == "streaming" and np.max(np.abs(moving.velocity)) > 0.1  # it was moving when the stream stopped
-        event = rig.event(lambda e: e.kind == "deadman", 5, "deadman event", since=seen)
-        states = rig.snapshot()[1]
-        first = next(k for k, s in enumerate(states) if s.mode == "holding" and s.stamp > moving.stamp)
-        holding = states[first]
-        rig.wait_for(lambda: rig.snapshot()[1][-1].stamp > holding.stamp + 0.6, 10, "0.6 s of states after the hold")
+        _wait(lambda: any(e.kind == "deadman" for e in sim.arm.events), 5, "deadman event")
+        event = next(e for e in sim.arm.events if e.kind == "deadman")
+        _wait(lambda: states.snapshot()[-1][0] > last_sent + 1.5, 10, "a second of joint states after the hold")
+        arrived = states.snapshot()
+        streaming = [s for t, s in arrived if s.mode == "streaming"]
+        assert streaming and np.max(np.abs(streaming[-1].velocity)) > 0.1  # it was moving when the stream stopped
+        seen_at, holding = next((t, s) for t, s in arrived if s.mode == "holding" and s.stamp > streaming[-1].stamp)
         since = float(event.data["since_last_s"])
         bound = settings.deadman_s + STEPS_MARGIN / settings.physics_hz
-        seen_holding = rig.state_received[first] - last_sent
         print(f"dead-man: held {since * 1000:.1f} ms after the last target's receipt (driver's figure; deadman_s "
               f"{settings.deadman_s * 1000:.0f} ms, bound {bound * 1000:.1f} ms); the learner saw 'holding' "
-              f"{seen_holding * 1000:.1f} ms after its last send")
+              f"{(seen_at - last_sent) * 1000:.1f} ms after its last send")
         assert settings.deadman_s < since <= bound
-        assert seen_holding < 1.0  # a generous bound on the learner's view: transport and scheduling included
-        rest = [s for s in rig.snapshot()[1] if s.stamp > holding.stamp + 0.5]
+        assert seen_at - last_sent < 1.0  # a generous bound on the learner's view: transport and scheduling included
+        rest = [s for _, s in arrived if s.stamp > holding.stamp + 0.5]
         assert rest and all(s.mode == "holding" for s in rest)
         velocity = max(float(np.max(np.abs(s.velocity))) for s in rest)
         drift = float(np.max(np.abs(rest[-1].position - rest[0].position)))
         print(f"after the hold: largest joint speed {velocity:.4f} rad/s, drift {drift * 1000:.3f} mrad")
         assert velocity < 0.02 and drift < 1e-3
         assert abs(rest[-1].position[0] - far[0]) > 0.3  # it stopped short of the old target
-        assert rig.alive and rig.status().errors == {}

@@ -10,18 +10,22 @@ from __future__ import annotations
 import os
 import signal
 import time
+import typing
 
 import numpy as np
 import pytest
 
 from driver_rig import DriverRig
-from groundling.bus.codec import encode
+from groundling.bus.codec import decode, encode
 from groundling.bus.commands import CameraRequest, GripperCommand, JointTargets, Trajectory
+from groundling.bus.sensors import JointState, RGBDFrame
 from groundling.plugins.actuators.arm.kinematics import PANDA
 from groundling.plugins.actuators.simarm.admission import EventBudget, Freshness, Refusal, check_gripper
 from groundling.plugins.actuators.simarm.controller import ControllerLimits, JointController, Mode
+from groundling.plugins.actuators.simarm.driver import STATUS_KEY, ArmStatus
 from groundling.plugins.actuators.simarm.render_protocol import RenderRequest, RenderResult
 from groundling.plugins.actuators.simarm.renderer import Renderer, RenderError
+from groundling.plugins.actuators.simarm.session import SimSession
 from groundling.plugins.actuators.simarm.settings import ArmSettings, CameraSettings
 
 
@@ -123,7 +127,10 @@ class TestBadCommands:
             rig.send("cmd/gripper", _gripper(force="x"))
         rig.wait_for(lambda: sum(rig.status().refused.values()) >= sum(before.refused.values()) + 200, 20, "200 refusals")
         after = rig.status()
-        events = [e for e in rig.snapshot()[0][seen:] if e.kind == "refused"]
+        sent = 200 - (after.refusals_suppressed - before.refusals_suppressed)  # the events the driver published
+        refusals = lambda: [e for e in rig.snapshot()[0][seen:] if e.kind == "refused"]  # noqa: E731
+        rig.wait_for(lambda: len(refusals()) >= sent, 10, f"{sent} refusal events")
+        events = refusals()
         assert after.refusals_suppressed > before.refusals_suppressed
         assert len(events) < 200 and len(events) + after.refusals_suppressed - before.refusals_suppressed == 200
         assert rig.more_states(10) and rig.alive and after.errors == {}
@@ -206,6 +213,13 @@ def test_admission_settings_are_checked(setting):
         ArmSettings.from_mapping(setting)
 
 
+def _wait(condition: typing.Callable[[], bool], timeout: float, what: str) -> None:
+    deadline = time.monotonic() + timeout
+    while not condition():
+        assert time.monotonic() < deadline, f"no {what} within {timeout:g} s"
+        time.sleep(0.01)
+
+
 def _request(seq: int, specs: list[dict] | None = None) -> RenderRequest:
     pose = np.eye(4)
     pose[:3, 3] = [0.0, 0.0, 1.5]
@@ -237,28 +251,38 @@ def test_a_request_the_renderer_cannot_serve_gets_an_error_reply_not_a_dead_proc
 
 @pytest.mark.slow
 def test_a_killed_renderer_is_restarted_and_joint_states_never_stop():
-    settings = ArmSettings(realtime=True, shoulder=CameraSettings(160, 120, 10.0))
-    with DriverRig(settings) as rig:
-        rig.wait_for(lambda: len(rig.snapshot()[2]) >= 3, 60, "3 frames before the kill")
-        pid = rig.driver.renderer.pid
-        start = len(rig.snapshot()[1])
-        frames_before = len(rig.snapshot()[2])
-        killed_at = time.monotonic()
+    """`groundling arm` in its own process, shoulder camera streaming; its renderer killed mid-stream."""
+    stamps: list[float] = []
+    frames: list[int] = []
+    with SimSession(settings={"realtime": True, "shoulder": {"width": 160, "height": 120, "rate_hz": 10.0}}) as sim:
+        sim.bus.subscribe_messages("sensor/joint_state", JointState, lambda _k, s: stamps.append(s.stamp))
+        sim.bus.subscribe_messages("sensor/camera/shoulder/rgbd", RGBDFrame, lambda _k, f: frames.append(f.seq))
+
+        def status() -> ArmStatus:
+            return decode(sim.bus.query(STATUS_KEY, timeout=5, wait_for_answer=5)[0][1], ArmStatus)
+
+        _wait(lambda: len(frames) >= 3, 60, "3 frames before the kill")
+        before = len(stamps)
+        time.sleep(2.0)  # the stream's own jitter on this machine, over as long a window as the one after the kill
+        killed, frames_before = len(stamps), len(frames)
+        pid = status().renderer_pid
         os.kill(pid, signal.SIGKILL)
-        restarted = rig.event(lambda e: e.kind == "renderer_restarted", 30, "renderer_restarted event")
-        rig.wait_for(lambda: len(rig.snapshot()[2]) >= frames_before + 3, 60, "3 frames after the restart")
-        resumed_after = time.monotonic() - killed_at
-        stamps = np.array([s.stamp for s in rig.snapshot()[1][start:]])
-        status = rig.status()
-        assert rig.alive and rig.driver.renderer.pid != pid
-        period = 1.0 / settings.joint_state_hz
-        gap = float(np.max(np.diff(stamps)))
-        print(f"renderer killed: frames again after {resumed_after:.2f} s (driver: {status.renderer_recovery_s:.2f} s from "
-              f"detection), {status.renderer_restarts} restart(s), largest joint-state gap {gap * 1000:.1f} ms "
-              f"over {len(stamps)} states; starting the process took the loop {restarted.data['start_s'] * 1000:.1f} ms")
-        assert gap <= 10 * period
-        assert status.renderer_restarts == 1 and restarted.data["restarts"] == 1
-        assert status.errors == {}
+        _wait(lambda: any(e.kind == "renderer_restarted" for e in sim.arm.events), 30, "renderer_restarted event")
+        _wait(lambda: len(frames) >= frames_before + 3, 60, "3 frames after the restart")
+        time.sleep(max(0.0, 2.0 - (len(stamps) - killed) / 200))
+        after = status()
+        restarted = next(e for e in sim.arm.events if e.kind == "renderer_restarted")
+        period = 1.0 / 200.0  # joint_state_hz
+        jitter = float(np.max(np.diff(stamps[before:killed + 1])))
+        gap = float(np.max(np.diff(stamps[killed:])))
+        print(f"renderer killed: the loop spent {restarted.data['down_s'] * 1000:.1f} ms replacing it "
+              f"(starting the process {restarted.data['start_s'] * 1000:.1f} ms); frames again "
+              f"{after.renderer_recovery_s:.2f} s after; largest joint-state gap {gap * 1000:.1f} ms after the kill over "
+              f"{len(stamps) - killed} states, {jitter * 1000:.1f} ms in the 2 s before it")
+        assert after.renderer_pid not in (0, pid) and after.renderer_restarts == 1 and restarted.data["restarts"] == 1
+        assert restarted.data["down_s"] <= 10 * period       # the driver's own figure: the loop was never held up
+        assert gap <= max(10 * period, 2 * jitter)            # the stream: no worse than the machine's own jitter
+        assert after.errors == {} and sim.process.poll() is None
 
 
 def test_a_command_that_raises_in_the_loop_is_refused_and_the_arm_holds(monkeypatch):

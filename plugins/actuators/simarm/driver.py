@@ -98,6 +98,7 @@ class ArmStatus:
     errors: dict[str, int] = dataclasses.field(default_factory=dict)
     renderer_restarts: int = 0
     renderer_recovery_s: float = 0.0
+    renderer_pid: int = 0  # 0 while no renderer runs
 
 
 @dataclasses.dataclass
@@ -159,7 +160,8 @@ class Driver:
             refused, errors = dict(self._refused), dict(self._errors)
         return ArmStatus(self.sim_time, wall, self.steps, self.sim_time / wall if wall > 0 else 0.0, self._joint_states,
                          dict(self._frames_sent), self._render_seconds, dict(self.bus.dropped), refused,
-                         self._budget.suppressed, errors, self._renderer_restarts, self._renderer_recovery_s)
+                         self._budget.suppressed, errors, self._renderer_restarts, self._renderer_recovery_s,
+                         (self.renderer.pid or 0) if self.renderer is not None else 0)
 
     # -- bus callbacks (zenoh threads): admit and store, never touch pybullet ----------
 
@@ -516,13 +518,13 @@ class Driver:
     def _renderer_died(self, reason: str, now: float) -> None:
         """Discard the dead process, ask again for the frame it owed (once), and restart now or after a back-off."""
         log.warning("camera renderer lost: %s", reason)
+        self._renderer_died_at = time.monotonic()
         old, self.renderer = self.renderer, None
         if old is not None:
             try:
                 old.close(timeout=0.0)
             except Exception as exc:  # noqa: BLE001 - it is gone either way
                 self._error("renderer-close", exc)
-        self._renderer_died_at = time.monotonic()
         owed = self._cameras.get(self._in_flight or "")
         self._in_flight = None
         if owed is not None:

@@ -21,6 +21,7 @@ import dataclasses
 import math
 import multiprocessing
 import multiprocessing.connection
+import os
 import time
 import typing
 
@@ -37,6 +38,7 @@ MAX_WIDTH, MAX_HEIGHT = 1920, 1440
 # The first request waits for the process to start (imports, scene) as well as to render; later ones only render.
 START_TIMEOUT_S = 60.0
 RENDER_TIMEOUT_S = 20.0
+RENDER_NICENESS = 5  # below the driver: frames may wait for the CPU, the control loop must not
 
 
 @message("simarm_render_error", schema=1)
@@ -185,7 +187,16 @@ def _render_one(mirror: _Mirror, sensor: PrimeSenseModel, rng: np.random.Generat
 
 
 def serve(conn: multiprocessing.connection.Connection, seed: int) -> None:
-    """The renderer process's loop: one request in, one frame (or one error) out, until the pipe closes."""
+    """The renderer process's loop: one request in, one frame (or one error) out, until the pipe closes.
+
+    It runs at a lower scheduling priority than the driver: on a busy machine
+    frames may come later, but the control loop and the joint-state stream
+    are never starved by a render (or by a new renderer starting up).
+    """
+    try:
+        os.nice(RENDER_NICENESS)
+    except (OSError, AttributeError):  # not permitted, or not POSIX: render at the driver's priority
+        pass
     mirror = _Mirror()
     rng = np.random.default_rng(seed)
     sensor = PrimeSenseModel()
