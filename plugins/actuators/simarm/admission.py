@@ -51,19 +51,12 @@ import typing
 import numpy as np
 
 from groundling.bus.codec import MessageError
-from groundling.bus.commands import GRIPPER_ACTIONS, CameraRequest, GripperCommand, JointTargets, Trajectory
-
-MAX_WAYPOINTS = 10_000
-MAX_TRAJECTORY_S = 3600.0
-MAX_TRAJECTORY_ID = 200
-MAX_GRIPPER_WIDTH_M = 0.2
-MAX_GRIPPER_FORCE_N = 1000.0
-MAX_CAMERA_RATE_HZ = 120.0
-CAMERA_WIDTH = (16, 1920)
-CAMERA_HEIGHT = (16, 1440)
+from groundling.bus.commands import (CAMERA_HEIGHT, CAMERA_WIDTH, GRIPPER_ACTIONS, MAX_CAMERA_HZ, MAX_GRIPPER_FORCE,
+                                     MAX_GRIPPER_WIDTH, MAX_NAME, MAX_TRAJECTORY_S, MAX_WAYPOINTS, CameraRequest,
+                                     GripperCommand, JointTargets, Trajectory)
 
 
-class FieldError(ValueError):
+class BadField(ValueError):
     """A decoded command with a field the driver will not use; ``kind`` groups refusals for counting."""
 
     def __init__(self, field: str, reason: str, kind: str = "invalid") -> None:
@@ -93,8 +86,8 @@ class Refusal:
 
     @classmethod
     def from_error(cls, key: str, exc: Exception, message_type: type | None = None) -> Refusal:
-        """A refusal from a codec :class:`MessageError`, a :class:`FieldError` or any other exception."""
-        if isinstance(exc, FieldError):
+        """A refusal from a codec :class:`MessageError`, a :class:`BadField` or any other exception."""
+        if isinstance(exc, BadField):
             return cls(key, exc.field, _one_line(exc.reason), exc.kind)
         if isinstance(exc, MessageError):
             field = str(getattr(exc, "field", None) or "")
@@ -126,44 +119,44 @@ def _type_name(value: object) -> str:
 def real(value: object, field: str, low: float = -math.inf, high: float = math.inf, *, open_low: bool = False) -> float:
     """A finite number (not a bool, not a string) in [low, high] (or (low, high] with ``open_low``)."""
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise FieldError(field, f"expected a number, got {_type_name(value)}")
+        raise BadField(field, f"expected a number, got {_type_name(value)}")
     number = float(value)
     if not math.isfinite(number):
-        raise FieldError(field, f"expected a finite number, got {number!r}")
+        raise BadField(field, f"expected a finite number, got {number!r}")
     if number < low or number > high or (open_low and number == low):
         left = "(" if open_low else "["
-        raise FieldError(field, f"{number!r} is out of range {left}{low:g}, {high:g}]")
+        raise BadField(field, f"{number!r} is out of range {left}{low:g}, {high:g}]")
     return number
 
 
 def integer(value: object, field: str, low: int, high: int) -> int:
     """An int (not a bool, not a float such as 640.5) in [low, high]."""
     if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise FieldError(field, f"expected an integer, got {_type_name(value)}")
+        raise BadField(field, f"expected an integer, got {_type_name(value)}")
     if not low <= int(value) <= high:
-        raise FieldError(field, f"{int(value)} is out of range [{low}, {high}]")
+        raise BadField(field, f"{int(value)} is out of range [{low}, {high}]")
     return int(value)
 
 
 def text(value: object, field: str, limit: int) -> str:
     if not isinstance(value, str):
-        raise FieldError(field, f"expected a string, got {_type_name(value)}")
+        raise BadField(field, f"expected a string, got {_type_name(value)}")
     if len(value) > limit:
-        raise FieldError(field, f"longer than {limit} characters")
+        raise BadField(field, f"longer than {limit} characters")
     return value
 
 
 def array(value: object, field: str, shape: tuple[int | None, ...]) -> np.ndarray:
     """A numeric array of this shape (None: any length) with only finite values."""
     if not isinstance(value, np.ndarray):
-        raise FieldError(field, f"expected an array, got {_type_name(value)}")
+        raise BadField(field, f"expected an array, got {_type_name(value)}")
     if value.dtype.kind not in "fiu":
-        raise FieldError(field, f"expected numbers, got dtype {value.dtype}")
+        raise BadField(field, f"expected numbers, got dtype {value.dtype}")
     if value.ndim != len(shape) or any(want is not None and got != want for got, want in zip(value.shape, shape)):
         expected = "x".join("k" if n is None else str(n) for n in shape)
-        raise FieldError(field, f"expected shape {expected}, got {'x'.join(map(str, value.shape)) or 'scalar'}", kind="wrong-size")
+        raise BadField(field, f"expected shape {expected}, got {'x'.join(map(str, value.shape)) or 'scalar'}", kind="wrong-size")
     if not np.all(np.isfinite(value)):
-        raise FieldError(field, "holds NaN or infinite values")
+        raise BadField(field, "holds NaN or infinite values")
     return value
 
 
@@ -177,33 +170,33 @@ def check_trajectory(msg: Trajectory, joints: int) -> None:
     real(msg.stamp, "Trajectory.stamp")
     times = array(msg.times, "Trajectory.times", (None,))
     if not 1 <= len(times) <= MAX_WAYPOINTS:
-        raise FieldError("Trajectory.times", f"expected 1 to {MAX_WAYPOINTS} waypoints, got {len(times)}", kind="wrong-size")
+        raise BadField("Trajectory.times", f"expected 1 to {MAX_WAYPOINTS} waypoints, got {len(times)}", kind="wrong-size")
     array(msg.positions, "Trajectory.positions", (len(times), joints))
     if times[0] < 0 or np.any(np.diff(times) <= 0):
-        raise FieldError("Trajectory.times", "must start at >= 0 and strictly increase")
+        raise BadField("Trajectory.times", "must start at >= 0 and strictly increase")
     if times[-1] > MAX_TRAJECTORY_S:
-        raise FieldError("Trajectory.times", f"last waypoint at {float(times[-1]):g} s is beyond {MAX_TRAJECTORY_S:g} s")
-    text(msg.id, "Trajectory.id", MAX_TRAJECTORY_ID)
+        raise BadField("Trajectory.times", f"last waypoint at {float(times[-1]):g} s is beyond {MAX_TRAJECTORY_S:g} s")
+    text(msg.id, "Trajectory.id", MAX_NAME)
 
 
 def check_gripper(msg: GripperCommand) -> None:
     real(msg.stamp, "GripperCommand.stamp")
     if not isinstance(msg.action, str) or msg.action not in GRIPPER_ACTIONS:
-        raise FieldError("GripperCommand.action", f"expected one of {', '.join(GRIPPER_ACTIONS)}, got {_one_line(repr(msg.action), 40)}")
+        raise BadField("GripperCommand.action", f"expected one of {', '.join(GRIPPER_ACTIONS)}, got {_one_line(repr(msg.action), 40)}")
     if msg.width is not None or msg.action == "width":
-        real(msg.width, "GripperCommand.width", 0.0, MAX_GRIPPER_WIDTH_M)
-    real(msg.force, "GripperCommand.force", 0.0, MAX_GRIPPER_FORCE_N)
+        real(msg.width, "GripperCommand.width", 0.0, MAX_GRIPPER_WIDTH)
+    real(msg.force, "GripperCommand.force", 0.0, MAX_GRIPPER_FORCE)
 
 
 def check_camera(msg: CameraRequest, cameras: typing.Collection[str]) -> None:
     if not isinstance(msg.camera, str) or msg.camera not in cameras:
-        raise FieldError("CameraRequest.camera", f"no camera {_one_line(repr(msg.camera), 40)}; cameras: {', '.join(cameras)}",
+        raise BadField("CameraRequest.camera", f"no camera {_one_line(repr(msg.camera), 40)}; cameras: {', '.join(cameras)}",
                          kind="unknown-camera")
-    real(msg.rate_hz, "CameraRequest.rate_hz", 0.0, MAX_CAMERA_RATE_HZ)
+    real(msg.rate_hz, "CameraRequest.rate_hz", 0.0, MAX_CAMERA_HZ)
     for name, (low, high) in (("width", CAMERA_WIDTH), ("height", CAMERA_HEIGHT)):
         value = integer(getattr(msg, name), f"CameraRequest.{name}", 0, high)
         if 0 < value < low:
-            raise FieldError(f"CameraRequest.{name}", f"{value} is out of range [{low}, {high}] (0 keeps the current size)")
+            raise BadField(f"CameraRequest.{name}", f"{value} is out of range [{low}, {high}] (0 keeps the current size)")
 
 
 # -- freshness ------------------------------------------------------------------

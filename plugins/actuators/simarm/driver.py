@@ -176,7 +176,7 @@ class Driver:
             try:
                 msg = decode(payload, cls, max_bytes=self.bus.max_bytes)
                 check(msg)
-            except Exception as exc:  # noqa: BLE001 - MessageError, FieldError, or a check that tripped over a value
+            except Exception as exc:  # noqa: BLE001 - MessageError, BadField, or a check that tripped over a value
                 self.refuse(Refusal.from_error(key, exc, cls))
                 return
             if stamped:
