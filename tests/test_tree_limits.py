@@ -362,3 +362,53 @@ def test_doubling_includes_cannot_grow_a_tree_without_bound(tmp_path):
     with pytest.raises(TreeError, match=f"too many behaviours in one tree \\(the limit is {MAX_BEHAVIOURS}"):
         load_tree(tmp_path / "d0.yaml")
     assert len(load_tree(tmp_path / "d5.yaml").nodes()) == 2**11 - 1  # a modest fan-out loads
+
+
+_FRAGMENTS = ["!!timestamp ", "!!float ", "!!int ", "!!binary ", "!!set ", "!!omap ", "!!python/object ", "!foo ", "&a ", "*a ",
+              "<<: ", "? ", "[", "]", "{", "}", ": ", "- ", "\n", "\n  ", "'", '"', "#", "%", "---\n", "2001-13-45", "1:2:3",
+              "0x", "9" * 30, "1e999", ".nan", "~", "\t", "\\", "é", "\x00", "\x85", "\u2028", "\ufeff", "subtree: x.yaml\n"]
+
+
+def _mutate(text: str, rng: random.Random) -> str:
+    for _ in range(rng.randint(1, 4)):
+        at = rng.randrange(len(text) + 1)
+        choice = rng.random()
+        values = [i + 2 for i in range(len(text)) if text.startswith(": ", i)]
+        if choice < 0.3 and values:  # a value position: where tags and odd scalars reach the constructors
+            at = rng.choice(values)
+            text = text[:at] + rng.choice(_FRAGMENTS) + rng.choice(_FRAGMENTS) + text[at:]
+        elif choice < 0.5:
+            text = text[:at] + rng.choice(_FRAGMENTS) + text[at:]
+        elif choice < 0.7:
+            text = text[:at] + text[at + rng.randint(1, 8):]
+        else:
+            text = text[:at] + chr(rng.randrange(0x20, 0x7F)) + text[at + 1:]
+    return text
+
+
+def test_mutated_shipped_trees_give_a_tree_or_one_tree_error(runtime):
+    """Random edits of the shipped trees (seeded): the loader either loads or raises one TreeError line, nothing else."""
+    from conftest import REPO
+
+    originals = [p.read_text(encoding="utf-8") for p in sorted((REPO / "trees").rglob("*.yaml"))]
+    assert originals
+    rng = random.Random(14)
+    outcomes = {"loaded": 0, "refused": 0}
+    for _ in range(1500):
+        text = _mutate(rng.choice(originals), rng)
+        try:
+            load_tree_text(text, runtime.behaviours(), runtime.plugins.unavailable())
+            outcomes["loaded"] += 1
+        except TreeError as exc:
+            assert "\n" not in str(exc) and str(exc).startswith("<inline>:"), exc
+            outcomes["refused"] += 1
+    assert outcomes["refused"] > 1000, outcomes
+
+
+@pytest.mark.parametrize(("value", "kind"), [("2001-13-45", "timestamp"), ("2001-12-14t21:59:43.10-99:00", "timestamp"),
+                                             ("!!timestamp 'x'", "timestamp"), ("!!float 'abc'", "float"), ("!!int 'abc'", "integer"),
+                                             ("!!bool 'abc'", "bool")])
+def test_scalars_pyyaml_cannot_construct_are_one_line(value, kind):
+    with pytest.raises(TreeError) as caught:  # PyYAML raises ValueError / AttributeError for these
+        load_tree_text(f"name: t\nroot: succeed\nblackboard:\n  /a: [1, {{b: {value}}}]\n")
+    _check_one_line(caught.value, "<inline>", 4, [f"not a valid {kind}"])

@@ -79,8 +79,25 @@ class _Refused(yaml.MarkedYAMLError):
 _BASE_LOADER: type = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 
 
+_YAML_TAG = "tag:yaml.org,2002:"
+
+
 class LineLoader(_BASE_LOADER):  # type: ignore[misc, valid-type]
-    """SafeLoader whose mappings and sequences carry line numbers and whose integers are bounded."""
+    """SafeLoader whose mappings and sequences carry line numbers and whose integers are bounded.
+
+    PyYAML's own constructors raise plain Python errors for some scalars its
+    resolver accepted (``2001-13-45`` as a timestamp, ``!!float abc``); here every
+    such error is a YAML error at the value's line.
+    """
+
+    def construct_object(self, node: yaml.Node, deep: bool = False) -> typing.Any:
+        try:
+            return super().construct_object(node, deep=deep)
+        except yaml.YAMLError:
+            raise
+        except Exception:  # noqa: BLE001 - any constructor failure is one error line, never a traceback
+            kind = node.tag[len(_YAML_TAG):] if isinstance(node.tag, str) and node.tag.startswith(_YAML_TAG) else "value"
+            raise _Refused(None, None, f"not a valid {kind}", node.start_mark) from None
 
 
 def _construct_mapping(loader: LineLoader, node: yaml.MappingNode) -> typing.Iterator[LineMap]:
