@@ -12,6 +12,8 @@ def test_defaults_are_an_embedded_loopback_peer():
     assert config.robot == "gambit"
     assert (config.bus.mode, config.bus.listen, config.bus.connect, config.bus.multicast_scouting) == (
         "peer", ["tcp/127.0.0.1:0"], [], True)
+    assert config.bus.multicast_interface in ("lo", "lo0")  # scouting stays on this host
+    assert (config.bus.tls, config.bus.auth, config.bus.acl, config.bus.insecure) == (None, None, None, False)
 
 
 def test_a_full_config_file(write, tmp_path):
