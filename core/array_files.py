@@ -167,11 +167,11 @@ def read_npz(path: str | os.PathLike[str], limits: ArchiveLimits = DEFAULT_LIMIT
                     if name in arrays:
                         raise ArchiveError(f"member {name[:40]!r} twice")
                     arrays[name] = _read_member(archive, member)
-    except ArchiveError:
+    except (ArchiveError, FileNotFoundError, PermissionError):
         raise
-    except (zipfile.BadZipFile, zipfile.LargeZipFile, EOFError, OSError, ValueError, KeyError, struct.error, NotImplementedError) as exc:
+    except Exception as exc:  # noqa: BLE001 - zlib.error, tokenize.TokenError from a .npy header ...: all one line
         reason = str(exc).splitlines()[0][:120] if str(exc) else type(exc).__name__
-        raise ArchiveError(f"damaged archive ({reason})") from None
+        raise ArchiveError(f"damaged archive ({type(exc).__name__}: {reason})") from None
     return arrays
 
 

@@ -365,3 +365,54 @@ def test_the_shipped_models_are_within_the_limits():
     assert load(repo / "data" / "models" / "rcl").get_params()
     assert AttributeParser.load(repo / "data" / "models" / "attributes").get_params()
     assert load_model().feature_names
+
+
+def test_mutated_archives_load_or_give_one_valueerror(tmp_path):
+    """Seeded byte edits of real archives (stored and deflated): read_arrays returns or raises one ValueError line, nothing else."""
+    write_arrays(tmp_path / "stored.npz", {"format": "f", "version": 1, "x": [1, 2]},
+                 {"w": np.arange(50.0).reshape(5, 10), "t": np.array(["a", "bb"])})
+    write_npz(tmp_path / "deflated.npz", {"header": np.frombuffer(b'{"format": "f", "version": 1}', dtype=np.uint8), "w": np.zeros(1000)},
+              compressed=True)
+    originals = [(tmp_path / name).read_bytes() for name in ("stored.npz", "deflated.npz")]
+    rng = np.random.default_rng(14)
+    path = tmp_path / "m.npz"
+    refused = 0
+    for _ in range(1500):
+        data = bytearray(originals[rng.integers(2)])
+        for _ in range(rng.integers(1, 7)):
+            at = int(rng.integers(len(data)))
+            kind = rng.random()
+            if kind < 0.6:
+                data[at] = int(rng.integers(256))
+            elif kind < 0.8:
+                del data[at:at + int(rng.integers(1, 21))]
+            else:
+                data[at:at] = rng.integers(0, 256, int(rng.integers(1, 9)), dtype=np.uint8).tobytes()
+        path.write_bytes(bytes(data))
+        try:
+            read_arrays(path, "f", 1)
+        except ValueError as exc:
+            assert "\n" not in str(exc) and str(exc).startswith(f"{path}: "), exc
+            refused += 1
+    assert refused > 1000
+
+
+def test_classifier_models_with_foreign_headers_or_shapes_are_one_line(tmp_path):
+    from groundling.plugins.perception.chess.pieces import MODEL_FORMAT as PIECES, MODEL_VERSION as PIECES_VERSION, PieceRecognizer
+    from groundling.plugins.perception.tabletop.attributes import MODEL_FORMAT as ATTRIBUTES, MODEL_VERSION as ATTRIBUTES_VERSION, AttributeModel
+
+    scalar = np.array(1.0)
+    attribute_cases = [({"attributes": ["color"], "features": ["a"]}, {f"color.{k}": scalar for k in ("classes", "coef", "intercept", "mean", "scale")}),
+                       ({"attributes": 7, "features": ["a"]}, {}),
+                       ({"attributes": ["color"], "features": None}, {})]
+    for extra, arrays in attribute_cases:
+        write_arrays(tmp_path / "a.npz", {"format": ATTRIBUTES, "version": ATTRIBUTES_VERSION, **extra}, arrays)
+        with pytest.raises(ValueError, match="cannot load the attribute model") as caught:
+            AttributeModel.load(tmp_path / "a.npz")
+        assert "\n" not in str(caught.value)
+    for header in ({"words": "x"}, {"words": 8, "levels": 1, "encoding": "vlad", "type_squares": 1, "C": 1, "occupancy_C": 1, "colour_C": 1,
+                                    "augment": 0, "detect": True, "seed": 0, "px_per_square": "wide", "detector": []}):
+        write_arrays(tmp_path / "p.npz", {"format": PIECES, "version": PIECES_VERSION, **header}, {"detector.template": scalar})
+        with pytest.raises(ValueError, match="not a usable piece model") as caught:
+            PieceRecognizer.load(tmp_path / "p.npz")
+        assert "\n" not in str(caught.value)

@@ -731,8 +731,8 @@ class PieceRecognizer:
             model.types_ = {c: LinearModel.from_arrays(arrays, f"type.{c}") for c in ("white", "black")}
             if model.vocabulary_.centres_.ndim != 2 or model.vocabulary_.centres_.shape[1] != 128:
                 raise ValueError("the vocabulary has the wrong shape")
-        except (ValueError, KeyError, TypeError) as exc:
-            reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        except (ValueError, KeyError, TypeError, IndexError, AttributeError, ArithmeticError) as exc:  # a header or arrays of other shapes
+            reason = str(exc).splitlines()[0][:120] if str(exc) else type(exc).__name__
             raise ValueError(f"{path}: not a usable piece model ({reason})") from None
         return model
 

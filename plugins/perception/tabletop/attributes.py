@@ -136,6 +136,6 @@ class AttributeModel:
             classifiers = {a: AttributeClassifier.from_arrays(arrays, a) for a in header["attributes"]}
             if any(c.mean.shape != (len(names),) for c in classifiers.values()):
                 raise ValueError("its arrays do not match its feature list")
-        except (KeyError, ValueError, TypeError) as exc:
-            raise ValueError(f"cannot load the attribute model {os.fspath(path)}: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}") from None
+        except (KeyError, ValueError, TypeError, IndexError, AttributeError, ArithmeticError) as exc:  # a header or arrays of other shapes
+            raise ValueError(f"cannot load the attribute model {os.fspath(path)}: {str(exc).splitlines()[0][:120] if str(exc) else type(exc).__name__}") from None
         return cls(classifiers, names, dict(header.get("info", {})))
