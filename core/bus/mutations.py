@@ -160,7 +160,8 @@ def _m_array(rng: random.Random, h: dict[str, typing.Any], raws: list[str]) -> N
         spec["shape"] = rng.choice(SHAPES)
     elif choice == 2 and isinstance(spec.get("shape"), list) and spec["shape"]:
         k = rng.randrange(len(spec["shape"]))
-        spec["shape"][k] = rng.choice([0, 1, spec["shape"][k] + 1, spec["shape"][k] - 1, 2 * spec["shape"][k], 10**6])
+        n = spec["shape"][k] if isinstance(spec["shape"][k], int) else 1
+        spec["shape"][k] = rng.choice([0, 1, n + 1, n - 1, 2 * n, 10**6])
     elif choice == 3:
         spec["field"] = rng.choice(_all_field_names()) if rng.random() < 0.7 else _weird(rng, raws)
     elif choice == 4 and spec:
@@ -182,10 +183,10 @@ def _m_top(rng: random.Random, h: dict[str, typing.Any], raws: list[str]) -> Non
 def _m_nest(rng: random.Random, h: dict[str, typing.Any], raws: list[str]) -> None:
     depth = rng.choice([2, 8, 20, 29, 30, 31, 32, 33, 40, 100, 5000])
     value: typing.Any = rng.choice([1, 0.5, "x", None])
-    if depth > 500:  # beyond what json.dumps itself can nest: written as text
+    if depth > 200:  # deeper than json.dumps should be asked to nest: written as text
         raws.append("[" * depth + "1" + "]" * depth if rng.random() < 0.5 else '{"k":' * depth + "1" + "}" * depth)
         value = _RAW.format(len(raws) - 1)
-    for _ in range(depth if depth <= 500 else 0):
+    for _ in range(depth if depth <= 200 else 0):
         value = [value] if rng.random() < 0.5 else {"k": value}
     fields = h.get("fields")
     if isinstance(fields, dict) and fields and rng.random() < 0.8:
