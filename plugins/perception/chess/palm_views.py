@@ -318,7 +318,9 @@ def load_views(path: str | Path) -> tuple[list[PalmView], list[str]]:
     try:
         data = read_npz(path, VIEW_LIMITS)
         images, squares, pps, light, stamps, labels = (data[k] for k in ("images", "squares", "px_per_square", "light", "stamps", "labels"))
-    except (OSError, ValueError, KeyError, EOFError) as exc:
+        if images.ndim != 4 or not len(images) == len(squares) == len(pps) == len(light) == len(stamps) == len(labels):
+            raise ValueError("arrays of other shapes or lengths")
+        views = [PalmView(int(s), np.ascontiguousarray(im), float(p), bool(li), float(t)) for im, s, p, li, t in zip(images, squares, pps, light, stamps)]
+    except (OSError, ValueError, KeyError, EOFError, TypeError, IndexError) as exc:
         raise ValueError(f"{path}: not a file of palm views ({type(exc).__name__}: {exc})".splitlines()[0]) from None
-    views = [PalmView(int(s), np.ascontiguousarray(im), float(p), bool(li), float(t)) for im, s, p, li, t in zip(images, squares, pps, light, stamps)]
     return views, [str(label) for label in labels]
