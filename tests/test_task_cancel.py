@@ -442,15 +442,24 @@ def _start_pick_and_wait_until_moving(scene: PickScene) -> TaskRequest:
             continue
         chose = "I'll put the" in line
     assert chose, "the robot never chose what to pick"
-    assert wait_for(lambda: scene.watch.latest() is not None and speed(scene.watch.latest()) > 0.2, 30), "the arm never moved"
     return request
+
+
+def _moving(watch: Watch, timeout: float = 30.0) -> JointState:
+    """The first joint state to arrive that shows the arm moving (a joint faster than 0.2 rad/s)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        state = watch.latest()
+        if state is not None and speed(state) > 0.2:
+            return state
+        time.sleep(0.002)
+    raise AssertionError("the arm never moved")
 
 
 def _interrupted(scene: PickScene, request: TaskRequest, interrupt: typing.Callable[[], None]) -> tuple[TaskEvent, float]:
     events: queue.Queue[TaskEvent] = queue.Queue()
     scene.client.subscribe_messages(f"event/task/{request.id}", TaskEvent, lambda _k, e: events.put(e))
-    at = scene.watch.latest()
-    assert at is not None and speed(at) > 0.2, "the arm should be moving when the task is interrupted"
+    at = _moving(scene.watch)  # interrupted the moment the arm is seen moving
     interrupted_at = time.monotonic()
     interrupt()
     final = None
