@@ -251,7 +251,8 @@ class _Builder:
         if not kind_ok or abs(value) > MAX_NUMBER or not math.isfinite(value) or (value < minimum and value not in allow):
             what = "an integer" if integer else "a number"
             extra = f" (or {', '.join(map(str, allow))})" if allow else ""
-            raise self.error(spec.line_of(key), f"'{key}' expects {what} >= {minimum:g}{extra} and at most 10^9; got {quote(value)}")
+            bound = f" and at most {MAX_NUMBER:,}" if kind_ok and abs(value) > MAX_NUMBER else ""
+            raise self.error(spec.line_of(key), f"'{key}' expects {what} >= {minimum:g}{extra}{bound}; got {quote(value)}")
         return value
 
     def flag(self, spec: LineMap, key: str, default: bool) -> bool:
