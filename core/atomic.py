@@ -147,9 +147,10 @@ def atomic_directory(path: str | os.PathLike[str], *, replaces: typing.Collectio
     """
     target = Path(os.path.abspath(path))  # "." or "out/" name the folder itself
     parent = _parent(target)
-    if target.is_symlink() or target.exists():
-        if not target.is_dir() or target.is_symlink():
-            raise FileExistsError(f"{target}: exists and is not a folder; not replacing it")
+    if target.is_symlink():  # swapping would replace the link, not the folder it points to
+        raise FileExistsError(f"{target}: is a symbolic link; not replacing it (save to the folder it points to)")
+    if target.exists() and not target.is_dir():
+        raise FileExistsError(f"{target}: exists and is not a folder; not replacing it")
     temporary = Path(tempfile.mkdtemp(dir=parent, prefix=f".{target.name}.", suffix=".new"))
     try:
         yield temporary

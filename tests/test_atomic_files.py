@@ -163,6 +163,11 @@ def test_a_folder_of_other_things_is_never_replaced(tmp_path):
     with pytest.raises(FileExistsError, match="not a folder"):
         _save_version(tmp_path / "plain", 1)
     assert (tmp_path / "plain").read_text(encoding="utf-8") == "x"
+    _save_version(tmp_path / "real", 1)
+    (tmp_path / "link").symlink_to(tmp_path / "real")
+    with pytest.raises(FileExistsError, match="symbolic link"):
+        _save_version(tmp_path / "link", 2)
+    assert _read_version(tmp_path / "link") == (1, 1)
 
 
 def test_a_reader_racing_a_swap_gets_one_model_not_a_mix(tmp_path):
