@@ -64,6 +64,7 @@ class Renderer:
         self._process = context.Process(target=serve, args=(child, seed), name="groundling-simarm-renderer", daemon=True)
         self._process.start()
         child.close()
+        _lower_priority(self._process.pid)
         self.busy = False
         self.answered = 0            # replies received: the first one proves the process is up
         self._sent_at = 0.0
@@ -125,6 +126,22 @@ class Renderer:
             if self._process.is_alive():
                 self._process.kill()
                 self._process.join(1.0)
+
+
+def _lower_priority(pid: int | None) -> None:
+    """Put the renderer below the driver, from its first instruction (its imports are a second of CPU).
+
+    On a busy machine frames may then come later, but the control loop and
+    the joint-state stream are not starved by a render, or by a renderer
+    starting up. Set from the parent, because a spawned child runs its imports
+    before any code of ours.
+    """
+    if pid is None:
+        return
+    try:
+        os.setpriority(os.PRIO_PROCESS, pid, os.getpriority(os.PRIO_PROCESS, 0) + RENDER_NICENESS)
+    except (OSError, AttributeError):  # gone already, not permitted, or not POSIX: render at the driver's priority
+        pass
 
 
 class _Mirror:
@@ -189,14 +206,9 @@ def _render_one(mirror: _Mirror, sensor: PrimeSenseModel, rng: np.random.Generat
 def serve(conn: multiprocessing.connection.Connection, seed: int) -> None:
     """The renderer process's loop: one request in, one frame (or one error) out, until the pipe closes.
 
-    It runs at a lower scheduling priority than the driver: on a busy machine
-    frames may come later, but the control loop and the joint-state stream
-    are never starved by a render (or by a new renderer starting up).
+    It runs at a lower scheduling priority than the driver (see
+    :func:`_lower_priority`).
     """
-    try:
-        os.nice(RENDER_NICENESS)
-    except (OSError, AttributeError):  # not permitted, or not POSIX: render at the driver's priority
-        pass
     mirror = _Mirror()
     rng = np.random.default_rng(seed)
     sensor = PrimeSenseModel()
