@@ -24,7 +24,7 @@ from groundling.plugins.actuators.simarm.admission import EventBudget, Freshness
 from groundling.plugins.actuators.simarm.controller import ControllerLimits, JointController, Mode
 from groundling.plugins.actuators.simarm.driver import STATUS_KEY, ArmStatus
 from groundling.plugins.actuators.simarm.render_protocol import RenderRequest, RenderResult
-from groundling.plugins.actuators.simarm.renderer import Renderer, RenderError
+from groundling.plugins.actuators.simarm.renderer import Renderer, RenderError, RendererDied
 from groundling.plugins.actuators.simarm.session import SimSession
 from groundling.plugins.actuators.simarm.settings import ArmSettings, CameraSettings
 
@@ -246,6 +246,26 @@ def test_a_request_the_renderer_cannot_serve_gets_an_error_reply_not_a_dead_proc
         good = _reply(renderer)
         assert isinstance(good, RenderResult) and good.seq == 2 and good.rgb.shape == (120, 160, 3)
     finally:
+        renderer.close()
+
+
+def test_a_hung_renderer_is_declared_dead_after_its_timeout():
+    renderer = Renderer(seed=1, render_timeout=1.0)
+    try:
+        renderer.request(_request(1, specs=[]))
+        assert isinstance(_reply(renderer), RenderResult)  # up and answering
+        os.kill(renderer.pid, signal.SIGSTOP)
+        renderer.request(_request(2))
+        deadline = time.monotonic() + 30
+        with pytest.raises(RendererDied, match="did not answer"):
+            while renderer.poll() is None:
+                assert time.monotonic() < deadline, "a stopped renderer was never declared dead"
+                time.sleep(0.05)
+        renderer.discard()
+        assert not renderer.alive
+    finally:
+        if renderer.alive:
+            os.kill(renderer.pid, signal.SIGKILL)
         renderer.close()
 
 

@@ -522,7 +522,7 @@ class Driver:
         old, self.renderer = self.renderer, None
         if old is not None:
             try:
-                old.close(timeout=0.0)
+                old.discard()
             except Exception as exc:  # noqa: BLE001 - it is gone either way
                 self._error("renderer-close", exc)
         owed = self._cameras.get(self._in_flight or "")

@@ -58,7 +58,8 @@ class RendererDied(RuntimeError):
 class Renderer:
     """The driver's side of the renderer process."""
 
-    def __init__(self, seed: int = 0) -> None:
+    def __init__(self, seed: int = 0, *, start_timeout: float = START_TIMEOUT_S, render_timeout: float = RENDER_TIMEOUT_S) -> None:
+        self.start_timeout, self.render_timeout = start_timeout, render_timeout
         context = multiprocessing.get_context("spawn")
         self._conn, child = context.Pipe()
         self._process = context.Process(target=serve, args=(child, seed), name="groundling-simarm-renderer", daemon=True)
@@ -98,7 +99,7 @@ class Renderer:
         except (OSError, EOFError, ValueError) as exc:
             raise RendererDied(f"the renderer's pipe closed ({type(exc).__name__})") from None
         if payload is None:
-            timeout = RENDER_TIMEOUT_S if self.answered else START_TIMEOUT_S
+            timeout = self.render_timeout if self.answered else self.start_timeout
             if time.monotonic() - self._sent_at > timeout:
                 raise RendererDied(f"the renderer did not answer in {timeout:g} s")
             if not self._process.is_alive():
@@ -113,6 +114,15 @@ class Renderer:
         if not isinstance(reply, (RenderResult, RenderError)):
             raise RendererDied(f"the renderer sent a {type(reply).__name__}")
         return reply
+
+    def discard(self) -> None:
+        """Be rid of a dead or hung process at once: close the pipe, kill it, reap it."""
+        try:
+            self._conn.close()
+        finally:
+            if self._process.is_alive():
+                self._process.kill()  # SIGKILL ends a stopped or stuck process too; SIGTERM would wait
+            self._process.join(1.0)
 
     def close(self, timeout: float = 5.0) -> None:
         """Close the pipe (the process then exits by itself); terminate, then kill it if it does not."""
