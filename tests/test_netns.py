@@ -115,7 +115,8 @@ def driver(netns: Namespaces, tmp_path_factory: pytest.TempPathFactory) -> typin
     robot = f"netns-{uuid.uuid4().hex[:8]}"
     config = {
         "robot": robot,
-        "bus": {"listen": [netns.endpoint], "connect": [], "multicast_scouting": False},
+        "bus": {"listen": [netns.endpoint], "connect": [], "multicast_scouting": False,
+                "insecure": True},  # plain tcp on a private veth between namespaces (docs/security.md)
         "plugins": {"simarm": {"shoulder": {"rate_hz": 0}, "seed": 3, "realtime": True}},
     }
     (folder / "arm.yaml").write_text(json.dumps(config))  # JSON is YAML
@@ -158,7 +159,7 @@ CLIENT = textwrap.dedent('''
     started = time.monotonic()
     result = {"mode": mode}
     try:
-        bus = Bus(BusConfig(listen=[], connect=[endpoint], multicast_scouting=False), robot).open()
+        bus = Bus(BusConfig(listen=[], connect=[endpoint], multicast_scouting=False, insecure=True), robot).open()
     except ConnectionError as exc:
         result.update(reached=False, error=str(exc))
         print(json.dumps(result))
@@ -282,7 +283,7 @@ OBSERVER = textwrap.dedent('''
                 modes.append([time.time(), state.mode, speed])
                 last_mode[0] = state.mode
 
-    bus = Bus(BusConfig(listen=[], connect=[endpoint], multicast_scouting=False), robot).open()
+    bus = Bus(BusConfig(listen=[], connect=[endpoint], multicast_scouting=False, insecure=True), robot).open()
     bus.subscribe("cmd/joint_targets", on_target)
     bus.subscribe("sensor/joint_state", on_state)
     print("observing", flush=True)
@@ -302,7 +303,7 @@ WATCHER = textwrap.dedent('''
 
     endpoint, robot, out, seconds = sys.argv[1], sys.argv[2], sys.argv[3], float(sys.argv[4])
     events = []
-    bus = Bus(BusConfig(listen=[], connect=[endpoint], multicast_scouting=False), robot).open()
+    bus = Bus(BusConfig(listen=[], connect=[endpoint], multicast_scouting=False, insecure=True), robot).open()
     bus.subscribe("event/learner/link", lambda _k, p: events.append([time.time(), decode(p, LinkEvent).state]))
     print("watching", flush=True)
     time.sleep(seconds)
@@ -339,7 +340,8 @@ def test_a_live_link_cut_mid_task_holds_the_arm_reports_the_outage_and_ends_clea
     (trees / "netns_sweep.yaml").write_text(json.dumps(SWEEP_TREE))
     local = f"tcp/127.0.0.1:{PORT + 1}"  # the daemon's own listener, for clients inside the learner's namespace
     learner_config = {"robot": driver.robot, "trees_path": [str(trees)],
-                      "bus": {"listen": [local], "connect": [netns.endpoint], "multicast_scouting": False}}
+                      "bus": {"listen": [local], "connect": [netns.endpoint], "multicast_scouting": False,
+                              "insecure": True}}
     client_config = {"robot": driver.robot, "bus": {"listen": [], "connect": [local], "multicast_scouting": False}}
     (tmp_path / "learner.yaml").write_text(json.dumps(learner_config))
     (tmp_path / "client.yaml").write_text(json.dumps(client_config))
