@@ -389,3 +389,11 @@ def test_an_unreadable_password_is_refused_when_the_bus_opens(tmp_path):
     auth = AuthConfig(user="arm", password_file=str(tmp_path / "gone.password"))
     with pytest.raises(ConnectionError, match="cannot read the bus password"):
         Bus(BusConfig(listen=[], multicast_scouting=False, auth=auth)).open()
+
+
+def test_the_documented_rules_are_the_generated_ones():
+    from groundling.security.policy import FLOWS
+
+    text = (REPO / "docs" / "security.md").read_text(encoding="utf-8")
+    for flow in FLOWS:
+        assert f"`{flow.key}`" in text, f"docs/security.md does not list {flow.key}"

@@ -1,20 +1,20 @@
 """Writing secrets: atomically, owner-only, and never over an existing file unless asked.
 
-A private key or password file is written to a temporary file in the same
-folder (created 0600 by :func:`tempfile.mkstemp`, so the secret is never
-readable by others even for a moment), flushed to disk, given its final mode
-and renamed into place: a crash leaves the old file or the new one, never half
-of either. :func:`refuse_existing` is checked for a whole set of files
+A private key or password file goes through :mod:`groundling.atomic`: a
+temporary file in the same folder, owner-only from the start (so the secret is
+never readable by others even for a moment), synced, given its final mode and
+renamed into place: a crash leaves the old file or the new one, never half of
+either. :func:`refuse_existing` is checked for a whole set of files
 *before* any is written, so ``groundling security init`` without ``--force``
 either writes everything or nothing.
 """
 
 from __future__ import annotations
 
-import os
-import tempfile
 import typing
 from pathlib import Path
+
+from groundling import atomic
 
 __all__ = ["PRIVATE", "PUBLIC", "refuse_existing", "write_atomically"]
 
@@ -30,28 +30,5 @@ def refuse_existing(paths: typing.Iterable[Path]) -> None:
 
 
 def write_atomically(path: Path, data: bytes, mode: int = PRIVATE) -> None:
-    """Write ``data`` to ``path`` with permissions ``mode``: temp file, fsync, rename."""
-    fd, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.chmod(temporary, mode)
-        os.replace(temporary, path)
-    except BaseException:
-        try:
-            os.unlink(temporary)
-        except FileNotFoundError:
-            pass
-        raise
-    try:  # the rename itself survives a crash only once the folder is synced
-        folder = os.open(path.parent, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(folder)
-    except OSError:
-        pass
-    finally:
-        os.close(folder)
+    """Write ``data`` to ``path`` with permissions ``mode``: temp file (owner-only from the start), fsync, rename."""
+    atomic.write_bytes(path, data, permissions=mode)
