@@ -6,8 +6,9 @@ checked field by field (types, ranges, finiteness, array shapes, the number
 of joints) and checked for freshness; anything else becomes a
 :class:`Refusal`: one line naming the key and the field, published by the
 driver as an ``event/arm`` of kind ``"refused"``. The checks here repeat the
-codec's own on purpose: the driver does not trust that every sender was built
-from the same codec, and what it uses it checks itself.
+codec's own (with its limits, from :mod:`groundling.bus.commands`) on purpose:
+what the driver uses it checks itself, whatever a codec of another build let
+through, and it adds what only the driver knows (seven joints, its cameras).
 
 Freshness. A learner stamps its commands with ``time.time()`` of its own
 machine, whose clock may be offset from the arm's by any amount. For every
@@ -22,7 +23,9 @@ network partition, a replay of old traffic) and the world it was meant for
 has moved on. One whose delay is *below* the minimum by more than that is
 refused as ``"future"`` (its clock jumped ahead, or the stamp is forged); its
 sample is still recorded, so a sender whose clock really stepped is followed
-again from its next command. A command whose stamp is not newer than the last
+again from its next command (so is a sender whose very first commands were
+all delayed: the first prompt one looks early, is refused, and corrects the
+estimate). A command whose stamp is not newer than the last
 accepted one of its kind is refused as ``"replayed"``, so no command is ever
 applied twice.
 
