@@ -397,3 +397,33 @@ def test_the_documented_rules_are_the_generated_ones():
     text = (REPO / "docs" / "security.md").read_text(encoding="utf-8")
     for flow in FLOWS:
         assert f"`{flow.key}`" in text, f"docs/security.md does not list {flow.key}"
+
+
+def test_the_generated_configs_just_work_through_the_commands(deployment, rogue):
+    """`groundling daemon --config learner.yaml` takes a task from `task submit --config operator.yaml`; another CA's operator is not heard."""
+    folder, site = deployment
+    daemon = subprocess.Popen(groundling_cmd("daemon", "--config", str(folder / "learner.yaml")), stdout=subprocess.DEVNULL,
+                              stderr=subprocess.PIPE, text=True, cwd=REPO, env=dict(os.environ))
+    try:
+        assert daemon.stderr is not None
+        for line in daemon.stderr:
+            if "serving on" in line:
+                break
+        done = run_cli("task", "submit", "demo", "--wait", "--json", "--config", str(folder / "operator.yaml"), timeout=60)
+        assert done.returncode == 0, done.stderr
+        assert json.loads(done.stdout.splitlines()[-1])["state"] == "succeeded"
+        impostor = folder.parent / "impostor.yaml"  # another deployment's operator files, dialling our learner
+        other = load_config(rogue / "operator.yaml").bus
+        impostor.write_text(json.dumps({"robot": site.robot, "bus": {
+            "listen": [], "connect": [site.endpoint("learner")], "multicast_scouting": False,
+            "tls": {"ca": other.tls.ca, "cert": other.tls.cert, "key": other.tls.key, "verify_name": False},
+            "auth": {"user": "operator", "password_file": other.auth.password_file}}}))
+        refused = run_cli("task", "submit", "demo", "--connect-timeout", "2", "--config", str(impostor), timeout=60)
+        assert refused.returncode == 1 and "no daemon answered" in refused.stderr, refused.stderr
+    finally:
+        daemon.send_signal(signal.SIGTERM)
+        try:
+            daemon.communicate(timeout=20)
+        except subprocess.TimeoutExpired:
+            daemon.kill()
+            daemon.communicate()
