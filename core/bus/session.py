@@ -68,7 +68,7 @@ def zenoh_config(bus: BusConfig, robot: str = DEFAULT_ROBOT) -> zenoh.Config:
     if bus.multicast_scouting and bus.multicast_interface != "auto":
         config.insert_json5("scouting/multicast/interface", json.dumps(bus.multicast_interface))
         if bus.multicast_interface == LOOPBACK_INTERFACE:
-            config.insert_json5("scouting/multicast/ttl", "0")  # and no router forwards it off the host
+            config.insert_json5("scouting/multicast/ttl", "0")  # the packets never leave this host
     for path, value in {**_security_settings(bus, robot), **bus.zenoh}.items():
         config.insert_json5(path, json.dumps(value))
     return config
@@ -102,15 +102,8 @@ def check_exposure(bus: BusConfig, config: zenoh.Config) -> None:
                     ", ".join(e.what for e in found))
         return
     for item in found:
-        missing = []
-        if item.role != "scouting" and item.protocol not in exposure.SECURE_PROTOCOLS:
-            missing.append(f"plain {item.protocol}")
-        if bus.tls is None:
-            missing.append("no bus.tls")
-        if bus.auth is None:
-            missing.append("no bus.auth")
-        elif item.role == "listen" and bus.auth.users_file is None:
-            missing.append("no bus.auth.users_file to check who connects")
+        missing = exposure.missing_protection(item, tls=bus.tls is not None, auth=bus.auth is not None,
+                                              users=bus.auth is not None and bus.auth.users_file is not None)
         if missing:
             raise exposure.InsecureBus(exposure.refusal(item, ", ".join(missing)))
 

@@ -23,7 +23,8 @@ import dataclasses
 import ipaddress
 import typing
 
-__all__ = ["DOCS", "Exposure", "InsecureBus", "endpoint_host", "exposures", "is_local_endpoint", "is_loopback_host"]
+__all__ = ["DOCS", "Exposure", "InsecureBus", "endpoint_host", "exposures", "is_local_endpoint", "is_loopback_host",
+           "missing_protection", "refusal"]
 
 DOCS = "docs/security.md"
 LOCAL_PROTOCOLS = frozenset({"unixsock-stream", "unixpipe"})
@@ -92,6 +93,24 @@ def exposures(listen: typing.Any, connect: typing.Any, scouting_interface: str |
         where = "every interface" if scouting_interface in ("", "auto") else f"interface {scouting_interface}"
         found.append(Exposure(f"multicast scouting on {where}", "scouting", "udp"))
     return found
+
+
+def missing_protection(exposure: Exposure, *, tls: bool, auth: bool, users: bool) -> list[str]:
+    """What ``exposure`` lacks to be allowed without ``--insecure`` (empty: it is protected).
+
+    ``tls``: the bus has ``bus.tls``; ``auth``: it has ``bus.auth``; ``users``:
+    that has a ``users_file`` (a listener must check who connects).
+    """
+    missing = []
+    if exposure.role != "scouting" and exposure.protocol not in SECURE_PROTOCOLS:
+        missing.append(f"plain {exposure.protocol}")
+    if not tls:
+        missing.append("no bus.tls")
+    if not auth:
+        missing.append("no bus.auth")
+    elif exposure.role == "listen" and not users:
+        missing.append("no bus.auth.users_file to check who connects")
+    return missing
 
 
 VERBS = {"listen": "to listen on", "connect": "to connect to", "scouting": ""}
