@@ -79,10 +79,13 @@ T = typing.TypeVar("T")
 class ArmStatus:
     """The driver's health: clocks, rates, what it published, dropped and refused, and what went wrong.
 
-    ``refused`` counts refused commands by kind (malformed, invalid, stale,
-    replayed, ...); ``errors`` counts unexpected exceptions by the part of the
-    step they happened in (none in a healthy run); ``renderer_recovery_s`` is
-    the last restart's time from detecting the renderer's death to its next frame.
+    ``refused`` counts refused commands by kind (malformed, invalid-field,
+    stale, future, replayed, error ...); ``errors`` counts unexpected
+    exceptions by the part of the step they happened in (none in a healthy
+    run); ``renderer_recovery_s`` is the last restart's time from detecting the
+    renderer's death to its next frame. (The ``renderer_restarted`` event's
+    ``down_s`` is detection to the new process started: what the loop spent
+    on it when the restart is immediate; ``start_s`` the start alone.)
     """
 
     sim_time: float
@@ -504,11 +507,12 @@ class Driver:
             self._schedule_restart(now)
             return False
         self._sent_version = -1  # a new process has no scene yet: send every spec
-        down = time.monotonic() - self._renderer_died_at if self._renderer_died_at is not None else 0.0
+        up = time.monotonic()
+        down = up - self._renderer_died_at if self._renderer_died_at is not None else 0.0
         log.warning("renderer restarted (restart %d, pid %s)", self._renderer_restarts, self.renderer.pid)
         self.event("renderer_restarted", f"camera renderer restarted (restart {self._renderer_restarts})",
                    restarts=self._renderer_restarts, pid=self.renderer.pid, down_s=round(down, 6),
-                   start_s=round(time.monotonic() - started, 6))
+                   start_s=round(up - started, 6))
         return True
 
     def _schedule_restart(self, now: float) -> None:
