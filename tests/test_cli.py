@@ -108,7 +108,7 @@ def test_bad_config_is_bad_input(write):
     config = write("c.yaml", "robot: gambit\nbus:\n  mode: peer\n  lisen: []\n")
     result = run_cli("plugins", "--config", str(config))
     assert result.returncode == 2
-    assert result.stderr.strip() == f"groundling: error: {config}: bus: unknown setting 'lisen'; expected one of: connect, listen, mode, multicast_scouting, zenoh"
+    assert result.stderr.strip() == f"groundling: error: {config}: bus: unknown setting 'lisen'; expected one of: acl, auth, connect, insecure, listen, mode, multicast_interface, multicast_scouting, tls, zenoh"
 
 
 def test_console_ask_reads_the_answer_from_standard_input(write):
