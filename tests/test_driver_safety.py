@@ -353,3 +353,22 @@ def test_a_frame_asked_of_a_dead_renderer_is_retried_on_a_new_one():
         status = rig.status()
         print(f"one-shot frame after a renderer death: recovered in {status.renderer_recovery_s:.2f} s")
         assert rig.snapshot()[2][-1].camera == "palm" and status.renderer_restarts == 1 and status.errors == {}
+
+
+@pytest.mark.slow
+def test_every_bad_input_of_the_issue_leaves_the_arm_process_running():
+    """The issue's inputs against `groundling arm` itself (its own process): each refused, the process alive, states on."""
+    states: list[float] = []
+    with SimSession(settings={"realtime": True}) as sim:
+        sim.bus.subscribe_messages("sensor/joint_state", JointState, lambda _k, s: states.append(s.stamp))
+        for key, make, _field in BAD_INPUTS.values():
+            sim.bus.put(key, make())
+            time.sleep(0.15)  # within the refusal events' budget
+        _wait(lambda: len([e for e in sim.arm.events if e.kind == "refused"]) >= len(BAD_INPUTS), 10, "every refusal")
+        fields = {(e.data["key"], e.data["field"]) for e in sim.arm.events if e.kind == "refused"}
+        assert fields == {(key, field) for key, _make, field in BAD_INPUTS.values()}
+        before = len(states)
+        _wait(lambda: len(states) >= before + 50, 10, "50 more joint states")
+        assert sim.process.poll() is None
+        status = decode(sim.bus.query(STATUS_KEY, timeout=5, wait_for_answer=5)[0][1], ArmStatus)
+        assert status.errors == {} and sum(status.refused.values()) == len(BAD_INPUTS)
