@@ -264,6 +264,9 @@ def test_any_bytes_give_a_message_error_and_messages_are_short():
         assert caught.value.field is None and len(str(caught.value)) < 300
     with pytest.raises(MessageError, match="expected bytes"):
         decode("GLNG")  # type: ignore[arg-type]
+    with pytest.raises(MessageError, match="not contiguous"):
+        decode(memoryview(encode(_targets()) * 2)[::2])
+    assert decode(memoryview(np.frombuffer(encode(_targets()), np.uint8).copy()), JointTargets).speed == 0.5
 
 
 # -- the checker itself, on a message type made for it ------------------------------------

@@ -209,9 +209,9 @@ def _byte_view(data: bytes | bytearray | memoryview) -> memoryview:
     if not isinstance(data, (bytes, bytearray, memoryview)):
         raise MessageError("malformed", f"expected bytes, got {type(data).__name__}")
     view = memoryview(data)
+    if not view.c_contiguous:
+        raise MessageError("malformed", "frame buffer is not contiguous")
     if view.format != "B" or view.ndim != 1:
-        if not view.c_contiguous:
-            raise MessageError("malformed", "frame buffer is not contiguous")
         view = view.cast("B")
     return view
 
