@@ -7,7 +7,8 @@ property tests (hypothesis drives the same mutations through its own
 * the header's JSON: a field's value swapped for another type, a huge or
   non-finite number (``NaN``, ``1e999``, a 5000-digit integer), deep nesting, a
   lone surrogate, missing and extra keys, another message type's name, a wrong
-  schema, array descriptions with other dtypes, shapes, fields or keys;
+  schema, array descriptions with other dtypes, shapes, fields or keys, and
+  the same buffer bytes described as another dtype or shape of the same size;
 * the bytes: truncation, extension, bit flips, a wrong header length, NaN and
   infinities written into array buffers, headers spliced onto other buffers,
   and plain random bytes.
@@ -172,6 +173,39 @@ def _m_array(rng: random.Random, h: dict[str, typing.Any], raws: list[str]) -> N
         del arrays[i]
 
 
+_ITEMSIZE = {"uint8": 1, "bool": 1, "uint16": 2, "int16": 2, "int32": 4, "float32": 4, "int64": 8, "float64": 8}
+
+
+def _m_array_view(rng: random.Random, h: dict[str, typing.Any], _raws: list[str]) -> None:
+    """The same buffer bytes described another way: another dtype or another shape of the same size.
+
+    The frame stays exactly as long as its arrays say, so the field checks (dtype,
+    ndim, shape) are what must refuse it, not the byte count.
+    """
+    arrays = h.get("arrays")
+    candidates = [a for a in arrays if _plain_array(a)] if isinstance(arrays, list) else []
+    if not candidates:
+        return
+    spec = rng.choice(candidates)
+    count = 1
+    for n in spec["shape"]:
+        count *= n
+    nbytes = count * _ITEMSIZE[spec["dtype"]]
+    if rng.random() < 0.5:
+        dtype = rng.choice([d for d, size in _ITEMSIZE.items() if nbytes % size == 0])
+        spec["dtype"], count = dtype, nbytes // _ITEMSIZE[dtype]
+    shapes = [[count], [1, count], [count, 1], [1, 1, count], [1, 1, 1, count]]
+    for k in (2, 3, 4, 7):
+        if count and count % k == 0:
+            shapes += [[k, count // k], [count // k, k], [count // k, k, 1]]
+    spec["shape"] = rng.choice(shapes)
+
+
+def _plain_array(spec: typing.Any) -> bool:
+    return (isinstance(spec, dict) and spec.get("dtype") in _ITEMSIZE and isinstance(spec.get("shape"), list)
+            and all(isinstance(n, int) and not isinstance(n, bool) and 0 <= n < 2**24 for n in spec["shape"]))
+
+
 def _m_top(rng: random.Random, h: dict[str, typing.Any], raws: list[str]) -> None:
     key = rng.choice(["type", "schema", "fields", "arrays", "extra"])
     if rng.random() < 0.4 and key in h:
@@ -195,7 +229,8 @@ def _m_nest(rng: random.Random, h: dict[str, typing.Any], raws: list[str]) -> No
         h["fields"] = value
 
 
-STRUCTURED = (*[_m_value] * 8, _m_missing_extra, _m_missing_extra, _m_type, _m_schema, _m_array, _m_array, _m_array, _m_top, _m_nest)
+STRUCTURED = (*[_m_value] * 8, _m_missing_extra, _m_missing_extra, _m_type, _m_schema, _m_array, _m_array, _m_array,
+              _m_array_view, _m_array_view, _m_top, _m_nest)
 
 
 # -- byte mutations ----------------------------------------------------------------------
