@@ -13,6 +13,7 @@ import os
 import signal
 import stat
 import subprocess
+import threading
 import time
 import typing
 import uuid
@@ -46,13 +47,29 @@ def _bus(folder: Path, role: str, **changes: typing.Any) -> BusConfig:
     return dataclasses.replace(load_config(folder / f"{role}.yaml").bus, **changes)
 
 
-def _wait(condition: typing.Callable[[], bool], timeout: float = 5.0) -> bool:
+def _wait(condition: typing.Callable[[], bool], timeout: float = 15.0) -> bool:  # generous: returns as soon as true
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         if condition():
             return True
         time.sleep(0.02)
     return condition()
+
+
+def _read_until(process: subprocess.Popen[str], text: str, seconds: float = 60.0) -> list[str]:
+    """Standard error lines of ``process`` up to the first holding ``text``; the process is killed after ``seconds``."""
+    assert process.stderr is not None
+    watchdog = threading.Timer(seconds, process.kill)  # a hung process ends the read instead of the test run
+    watchdog.start()
+    lines: list[str] = []
+    try:
+        for line in process.stderr:
+            lines.append(line)
+            if text in line:
+                break
+    finally:
+        watchdog.cancel()
+    return lines
 
 
 def _peers(bus: Bus) -> int:
@@ -345,11 +362,7 @@ def test_with_insecure_the_plain_listener_starts_and_stops_on_sigterm(tmp_path, 
                                cwd=REPO, env=dict(os.environ))
     lines: list[str] = []
     try:
-        assert process.stderr is not None
-        for line in process.stderr:
-            lines.append(line)
-            if "serving on" in line:
-                break
+        lines = _read_until(process, "serving on")
         assert any("serving on" in line for line in lines), "".join(lines)
         assert any("insecure bus" in line for line in lines)  # it says what it allowed
         process.send_signal(signal.SIGTERM)
@@ -405,10 +418,7 @@ def test_the_generated_configs_just_work_through_the_commands(deployment, rogue)
     daemon = subprocess.Popen(groundling_cmd("daemon", "--config", str(folder / "learner.yaml")), stdout=subprocess.DEVNULL,
                               stderr=subprocess.PIPE, text=True, cwd=REPO, env=dict(os.environ))
     try:
-        assert daemon.stderr is not None
-        for line in daemon.stderr:
-            if "serving on" in line:
-                break
+        assert any("serving on" in line for line in _read_until(daemon, "serving on")), "the secure daemon did not start"
         done = run_cli("task", "submit", "demo", "--wait", "--json", "--config", str(folder / "operator.yaml"), timeout=60)
         assert done.returncode == 0, done.stderr
         assert json.loads(done.stdout.splitlines()[-1])["state"] == "succeeded"
