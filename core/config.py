@@ -88,8 +88,15 @@ class TlsConfig:
             raise ConfigError(f"bus.tls.verify_name must be true or false, not {self.verify_name!r}")
 
     def resolved(self, base: Path) -> TlsConfig:
-        """Paths made absolute from ``base`` (the config file's folder), each checked to exist."""
-        return dataclasses.replace(self, ca=_resolve(base, self.ca), cert=_resolve(base, self.cert), key=_resolve(base, self.key))
+        """Paths made absolute from ``base`` (the config file's folder), each checked to exist and to hold PEM that fits."""
+        resolved = dataclasses.replace(self, ca=_resolve(base, self.ca), cert=_resolve(base, self.cert), key=_resolve(base, self.key))
+        from groundling.security.certificates import CertificateError, check_files  # cryptography only for TLS configs
+
+        try:
+            check_files(resolved.ca, resolved.cert, resolved.key)
+        except CertificateError as exc:
+            raise ConfigError(f"bus.tls: {exc}") from None
+        return resolved
 
 
 @dataclasses.dataclass

@@ -437,3 +437,17 @@ def test_the_generated_configs_just_work_through_the_commands(deployment, rogue)
         except subprocess.TimeoutExpired:
             daemon.kill()
             daemon.communicate()
+
+
+@pytest.mark.parametrize("damage, message", [
+    (lambda f, r: (f / "ca.pem").write_text("junk\n"), "ca.pem: not a PEM certificate"),
+    (lambda f, r: (f / "learner.key").write_bytes((f / "arm.key").read_bytes()), "learner.key: not the private key of"),
+    (lambda f, r: (f / "learner.key").write_text("junk\n"), "learner.key: not an unencrypted PEM private key"),
+    (lambda f, r: (f / "learner.pem").write_bytes((r / "learner.pem").read_bytes()), "learner.pem: 'learner' is not signed by CA"),
+])
+def test_damaged_or_mixed_up_tls_files_are_one_line_config_errors(deployment, rogue, damage, message):
+    folder, _ = deployment
+    damage(folder, rogue)
+    with pytest.raises(ConfigError) as caught:
+        load_config(folder / "learner.yaml")
+    assert message in str(caught.value) and "\n" not in str(caught.value)

@@ -16,6 +16,7 @@ from __future__ import annotations
 import collections
 import json
 import logging
+import re
 import threading
 import time
 import typing
@@ -72,6 +73,12 @@ def zenoh_config(bus: BusConfig, robot: str = DEFAULT_ROBOT) -> zenoh.Config:
     for path, value in {**_security_settings(bus, robot), **bus.zenoh}.items():
         config.insert_json5(path, json.dumps(value))
     return config
+
+
+def _one_line(message: str) -> str:
+    """A zenoh error as one line, without the Rust source locations it appends."""
+    message = re.sub(r"\s+at \S+\.rs:\d+\.?", "", " ".join(message.split()))
+    return message.strip() or "unknown error"
 
 
 def _setting(config: zenoh.Config, path: str) -> typing.Any:
@@ -142,7 +149,7 @@ class Bus:
             try:
                 self._session = zenoh.open(config)
             except zenoh.ZError as exc:
-                raise ConnectionError(f"cannot open the zenoh session: {str(exc).splitlines()[0] if str(exc) else exc}") from None
+                raise ConnectionError(f"cannot open the zenoh session: {_one_line(str(exc))}") from None
         return self
 
     def close(self) -> None:

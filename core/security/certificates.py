@@ -21,6 +21,7 @@ import dataclasses
 import datetime
 import ipaddress
 import typing
+from pathlib import Path
 
 from cryptography import x509
 from cryptography.exceptions import InvalidSignature
@@ -28,7 +29,7 @@ from cryptography.hazmat.primitives import hashes, serialization
 from cryptography.hazmat.primitives.asymmetric import ec
 from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
-__all__ = ["CertificateError", "Identity", "issue", "load_identity", "make_ca", "verify"]
+__all__ = ["CertificateError", "Identity", "check_files", "common_name", "issue", "load_identity", "make_ca", "verify"]
 
 CA_DAYS = 3650        # the CA outlives the certificates it signs
 CERT_DAYS = 825       # the longest validity common TLS clients still accept
@@ -139,9 +140,9 @@ def load_identity(name: str, cert_pem: bytes, key_pem: bytes) -> Identity:
     try:
         identity = Identity(name, cert_pem, key_pem)
         cert, key = identity.certificate, identity.private_key()
-    except (ValueError, TypeError) as exc:
-        raise CertificateError(f"{name}: not a PEM certificate and EC private key ({exc})") from None
-    if cert.public_key().public_numbers() != key.public_key().public_numbers():
+    except (ValueError, TypeError):
+        raise CertificateError(f"{name}: not a PEM certificate and EC private key") from None
+    if _spki(cert.public_key()) != _spki(key.public_key()):
         raise CertificateError(f"{name}: the private key does not belong to the certificate")
     return identity
 
@@ -167,3 +168,37 @@ def verify(ca_pem: bytes, cert_pem: bytes, *, at: datetime.datetime | None = Non
     if not cert.not_valid_before_utc <= now <= cert.not_valid_after_utc:
         raise CertificateError(f"{common_name(cert)!r} is valid from {cert.not_valid_before_utc:%Y-%m-%d} to {cert.not_valid_after_utc:%Y-%m-%d}, not now")
     return cert
+
+
+def _read(path: str) -> bytes:
+    try:
+        return Path(path).read_bytes()
+    except OSError as exc:
+        raise CertificateError(f"{path}: cannot read: {exc.strerror}") from None
+
+
+def check_files(ca_path: str, cert_path: str, key_path: str) -> None:
+    """Check the files a TLS config names: a CA certificate, our certificate signed by it, and its key.
+
+    So a wrong or damaged file is a one-line error naming it when the config
+    loads, not a TLS failure deep in zenoh when the bus opens.
+    """
+    ca_pem, cert_pem = _read(ca_path), _read(cert_path)
+    try:
+        x509.load_pem_x509_certificate(ca_pem)
+    except ValueError:
+        raise CertificateError(f"{ca_path}: not a PEM certificate") from None
+    try:
+        verify(ca_pem, cert_pem)
+    except CertificateError as exc:
+        raise CertificateError(f"{cert_path}: {exc}") from None
+    try:
+        key = serialization.load_pem_private_key(_read(key_path), password=None)
+    except (ValueError, TypeError):
+        raise CertificateError(f"{key_path}: not an unencrypted PEM private key") from None
+    if _spki(key.public_key()) != _spki(x509.load_pem_x509_certificate(cert_pem).public_key()):
+        raise CertificateError(f"{key_path}: not the private key of {cert_path}")
+
+
+def _spki(public_key: typing.Any) -> bytes:
+    return public_key.public_bytes(serialization.Encoding.DER, serialization.PublicFormat.SubjectPublicKeyInfo)
