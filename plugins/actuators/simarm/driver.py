@@ -51,7 +51,7 @@ from groundling.plugins.actuators.simarm import admission, scene
 from groundling.plugins.actuators.simarm.admission import EventBudget, Freshness, Refusal
 from groundling.plugins.actuators.simarm.controller import ControllerLimits, JointController, Mode
 from groundling.plugins.actuators.simarm.render_protocol import RenderRequest, RenderResult
-from groundling.plugins.actuators.simarm.renderer import Renderer, RenderError, RendererDied
+from groundling.plugins.actuators.simarm.renderer import RENDER_NICENESS, Renderer, RenderError, RendererDied
 from groundling.plugins.actuators.simarm.settings import ArmSettings, CameraSettings
 from groundling.plugins.actuators.simarm.world import WORLD_KEY, World, WorldReply, WorldRequest
 
@@ -278,7 +278,7 @@ class Driver:
         self._held_width = 0.0
         self._widths: collections.deque[tuple[float, float]] = collections.deque()
         self.world = World(self.client)
-        self.renderer = Renderer(self.settings.seed)
+        self.renderer = self._new_renderer(self.settings.seed)
 
     def _declare(self) -> None:
         bus = self.bus
@@ -501,7 +501,7 @@ class Driver:
         self._renderer_restarts += 1
         started = time.monotonic()
         try:
-            self.renderer = Renderer(self.settings.seed + self._renderer_restarts)
+            self.renderer = self._new_renderer(self.settings.seed + self._renderer_restarts)
         except Exception as exc:  # noqa: BLE001 - no processes left, say: the arm goes on without frames
             self._error("renderer-start", exc)
             self._schedule_restart(now)
@@ -514,6 +514,10 @@ class Driver:
                    restarts=self._renderer_restarts, pid=self.renderer.pid, down_s=round(down, 6),
                    start_s=round(up - started, 6))
         return True
+
+    def _new_renderer(self, seed: int) -> Renderer:
+        """A renderer process; below the loop's priority when the loop is paced to the wall clock."""
+        return Renderer(seed, niceness=RENDER_NICENESS if self.settings.realtime else 0)
 
     def _schedule_restart(self, now: float) -> None:
         self._renderer_deaths += 1

@@ -38,7 +38,7 @@ MAX_WIDTH, MAX_HEIGHT = 1920, 1440
 # The first request waits for the process to start (imports, scene) as well as to render; later ones only render.
 START_TIMEOUT_S = 60.0
 RENDER_TIMEOUT_S = 20.0
-RENDER_NICENESS = 5  # below the driver: frames may wait for the CPU, the control loop must not
+RENDER_NICENESS = 5  # below a real-time driver: frames may wait for the CPU, the control loop must not
 
 
 @message("simarm_render_error", schema=1)
@@ -58,14 +58,17 @@ class RendererDied(RuntimeError):
 class Renderer:
     """The driver's side of the renderer process."""
 
-    def __init__(self, seed: int = 0, *, start_timeout: float = START_TIMEOUT_S, render_timeout: float = RENDER_TIMEOUT_S) -> None:
+    def __init__(self, seed: int = 0, *, start_timeout: float = START_TIMEOUT_S, render_timeout: float = RENDER_TIMEOUT_S,
+                 niceness: int = 0) -> None:
+        """``niceness`` > 0 runs the process below the caller's priority (see :func:`_lower_priority`)."""
         self.start_timeout, self.render_timeout = start_timeout, render_timeout
         context = multiprocessing.get_context("spawn")
         self._conn, child = context.Pipe()
         self._process = context.Process(target=serve, args=(child, seed), name="groundling-simarm-renderer", daemon=True)
         self._process.start()
         child.close()
-        _lower_priority(self._process.pid)
+        if niceness > 0:
+            _lower_priority(self._process.pid, niceness)
         self.busy = False
         self.answered = 0            # replies received: the first one proves the process is up
         self._sent_at = 0.0
@@ -138,18 +141,19 @@ class Renderer:
                 self._process.join(1.0)
 
 
-def _lower_priority(pid: int | None) -> None:
+def _lower_priority(pid: int | None, niceness: int) -> None:
     """Put the renderer below the driver, from its first instruction (its imports are a second of CPU).
 
-    On a busy machine frames may then come later, but the control loop and
-    the joint-state stream are not starved by a render, or by a renderer
+    On a busy machine frames may then come later, but a real-time control loop
+    and its joint-state stream are not starved by a render, or by a renderer
     starting up. Set from the parent, because a spawned child runs its imports
-    before any code of ours.
+    before any code of ours. (An unpaced driver spins on a whole core; there
+    the renderer keeps the driver's priority, or it would wait on that spin.)
     """
     if pid is None:
         return
     try:
-        os.setpriority(os.PRIO_PROCESS, pid, os.getpriority(os.PRIO_PROCESS, 0) + RENDER_NICENESS)
+        os.setpriority(os.PRIO_PROCESS, pid, os.getpriority(os.PRIO_PROCESS, 0) + niceness)
     except (OSError, AttributeError):  # gone already, not permitted, or not POSIX: render at the driver's priority
         pass
 
@@ -216,7 +220,7 @@ def _render_one(mirror: _Mirror, sensor: PrimeSenseModel, rng: np.random.Generat
 def serve(conn: multiprocessing.connection.Connection, seed: int) -> None:
     """The renderer process's loop: one request in, one frame (or one error) out, until the pipe closes.
 
-    It runs at a lower scheduling priority than the driver (see
+    Under a real-time driver it runs at a lower scheduling priority (see
     :func:`_lower_priority`).
     """
     mirror = _Mirror()
