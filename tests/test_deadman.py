@@ -54,7 +54,7 @@ def _wait(condition: typing.Callable[[], bool], timeout: float, what: str) -> No
 
 
 def test_the_dead_man_holds_within_deadman_s_of_the_last_target_and_the_arm_comes_to_rest():
-    settings = ArmSettings()  # the defaults: deadman_s 0.5, physics 240 Hz
+    settings = ArmSettings()  # the defaults: deadman_s 0.45, physics 240 Hz
     far = PANDA.rest + np.array([1.2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
     states = States()
     with SimSession(settings={"realtime": True}) as sim:

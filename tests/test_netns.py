@@ -156,10 +156,15 @@ CLIENT = textwrap.dedent('''
     from groundling.plugins.actuators.arm.kinematics import PANDA
 
     endpoint, robot, mode, wait = sys.argv[1], sys.argv[2], sys.argv[3], float(sys.argv[4])
+    config_file = sys.argv[5] if len(sys.argv) > 5 else ""
     started = time.monotonic()
     result = {"mode": mode}
     try:
-        bus = Bus(BusConfig(listen=[], connect=[endpoint], multicast_scouting=False, insecure=True), robot).open()
+        if config_file:  # a secure config (TLS, a password): its own endpoints
+            from groundling.config import load_config
+            bus = Bus(load_config(config_file).bus, robot).open()
+        else:
+            bus = Bus(BusConfig(listen=[], connect=[endpoint], multicast_scouting=False, insecure=True), robot).open()
     except ConnectionError as exc:
         result.update(reached=False, error=str(exc))
         print(json.dumps(result))
@@ -196,11 +201,13 @@ CLIENT = textwrap.dedent('''
 ''')
 
 
-def run_learner(netns: Namespaces, driver: Driver, folder: Path, mode: str, wait: float, timeout: float = 40) -> dict[str, typing.Any]:
+def run_learner(netns: Namespaces, driver: Driver, folder: Path, mode: str, wait: float, timeout: float = 40,
+                endpoint: str | None = None, config: str = "") -> dict[str, typing.Any]:
     script = folder / "client.py"
     script.write_text(CLIENT)
     try:
-        done = subprocess.run(in_namespace(netns.learner, sys.executable, str(script), netns.endpoint, driver.robot, mode, str(wait)),
+        done = subprocess.run(in_namespace(netns.learner, sys.executable, str(script), endpoint or netns.endpoint, driver.robot,
+                                           mode, str(wait), config),
                               capture_output=True, text=True, cwd=REPO, env=dict(os.environ), timeout=timeout)
     except subprocess.TimeoutExpired as exc:
         pytest.fail(f"the learner did not finish within {timeout:g}s\n--- learner stderr:\n{exc.stderr}\n--- arm log:\n{arm_log(driver)}")
@@ -410,7 +417,7 @@ def test_a_live_link_cut_mid_task_holds_the_arm_reports_the_outage_and_ends_clea
     still = _first_after(modes, held[0] + 0.5, lambda m: True)
     print(f"link cut: holding {hold_after_cut:.3f} s after the cut, {hold_after_last_command:.3f} s after the last "
           f"command received; joint speed 0.5 s later {still[2] if still else float('nan'):.4f} rad/s; task {final['state']}")
-    assert hold_after_cut <= 0.5 + 0.1, f"held {hold_after_cut:.3f} s after the cut"
+    assert hold_after_cut <= 0.5 + 0.02, f"held {hold_after_cut:.3f} s after the cut"  # one joint-state period and a little
     assert still is not None and still[1] == "holding" and still[2] < 0.05, still
     stamps = [c[1] for c in commands]
     assert len(stamps) == len(set(stamps)), "a joint target reached the arm twice"
@@ -420,3 +427,72 @@ def test_a_live_link_cut_mid_task_holds_the_arm_reports_the_outage_and_ends_clea
     assert lost is not None, f"the learner never reported the outage: {learner_side}"
     assert lost[0] - t_cut <= 1.0, f"the outage was reported {lost[0] - t_cut:.2f} s after the cut"
     assert _first_after(learner_side, t_restore, lambda e: e[1] == "restored") is not None, learner_side
+
+
+# -- the secure deployment across the link ---------------------------------------------------
+
+SECURE_MOVE = {
+    "name": "netns_secure_move",
+    "root": {"sequence": [
+        {"do": "arm.move_to", "with": {"joints": [0.4, *REST[1:]], "speed": 0.5, "timeout": 30}},
+        {"do": "arm.home"},
+    ]},
+}
+
+
+def test_the_secure_deployment_runs_a_task_across_the_link_and_keeps_strangers_out(netns, tmp_path):
+    """`groundling security init` for the two namespaces' addresses: the arm on TLS in one, the daemon in the
+    other, an operator submitting a task that moves the arm; and a stranger on the learner's side (plain tcp,
+    or TLS with a certificate of another CA) cannot reach the arm at all."""
+    import yaml
+
+    secure = tmp_path / "secure"
+    robot = f"netns-tls-{uuid.uuid4().hex[:6]}"
+    init = subprocess.run([sys.executable, "-m", "groundling.cli.main", "security", "init", str(secure), "--robot", robot,
+                           "--arm-host", netns.arm_ip, "--learner-host", netns.learner_ip, "--arm-port", "7460",
+                           "--learner-port", "7461"], capture_output=True, text=True, cwd=REPO, timeout=60)
+    assert init.returncode == 0, init.stderr
+    arm_config = yaml.safe_load((secure / "arm.yaml").read_text())
+    arm_config["plugins"] = {"simarm": {"shoulder": {"rate_hz": 0}, "realtime": True}}
+    (secure / "arm-run.yaml").write_text(json.dumps(arm_config))
+    trees = tmp_path / "trees"
+    trees.mkdir()
+    (trees / "netns_secure_move.yaml").write_text(json.dumps(SECURE_MOVE))
+    learner_config = yaml.safe_load((secure / "learner.yaml").read_text())
+    learner_config["trees_path"] = [str(trees)]
+    (secure / "learner-run.yaml").write_text(json.dumps(learner_config))
+    env = dict(os.environ)
+    cli = [sys.executable, "-m", "groundling.cli.main"]
+    logs = {name: (tmp_path / f"{name}.log").open("wb") for name in ("arm", "daemon")}
+    arm = subprocess.Popen(in_namespace(netns.arm, *cli, "arm", "--config", str(secure / "arm-run.yaml")),
+                           stdout=logs["arm"], stderr=subprocess.STDOUT, cwd=REPO, env=env)
+    daemon = subprocess.Popen(in_namespace(netns.learner, *cli, "daemon", "--config", str(secure / "learner-run.yaml")),
+                              stdout=logs["daemon"], stderr=subprocess.STDOUT, cwd=REPO, env=env)
+    try:
+        submit = subprocess.run(in_namespace(netns.learner, *cli, "task", "submit", "netns_secure_move", "--wait", "--json",
+                                             "--connect-timeout", "30", "--timeout", "90", "--config", str(secure / "operator.yaml")),
+                                capture_output=True, text=True, cwd=REPO, env=env, timeout=150)
+        # a stranger on the learner's side: plain tcp to the arm's TLS port, then TLS with its own CA
+        stranger = tmp_path / "stranger"
+        assert subprocess.run([*cli, "security", "init", str(stranger), "--robot", robot, "--arm-host", netns.arm_ip,
+                               "--learner-host", netns.learner_ip], capture_output=True, cwd=REPO, timeout=60).returncode == 0
+        plain = run_learner(netns, Driver(arm, robot, tmp_path / "arm.log"), tmp_path, "probe", wait=4,
+                            endpoint=f"tcp/{netns.arm_ip}:7460")
+        forged = run_learner(netns, Driver(arm, robot, tmp_path / "arm.log"), tmp_path, "probe", wait=4,
+                             config=str(stranger / "learner.yaml"))
+    finally:
+        for process in (daemon, arm):
+            process.send_signal(signal.SIGTERM)
+        for process in (daemon, arm):
+            try:
+                process.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                process.kill()
+        for log in logs.values():
+            log.close()
+    daemon_log = (tmp_path / "daemon.log").read_text(errors="replace")[-3000:]
+    assert submit.returncode == 0, f"{submit.stdout}\n{submit.stderr}\n--- daemon:\n{daemon_log}\n--- arm:\n{(tmp_path / 'arm.log').read_text()[-3000:]}"
+    final = json.loads([line for line in submit.stdout.splitlines() if line.startswith("{")][-1])
+    assert final["state"] == "succeeded", final
+    print("secure task:", final["state"], "| plain tcp stranger:", plain, "| other-CA stranger:", forged)
+    assert not plain["reached"] and not forged["reached"], (plain, forged)

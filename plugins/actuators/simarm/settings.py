@@ -36,7 +36,9 @@ class ArmSettings:
     realtime: bool = False
     gui: bool = False
     joint_state_hz: float = 200.0
-    deadman_s: float = 0.5
+    # 0.45 s from the last target's receipt: the link may fail up to one 50 ms stream period after
+    # that receipt, so the arm holds within 0.5 s of the loss itself (issue 14's bound)
+    deadman_s: float = 0.45
     seed: int = 0
     max_staleness_s: float = 0.25
     clock_samples: int = 100
