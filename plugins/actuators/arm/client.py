@@ -153,7 +153,7 @@ class Arm:
         self._send_lock = threading.Lock()  # orders the stream's targets against an abort's hold
         bus.subscribe_messages("sensor/joint_state", JointState, self._on_state)
         bus.subscribe_messages("sensor/camera/*/rgbd", RGBDFrame, self._on_frame)
-        bus.subscribe_messages("event/arm", ArmEvent, lambda _k, e: self.events.append(e))
+        bus.subscribe_messages("event/arm", ArmEvent, self._on_event)
         self._targets = bus.publisher("cmd/joint_targets")
         self._streamer = threading.Thread(target=self._stream, name="groundling-arm-stream", daemon=True)
         self._streamer.start()
@@ -169,6 +169,16 @@ class Arm:
             motion.update(state)
         if gripper is not None and gripper.status() == "running":
             gripper.update(state)
+
+    def _on_event(self, _key: str, event: ArmEvent) -> None:
+        """Keep the driver's events; a refused gripper command ends its motion now, not at its timeout."""
+        self.events.append(event)
+        if event.kind != "refused" or event.data.get("key") != "cmd/gripper":
+            return
+        with self._lock:
+            gripper = self._gripper_motion
+        if gripper is not None and gripper.status() == "running":
+            gripper.finish("failed", f"the arm refused the command: {event.detail}")
 
     def _on_frame(self, _key: str, frame: RGBDFrame) -> None:
         with self._lock:

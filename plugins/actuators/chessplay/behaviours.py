@@ -21,6 +21,7 @@ import typing
 
 import py_trees
 
+from groundling.plugins.actuators.arm.steps import AbortsArm
 from groundling.plugins.actuators.chessplay.engines import EngineSettings
 from groundling.plugins.actuators.chessplay.game import ChessGame, GameSettings
 from groundling.trees.threaded import ThreadedStep
@@ -44,7 +45,7 @@ def game_of(runtime: typing.Any, settings: GameSettings | None = None) -> ChessG
     return runtime.shared(GAME_KEY, make)
 
 
-class _GameBehaviour(ThreadedStep):
+class _GameBehaviour(AbortsArm, ThreadedStep):
     """A step of the runtime's game, on the game's worker thread unless ``threaded`` is False."""
 
     worker_key = WORKER_KEY
@@ -58,17 +59,6 @@ class _GameBehaviour(ThreadedStep):
 
     def work(self, game: ChessGame) -> bool:
         raise NotImplementedError
-
-    def on_cancel(self, game: ChessGame) -> None:
-        """The game is interrupted mid-step: abort the arm (moves fail at once, camera requests raise, the arm holds)."""
-        abort = getattr(getattr(game, "arm", None), "abort", None)
-        if callable(abort):
-            abort(f"{self.name} was interrupted")
-
-    def on_resume(self, game: ChessGame) -> None:
-        resume = getattr(getattr(game, "arm", None), "resume", None)
-        if callable(resume):
-            resume()
 
 
 class Setup(_GameBehaviour):

@@ -16,6 +16,7 @@ import typing
 
 import py_trees
 
+from groundling.plugins.actuators.arm.steps import AbortsArm
 from groundling.plugins.actuators.pickplace.task import PickPlaceTask, TaskSettings
 from groundling.trees.threaded import ThreadedStep
 
@@ -52,7 +53,7 @@ def task_of(runtime: typing.Any, settings: TaskSettings | None = None) -> PickPl
     return runtime.shared(TASK_KEY, make)
 
 
-class _Step(ThreadedStep):
+class _Step(AbortsArm, ThreadedStep):
     worker_key = WORKER_KEY
     needs = "the groundling runtime (run pick_and_place with groundling run or groundling tabletop run)"
 
@@ -61,17 +62,6 @@ class _Step(ThreadedStep):
 
     def work(self, task: PickPlaceTask) -> bool:
         raise NotImplementedError
-
-    def on_cancel(self, task: PickPlaceTask) -> None:
-        """The task is interrupted mid-step: abort the arm, so the step's moves fail at once and the arm holds."""
-        abort = getattr(getattr(task, "arm", None), "abort", None)
-        if callable(abort):
-            abort(f"{self.name} was interrupted")
-
-    def on_resume(self, task: PickPlaceTask) -> None:
-        resume = getattr(getattr(task, "arm", None), "resume", None)
-        if callable(resume):
-            resume()
 
 
 class Look(_Step):
