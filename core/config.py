@@ -45,8 +45,10 @@ import sys
 import typing
 from pathlib import Path
 
-import yaml
+from groundling.trees.errors import TreeError
+from groundling.trees.source import parse_yaml, plain
 
+MAX_CONFIG_BYTES = 256 * 1024  # a config is a page of settings
 ROBOT_NAME = re.compile(r"^[A-Za-z0-9_-]+$")
 USER_NAME = re.compile(r"^[A-Za-z0-9_.@-]+$")
 DEFAULT_ROBOT = "gambit"
@@ -235,15 +237,19 @@ def load_config(path: str | Path | None) -> Config:
         return Config()
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        with path.open("rb") as f:  # bounded: a config may have been handed over from another machine
+            raw = f.read(MAX_CONFIG_BYTES + 1)
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read config: {exc.strerror}") from None
+    if len(raw) > MAX_CONFIG_BYTES:
+        raise ConfigError(f"{path}: config too large (the limit is {MAX_CONFIG_BYTES // 1024} KiB)")
     try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        line = f":{mark.line + 1}" if mark is not None else ""
-        raise ConfigError(f"{path}{line}: invalid YAML: {getattr(exc, 'problem', exc)}") from None
+        data = parse_yaml(raw.decode("utf-8"), path, max_bytes=MAX_CONFIG_BYTES, what="config")
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}: not UTF-8 text (a config file is UTF-8 YAML)") from None
+    except TreeError as exc:  # the tree files' loader: no anchors, bounded depth and integers, one line
+        raise ConfigError(str(exc)) from None
+    data = plain(data)
     try:
         config = _build(Config, data or {}, str(path))
         config.bus = config.bus.resolved(path.parent)

@@ -57,3 +57,25 @@ def test_missing_config_file(tmp_path):
 def test_config_objects_validate_themselves():
     with pytest.raises(ConfigError):
         Config(robot="a/b")
+
+
+@pytest.mark.parametrize("text, message", [
+    ('a: &a ["x","x"]\nb: &b [*a,*a]\nc: [*b,*b]\n', "anchors and aliases are not allowed"),
+    ("robot: " + "[" * 200 + "]" * 200 + "\n", "nested too deeply"),
+    ("tick_rate_hz: " + "9" * 400 + "\n", "integer too large"),
+    ("robot: gam\x07bit\n", "control character"),
+])
+def test_a_hostile_config_is_one_line_and_builds_nothing(tmp_path, text, message):
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    with pytest.raises(ConfigError) as caught:
+        load_config(path)
+    assert message in str(caught.value) and "\n" not in str(caught.value)
+    assert str(caught.value).startswith(str(path))
+
+
+def test_a_huge_config_is_refused_before_parsing(tmp_path):
+    path = tmp_path / "huge.yaml"
+    path.write_text("# padding\n" * 100_000)
+    with pytest.raises(ConfigError, match="config too large"):
+        load_config(path)

@@ -237,21 +237,22 @@ def _yaml_error(exc: yaml.YAMLError, origin: str | Path) -> TreeError:
     return TreeError(origin, line, f"invalid YAML: {problem}" + (f" ({context})" if context else ""))
 
 
-def parse_yaml(text: str, origin: str | Path, *, max_bytes: int = MAX_TREE_BYTES) -> typing.Any:
+def parse_yaml(text: str, origin: str | Path, *, max_bytes: int = MAX_TREE_BYTES, what: str = "tree") -> typing.Any:
     """Parse one YAML document of tree-file text with line numbers and every limit; failures are :class:`TreeError`.
 
-    ``origin`` names the text in errors (a path, or ``<inline>``).
+    ``origin`` names the text in errors (a path, or ``<inline>``); ``what`` says what the text is
+    (``tree``, ``map``, ``config``): other files that may come from elsewhere get the same limits.
     """
     if not isinstance(text, str):
-        raise TreeError(origin, 0, f"a tree is text; got {type(text).__name__}")
+        raise TreeError(origin, 0, f"a {what} is text; got {type(text).__name__}")
     if len(text) > max_bytes:  # every character is at least one byte of UTF-8
-        raise TreeError(origin, 0, f"tree too large (more than {_size(max_bytes)})")
+        raise TreeError(origin, 0, f"{what} too large (more than {_size(max_bytes)})")
     try:
         size = len(text.encode("utf-8"))
     except UnicodeEncodeError as exc:  # a lone surrogate
-        raise TreeError(origin, text.count("\n", 0, exc.start) + 1, "not UTF-8 text (a tree file is UTF-8 YAML)") from None
+        raise TreeError(origin, text.count("\n", 0, exc.start) + 1, f"not UTF-8 text (a {what} file is UTF-8 YAML)") from None
     if size > max_bytes:
-        raise TreeError(origin, 0, f"tree too large ({size} bytes; the limit is {_size(max_bytes)})")
+        raise TreeError(origin, 0, f"{what} too large ({size} bytes; the limit is {_size(max_bytes)})")
     _check_characters(text, origin)
     try:
         _scan_events(text)

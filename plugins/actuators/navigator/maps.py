@@ -50,10 +50,9 @@ import typing
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 
-import yaml
 
 from groundling.trees.errors import TreeError, display_path
-from groundling.trees.source import LineLoader, LineMap, read_yaml
+from groundling.trees.source import LineMap, parse_yaml, read_yaml
 
 Heading = typing.Literal["N", "E", "S", "W"]
 NodeType = typing.Literal["room", "hall", "junction"]
@@ -363,19 +362,12 @@ class Map:
 
     @classmethod
     def from_yaml(cls, text: str, source: str | Path = "<string>") -> Map:
-        """Read a map from YAML text; errors name ``source`` and the line."""
+        """Read a map from YAML text; errors name ``source`` and the line. A map may come from elsewhere,
+        so it is read with the tree files' bounded loader (size, depth, no anchors, integers)."""
         try:
-            data = yaml.load(text, Loader=LineLoader)  # noqa: S506 - LineLoader is a SafeLoader
-        except yaml.MarkedYAMLError as exc:
-            mark = exc.problem_mark or exc.context_mark
-            problem = exc.problem or "invalid YAML"
-            if exc.context is None and problem.startswith(("duplicate key", "a mapping key")):
-                message = problem
-            else:
-                message = f"invalid YAML: {problem}" + (f" ({exc.context})" if exc.context else "")
-            raise MapError(source, mark.line + 1 if mark is not None else 0, message) from None
-        except yaml.YAMLError as exc:
-            raise MapError(source, 0, f"invalid YAML: {exc}") from None
+            data = parse_yaml(text, source, what="map")
+        except TreeError as exc:
+            raise MapError(source, exc.line, exc.message) from None
         return cls._from_data(data, source)
 
     @classmethod
