@@ -31,6 +31,7 @@ owner-only, so a secret is never readable by others even for a moment.
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import shutil
 import stat
@@ -148,9 +149,9 @@ def atomic_directory(path: str | os.PathLike[str], *, replaces: typing.Collectio
     target = Path(os.path.abspath(path))  # "." or "out/" name the folder itself
     parent = _parent(target)
     if target.is_symlink():  # swapping would replace the link, not the folder it points to
-        raise FileExistsError(f"{target}: is a symbolic link; not replacing it (save to the folder it points to)")
+        raise FileExistsError(errno.EEXIST, "is a symbolic link; not replacing it (save to the folder it points to)", str(target))
     if target.exists() and not target.is_dir():
-        raise FileExistsError(f"{target}: exists and is not a folder; not replacing it")
+        raise FileExistsError(errno.EEXIST, "exists and is not a folder; not replacing it", str(target))
     temporary = Path(tempfile.mkdtemp(dir=parent, prefix=f".{target.name}.", suffix=".new"))
     try:
         yield temporary
@@ -158,7 +159,7 @@ def atomic_directory(path: str | os.PathLike[str], *, replaces: typing.Collectio
         if target.is_dir():
             others = sorted(set(os.listdir(target)) - allowed)
             if others:
-                raise FileExistsError(f"{target}: holds other files ({', '.join(others[:3])}); not replacing it")
+                raise FileExistsError(errno.EEXIST, f"holds other files ({', '.join(others[:3])}); not replacing it", str(target))
         _sync_tree(temporary)
         os.chmod(temporary, _mode_for(target, 0o777, None))
     except BaseException:

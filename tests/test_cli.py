@@ -160,3 +160,14 @@ def test_show_draws_the_live_tree_on_standard_error(write):
 def test_an_empty_set_key_is_bad_input():
     result = run_cli("run", "demo", "--set", "/=x")
     assert result.returncode == 2 and "--set expects KEY=VALUE" in result.stderr
+
+
+def test_a_file_a_command_cannot_write_is_one_line_exit_2(tmp_path):
+    taken = tmp_path / "taken"
+    taken.mkdir()
+    (taken / "notes.txt").write_text("mine")
+    done = run_cli("tree", "show", "demo", "--dot", str(taken))
+    assert done.returncode == 2, done.stderr
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"groundling: error: {taken}"), done.stderr
+    assert (taken / "notes.txt").read_text() == "mine"

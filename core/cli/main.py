@@ -115,6 +115,12 @@ def main(argv: typing.Sequence[str] | None = None) -> int:
     except (BadInput, ConnectionError) as exc:  # ConnectionError: a bus that cannot or may not open
         print(f"groundling: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except OSError as exc:
+        if exc.filename is None:  # not about a file the user named: a real fault, with its traceback
+            raise
+        # a file a command was told to read or write (an --out folder holding other files, no permission ...)
+        print(f"groundling: error: {exc.filename}: {exc.strerror or exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         return 130
     finally:
