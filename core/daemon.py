@@ -37,6 +37,7 @@ import dataclasses
 import logging
 import queue
 import threading
+import typing
 from pathlib import Path
 
 import py_trees
@@ -71,6 +72,20 @@ def _label(request: TaskRequest, tree: LoadedTree | None = None) -> str:
     if request.tree:
         return request.tree
     return clip(f"<inline {tree.name}>", 80) if tree is not None else "<inline>"
+
+
+MAX_EVENT_NODES = 2000      # a task event lists at most this many node statuses ...
+MAX_NODE_TEXT = 120         # ... each name and source clipped, so an event stays far below the codec's 1 MiB header
+
+
+def _event_nodes(result: RunResult) -> list[dict[str, typing.Any]]:
+    """The run's node statuses, bounded: a tree of 10,000 behaviours with long names still makes a sendable event."""
+    nodes = []
+    for node in result.nodes[:MAX_EVENT_NODES]:
+        entry = node.as_dict()
+        entry["name"], entry["source"] = clip(entry["name"], MAX_NODE_TEXT), clip(entry["source"], MAX_NODE_TEXT)
+        nodes.append(entry)
+    return nodes
 
 
 class Daemon:
@@ -272,7 +287,7 @@ class Daemon:
 
     def _outcome(self, task: _Task, result: RunResult) -> TaskEvent:
         """The final event of a run: succeeded, failed, or cancelled with why it was interrupted."""
-        request, nodes = task.request, [n.as_dict() for n in result.nodes]
+        request, nodes = task.request, _event_nodes(result)
         if result.status == "success":
             return TaskEvent(request.id, "succeeded", task.label, nodes=nodes)
         if result.interruption == "interrupted":

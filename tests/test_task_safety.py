@@ -274,3 +274,16 @@ def test_task_submit_file_runs_inline_on_a_daemon_in_another_folder(tmp_path):
         daemon.send_signal(signal.SIGTERM)
         _, err = daemon.communicate(timeout=20)
     assert daemon.returncode == 0, err
+
+
+def test_a_huge_tree_with_long_names_still_ends_with_a_sendable_event(served):
+    """3,000 behaviours with 300-character names (a file under the 1 MiB limit): the final event lists a bounded,
+    clipped node table, where the whole table would not fit the codec's 1 MiB header."""
+    long = "n" * 300
+    children = [{"succeed": None, "name": f"{long}{i}"} for i in range(3000)]
+    (served.folder / "wide.yaml").write_text(json.dumps({"name": "wide", "root": {"sequence": children}}))
+    event = submit(served.client, TaskRequest(tree="wide"), wait=True, connect_timeout=5, timeout=60)
+    assert event.state == "succeeded", event.reason
+    assert 0 < len(event.nodes) <= 2000
+    assert max(len(n["name"]) for n in event.nodes) <= 120
+    assert len(encode(event)) < 1 << 20
