@@ -50,7 +50,7 @@ def _parse(argv: list[str] | None) -> argparse.Namespace:
 
 def main(argv: list[str] | None = None) -> int:
     args = _parse(argv)
-    modules = import_message_modules()
+    modules = import_message_modules(["groundling", "groundling.plugins"])
     by_type, missing = examples()
     frames = [encode(m) for msgs in by_type.values() for m in msgs]
     print(f"fuzzing {len(by_type)} message types ({len(frames)} examples) from {len(modules)} modules; "

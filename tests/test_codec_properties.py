@@ -21,7 +21,7 @@ from groundling.bus.codec import MAGIC, boundary_escapes, decode, encode, regist
 from groundling.bus.examples import examples, import_message_modules
 from groundling.bus.mutations import assemble, mutate, outcome, split
 
-import_message_modules()
+import_message_modules(["groundling", "groundling.plugins"])
 EXAMPLES, MISSING = examples()
 FRAMES = [encode(m) for msgs in EXAMPLES.values() for m in msgs]
 FAST = settings(max_examples=300, derandomize=True, deadline=None, database=None,

@@ -9,9 +9,9 @@ annotations and limits (:func:`generic_example`), so a message type added later
 is fuzzed without anyone remembering to list it; :func:`examples` reports the
 types it could build neither way.
 
-:func:`import_message_modules` imports every module of the ``groundling``
-distribution that registers message types (found by reading the sources for
-``@message(``), so that the registry holds them all.
+:func:`import_message_modules` imports every module of the packages it is given
+that registers message types (found by reading the sources for ``@message(``), so
+that the registry holds them all.
 """
 
 from __future__ import annotations
@@ -29,20 +29,16 @@ from groundling.bus.fields import LIMITS, Limits
 __all__ = ["examples", "generic_example", "import_message_modules"]
 
 
-def import_message_modules() -> list[str]:
-    """Import every ``groundling`` / ``groundling.plugins`` module that declares a message type; their names."""
-    import groundling
+def import_message_modules(packages: typing.Iterable[str] = ("groundling",)) -> list[str]:
+    """Import every module under ``packages`` that declares a message type; their names.
 
-    root = pathlib.Path(groundling.__file__).resolve().parent
-    roots = [(root, "groundling")]
-    try:
-        import groundling.plugins as plugins
-
-        plugin_root = pathlib.Path(plugins.__file__).resolve().parent
-        if plugin_root != root / "plugins":
-            roots.append((plugin_root, "groundling.plugins"))
-    except ImportError:
-        pass
+    The core names no plugin: a caller that wants the plugins' message types too passes their
+    package (``import_message_modules(["groundling", "groundling.plugins"])``, as the fuzzer does).
+    """
+    roots = []
+    for package in packages:
+        module = importlib.import_module(package)
+        roots.append((pathlib.Path(module.__file__).resolve().parent, package))
     imported = []
     for base, package in roots:
         for path in sorted(base.rglob("*.py")):
@@ -50,7 +46,7 @@ def import_message_modules() -> list[str]:
                 continue
             parts = path.relative_to(base).with_suffix("").parts
             name = ".".join((package, *parts)).removesuffix(".__init__")
-            if name == __name__ or name == "groundling.bus.codec":
+            if name in (__name__, "groundling.bus.codec") or name in imported:  # an installed tree nests plugins/ once
                 continue
             importlib.import_module(name)
             imported.append(name)
