@@ -268,6 +268,7 @@ class Daemon:
         request = task.request
         with self._lock:
             if task.cancel.is_set():  # cancelled while queued: its event is out already
+                task.tree.release()
                 return
             task.started = True
         self._publish(TaskEvent(request.id, "running", task.label))
@@ -281,6 +282,7 @@ class Daemon:
             return
         finally:
             self.completed += 1
+            task.tree.release()  # py_trees' client registry would otherwise grow by every task
             with self._lock:
                 self._active.pop(request.id, None)
         self._publish(self._outcome(task, result))
@@ -312,5 +314,6 @@ class Daemon:
                 skipped = task.cancel.is_set()
                 task.cancel.set()
                 self._active.pop(task.request.id, None)
+            task.tree.release()
             if not skipped:
                 self._publish(TaskEvent(task.request.id, "cancelled", task.label, "the daemon shut down before the task ran"))

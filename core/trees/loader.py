@@ -91,6 +91,21 @@ class LoadedTree:
             stack.extend((depth + 1, child) for child in reversed(node.children))
         return out
 
+    def release(self) -> None:
+        """Unregister the behaviours' blackboard clients once the tree is done with.
+
+        py_trees keeps every client in a process-wide registry (``Blackboard.clients``)
+        until it is unregistered, so a daemon that loads a tree per task would grow by
+        every task it ever ran; it releases each task's tree when the task ends. A
+        released tree cannot run again (its behaviours no longer hold their keys).
+        """
+        for _, node in self.nodes():
+            for client in getattr(node, "blackboards", ()):
+                try:
+                    client.unregister(clear=False)  # the values stay: the next task clears the blackboard itself
+                except KeyError:  # released already
+                    pass
+
     def apply_blackboard(self, overrides: Mapping[str, typing.Any] | None = None) -> None:
         """Write the initial values, then ``overrides`` (e.g. from ``--set``), to the blackboard.
 
