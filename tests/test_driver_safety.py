@@ -319,8 +319,8 @@ def test_a_command_that_raises_in_the_loop_is_refused_and_the_arm_holds(monkeypa
         rig.send("cmd/joint_targets", encode(JointTargets(time.time(), PANDA.rest + 0.1, 0.5)))
         event = _refusal(rig, "cmd/joint_targets", seen)
         assert event.data["kind"] == "error" and "injected fault" in event.detail
-        held = rig.more_states(20)
-        assert all(s.mode == "holding" for s in held[5:]) and rig.status().errors == {"command": 1}
+        held = [s for s in rig.more_states(40) if s.stamp > event.stamp]  # published after the refusal (one clock, one thread)
+        assert len(held) >= 10 and all(s.mode == "holding" for s in held) and rig.status().errors == {"command": 1}
         monkeypatch.undo()
 
         monkeypatch.setattr(controller, "step", broken)  # every control step now fails
