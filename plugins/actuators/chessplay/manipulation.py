@@ -1110,11 +1110,18 @@ class Manipulator:
                 watch(state)
             if state.stamp >= t0 + float(times[-1]) and state.mode != "trajectory":
                 error = float(np.linalg.norm(forward(self.arm.model, state.position)[:3, 3] - goal_p))
-                if error < tol and (not settle or np.max(np.abs(state.velocity)) < 0.1):
+                speed = float(np.max(np.abs(state.velocity)))
+                if error < tol and (not settle or speed < 0.1):
                     self._note(f"arrived ({error * 1000:.1f} mm)", state.stamp)
                     return state
                 if state.stamp > deadline_sim:
-                    raise _Failure("arm", f"the arm stopped {error * 1000:.1f} mm from {np.round(goal_p, 3).tolist()}")
+                    if error < tol:
+                        # There, but a joint still creeps (a held piece touching the board can keep the hold
+                        # chattering): the hand is where it must be, which is what the next step needs.
+                        self._note(f"arrived ({error * 1000:.1f} mm), a joint still moving at {speed:.2f} rad/s", state.stamp)
+                        return state
+                    raise _Failure("arm", f"the arm stopped {error * 1000:.1f} mm from {np.round(goal_p, 3).tolist()}"
+                                          f" (tolerance {tol * 1000:.1f} mm)")
             if time.monotonic() > deadline_wall:
                 raise _Failure("timeout", f"no arrival within {self.settings.wall_timeout_s:g} s of wall time")
 
