@@ -15,7 +15,7 @@ import statistics
 import sys
 import time
 
-from groundling.plugins.parsers.rcl.evaluation import load_corpus
+from groundling.plugins.parsers.rcl.evaluation.parses import load_corpus
 from groundling.plugins.parsers.rcl.learners import DEFAULT, LEARNERS, learner
 from groundling.resources import shipped_data_dir
 

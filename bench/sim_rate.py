@@ -6,7 +6,7 @@ What is measured, in one run:
   and not paced to the wall clock (``realtime: false``), on an explicit
   ``tcp/127.0.0.1:<free port>`` endpoint with multicast scouting off and a
   unique robot name, with this process as its learner: a
-  :class:`~groundling.plugins.actuators.arm.client.Arm` (which subscribes to
+  :class:`~groundling.robot.client.Arm` (which subscribes to
   joint states and to every camera's frames, decoding both, as a learner
   does). After the first joint state and one second of warm-up, the driver's
   :class:`~groundling.plugins.actuators.simarm.driver.ArmStatus` is queried on
@@ -60,7 +60,7 @@ import pybullet
 from groundling.bus.codec import decode
 from groundling.bus.session import Bus
 from groundling.config import BusConfig
-from groundling.plugins.actuators.arm.client import Arm
+from groundling.robot.client import Arm
 from groundling.plugins.actuators.simarm import scene
 from groundling.plugins.actuators.simarm.driver import ARM_JOINTS, HOME, STATUS_KEY, ArmStatus
 from groundling.plugins.actuators.simarm.settings import ArmSettings

@@ -19,6 +19,7 @@ Hooks, in one line each:
 ``groundling_say``             speak or print a sentence (dialogue)
 ``groundling_ask``             ask a question, answer later (dialogue)
 ``groundling_parse``           natural language to a formal program (parsers)
+``groundling_beliefs``         belief types a plugin writes to the blackboard (perception)
 =============================  =================================================
 """
 
@@ -32,6 +33,8 @@ import pluggy
 
 if typing.TYPE_CHECKING:
     import py_trees
+
+    from groundling.beliefs import Belief
 
 PROJECT = "groundling"
 
@@ -90,6 +93,18 @@ def groundling_ask(prompt: str) -> Future[str] | None:
     The first plugin that returns a future answers; return ``None`` to pass.
     The future resolves to the answer text, or raises ``EOFError`` when nobody
     can answer. Behaviours poll it from ``update`` so a tree never blocks.
+    """
+
+
+@hookspec
+def groundling_beliefs() -> list[type[Belief]]:
+    """Return the belief classes this plugin's behaviours write to the blackboard.
+
+    Each is a frozen dataclass deriving from :class:`groundling.beliefs.Belief`
+    with a unique ``KIND``; the runtime registers them so that a logged,
+    replayed or received belief can be decoded by kind (``groundling.beliefs
+    .from_any_dict``) and shown. Define them in the plugin's public ``api``
+    module, which other plugins may import.
     """
 
 

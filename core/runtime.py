@@ -107,6 +107,19 @@ class Runtime:
         """Readings of ``text`` in ``target`` from the first parser plugin for it."""
         return list(self.plugins.call_first("groundling_parse", text=text, target=target, nbest=nbest) or [])
 
+    def belief_types(self) -> dict[str, type]:
+        """Belief classes the plugins announce (``groundling_beliefs``), keyed by kind; each is registered for decoding."""
+        from groundling.beliefs import base
+
+        found: dict[str, type] = {}
+        for answer in self.plugins.call("groundling_beliefs"):
+            for cls in answer or ():
+                try:
+                    found[base.register(cls).KIND] = cls
+                except TypeError as exc:
+                    log.warning("a plugin announced a belief that cannot be used: %s", exc)
+        return found
+
     def behaviours(self) -> dict[str, typing.Any]:
         """Registered behaviours, keyed as trees name them."""
         return self.plugins.behaviours()

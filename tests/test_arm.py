@@ -20,8 +20,8 @@ from groundling.config import BusConfig, Config
 from groundling.runtime import Runtime
 from groundling.trees.loader import load_tree
 from groundling.trees.runner import TreeRunner
-from groundling.plugins.actuators.arm.client import Arm
-from groundling.plugins.actuators.arm.kinematics import PANDA, forward, top_down
+from groundling.robot.client import Arm
+from groundling.robot.kinematics import PANDA, forward, top_down
 from groundling.plugins.actuators.simarm.driver import STATUS_KEY, ArmStatus
 from groundling.plugins.actuators.simarm.scene import ObjectSpec
 from groundling.plugins.actuators.simarm.world import WorldClient

@@ -13,8 +13,8 @@ from groundling.bus.codec import encode
 from groundling.bus.commands import ArmEvent
 from groundling.bus.sensors import JointState
 from groundling.bus.session import Bus
-from groundling.plugins.actuators.arm.client import Arm
-from groundling.plugins.actuators.arm.kinematics import PANDA
+from groundling.robot.client import Arm
+from groundling.robot.kinematics import PANDA
 
 
 def test_a_refused_gripper_command_fails_its_motion_at_once():

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from groundling.plugins.actuators.chessplay.matches import MatchSettings, pgn_is_legal, run_match
+from groundling.plugins.actuators.chessplay.evaluation.matches import MatchSettings, pgn_is_legal, run_match
 
 pytestmark = pytest.mark.slow
 

@@ -17,7 +17,7 @@ import pytest
 
 from groundling.bus.sensors import RGBDFrame
 from groundling.camera import Intrinsics, project
-from groundling.plugins.actuators.arm.kinematics import (
+from groundling.robot.kinematics import (
     PANDA,
     IKError,
     inverse,
@@ -247,7 +247,7 @@ def test_planned_lines_are_straight_and_timed_within_the_limits():
     descent = m._line(end, end - [0, 0, 0.11], 1.2, 1.2, travel.qs[-1], m.settings.approach_speed)
     times, qs = m._timing(q0, start, [travel, descent])
     assert np.all(np.diff(times) > 0)
-    from groundling.plugins.actuators.arm.kinematics import forward
+    from groundling.robot.kinematics import forward
 
     points = np.array([forward(PANDA, q)[:3, 3] for q in qs])
     lows = points[len(travel.qs):]

@@ -29,7 +29,7 @@ import pytest
 
 from groundling.bus.sensors import RGBDFrame
 from groundling.camera import project
-from groundling.plugins.actuators.arm.client import TUCKED
+from groundling.robot.client import TUCKED
 from groundling.plugins.actuators.simarm import chess_sets, scene
 from groundling.plugins.actuators.simarm.camera_model import Intrinsics, PrimeSenseModel, linear_depth, opengl_projection, opengl_view
 from groundling.plugins.actuators.simarm.chess_sets import BoardPose, ChessSetSpec

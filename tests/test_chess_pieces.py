@@ -371,8 +371,8 @@ def test_board_geometry_agrees_with_the_world_sides_convention():
 
 
 def test_palm_camera_puts_the_camera_straight_above_the_square():
-    from groundling.plugins.actuators.arm.kinematics import PANDA, forward, inverse
-    from groundling.plugins.actuators.arm.transforms import quaternion_to_matrix
+    from groundling.robot.kinematics import PANDA, forward, inverse
+    from groundling.robot.transforms import quaternion_to_matrix
 
     class NoArm:
         model = PANDA
@@ -395,7 +395,7 @@ def test_palm_camera_puts_the_camera_straight_above_the_square():
 
 
 def test_palm_camera_turns_half_round_when_the_wrist_cannot_reach():
-    from groundling.plugins.actuators.arm.kinematics import IKError
+    from groundling.robot.kinematics import IKError
 
     class PickyArm:
         def __init__(self):
@@ -439,7 +439,7 @@ def test_perception_modules_never_import_the_simulator():
 
 
 def test_scenes_are_reproducible_legal_and_held_out():
-    from groundling.plugins.perception.chess import piece_eval
+    from groundling.plugins.perception.chess.evaluation import pieces as piece_eval
 
     train = piece_eval.make_scenes(0, 6)
     assert train == piece_eval.make_scenes(0, 6)
@@ -460,7 +460,7 @@ def test_scenes_are_reproducible_legal_and_held_out():
 @pytest.mark.skipif(not os.environ.get("GROUNDLING_LONG_TESTS"),
                     reason="collects and learns from the robot's own views for about 5 minutes; set GROUNDLING_LONG_TESTS=1")
 def test_recognition_on_held_out_views_of_a_staunton_set(tmp_path):
-    from groundling.plugins.perception.chess.piece_eval import evaluate_recognition
+    from groundling.plugins.perception.chess.evaluation.pieces import evaluate_recognition
 
     result = evaluate_recognition("staunton", seed=3, train_scenes=6, test_scenes=3, plot=tmp_path / "confusion.png",
                                   model_out=tmp_path / "staunton.npz")
@@ -480,7 +480,7 @@ def test_the_robot_collects_labelled_palm_views_through_a_sim_session():
     # the wiring eval-recognition runs on (the long test above learns from it): a private arm, its palm size, the views
     from groundling.plugins.actuators.simarm import chess_sets
     from groundling.plugins.actuators.simarm.session import SimSession
-    from groundling.plugins.perception.chess.piece_eval import Scene, collect_views
+    from groundling.plugins.perception.chess.evaluation.pieces import Scene, collect_views
 
     spec = chess_sets.load_set("staunton")
     with SimSession(seed=5, settings={"realtime": True, "palm": {"width": 320, "height": 240}}, world_timeout=20.0) as sim:

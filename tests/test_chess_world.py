@@ -377,7 +377,7 @@ class Rig(typing.NamedTuple):
 def rig(tmp_path_factory) -> typing.Iterator[Rig]:
     """`groundling arm` in a subprocess (frames only on request), and a client bus connected to it."""
     from groundling.bus.session import Bus
-    from groundling.plugins.actuators.arm.client import Arm
+    from groundling.robot.client import Arm
     from groundling.plugins.actuators.simarm.world import WorldClient
 
     folder = tmp_path_factory.mktemp("chess-arm")

@@ -21,7 +21,7 @@ import pytest
 from groundling.bus.codec import encode
 from groundling.bus.commands import JointTargets
 from groundling.bus.sensors import JointState
-from groundling.plugins.actuators.arm.kinematics import PANDA
+from groundling.robot.kinematics import PANDA
 from groundling.plugins.actuators.simarm.session import SimSession
 from groundling.plugins.actuators.simarm.settings import ArmSettings
 

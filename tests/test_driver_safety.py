@@ -19,7 +19,7 @@ from driver_rig import DriverRig
 from groundling.bus.codec import decode, encode
 from groundling.bus.commands import CameraRequest, GripperCommand, JointTargets, Trajectory
 from groundling.bus.sensors import JointState, RGBDFrame
-from groundling.plugins.actuators.arm.kinematics import PANDA
+from groundling.robot.kinematics import PANDA
 from groundling.plugins.actuators.simarm.admission import EventBudget, Freshness, Refusal, check_gripper
 from groundling.plugins.actuators.simarm.controller import ControllerLimits, JointController, Mode
 from groundling.plugins.actuators.simarm.driver import STATUS_KEY, ArmStatus

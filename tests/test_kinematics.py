@@ -16,8 +16,8 @@ import pybullet
 import pybullet_data
 import pytest
 
-from groundling.plugins.actuators.arm import kinematics, transforms
-from groundling.plugins.actuators.arm.kinematics import (
+from groundling.robot import kinematics, transforms
+from groundling.robot.kinematics import (
     PANDA,
     IKError,
     forward,
@@ -26,7 +26,7 @@ from groundling.plugins.actuators.arm.kinematics import (
     link_frames,
     top_down,
 )
-from groundling.plugins.actuators.arm.transforms import (
+from groundling.robot.transforms import (
     axis_angle_to_matrix,
     matrix_to_quaternion,
     quaternion_to_matrix,

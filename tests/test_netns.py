@@ -152,8 +152,8 @@ CLIENT = textwrap.dedent('''
 
     from groundling.bus.session import Bus
     from groundling.config import BusConfig
-    from groundling.plugins.actuators.arm.client import Arm, ArmTimeout
-    from groundling.plugins.actuators.arm.kinematics import PANDA
+    from groundling.robot.client import Arm, ArmTimeout
+    from groundling.robot.kinematics import PANDA
 
     endpoint, robot, mode, wait = sys.argv[1], sys.argv[2], sys.argv[3], float(sys.argv[4])
     config_file = sys.argv[5] if len(sys.argv) > 5 else ""

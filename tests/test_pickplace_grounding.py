@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from groundling.plugins.actuators.pickplace.grounding import ground, membership, set_probability
-from groundling.plugins.perception.tabletop.vocabulary import COLORS, SHAPES
+from groundling.vocabulary import COLORS, SHAPES
 
 
 @dataclasses.dataclass(frozen=True)

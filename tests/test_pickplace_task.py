@@ -10,11 +10,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from groundling.plugins.actuators.pickplace.selection_corpus import cases_for, target_of
+from groundling.plugins.actuators.pickplace.evaluation.selection_corpus import cases_for, target_of
 from groundling.plugins.actuators.pickplace.task import PickPlaceTask, SeenObject
 from groundling.plugins.actuators.simarm.tabletop_scenes import Scene, SceneObject, generate_scene
 from groundling.plugins.parsers.attributes.logical_forms import read_lf
-from groundling.plugins.perception.tabletop.vocabulary import COLORS, SHAPES
+from groundling.vocabulary import COLORS, SHAPES
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -117,7 +117,7 @@ def test_the_shipped_selection_corpus_has_at_least_500_cases_on_existing_scenes(
 
 @pytest.mark.slow
 def test_tabletop_run_puts_the_named_objects_in_the_bin_and_nothing_else(tmp_path: Path):
-    from groundling.plugins.actuators.pickplace.runs import run_tabletop
+    from groundling.plugins.actuators.pickplace.evaluation.runs import run_tabletop
     from groundling.plugins.actuators.simarm.tabletop_scenes import save_scene
 
     scene = Scene([SceneObject("o1", "cube", "red", (0.02, 0.05)), SceneObject("o2", "cylinder", "blue", (0.10, -0.05)),

@@ -187,7 +187,7 @@ def test_the_gripper_closes_across_an_elongated_piece_and_is_free_for_a_round_on
 
 def test_the_view_pose_puts_the_camera_above_the_place_for_any_tool_yaw():
     from groundling.plugins.perception.chess.palm_views import _quaternion_matrix
-    from groundling.plugins.actuators.arm.kinematics import top_down
+    from groundling.robot.kinematics import top_down
 
     servo, board = _servo()
     xy = board.square_centre("c3")[:2]
@@ -210,7 +210,7 @@ def test_the_view_pose_puts_the_camera_above_the_place_for_any_tool_yaw():
 
 
 def test_worst_case_trials_put_the_piece_in_a_corner_and_are_seeded():
-    from groundling.plugins.actuators.chessplay.servo_eval import MARGIN_M, make_trials
+    from groundling.plugins.actuators.chessplay.evaluation.servoing import MARGIN_M, make_trials
     from groundling.plugins.actuators.simarm import chess_meshes, chess_sets
 
     spec = chess_sets.load_set("staunton")
@@ -225,7 +225,7 @@ def test_worst_case_trials_put_the_piece_in_a_corner_and_are_seeded():
 
 
 def test_the_pick_turns_the_hand_away_from_a_tall_neighbour():
-    from groundling.plugins.actuators.chessplay.servo_eval import choose_yaw, grasp_table, hand_clearance
+    from groundling.plugins.actuators.chessplay.evaluation.servoing import choose_yaw, grasp_table, hand_clearance
     from groundling.plugins.actuators.simarm import chess_sets
 
     table = grasp_table(chess_sets.load_set("staunton"))
@@ -246,8 +246,8 @@ def test_the_pick_turns_the_hand_away_from_a_tall_neighbour():
 
 @pytest.mark.slow
 def test_servo_onto_an_off_centre_pawn_and_pick_it_up():
-    from groundling.plugins.actuators.arm.kinematics import top_down
-    from groundling.plugins.actuators.chessplay.servo_eval import grasp_table
+    from groundling.robot.kinematics import top_down
+    from groundling.plugins.actuators.chessplay.evaluation.servoing import grasp_table
     from groundling.plugins.actuators.chessplay.servoing import VisualServo
     from groundling.plugins.actuators.simarm import chess_sets
     from groundling.plugins.actuators.simarm.session import SimSession

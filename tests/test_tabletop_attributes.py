@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from groundling.plugins.perception.tabletop.attributes import AttributeModel
-from groundling.plugins.perception.tabletop.vocabulary import COLORS, SHAPES
+from groundling.vocabulary import COLORS, SHAPES
 
 NAMES = ("a", "b", "c", "d")
 

@@ -27,7 +27,7 @@ from groundling.plugins.actuators.simarm.scene import ObjectSpec
 from groundling.plugins.actuators.simarm.tabletop_scenes import (
     BIN_INNER_M, BIN_WALL_HEIGHT_M, BIN_XY, TABLE_HALF, WORK_AREA, Scene, SceneObject, footprint_gap, generate_scene,
     load_scene, save_scene, touching_pairs)
-from groundling.plugins.perception.tabletop.vocabulary import COLORS, SHAPES
+from groundling.vocabulary import COLORS, SHAPES
 
 SEEDS = range(12)
 

@@ -294,8 +294,8 @@ class StandIn:
 
 @pytest.fixture
 def arm_and_driver() -> typing.Iterator[tuple[typing.Any, StandIn]]:
-    from groundling.plugins.actuators.arm.client import Arm
-    from groundling.plugins.actuators.arm.kinematics import PANDA
+    from groundling.robot.client import Arm
+    from groundling.robot.kinematics import PANDA
 
     server, client = bus_pair()
     robot = f"abort-{uuid.uuid4().hex[:8]}"
@@ -309,7 +309,7 @@ def arm_and_driver() -> typing.Iterator[tuple[typing.Any, StandIn]]:
 
 
 def test_abort_fails_the_move_at_once_holds_where_the_arm_is_and_refuses_until_resumed(arm_and_driver):
-    from groundling.plugins.actuators.arm.client import ArmAborted
+    from groundling.robot.client import ArmAborted
 
     arm, driver = arm_and_driver
     goal = driver.q + 0.3

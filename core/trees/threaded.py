@@ -129,6 +129,15 @@ class ThreadedStep(py_trees.behaviour.Behaviour):
     def work(self, subject: typing.Any) -> bool:
         raise NotImplementedError
 
+    def publish(self, subject: typing.Any) -> None:
+        """Write what the work found to the blackboard: called on the tick, once the work succeeded.
+
+        Work runs on the worker thread and must not touch the blackboard (only
+        the tick writes it, so a tree never sees half a result); it leaves its
+        result on the subject or on ``self``, and this writes it to the keys the
+        step registered on its blackboard client.
+        """
+
     # -- cancellation hooks ------------------------------------------------------------
 
     def on_cancel(self, subject: typing.Any) -> None:
@@ -162,7 +171,11 @@ class ThreadedStep(py_trees.behaviour.Behaviour):
 
     def update(self) -> Status:
         if not self.threaded:
-            return Status.SUCCESS if self.work(self.subject()) else Status.FAILURE
+            subject = self.subject()
+            ok = self.work(subject)
+            if ok:
+                self.publish(subject)
+            return Status.SUCCESS if ok else Status.FAILURE
         assert self.future is not None
         if not self.future.done():
             return Status.RUNNING
@@ -176,7 +189,9 @@ class ThreadedStep(py_trees.behaviour.Behaviour):
             return Status.FAILURE
         if not ok:
             self.feedback_message = str(getattr(subject, "problem", ""))
-        return Status.SUCCESS if ok else Status.FAILURE
+            return Status.FAILURE
+        self.publish(subject)
+        return Status.SUCCESS
 
     def terminate(self, new_status: Status) -> None:
         """Stopped while the work runs: signal it, halt the actuator, wait for it a bounded time."""

@@ -14,10 +14,10 @@ import numpy as np
 import py_trees
 from py_trees.common import Status
 
-from groundling.plugins.actuators.arm.client import Arm, ArmTimeout, Motion
-from groundling.plugins.actuators.arm.kinematics import IKError, top_down
+from groundling.robot.client import Arm, ArmTimeout, Motion
+from groundling.robot.kinematics import IKError, top_down
 from groundling.plugins.actuators.arm.link import LinkMonitor
-from groundling.plugins.actuators.arm.transforms import matrix_to_quaternion
+from groundling.robot.transforms import matrix_to_quaternion
 
 SHARED_KEY = "arm.client"
 LINK_KEY = "arm.link"

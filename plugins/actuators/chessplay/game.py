@@ -54,7 +54,7 @@ from groundling.plugins.perception.chess.occupancy import BoardState, ChessPerce
 
 if typing.TYPE_CHECKING:
     from groundling.bus.session import Bus
-    from groundling.plugins.actuators.arm.client import Arm
+    from groundling.robot.client import Arm
     from groundling.plugins.actuators.chessplay.manipulation import Manipulator, ManipulationOutcome, OffBoardSlots
 
 __all__ = ["ChessGame", "GameError", "GameSettings", "ManipulationRecord", "explain_with_own_pieces_astray", "tally"]

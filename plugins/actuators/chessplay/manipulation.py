@@ -2,7 +2,7 @@
 
 :class:`Manipulator` turns "move the piece standing at this point to that
 point" into arm motions over the bus, through the learner's
-:class:`~groundling.plugins.actuators.arm.client.Arm`. It knows the board
+:class:`~groundling.robot.client.Arm`. It knows the board
 from a :class:`~groundling.plugins.perception.chess.board.BoardEstimate`
 (:meth:`~Manipulator.set_board`), the pieces' heights from a
 :class:`~groundling.plugins.perception.chess.heights.HeightTable`, and what
@@ -127,7 +127,7 @@ import numpy as np
 from groundling.bus.codec import encode
 from groundling.bus.commands import JointTargets
 from groundling.bus.sensors import JointState, RGBDFrame
-from groundling.plugins.actuators.arm.kinematics import (
+from groundling.robot.kinematics import (
     IKError,
     forward,
     jacobian,
@@ -137,7 +137,7 @@ from groundling.plugins.perception.chess.board import BoardEstimate
 from groundling.plugins.perception.chess.heights import HeightTable
 
 if typing.TYPE_CHECKING:
-    from groundling.plugins.actuators.arm.client import Arm
+    from groundling.robot.client import Arm
 
 __all__ = ["CAUSES", "GRAVEYARD_SLOTS", "PANDA_HAND", "PARK", "HandModel", "ManipulationOutcome", "ManipulationSettings",
            "Manipulator", "Obstacle", "ObstacleMap", "OffBoardSlots", "graveyard_in_board", "hand_clearance", "spare_in_board"]
@@ -1281,7 +1281,7 @@ class Manipulator:
 
         Parts beside the table area (the arm's own base, its shoulder) do not count.
         """
-        from groundling.plugins.actuators.arm.kinematics import link_frames
+        from groundling.robot.kinematics import link_frames
 
         e = self._board()
         hand = np.array([[0.0, y, 0.0072, 1.0] for y in (-0.045, 0.045)]

@@ -35,7 +35,7 @@ def _speech_options(args: argparse.Namespace) -> None:
 
 def _run(args: argparse.Namespace, opponent: str) -> int:
     from groundling.cli.common import BadInput, print_json
-    from groundling.plugins.actuators.chessplay.matches import MatchSettings, run_match
+    from groundling.plugins.actuators.chessplay.evaluation.matches import MatchSettings, run_match
 
     try:
         settings = MatchSettings(set_name=args.set, opponent=opponent, games=args.games, max_plies=args.max_moves, seed=args.seed,

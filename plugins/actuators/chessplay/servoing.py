@@ -51,7 +51,7 @@ the wrist need not turn before the descent (the manipulator does this once
 the camera's place on the hand is known, after the first look).
 
 Nothing here touches the simulator: it sees what a real arm's palm camera
-would, through the learner's :class:`~groundling.plugins.actuators.arm.client.Arm`.
+would, through the learner's :class:`~groundling.robot.client.Arm`.
 :attr:`VisualServo.last` keeps the looks of the latest call (:class:`Look`), for logs and tests.
 """
 
@@ -63,7 +63,7 @@ import typing
 
 import numpy as np
 from groundling.bus.sensors import RGBDFrame
-from groundling.plugins.actuators.arm.kinematics import IKError, top_down
+from groundling.robot.kinematics import IKError, top_down
 from groundling.plugins.perception.chess.palm_views import (
     BoardGeometry,
     BoardLike,
@@ -75,7 +75,7 @@ from groundling.plugins.perception.chess.pieces import SquareDetector
 from groundling.plugins.perception.chess.servoing import PieceBlob, segment_piece
 
 if typing.TYPE_CHECKING:
-    from groundling.plugins.actuators.arm.client import Arm
+    from groundling.robot.client import Arm
 
 __all__ = ["Look", "VisualServo"]
 

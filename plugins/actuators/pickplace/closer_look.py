@@ -17,12 +17,12 @@ import typing
 
 import numpy as np
 
-from groundling.plugins.actuators.arm.kinematics import IKError, top_down
-from groundling.plugins.actuators.arm.transforms import quaternion_to_matrix
+from groundling.robot.kinematics import IKError, top_down
+from groundling.robot.transforms import quaternion_to_matrix
 from groundling.plugins.perception.tabletop.top_view import TopView, footprint_from_above
 
 if typing.TYPE_CHECKING:
-    from groundling.plugins.actuators.arm.client import Arm
+    from groundling.robot.client import Arm
 
 __all__ = ["CloserLook", "outline_height"]
 

@@ -38,7 +38,7 @@ import typing
 
 import numpy as np
 
-from groundling.plugins.perception.tabletop.vocabulary import ATTRIBUTES
+from groundling.vocabulary import ATTRIBUTES
 
 __all__ = ["EXACT_LIMIT", "Grounding", "ground", "membership", "set_probability"]
 

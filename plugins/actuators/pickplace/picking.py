@@ -2,7 +2,7 @@
 
 Toys are 3-6 cm and stand apart enough on the table for a top-down parallel
 gripper: the jaws close across the footprint's minor axis (the segment's
-``yaw`` is its major axis, and :func:`~groundling.plugins.actuators.arm.kinematics.top_down`
+``yaw`` is its major axis, and :func:`~groundling.robot.kinematics.top_down`
 closes the fingers across its heading), at half the object's height, where a
 ball is widest and a prism still has two faces to hold. Before going down the
 hand may stop with the palm camera above the object (``look``, see
@@ -30,10 +30,10 @@ import typing
 
 import numpy as np
 
-from groundling.plugins.actuators.arm.kinematics import IKError, top_down
+from groundling.robot.kinematics import IKError, top_down
 
 if typing.TYPE_CHECKING:
-    from groundling.plugins.actuators.arm.client import Arm
+    from groundling.robot.client import Arm
 
 __all__ = ["PickOutcome", "PickSettings", "put_in_bin"]
 

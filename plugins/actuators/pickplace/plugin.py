@@ -22,7 +22,7 @@ def groundling_behaviours() -> dict[str, typing.Any]:
 
 def _run(args: argparse.Namespace, runtime: object = None) -> int:
     from groundling.cli.common import BadInput, print_json
-    from groundling.plugins.actuators.pickplace.runs import run_tabletop
+    from groundling.plugins.actuators.pickplace.evaluation.runs import run_tabletop
     from groundling.plugins.actuators.simarm.tabletop_scenes import load_scene
 
     if not args.say.strip():
@@ -41,7 +41,7 @@ def _run(args: argparse.Namespace, runtime: object = None) -> int:
 
 def _eval(args: argparse.Namespace, runtime: object = None) -> int:
     from groundling.cli.common import BadInput, print_json
-    from groundling.plugins.actuators.pickplace.runs import eval_selection, read_cases
+    from groundling.plugins.actuators.pickplace.evaluation.runs import eval_selection, read_cases
 
     try:
         cases = read_cases(args.data)
@@ -65,7 +65,7 @@ def _eval(args: argparse.Namespace, runtime: object = None) -> int:
 
 def _eval_pickplace(args: argparse.Namespace, runtime: object = None) -> int:
     from groundling.cli.common import BadInput, print_json
-    from groundling.plugins.actuators.pickplace.runs import eval_pickplace, read_cases
+    from groundling.plugins.actuators.pickplace.evaluation.runs import eval_pickplace, read_cases
 
     if args.limit < 1:
         raise BadInput("--limit must be at least 1")

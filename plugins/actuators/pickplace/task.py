@@ -32,7 +32,7 @@ from groundling.plugins.actuators.pickplace.grounding import Grounding, ground
 from groundling.plugins.actuators.pickplace.picking import PickOutcome, PickSettings, put_in_bin
 
 if typing.TYPE_CHECKING:
-    from groundling.plugins.actuators.arm.client import Arm
+    from groundling.robot.client import Arm
 
 __all__ = ["PickPlaceTask", "SeenObject", "TaskSettings", "describe_beliefs"]
 

@@ -46,7 +46,7 @@ from groundling.bus.commands import ArmEvent, CameraRequest, GripperCommand, Joi
 from groundling.bus.keys import suffix_of
 from groundling.bus.sensors import JointState, RGBDFrame
 from groundling.bus.session import Bus
-from groundling.plugins.actuators.arm.kinematics import PANDA
+from groundling.robot.kinematics import PANDA
 from groundling.plugins.actuators.simarm import admission, scene
 from groundling.plugins.actuators.simarm.admission import EventBudget, Freshness, Refusal
 from groundling.plugins.actuators.simarm.controller import ControllerLimits, JointController, Mode

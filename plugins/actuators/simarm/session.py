@@ -5,7 +5,7 @@ world they can set up and a robot that sees it, without a daemon or router
 installed. :class:`SimSession` starts the arm driver as its own process on a
 free loopback port with a unique robot name and multicast scouting off, so
 several sessions (and a user's own arm) never hear each other, and connects a
-bus, the learner's :class:`~groundling.plugins.actuators.arm.client.Arm` and the
+bus, the learner's :class:`~groundling.robot.client.Arm` and the
 world side's :class:`~groundling.plugins.actuators.simarm.world.WorldClient` to
 it. The learner side still sees only frames and joint states; the world client
 is the evaluation's hand on the simulator, as a scenario script's would be.
@@ -73,7 +73,7 @@ class SimSession:
         self.process: subprocess.Popen[str] | None = None
 
     def __enter__(self) -> SimSession:
-        from groundling.plugins.actuators.arm.client import Arm
+        from groundling.robot.client import Arm
         from groundling.plugins.actuators.simarm.world import WorldClient
 
         endpoint = f"tcp/127.0.0.1:{_free_port()}"

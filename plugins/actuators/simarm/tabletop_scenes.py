@@ -42,7 +42,7 @@ from groundling import atomic
 from groundling.array_files import read_json
 from groundling.plugins.actuators.simarm.scene import TABLE_CENTRE, TABLE_SIZE, TABLE_TOP_Z, ObjectSpec
 from groundling.plugins.actuators.simarm.toy_meshes import PROPORTIONS, REFERENCE_M
-from groundling.plugins.perception.tabletop.vocabulary import COLORS, SHAPES
+from groundling.vocabulary import COLORS, SHAPES
 
 if typing.TYPE_CHECKING:
     from groundling.plugins.actuators.simarm.world import WorldClient

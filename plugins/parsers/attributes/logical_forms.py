@@ -7,7 +7,7 @@
     'all - (lambda x. color(x, green))'
 
 A :class:`Group` is a conjunction of unary literals ``attribute(x, value)``
-over the attributes of :data:`~groundling.plugins.perception.tabletop.vocabulary.ATTRIBUTES`
+over the attributes of :data:`~groundling.vocabulary.ATTRIBUTES`
 (at most one literal per attribute: ``color(x, red) & color(x, blue)`` names
 nothing). A :class:`Description` is the union of its groups, or with
 ``exclude`` everything but that union; ``all`` alone (no groups, ``exclude``)
@@ -31,7 +31,7 @@ from __future__ import annotations
 import dataclasses
 import re
 
-from groundling.plugins.perception.tabletop.vocabulary import ATTRIBUTES, COLORS, SHAPES
+from groundling.vocabulary import ATTRIBUTES, COLORS, SHAPES
 
 __all__ = ["ATTRIBUTES", "COLORS", "SHAPES", "Description", "Group", "lf_text", "read_lf"]
 

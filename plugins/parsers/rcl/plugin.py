@@ -40,7 +40,7 @@ def _cache_dir(corpus: Path, params: dict[str, typing.Any]) -> Path:
 
 def train(corpus: Path, name: str | None = None) -> typing.Any:
     """A parser of learner ``name`` (default: the default learner) fitted on ``corpus``, with a progress bar."""
-    from groundling.plugins.parsers.rcl.evaluation import load_corpus
+    from groundling.plugins.parsers.rcl.evaluation.parses import load_corpus
     from groundling.plugins.parsers.rcl.learners import DEFAULT, learner
     from groundling.progress import Progress
 
@@ -144,7 +144,7 @@ def _train(args: argparse.Namespace, runtime: object) -> int:
 
 def _eval_parser(args: argparse.Namespace, runtime: object) -> int:
     from groundling.cli.common import BadInput, print_json
-    from groundling.plugins.parsers.rcl.evaluation import cross_validate, load_corpus, score
+    from groundling.plugins.parsers.rcl.evaluation.parses import cross_validate, load_corpus, score
     from groundling.plugins.parsers.rcl.learners import learner
     from groundling.progress import Progress
 
@@ -175,7 +175,7 @@ def _eval_parser(args: argparse.Namespace, runtime: object) -> int:
 
 def _eval_routes(args: argparse.Namespace, runtime: object) -> int:
     from groundling.cli.common import BadInput, print_json
-    from groundling.plugins.parsers.rcl.route_evaluation import evaluate_routes
+    from groundling.plugins.parsers.rcl.evaluation.routes import evaluate_routes
 
     paths = [Path(p) for p in args.data] if args.data else [_shipped(p) for p in ROUTES]
     try:

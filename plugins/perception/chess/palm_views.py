@@ -23,7 +23,7 @@ joints it was taken at (:meth:`PalmCamera.calibrate`), and later moves put
 the *camera* (not the gripper) above the square.
 
 Nothing here touches the simulator: the arm is the learner's
-:class:`~groundling.plugins.actuators.arm.client.Arm` on the bus.
+:class:`~groundling.robot.client.Arm` on the bus.
 
 What it holds:
 
@@ -55,10 +55,10 @@ import numpy as np
 from groundling.array_files import ArchiveLimits, read_npz, write_npz
 from groundling.bus.sensors import RGBDFrame
 from groundling.camera import project
-from groundling.plugins.actuators.arm.kinematics import IKError, forward
+from groundling.robot.kinematics import IKError, forward
 
 if typing.TYPE_CHECKING:  # the arm client is only needed to move; views can be cut from any frame
-    from groundling.plugins.actuators.arm.client import Arm
+    from groundling.robot.client import Arm
 
 __all__ = ["BoardGeometry", "BoardLike", "PalmCamera", "PalmView", "is_light", "load_views", "save_views", "square_index", "square_window",
            "DEFAULT_PX_PER_SQUARE", "DEFAULT_WINDOW_SQUARES"]

@@ -96,7 +96,7 @@ def _perceive(args: argparse.Namespace, runtime: object) -> int:
 
 def _eval_recognition(args: argparse.Namespace, runtime: object) -> int:
     from groundling.cli.common import print_json
-    from groundling.plugins.perception.chess.piece_eval import evaluate_recognition
+    from groundling.plugins.perception.chess.evaluation.pieces import evaluate_recognition
 
     spec = _load_spec(args.set)
     result = evaluate_recognition(spec, args.seed, plot=args.plot)
@@ -110,7 +110,7 @@ def _eval_recognition(args: argparse.Namespace, runtime: object) -> int:
 def _eval_occupancy(args: argparse.Namespace, runtime: object) -> int:
     from groundling.cli.common import BadInput, print_json
     from groundling.plugins.actuators.simarm.chess_sets import variant
-    from groundling.plugins.perception.chess.occupancy_eval import evaluate_occupancy
+    from groundling.plugins.perception.chess.evaluation.occupancy import evaluate_occupancy
 
     if args.positions < 1:
         raise BadInput("--positions must be at least 1")
@@ -126,7 +126,7 @@ def _eval_occupancy(args: argparse.Namespace, runtime: object) -> int:
 
 def _eval_moves(args: argparse.Namespace, runtime: object) -> int:
     from groundling.cli.common import BadInput, print_json
-    from groundling.plugins.perception.chess.move_eval import evaluate_moves
+    from groundling.plugins.perception.chess.evaluation.moves import evaluate_moves
 
     if args.games < 1 or args.max_plies < 1:
         raise BadInput("--games and --max-plies must be at least 1")

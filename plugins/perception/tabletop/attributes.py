@@ -23,7 +23,7 @@ import warnings
 import numpy as np
 
 from groundling.array_files import read_arrays, write_arrays
-from groundling.plugins.perception.tabletop.vocabulary import ATTRIBUTES
+from groundling.vocabulary import ATTRIBUTES
 
 __all__ = ["MODEL_FORMAT", "MODEL_VERSION", "AttributeClassifier", "AttributeModel"]
 

@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from groundling.plugins.perception.tabletop.attributes import AttributeModel
-from groundling.plugins.perception.tabletop.vocabulary import ATTRIBUTES
+from groundling.vocabulary import ATTRIBUTES
 
 __all__ = ["TEST_SEEDS", "TRAIN_SEEDS", "collect", "default_model_path", "evaluate", "load_model", "train"]
 

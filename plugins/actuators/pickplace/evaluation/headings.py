@@ -1,6 +1,6 @@
 """How far off an object's heading and centre are, seen by the shoulder camera and by the closer look.
 
-Run as ``python -m groundling.plugins.actuators.pickplace.heading_eval --scenes 20 --json``.
+Run as ``python -m groundling.plugins.actuators.pickplace.evaluation.headings --scenes 20 --json``.
 
 Scenes are the attribute classifiers' held-out ones
 (:data:`~groundling.plugins.perception.tabletop.training.TEST_SEEDS`), spawned
@@ -104,7 +104,7 @@ def run(n_scenes: int, progress: typing.TextIO | None = sys.stderr) -> dict[str,
 
 
 def main(argv: typing.Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m groundling.plugins.actuators.pickplace.heading_eval", description=__doc__.split("\n")[0])
+    p = argparse.ArgumentParser(prog="python -m groundling.plugins.actuators.pickplace.evaluation.headings", description=__doc__.split("\n")[0])
     p.add_argument("--scenes", type=int, default=20, help="how many of the held-out attribute scenes")
     p.add_argument("--json", action="store_true")
     args = p.parse_args(argv)

@@ -32,7 +32,7 @@ import dataclasses
 import numpy as np
 import numpy.typing as npt
 
-from groundling.plugins.actuators.arm.transforms import (
+from groundling.robot.transforms import (
     homogeneous,
     matrix_to_quaternion,
     quaternion_to_matrix,

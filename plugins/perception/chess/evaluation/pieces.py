@@ -41,7 +41,7 @@ import typing
 import chess
 import numpy as np
 
-from groundling.plugins.actuators.arm.kinematics import IKError
+from groundling.robot.kinematics import IKError
 from groundling.plugins.perception.chess.palm_views import BoardGeometry, PalmCamera, PalmView
 from groundling.plugins.perception.chess.pieces import (
     EMPTY,
@@ -302,7 +302,7 @@ def evaluate_recognition(spec: typing.Any, seed: int = 0, *, sim: typing.Any = N
 
 
 def main(argv: typing.Sequence[str] | None = None) -> int:
-    """``python -m groundling.plugins.perception.chess.piece_eval --set SPEC [--seed S] [--plot FILE]``: one JSON object, last line."""
+    """``python -m groundling.plugins.perception.chess.evaluation.pieces --set SPEC [--seed S] [--plot FILE]``: one JSON object, last line."""
     import argparse
 
     parser = argparse.ArgumentParser(prog="piece_eval", description=__doc__.splitlines()[0] if __doc__ else None)

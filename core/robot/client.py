@@ -35,8 +35,8 @@ from groundling.bus.codec import encode
 from groundling.bus.commands import ArmEvent, CameraRequest, GripperCommand, JointTargets, Trajectory
 from groundling.bus.sensors import JointState, RGBDFrame
 from groundling.bus.session import Bus
-from groundling.plugins.actuators.arm.kinematics import PANDA, ArmModel, IKError, forward, inverse, top_down
-from groundling.plugins.actuators.arm.transforms import matrix_to_quaternion
+from groundling.robot.kinematics import PANDA, ArmModel, IKError, forward, inverse, top_down
+from groundling.robot.transforms import matrix_to_quaternion
 
 Status = typing.Literal["running", "succeeded", "failed"]
 

@@ -15,7 +15,7 @@ sentences at once.
 Files: ``DIR/scenes/sNNNN.json`` (DESIGN.md's scene format) and
 ``DIR/cases.jsonl`` (``{"scene": "scenes/sNNNN.json", "text": ..., "target": [...]}``,
 scene paths relative to the JSONL file). ``python -m
-groundling.plugins.actuators.pickplace.selection_corpus --out data/tabletop/selection``
+groundling.plugins.actuators.pickplace.evaluation.selection_corpus --out data/tabletop/selection``
 writes the shipped corpus.
 
 The module holds :func:`target_of`, :func:`cases_for` and :func:`write`.
@@ -64,7 +64,7 @@ def _group_of(rng: random.Random, o: typing.Any) -> typing.Any:
 def _absent(rng: random.Random, objects: typing.Sequence[typing.Any]) -> typing.Any | None:
     """A group no object of the scene fits: a colour or a shape it lacks, or a pairing it lacks."""
     from groundling.plugins.parsers.attributes.logical_forms import Group
-    from groundling.plugins.perception.tabletop.vocabulary import COLORS, SHAPES
+    from groundling.vocabulary import COLORS, SHAPES
 
     colours = [c for c in COLORS if all(o.color != c for o in objects)]
     shapes = [s for s in SHAPES if all(o.shape != s for o in objects)]

@@ -14,7 +14,7 @@ import typing
 from pathlib import Path
 
 from groundling.plugins.actuators.navigator.routes import RouteCase, collapse, follow, load_cases, maps_of, split_sentences
-from groundling.plugins.parsers.rcl.evaluation import load_corpus
+from groundling.plugins.parsers.rcl.evaluation.parses import load_corpus
 from groundling.progress import Progress
 
 

@@ -212,7 +212,7 @@ def evaluate_transfers(set_name: str = "staunton", n: int = 60, seed: int = 0, *
                   "standing": standing, "knocked": knocked,
                   "pushed": pushed, "sim_seconds": round(outcome.sim_seconds, 3), "width_mm": round(outcome.width_m * 1000, 1)}
         if not success and outcome.cause == "arm":
-            from groundling.plugins.actuators.arm.kinematics import forward as _fk
+            from groundling.robot.kinematics import forward as _fk
             hand = _fk(sim.arm.model, sim.arm.joints())
             src_true = true_target(src)
             record["near"] = {k: [round(float(c) * 1000) for c in np.asarray(after[k]["position"]) - src_true] + [round(_tilt_deg(after[k]["orientation"]))]

@@ -60,7 +60,7 @@ close, whatever the pick did).
 
 :func:`evaluate_servoing` runs the trials in a private simulated arm
 (:class:`~groundling.plugins.actuators.simarm.session.SimSession`) unless one
-is passed in; ``python -m groundling.plugins.actuators.chessplay.servo_eval``
+is passed in; ``python -m groundling.plugins.actuators.chessplay.evaluation.servoing``
 runs both conditions on the same trials in one arm and prints one JSON object.
 """
 
@@ -75,13 +75,13 @@ import typing
 
 import chess
 import numpy as np
-from groundling.plugins.actuators.arm.kinematics import IKError, top_down
+from groundling.robot.kinematics import IKError, top_down
 from groundling.plugins.actuators.chessplay.servoing import VisualServo
 from groundling.plugins.perception.chess.palm_views import BoardGeometry, PalmCamera
 from groundling.progress import Progress
 
 if typing.TYPE_CHECKING:
-    from groundling.plugins.actuators.arm.client import Arm
+    from groundling.robot.client import Arm
     from groundling.plugins.actuators.simarm.chess_sets import BoardPose, ChessSetSpec
     from groundling.plugins.actuators.simarm.scene import ObjectSpec
     from groundling.plugins.actuators.simarm.world import WorldClient
@@ -517,7 +517,7 @@ def evaluate_servoing(n_trials: int = 40, servo: bool = True, set_name: str | Ch
 
 
 def main(argv: typing.Sequence[str] | None = None) -> int:
-    """``python -m groundling.plugins.actuators.chessplay.servo_eval [--trials N] [--set SPEC] [--seed S] [--only servo|none]``.
+    """``python -m groundling.plugins.actuators.chessplay.evaluation.servoing [--trials N] [--set SPEC] [--seed S] [--only servo|none]``.
 
     Both conditions on the same trials in one simulated arm; one JSON object
     (``with_servo``, ``without_servo``) as the last line of standard output.
