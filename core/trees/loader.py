@@ -25,8 +25,9 @@ loaded tree costs nothing extra to tick.
 
 from __future__ import annotations
 
-import dataclasses
+import contextlib
 import copy
+import dataclasses
 import difflib
 import json
 import math
@@ -66,6 +67,36 @@ class NodeSource:
         return f"{self.file}:{self.line}"
 
 
+@dataclasses.dataclass(frozen=True)
+class KeyAccess:
+    """The blackboard keys one behaviour declared through its py_trees clients.
+
+    Read from ``behaviour.blackboards`` (each client's ``read``, ``write`` and
+    ``exclusive`` sets, remapped to where the value is stored), so it shows what
+    py_trees itself will allow the behaviour to touch.
+    """
+
+    reads: tuple[str, ...] = ()
+    writes: tuple[str, ...] = ()
+    exclusive: tuple[str, ...] = ()
+
+    def __bool__(self) -> bool:
+        return bool(self.reads or self.writes or self.exclusive)
+
+    def as_dict(self) -> dict[str, list[str]]:
+        return {"reads": list(self.reads), "writes": list(self.writes), "exclusive": list(self.exclusive)}
+
+
+def key_access(behaviour: Behaviour) -> KeyAccess:
+    """The keys ``behaviour`` reads, writes and writes exclusively, each sorted, from its blackboard clients."""
+    found: dict[str, set[str]] = {"read": set(), "write": set(), "exclusive": set()}
+    for client in getattr(behaviour, "blackboards", ()):
+        remappings = client.remappings
+        for access, keys in found.items():
+            keys.update(remappings.get(key, key) for key in getattr(client, access))
+    return KeyAccess(tuple(sorted(found["read"])), tuple(sorted(found["write"])), tuple(sorted(found["exclusive"])))
+
+
 @dataclasses.dataclass
 class LoadedTree:
     """A tree ready to run: its root behaviour, initial blackboard and node sources.
@@ -80,6 +111,7 @@ class LoadedTree:
     blackboard: dict[str, typing.Any]
     sources: dict[uuid.UUID, NodeSource]
     description: str = ""
+    _initial: py_trees.blackboard.Client | None = dataclasses.field(default=None, init=False, repr=False, compare=False)
 
     def nodes(self) -> list[tuple[int, Behaviour]]:
         """Every behaviour with its depth, parents before children (pre-order)."""
@@ -99,24 +131,37 @@ class LoadedTree:
         every task it ever ran; it releases each task's tree when the task ends. A
         released tree cannot run again (its behaviours no longer hold their keys).
         """
-        for _, node in self.nodes():
-            for client in getattr(node, "blackboards", ()):
-                try:
-                    client.unregister(clear=False)  # the values stay: the next task clears the blackboard itself
-                except KeyError:  # released already
-                    pass
+        clients = [client for _, node in self.nodes() for client in getattr(node, "blackboards", ())]
+        if self._initial is not None:
+            clients.append(self._initial)
+        for client in clients:
+            with contextlib.suppress(KeyError):  # released already
+                client.unregister(clear=False)  # the values stay: the next task clears the blackboard itself
 
     def apply_blackboard(self, overrides: Mapping[str, typing.Any] | None = None) -> None:
         """Write the initial values, then ``overrides`` (e.g. from ``--set``), to the blackboard.
 
-        Raises ValueError for an override key the blackboard cannot store.
+        The values are written through a blackboard client of the tree's own
+        (named ``<tree> initial values``) that declares a write of each key, so
+        the blackboard's own records show who set them. Raises ValueError for an
+        override key the blackboard cannot store, or a key another client writes
+        exclusively.
         """
         for key in overrides or {}:
             problem = storable_key(key)
             if problem:
                 raise ValueError(problem)
-        for key, value in {**self.blackboard, **{blackboard_key(k): v for k, v in (overrides or {}).items()}}.items():
-            py_trees.blackboard.Blackboard.set(key, copy.deepcopy(value))  # a run never edits the file's values
+        values = {**self.blackboard, **{blackboard_key(k): v for k, v in (overrides or {}).items()}}
+        if not values:
+            return
+        if self._initial is None:
+            self._initial = py_trees.blackboard.Client(name=f"{self.name} initial values")
+        for key, value in values.items():
+            try:
+                self._initial.register_key(key=key, access=py_trees.common.Access.WRITE)
+            except AttributeError as exc:  # py_trees: another client holds an exclusive write
+                raise ValueError(f"blackboard key {quote(key)} cannot be set before the run: {exc}") from None
+            self._initial.set(key, copy.deepcopy(value), overwrite=True)  # a run never edits the file's values
 
 
 def blackboard_key(key: str) -> str:

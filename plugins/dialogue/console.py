@@ -24,7 +24,7 @@ import py_trees
 from py_trees.common import Status
 
 from groundling import hookimpl
-from groundling.trees.nodes import render
+from groundling.trees.nodes import register_placeholders, render
 
 
 class _Stdin:
@@ -87,18 +87,24 @@ def groundling_ask(prompt: str) -> Future[str]:
 
 
 class Ask(py_trees.behaviour.Behaviour):
-    """Ask a question on the console and put the answer on the blackboard."""
+    """Ask a question on the console and put the answer on the blackboard.
+
+    Reads the keys the prompt's placeholders name; writes ``key``.
+    """
 
     def __init__(self, name: str, prompt: str, key: str, timeout: float | None = None) -> None:
         super().__init__(name)
         self.prompt = prompt
         self.key = key if key.startswith("/") else "/" + key
+        self.bb = self.attach_blackboard_client(name=name)
+        register_placeholders(self.bb, prompt)
+        self.bb.register_key(key=self.key.split(".", 1)[0], access=py_trees.common.Access.WRITE)
         self.timeout = timeout
         self._future: Future[str] | None = None
         self._deadline = 0.0
 
     def initialise(self) -> None:
-        self._future = groundling_ask(render(self.prompt))
+        self._future = groundling_ask(render(self.prompt, self.bb))
         self._deadline = time.monotonic() + self.timeout if self.timeout else float("inf")
 
     def update(self) -> Status:
@@ -113,7 +119,7 @@ class Ask(py_trees.behaviour.Behaviour):
         except EOFError as exc:
             self.feedback_message = f"no answer: {exc}"
             return Status.FAILURE
-        py_trees.blackboard.Blackboard.set(self.key, answer)
+        self.bb.set(self.key, answer, overwrite=True)
         self.feedback_message = f"answered {answer!r}"
         return Status.SUCCESS
 
