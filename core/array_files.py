@@ -18,13 +18,14 @@ zip reader allocates what a member's header claims) is not used. JSON headers,
 in the archive or beside it (:func:`read_json`), have a size limit checked
 before they are parsed.
 
-The module holds :func:`write_arrays`, :func:`read_arrays`, :func:`read_npz`,
+The module holds :func:`write_arrays`, :func:`read_arrays`, :func:`read_header_and_arrays`, :func:`read_npz`,
 :func:`read_json` and :class:`ArchiveLimits`.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import io
 import json
 import math
 import os
@@ -37,7 +38,7 @@ import numpy as np
 
 from groundling.atomic import atomic_open
 
-__all__ = ["ArchiveError", "ArchiveLimits", "read_arrays", "read_json", "read_npz", "write_arrays", "write_npz"]
+__all__ = ["DEFAULT_LIMITS", "ArchiveError", "ArchiveLimits", "read_arrays", "read_header_and_arrays", "read_json", "read_npz", "write_arrays", "write_npz"]
 
 MiB = 1 << 20
 MAX_JSON_BYTES = 8 * MiB
@@ -129,7 +130,7 @@ def _read_member(archive: zipfile.ZipFile, info: zipfile.ZipInfo) -> np.ndarray:
         if f.tell() + nbytes != info.file_size:
             raise ArchiveError(f"member {info.filename[:40]!r}: its header does not match its size")
         buffer = bytearray(nbytes)
-        if f.readinto(memoryview(buffer)) != nbytes:
+        if typing.cast(io.BufferedIOBase, f).readinto(memoryview(buffer)) != nbytes:
             raise ArchiveError(f"member {info.filename[:40]!r} is truncated")
     array = np.frombuffer(buffer, dtype=dtype, count=count)
     return array.reshape(shape, order="F" if fortran else "C")
@@ -169,7 +170,7 @@ def read_npz(path: str | os.PathLike[str], limits: ArchiveLimits = DEFAULT_LIMIT
                     arrays[name] = _read_member(archive, member)
     except (ArchiveError, FileNotFoundError, PermissionError):
         raise
-    except Exception as exc:  # noqa: BLE001 - zlib.error, tokenize.TokenError from a .npy header ...: all one line
+    except Exception as exc:  # zlib.error, tokenize.TokenError from a .npy header ...: all one line
         reason = str(exc).splitlines()[0][:120] if str(exc) else type(exc).__name__
         raise ArchiveError(f"damaged archive ({type(exc).__name__}: {reason})") from None
     return arrays
@@ -212,13 +213,34 @@ def write_npz(file: str | os.PathLike[str], arrays: typing.Mapping[str, np.ndarr
         if np.asarray(array).dtype.hasobject:
             raise ValueError(f"array {name!r} holds Python objects; a model file holds plain arrays only")
     with atomic_open(file, "wb") as f:
-        (np.savez_compressed if compressed else np.savez)(f, **arrays)
+        if compressed:
+            np.savez_compressed(f, **arrays)  # type: ignore[arg-type]  # numpy's stub types the keyword arrays as its allow_pickle flag
+        else:
+            np.savez(f, **arrays)  # type: ignore[arg-type]  # the same stub
 
 
-def write_arrays(path: str | os.PathLike[str], header: typing.Mapping[str, typing.Any], arrays: typing.Mapping[str, np.ndarray]) -> None:
+def write_arrays(path: str | os.PathLike[str], header: typing.Mapping[str, typing.Any], arrays: typing.Mapping[str, np.ndarray], *,
+                 compressed: bool = False) -> None:
     """Write ``header`` (JSON-able, with ``format`` and ``version``) and ``arrays`` to one ``.npz``, atomically."""
     entries = {"header": np.frombuffer(json.dumps(dict(header)).encode("utf-8"), dtype=np.uint8), **arrays}
-    write_npz(path, entries)
+    write_npz(path, entries, compressed=compressed)
+
+
+def read_header_and_arrays(path: str | os.PathLike[str], limits: ArchiveLimits = DEFAULT_LIMITS) -> tuple[typing.Any, dict[str, np.ndarray]]:
+    """The parsed JSON header and the other arrays of a file :func:`write_arrays` wrote, whatever its format.
+
+    Raises ``FileNotFoundError`` / ``OSError`` when it cannot be read and a
+    ValueError whose text is the one-line reason (without the path) when it is refused.
+    """
+    arrays = read_npz(path, limits, member_bytes={"header": MAX_JSON_BYTES + _NPY_HEADER_LIMIT})
+    if "header" not in arrays:
+        raise ValueError("no header")
+    raw = arrays.pop("header")
+    if raw.dtype != np.uint8 or raw.ndim != 1:
+        raise ValueError("a header that is not JSON bytes")
+    if raw.size > MAX_JSON_BYTES:
+        raise ValueError(f"a header of {raw.size} bytes, more than the limit of {MAX_JSON_BYTES}")
+    return _parse_json(raw.tobytes()), arrays
 
 
 def read_arrays(path: str | os.PathLike[str], fmt: str, version: int, limits: ArchiveLimits = DEFAULT_LIMITS) -> tuple[dict[str, typing.Any], dict[str, np.ndarray]]:
@@ -228,15 +250,7 @@ def read_arrays(path: str | os.PathLike[str], fmt: str, version: int, limits: Ar
     """
     where = os.fspath(path)
     try:
-        arrays = read_npz(path, limits, member_bytes={"header": MAX_JSON_BYTES + _NPY_HEADER_LIMIT})
-        if "header" not in arrays:
-            raise ValueError("no header")
-        raw = arrays.pop("header")
-        if raw.dtype != np.uint8 or raw.ndim != 1:
-            raise ValueError("a header that is not JSON bytes")
-        if raw.size > MAX_JSON_BYTES:
-            raise ValueError(f"a header of {raw.size} bytes, more than the limit of {MAX_JSON_BYTES}")
-        header = _parse_json(raw.tobytes())
+        header, arrays = read_header_and_arrays(path, limits)
     except FileNotFoundError:
         raise ValueError(f"{where}: no such model file") from None
     except OSError as exc:

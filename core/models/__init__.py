@@ -1,0 +1,22 @@
+"""Learned models: one file format, one estimator contract, one cache-or-train rule.
+
+Every learner of groundling (the RCL parsers, the attribute parser, the
+tabletop attribute classifiers, the piece recogniser) follows scikit-learn's
+estimator contract (:class:`~.estimator.Estimator`: parameters only in
+``__init__``, ``fit(X, y)`` returns the estimator, learned state with a
+trailing underscore, ``get_params`` / ``set_params``), saves itself as one
+``.npz`` file of plain arrays with a JSON header (:mod:`.files`: atomic write,
+bounded read, no pickle), and a plugin that ships a default model finds it by
+:func:`~.cache.load_or_train` (the shipped file if this code reads it, else a
+cached one, else one trained now and cached).
+
+The package holds :mod:`.files`, :mod:`.estimator` and :mod:`.cache`.
+"""
+
+from __future__ import annotations
+
+from groundling.models.cache import cache_path, file_digest, load_or_train
+from groundling.models.estimator import Estimator, ProgressLike
+from groundling.models.files import ModelFileError, read_model, write_model
+
+__all__ = ["Estimator", "ModelFileError", "ProgressLike", "cache_path", "file_digest", "load_or_train", "read_model", "write_model"]
