@@ -94,7 +94,7 @@ class EngineSettings:
         if self.depth is not None and (isinstance(self.depth, bool) or not isinstance(self.depth, int) or self.depth < 1):
             raise ValueError(f"depth must be a positive integer or None, got {self.depth!r}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int):
-            raise ValueError(f"seed must be an integer, got {self.seed!r}")  # noqa: TRY004 - bad settings are ValueError, as the CLI expects
+            raise ValueError(f"seed must be an integer, got {self.seed!r}")
 
 
 def _looks_like_path(name: str) -> bool:
@@ -116,7 +116,7 @@ class Engine(abc.ABC):
         Raises ``ValueError`` when the side to move has no legal move.
         """
 
-    def close(self) -> None:
+    def close(self) -> None:  # noqa: B027 - optional: an engine without a process has nothing to release
         """Release the engine (stop its process); closing twice is harmless."""
 
     def __enter__(self) -> Self:

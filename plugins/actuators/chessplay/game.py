@@ -1,31 +1,36 @@
 """One chess game played by the robot: the state and the steps the game tree's behaviours run.
 
 The tree (``trees/chess_game.yaml``) says *when* things happen; this module
-says *what* each step does, as plain blocking methods that the behaviours run
-on a worker thread (:mod:`.behaviours`), so they can be tested and timed on
-their own:
+says *what* each of the game's steps does, as plain blocking methods that the
+behaviours run on a worker thread (:mod:`.behaviours`), so they can be tested
+and timed on their own. The game sees the board only through the beliefs of
+the chess perception plugin (:mod:`groundling.plugins.perception.chess.api`),
+which the behaviours read from the blackboard and hand to these methods:
 
-* :meth:`ChessGame.setup` finds the board in the shoulder camera, learns the
-  piece colours from the initial position, measures the pieces' heights from
-  depth and opens the engine;
+* :meth:`ChessGame.setup` (gripper open, arm parked out of the camera's view,
+  engine open) and :meth:`ChessGame.start` (from the board and the set
+  perception learned on the initial position: the manipulator, the off-board
+  slots, the greeting);
 * :meth:`ChessGame.choose_reply`, :meth:`ChessGame.execute` (the transfers of
-  :func:`~.plans.plan_move`, each grasp retried once), :meth:`ChessGame.verify`,
-  :meth:`ChessGame.ask_for_help` (say what is wrong, publish the wanted
-  placement, wait until the camera sees it) and :meth:`ChessGame.commit`;
-* :meth:`ChessGame.wait_for_opponent` (a hand came and went and the board
-  changed), :meth:`ChessGame.take_opponent_move` (infer and check it) and
-  :meth:`ChessGame.correct_illegal`.
+  :func:`~.plans.plan_move`), :meth:`ChessGame.regrasp` (a grasp that closed
+  on nothing, tried once more when the piece is still seen on its square),
+  :meth:`ChessGame.verify`, :meth:`ChessGame.ask_for_help` /
+  :meth:`ChessGame.board_restored` (say what is wrong, publish the wanted
+  placement, until the camera sees it) and :meth:`ChessGame.commit`;
+* :meth:`ChessGame.take_opponent_move` (the move perception inferred, checked
+  against the record), :meth:`ChessGame.correct_illegal` and
+  :meth:`ChessGame.restore_own_pieces`.
 
-Everything the robot knows comes from camera frames, joint states and its
-own game record; the only door to the simulator is the optional ``referee``
-an evaluation passes in, which looks at the world after each move the robot
+Everything the robot knows comes from beliefs, joint states and its own game
+record; the only door to the simulator is the optional ``referee`` an
+evaluation passes in, which looks at the world after each move the robot
 believes it made, to count silent failures honestly.
 
 Every manipulation (one transfer) is recorded as a :class:`ManipulationRecord`:
 ``success`` (done without help, a retry allowed), ``intervention`` (the robot
 noticed and asked) or ``silent_failure`` (it believed it had succeeded, the
 referee saw otherwise), with a cause: ``manipulation``, ``perception`` or
-``other``, as the original's tables.
+``other``.
 """
 
 from __future__ import annotations
@@ -34,7 +39,6 @@ import dataclasses
 import io
 import logging
 import math
-import time
 import typing
 from pathlib import Path
 
@@ -48,16 +52,15 @@ from groundling.plugins.actuators.chessplay.events import CHESS_EVENT_KEY, Chess
 from groundling.plugins.actuators.chessplay.placement import check_placements, placed_squares
 from groundling.plugins.actuators.chessplay.plans import Place, Transfer, plan_move
 from groundling.plugins.dialogue import narration
-from groundling.plugins.perception.chess.moves import BLACK as BLACK_COLOUR, EMPTY as EMPTY_COLOUR, WHITE as WHITE_COLOUR
-from groundling.plugins.perception.chess.moves import MoveInference, infer_move, occupancy_of
-from groundling.plugins.perception.chess.occupancy import BoardState, ChessPerceiver
+from groundling.plugins.perception.chess.api import EMPTY, BoardBelief, MoveBelief, OccupancyBelief, PiecesBelief
 
 if typing.TYPE_CHECKING:
     from groundling.bus.session import Bus
+    from groundling.plugins.actuators.chessplay.manipulation import ManipulationOutcome, Manipulator, OffBoardSlots
+    from groundling.plugins.perception.chess.board import BoardEstimate
     from groundling.robot.client import Arm
-    from groundling.plugins.actuators.chessplay.manipulation import Manipulator, ManipulationOutcome, OffBoardSlots
 
-__all__ = ["ChessGame", "GameError", "GameSettings", "ManipulationRecord", "explain_with_own_pieces_astray", "tally"]
+__all__ = ["ChessGame", "GameError", "GameSettings", "ManipulationRecord", "tally"]
 
 log = logging.getLogger("groundling.chess")
 
@@ -76,9 +79,6 @@ class GameSettings:
     engine: EngineSettings = dataclasses.field(default_factory=EngineSettings)
     servo: bool = True
     max_plies: int = 0
-    opponent_timeout_s: float = 300.0
-    help_timeout_s: float = 300.0
-    settle_frames: int = 2
     pgn_path: str | None = None
     event: str = "groundling game"
 
@@ -122,59 +122,35 @@ def tally(records: typing.Iterable[ManipulationRecord]) -> dict[str, typing.Any]
     return out
 
 
-def explain_with_own_pieces_astray(board: chess.Board, seen: np.ndarray,
-                                   inference: MoveInference) -> tuple[MoveInference, list[int]]:
-    """The opponent's move when some of the *other* side's pieces are not where they should be.
-
-    No move of the side to move empties a square of the other side (but en
-    passant) or fills an empty square with the other side's colour, so such
-    squares cannot be part of the move: they are compared last. When the rest
-    is exactly one legal move, that is the move, and the squares it leaves
-    unexplained are returned: a piece that fell over, or was knocked aside.
-    Otherwise ``inference`` is returned unchanged with no squares.
-    """
-    before = occupancy_of(board)
-    other = WHITE_COLOUR if board.turn == chess.BLACK else BLACK_COLOUR
-    odd = [int(s) for s in np.flatnonzero(((before == other) & (seen == EMPTY_COLOUR)) | ((seen == other) & (before != other)))]
-    if not odd:
-        return inference, []
-    masked = infer_move(board, seen, unsure=odd)
-    if not masked.ok:
-        return inference, []
-    assert masked.move is not None
-    after = board.copy(stack=False)
-    after.push(masked.move)
-    expected = occupancy_of(after)
-    astray = [s for s in odd if expected[s] != seen[s]]
-    return (masked, astray) if astray else (inference, [])
-
-
 class ChessGame:
     """The robot's side of one game; see the module docstring for the steps.
 
     ``say`` speaks (the runtime's dialogue plugins); ``bus`` carries the
-    :class:`ChessEvent` requests to the people at the board; ``manipulator``
-    and ``slots`` are made in :meth:`setup` unless given. ``referee``, when
+    :class:`ChessEvent` requests to the people at the board; the manipulator
+    and the off-board slots are made in :meth:`start`. ``referee``, when
     given, is called with the placement the robot believes is on the board
     after each of its moves and returns whether the world really holds it
     (an evaluation's check; it also puts the board right when it does not).
+    ``servo`` replaces the palm-camera servo the game makes (None: its own,
+    when ``settings.servo``).
     """
 
     def __init__(self, arm: Arm, *, say: typing.Callable[[str], None], bus: Bus | None = None,
-                 settings: GameSettings | None = None, perceiver: ChessPerceiver | None = None,
+                 settings: GameSettings | None = None,
                  referee: typing.Callable[[chess.BaseBoard], bool] | None = None,
                  servo: typing.Callable[..., typing.Any] | None = None) -> None:
         self.arm = arm
         self.say = say
         self.bus = bus
         self.settings = settings or GameSettings()
-        self.perceiver = perceiver or ChessPerceiver()
         self.referee = referee
         self.servo = servo
         self.board = chess.Board()
         self.engine: Engine | None = None
         self.manipulator: Manipulator | None = None
         self.slots: OffBoardSlots | None = None
+        self.board_seen: BoardBelief | None = None  # the latest board belief a step was given
+        self._estimate: tuple[BoardBelief, BoardEstimate] | None = None
         self.records: list[ManipulationRecord] = []
         self.move_seconds: list[float] = []  # sim seconds per robot move, choice to verified board
         self.illegal_caught = 0
@@ -182,49 +158,38 @@ class ChessGame:
         self.graveyard_used = 0
         self.spares_used: dict[chess.Piece, int] = {}
         self.problem = ""
-        self.seen: BoardState | None = None
-        self.inference: MoveInference | None = None
+        self.inference: MoveBelief | None = None
+        self.astray: list[int] = []
+        self.wanted = chess.Board()  # what the board should look like when help is asked for
         self.pgn_text = ""
         self._pending: list[Transfer] = []
         self._pending_records: list[ManipulationRecord] = []
+        self._regrasp: ManipulationOutcome | None = None  # a grasp that closed on nothing, to try once more
         self._move_started = 0.0
         self._corrected = False  # a piece off centre was put right during this move
+        self._hidden = 0  # looks in a row that found the board hidden while waiting for help
+        self._parked_again = False
+        self._thank = True  # say "Thank you." when the board is put right (else hand the turn over)
 
-    # -- perception ------------------------------------------------------------------
+    # -- what perception believes -------------------------------------------------------
 
-    def look(self) -> BoardState:
-        """One shoulder frame through the tracker: the board state now (maybe ``paused``)."""
-        return self.perceiver.update(self.arm.request_frame("shoulder"))
+    def believe(self, board: BoardBelief | None) -> None:
+        """Take the latest board belief (a step's behaviour read it from the blackboard)."""
+        if board is not None and board.found:
+            self.board_seen = board
 
-    def settled(self, *, timeout_s: float = 20.0, expected: np.ndarray | None = None) -> BoardState:
-        """The first state seen ``settle_frames`` times in a row with nothing over the board.
+    def board_estimate(self) -> BoardEstimate | None:
+        """The latest board belief as the manipulator's and the servo's geometry (made once per belief)."""
+        belief = self.board_seen
+        if belief is None:
+            return None
+        if self._estimate is None or self._estimate[0] is not belief:
+            self._estimate = (belief, belief.estimate())
+        return self._estimate[1]
 
-        With ``expected`` (64 colours), returns as soon as one fresh look shows
-        it (a look that matches all 64 squares of what the robot expects is
-        not a flicker; a look that differs needs the full run to be believed),
-        or the last settled state when ``timeout_s`` runs out.
-        """
-        deadline = time.monotonic() + timeout_s
-        run: list[BoardState] = []
-        last: BoardState | None = None
-        while True:
-            state = self.look()
-            log.debug("look: %s%s %s", state.status, "" if state.fresh else " (held)", state.placement())
-            if state.ok and state.fresh:
-                if expected is not None and np.array_equal(state.squares, expected):
-                    return state
-                run = [s for s in run if np.array_equal(s.squares, state.squares)] + [state]
-                if len(run) >= self.settings.settle_frames:
-                    last = state
-                    if expected is None or np.array_equal(state.squares, expected):
-                        return state
-            else:
-                run = []
-            if time.monotonic() > deadline:
-                if last is not None:
-                    return last
-                return state
-            time.sleep(0.05)
+    def expected_placement(self) -> str:
+        """What the camera should show now: the position after the chosen move, else the position."""
+        return (self.expected_after() if self.reply is not None else self.board).board_fen()
 
     def _now(self) -> float:
         return self.arm.state().stamp
@@ -232,33 +197,36 @@ class ChessGame:
     # -- start -----------------------------------------------------------------------
 
     def setup(self) -> None:
-        """Find the board and the initial position, learn colours and heights, open the engine, greet."""
-        from groundling.plugins.actuators.chessplay.manipulation import Manipulator, OffBoardSlots
-        from groundling.plugins.perception.chess.heights import measure_heights
-
+        """Open the gripper, park the arm out of the camera's view, open the engine."""
         self.arm.open_gripper()
         if not self.arm.tuck(timeout=60):
             raise GameError("the arm did not reach its parking pose out of the camera's view")
-        frame = self.arm.request_frame("shoulder")
-        state = self.perceiver.start(frame)
-        if not state.ok:
-            raise GameError(f"cannot start the game: {state.status.replace('_', ' ')} ({state.reason})")
-        expected = occupancy_of(self.board)
-        if not np.array_equal(state.squares, expected):
-            wrong = [chess.square_name(int(s)) for s in np.flatnonzero(state.squares != expected)]
-            raise GameError(f"the board does not show the initial position (squares {', '.join(wrong[:6])} differ)")
-        assert state.estimate is not None
-        heights = measure_heights(frame, state.estimate, self.board)
+        self.engine = open_engine(self.settings.engine)
+
+    def start(self, board: BoardBelief | None, pieces: PiecesBelief | None, seen: OccupancyBelief | None) -> None:
+        """From the board and the set perception learned on the initial position: manipulator, slots, greeting."""
+        from groundling.plugins.actuators.chessplay.manipulation import Manipulator, OffBoardSlots
+
+        if board is None or not board.found:
+            raise GameError("cannot start the game: the board has not been found")
+        if pieces is None or seen is None:
+            raise GameError("cannot start the game: the set has not been learned from the initial position")
+        if not seen.shows(self.board):
+            raise GameError(f"the board does not show the initial position (squares {', '.join(seen.differing(self.board)[:6])} differ)")
+        self.believe(board)
+        estimate = self.board_estimate()
+        assert estimate is not None
+        heights = pieces.height_table()
         servo = self.servo
         if servo is None and self.settings.servo:
             from groundling.plugins.actuators.chessplay.servoing import VisualServo
 
-            servo = VisualServo(self.arm, board=lambda: self.perceiver.tracker.estimate, height_of=heights.height)
+            servo = VisualServo(self.arm, board=self.board_estimate, height_of=heights.height)
         self.manipulator = Manipulator(self.arm, heights, servo=servo if self.settings.servo else None)
-        self.manipulator.set_board(state.estimate)
-        self.slots = OffBoardSlots.from_frame(frame, state.estimate)  # the table's height measured beside the board
-        self.engine = open_engine(self.settings.engine)
-        log.info("board found (%s); heights %s; engine %s", state.estimate, heights, self.engine.name)
+        self.manipulator.set_board(estimate)
+        # the table's height, measured in depth beside the board, for the off-board slots
+        self.slots = OffBoardSlots.from_frame(self.arm.request_frame("shoulder"), estimate)
+        log.info("board %s; heights %s; engine %s", estimate, heights, self.engine.name if self.engine else None)
         self.say(narration.greeting(chess.WHITE if self.settings.plays(chess.WHITE) else chess.BLACK))
         if not self.robot_to_move():
             self.hand_over()
@@ -323,9 +291,9 @@ class ChessGame:
         return move
 
     def _where(self, place: Place) -> np.ndarray:
-        assert self.slots is not None and self.perceiver.tracker.estimate is not None
+        assert self.slots is not None and self.board_seen is not None
         if place.kind == "square":
-            return self.perceiver.tracker.estimate.square_centre(place.square)
+            return self.board_seen.square_centre(place.square)
         if place.kind == "graveyard":
             return np.asarray(self.slots.graveyard(place.index), dtype=float)
         assert place.piece is not None
@@ -345,10 +313,33 @@ class ChessGame:
     def execute(self) -> bool:
         """Make the transfers still to do for the chosen move; False (with ``problem`` set) when help is needed.
 
-        A grasp that closes on nothing is tried once more, after looking at
-        the board again (the piece must still be where it was); a piece lost
-        on the way, or a second failed grasp, needs a person.
+        A grasp from a square that closes on nothing leaves the transfer to
+        :meth:`regrasp` (the tree looks at the board first: the piece must
+        still be there); one from off the board is tried again at once. A
+        piece lost on the way, or a second failed grasp, needs a person.
         """
+        return self._transfers(regrasp_allowed=True)
+
+    def grasp_failed(self) -> bool:
+        """Is there a transfer whose grasp closed on nothing, waiting for :meth:`regrasp`?"""
+        return self._regrasp is not None
+
+    def regrasp(self, seen: OccupancyBelief | None) -> bool:
+        """Try the failed grasp once more if ``seen`` shows the piece still on its square, then the rest of the move."""
+        failed, self._regrasp = self._regrasp, None
+        if failed is None or not self._pending or self.manipulator is None:
+            return False
+        transfer = self._pending[0]
+        if seen is None or not seen.ok or seen.squares[transfer.source.square] == EMPTY:
+            self._give_up(transfer, failed, retried=False)
+            return False
+        source, target = self._where(transfer.source), self._where(transfer.target)
+        outcome = self.manipulator.transfer(source, target, transfer.piece.piece_type)
+        if not self._finish_transfer(transfer, outcome, retried=True):
+            return False
+        return self._transfers(regrasp_allowed=False)
+
+    def _transfers(self, *, regrasp_allowed: bool) -> bool:
         if self.manipulator is None:
             raise GameError("the game was not set up (no manipulator)")
         while self._pending:
@@ -358,32 +349,45 @@ class ChessGame:
             except GameError as exc:
                 self._record(transfer, "intervention", "other", str(exc))
                 self.problem = f"I need a {chess.piece_name(transfer.piece.piece_type)} for {transfer.target}: {exc}"
+                self._pending.pop(0)
                 return False
             outcome = self.manipulator.transfer(source, target, transfer.piece.piece_type)
             retried = False
             if not outcome.ok and outcome.cause == "grasp":
                 self.manipulator.park()
-                state = self.settled(timeout_s=10.0)
-                if transfer.source.kind != "square" or (state.ok and state.squares[transfer.source.square] != 0):
+                if transfer.source.kind == "square" and regrasp_allowed:
+                    log.info("  %s: grasp: %s; looking again before a second grasp", transfer, outcome.detail)
+                    self._regrasp = outcome
+                    self.problem = self._problem_text(transfer, outcome)
+                    return False
+                if transfer.source.kind != "square":
                     retried = True
                     outcome = self.manipulator.transfer(source, target, transfer.piece.piece_type)
-            log.info("  %s: %s%s (%.1f s)", transfer, "ok" if outcome.ok else f"{outcome.cause}: {outcome.detail}",
-                     " after a retry" if retried else "", outcome.sim_seconds)
-            if not outcome.ok:
-                self.manipulator.park()
-                cause = "manipulation" if outcome.cause in ("grasp", "dropped") else "other"
-                self._record(transfer, "intervention", cause, f"{outcome.cause}: {outcome.detail}", retried, outcome.sim_seconds)
-                self.problem = self._problem_text(transfer, outcome)
-                self._pending.pop(0)
+            if not self._finish_transfer(transfer, outcome, retried):
                 return False
-            self._record(transfer, "success", retried=retried, seconds=outcome.sim_seconds)
-            self._pending.pop(0)
         started = self._now()
         self.manipulator.park()
-        parked = self._now()
-        verified = self.verify()
-        log.debug("  parked in %.1f s, checked in %.1f s", parked - started, self._now() - parked)
-        return verified
+        log.debug("  parked in %.1f s", self._now() - started)
+        return True
+
+    def _finish_transfer(self, transfer: Transfer, outcome: ManipulationOutcome, retried: bool) -> bool:
+        """Record a transfer's outcome and take it off the list; False (help needed) when it failed."""
+        log.info("  %s: %s%s (%.1f s)", transfer, "ok" if outcome.ok else f"{outcome.cause}: {outcome.detail}",
+                 " after a retry" if retried else "", outcome.sim_seconds)
+        if not outcome.ok:
+            self._give_up(transfer, outcome, retried)
+            return False
+        self._record(transfer, "success", retried=retried, seconds=outcome.sim_seconds)
+        self._pending.pop(0)
+        return True
+
+    def _give_up(self, transfer: Transfer, outcome: ManipulationOutcome, retried: bool) -> None:
+        assert self.manipulator is not None
+        self.manipulator.park()
+        cause = "manipulation" if outcome.cause in ("grasp", "dropped") else "other"
+        self._record(transfer, "intervention", cause, f"{outcome.cause}: {outcome.detail}", retried, outcome.sim_seconds)
+        self.problem = self._problem_text(transfer, outcome)
+        self._pending.pop(0)
 
     def _problem_text(self, transfer: Transfer, outcome: ManipulationOutcome) -> str:
         name = chess.piece_name(transfer.piece.piece_type)
@@ -399,18 +403,18 @@ class ChessGame:
         after.push(self.reply)
         return after
 
-    def verify(self) -> bool:
-        """Look: does the board show the chosen move made? If not, ``problem`` says which squares are wrong."""
-        expected = occupancy_of(self.expected_after())
-        state = self.settled(timeout_s=8.0, expected=expected)
-        if state.ok and np.array_equal(state.squares, expected):
+    def verify(self, seen: OccupancyBelief | None) -> bool:
+        """Does ``seen`` (the board after the move) show the chosen move made? If not, ``problem`` says which squares are wrong."""
+        expected = self.expected_after()
+        if seen is not None and seen.shows(expected):
             return self._standing_right()
-        if not state.ok:
-            log.info("  cannot check the move: board %s (%s)", state.status, state.reason)
-            self._blame("perception", f"board {state.status}: {state.reason}")
+        if seen is None or not seen.ok:
+            status, reason = (seen.status, seen.reason) if seen is not None else ("unseen", "no occupancy belief")
+            log.info("  cannot check the move: board %s (%s)", status, reason)
+            self._blame("perception", f"board {status}: {reason}")
             self.problem = "I can't see the board properly. Could you check that it is set up as my move left it?"
             return False
-        wrong = [chess.square_name(int(s)) for s in np.flatnonzero(state.squares != expected)]
+        wrong = seen.differing(expected)
         log.info("  the board looks wrong after the move on %s", ", ".join(wrong))
         self._blame("manipulation", f"squares {', '.join(wrong)} look wrong after the move")
         self.problem = f"Something went wrong on {', '.join(wrong)}. Could you put the pieces as my move should have left them?"
@@ -424,8 +428,8 @@ class ChessGame:
         piece leaning into the next square, or lying down, which occupancy
         takes for a piece on its square (:mod:`.placement`). A piece off
         centre is picked up from where it is seen and put down again (the
-        transfer that put it there counts as retried); a fallen one, or one
-        still wrong after that, needs a person.
+        transfer that put it there counts as retried), and depth is checked
+        again; a fallen one, or one still wrong after that, needs a person.
         """
         m = self.manipulator
         if m is None or m.estimate is None or not m.observe() or m.obstacles is None:
@@ -435,20 +439,20 @@ class ChessGame:
         if not problems:
             return True
         log.info("  the board looks right, but %s", "; ".join(str(p) for p in problems))
-        if not self._corrected and all(p.kind == "off_centre" for p in problems):
+        if not self._corrected and all(p.kind == "off_centre" for p in problems) and self.board_seen is not None:
             self._corrected = True
             for problem in problems:
                 record = self._record_for(problem.square)
                 if record is not None:
                     record.retried = True
-                target = self.perceiver.tracker.estimate.square_centre(problem.square)
+                target = self.board_seen.square_centre(problem.square)
                 outcome = m.transfer(problem.seen_base, target, problem.piece_type)
                 log.info("  put right: %s", "ok" if outcome.ok else f"{outcome.cause}: {outcome.detail}")
                 if not outcome.ok:
                     break
             else:
                 m.park()
-                return self.verify()
+                return self._standing_right()
             m.park()
         for problem in problems:
             record = self._record_for(problem.square)
@@ -471,42 +475,46 @@ class ChessGame:
                 return
 
     def ask_for_help(self) -> bool:
-        """Say what is wrong, publish the placement wanted, and wait until the camera sees it."""
-        wanted = self.expected_after() if self.reply is not None else self.board
+        """Say what is wrong and publish the placement wanted; :meth:`board_restored` then waits for it."""
+        wanted = self.expected_after() if self.reply is not None else self.board.copy(stack=False)
         self._pending = []
+        self._regrasp = None
         if self.manipulator is not None:
             self.manipulator.park()
         text = narration.intervention(self.problem or "The board is not as it should be.")
         self.say(text)
         log.info("  asked for help: %s", self.problem)
+        self._await(wanted, thank=True)
         self._publish(ChessEvent("intervention", fen=wanted.fen(), placement=wanted.board_fen(), text=text))
-        if self._wait_for(wanted):
-            self.say("Thank you.")
-            log.info("  the board is right again")
-            return True
-        self.problem = "nobody put the board right"
-        return False
+        return True
 
-    def _wait_for(self, wanted: chess.BaseBoard) -> bool:
-        """Wait (up to ``help_timeout_s``) until the camera sees ``wanted``'s colours on the board.
+    def _await(self, wanted: chess.Board, *, thank: bool) -> None:
+        self.wanted, self._thank = wanted, thank
+        self._hidden, self._parked_again = 0, False
+
+    def board_restored(self, seen: OccupancyBelief | None) -> bool:
+        """Does ``seen`` show the placement asked for? Then thank (or hand the turn over) and True.
 
         A board that stays hidden ("paused": something tall over it) may be
         hidden by the robot's own arm, when a park after a failure did not get
         it out of view: it parks again, once, rather than wait for ever.
         """
-        expected = occupancy_of(wanted)
-        deadline = time.monotonic() + self.settings.help_timeout_s
-        hidden, parked_again = 0, False
-        while time.monotonic() < deadline:
-            state = self.settled(timeout_s=5.0, expected=expected)
-            if state.ok and np.array_equal(state.squares, expected):
-                return True
-            hidden = hidden + 1 if state.status == "paused" else 0
-            if hidden >= 2 and not parked_again and self.manipulator is not None:
-                log.info("  the board stays hidden: parking the arm again")
-                parked_again = self.manipulator.park() or True
-            log.info("  still waiting for the board: %s%s", state.status,
-                     "" if not state.ok else f", {int(np.sum(state.squares != expected))} squares differ")
+        if seen is not None and seen.shows(self.wanted):
+            log.info("  the board is right again")
+            if self._thank:
+                self.say("Thank you.")
+            else:
+                self.hand_over()
+            return True
+        self._hidden = self._hidden + 1 if seen is not None and seen.status == "paused" else 0
+        if self._hidden >= 2 and not self._parked_again and self.manipulator is not None:
+            log.info("  the board stays hidden: parking the arm again")
+            self.manipulator.park()
+            self._parked_again = True
+        status = seen.status if seen is not None else "unseen"
+        log.info("  still waiting for the board: %s%s", status,
+                 f", {len(seen.differing(self.wanted))} squares differ" if seen is not None and seen.ok else "")
+        self.problem = "nobody put the board right"
         return False
 
     def commit(self) -> None:
@@ -536,45 +544,40 @@ class ChessGame:
 
     # -- the opponent's move -----------------------------------------------------------
 
-    def wait_for_opponent(self) -> BoardState:
-        """Block until a hand has come and gone and the board settled into a different state."""
-        current = occupancy_of(self.board)
-        deadline = time.monotonic() + self.settings.opponent_timeout_s
-        while time.monotonic() < deadline:
-            state = self.settled(timeout_s=5.0)
-            if state.ok and not np.array_equal(state.squares, current):
-                again = self.settled(timeout_s=5.0)  # one more look: a piece half set down can flicker
-                if again.ok and np.array_equal(again.squares, state.squares):
-                    return again
-        raise GameError(f"the opponent has not moved for {self.settings.opponent_timeout_s:.0f} s")
+    def take_opponent_move(self, inferred: MoveBelief | None) -> bool:
+        """The opponent's move as perception inferred it: a legal one is said and played on the record.
 
-    def take_opponent_move(self, state: BoardState) -> MoveInference:
-        """Infer the opponent's move from ``state``; a legal one is said and played on the record."""
-        inference = infer_move(self.board, state.squares)
-        if inference.kind == "ambiguous" and inference.candidates and all(m.promotion for m in inference.candidates):
-            queen = [m for m in inference.candidates if m.promotion == chess.QUEEN]  # no type seen: people promote to queens
-            inference = MoveInference("move", queen[0], inference.candidates, inference.seen) if queen else inference
-        astray: list[int] = []
-        if inference.kind in ("illegal", "cannot_tell"):
-            inference, astray = explain_with_own_pieces_astray(self.board, state.squares, inference)
-        log.info("ply %d: the opponent's move: %s%s", len(self.board.move_stack) + 1, inference.kind,
-                 f" {inference.move.uci()}" if inference.move else f" ({inference.seen})")
-        if inference.ok:
-            assert inference.move is not None
-            self.say(narration.describe_move(self.board, inference.move, speaker="opponent"))
-            self.board.push(inference.move)
-            if astray:
-                self._restore_own_pieces(astray)
-        return inference
+        False (``problem`` says what was seen) when it is not a legal move, or
+        was inferred from another position than the game's.
+        """
+        self.inference, self.astray = inferred, []
+        if inferred is None or inferred.position != self.board.fen():
+            self.problem = "cannot_tell: no move inferred from this position"
+            return False
+        log.info("ply %d: the opponent's move: %s%s", len(self.board.move_stack) + 1, inferred.kind,
+                 f" {inferred.move}" if inferred.move else f" ({inferred.seen})")
+        move = inferred.chess_move()
+        if not inferred.ok or move is None or not self.board.is_legal(move):
+            self.problem = f"{inferred.kind}: {inferred.seen}"
+            return False
+        self.say(narration.describe_move(self.board, move, speaker="opponent"))
+        self.board.push(move)
+        self.astray = list(inferred.astray)
+        return True
 
-    def _restore_own_pieces(self, squares: list[int]) -> None:
-        """The robot's own pieces are not where they stand on the record: ask for them back and wait.
+    def own_pieces_in_place(self) -> bool:
+        """No piece of the robot's was seen astray when the opponent's move was inferred."""
+        return not self.astray
+
+    def restore_own_pieces(self) -> bool:
+        """The robot's own pieces are not where they stand on the record: ask for them back (:meth:`board_restored` waits).
 
         Seen after the opponent's move, this is most likely a piece the robot
         put down that fell over since, so the transfer that put it there
         becomes an intervention (the robot noticed, late); a piece the robot
         had not moved is only asked for.
         """
+        squares, self.astray = self.astray, []
         missing = [s for s in squares if self.board.piece_at(s) is not None]
         extra = [s for s in squares if self.board.piece_at(s) is None]
         parts = [f"my {chess.piece_name(self.board.piece_type_at(s) or chess.PAWN)} on {chess.square_name(s)}" for s in missing]
@@ -590,23 +593,19 @@ class ChessGame:
         text = narration.intervention(problem)
         self.say(text)
         log.info("  asked for help: %s", problem)
+        self._await(self.board.copy(stack=False), thank=True)
         self._publish(ChessEvent("intervention", fen=self.board.fen(), placement=self.board.board_fen(), text=text))
-        if self._wait_for(self.board):
-            self.say("Thank you.")
-        else:  # the opponent's move stands; the robot's next check of the board asks again
-            log.warning("nobody put back %s", ", ".join(chess.square_name(s) for s in squares))
+        return True
 
-    def correct_illegal(self, inference: MoveInference) -> bool:
-        """Say the move was not legal, ask for the position back, wait for it, then ask for a move again."""
+    def correct_illegal(self) -> bool:
+        """Say the move was not legal and ask for the position back; :meth:`board_restored` waits, then hands the turn over."""
         self.illegal_caught += 1
-        text = narration.illegal_move(inference.seen or inference.kind)
+        inferred = self.inference
+        text = narration.illegal_move((inferred.seen or inferred.kind) if inferred is not None else "cannot_tell")
         self.say(text)
+        self._await(self.board.copy(stack=False), thank=False)
         self._publish(ChessEvent("illegal", fen=self.board.fen(), placement=self.board.board_fen(), text=text))
-        if self._wait_for(self.board):
-            self.hand_over()
-            return True
-        self.problem = "the board was not put back after an illegal move"
-        return False
+        return True
 
     # -- the bus -------------------------------------------------------------------------
 

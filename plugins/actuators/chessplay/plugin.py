@@ -2,7 +2,7 @@
 
 Behaviours (``chessplay.<key>``, see :mod:`.behaviours`) make up
 ``trees/chess_game.yaml``. The two commands play whole games in simulation
-(:mod:`.matches`): ``selfplay`` has the robot play both sides, ``play
+(:mod:`.evaluation.matches`, imported by the command that runs): ``selfplay`` has the robot play both sides, ``play
 --opponent simhuman`` has it play White against a simulated person. Both
 narrate through the dialogue plugins; ``--audio-dir`` also writes every
 sentence as a WAV file when espeak-ng is installed, ``--speak`` says it aloud.
@@ -35,7 +35,7 @@ def _speech_options(args: argparse.Namespace) -> None:
 
 def _run(args: argparse.Namespace, opponent: str) -> int:
     from groundling.cli.common import BadInput, print_json
-    from groundling.plugins.actuators.chessplay.evaluation.matches import MatchSettings, run_match
+    from groundling.plugins.actuators.chessplay.evaluation.matches import MatchSettings, load_set, run_match
 
     try:
         settings = MatchSettings(set_name=args.set, opponent=opponent, games=args.games, max_plies=args.max_moves, seed=args.seed,
@@ -43,8 +43,6 @@ def _run(args: argparse.Namespace, opponent: str) -> int:
                                  illegal_rate=getattr(args, "illegal_rate", 0.0), pgn_path=args.pgn, realtime=args.realtime)
         if not 0.0 <= settings.illegal_rate <= 1.0:
             raise ValueError("--illegal-rate must be between 0 and 1")
-        from groundling.plugins.actuators.simarm.chess_sets import load_set
-
         load_set(settings.set_name)
     except (OSError, ValueError) as exc:
         raise BadInput(str(exc).splitlines()[0]) from None

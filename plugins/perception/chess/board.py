@@ -78,8 +78,18 @@ import numpy as np
 from groundling.bus.sensors import RGBDFrame
 from groundling.camera import Intrinsics, project
 
-__all__ = ["BoardEstimate", "BoardLocator", "BoardTracker", "FOUND", "NOT_FOUND", "CANNOT_TELL", "locate",
-           "orient_by_position", "saddle_points", "square_index"]
+__all__ = [
+    "CANNOT_TELL",
+    "FOUND",
+    "NOT_FOUND",
+    "BoardEstimate",
+    "BoardLocator",
+    "BoardTracker",
+    "locate",
+    "orient_by_position",
+    "saddle_points",
+    "square_index",
+]
 
 FOUND = "found"
 NOT_FOUND = "not_found"
@@ -255,7 +265,7 @@ def saddle_points(grey: np.ndarray, *, sigma_px: float = 1.5, nms_px: int = 7, m
     if len(points) == 0:
         return np.zeros((0, 2), np.float32), np.zeros(0, np.float32)
     criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 10, 0.02)
-    points = cv2.cornerSubPix(g, points.reshape(-1, 1, 2), (3, 3), (-1, -1), criteria).reshape(-1, 2)
+    points = np.asarray(cv2.cornerSubPix(g, points.reshape(-1, 1, 2), (3, 3), (-1, -1), criteria), np.float32).reshape(-1, 2)
     points[:, 0] += u0
     points[:, 1] += v0
     return points, values
@@ -651,6 +661,7 @@ class BoardLocator:
         if len(uv) < self.min_corners:
             return None
         T = previous.T_base_board
+        assert T is not None  # a found estimate has a pose
         normal, offset = T[:3, 2], -float(T[:3, 2] @ T[:3, 3])
         for radius in (0.45, 0.25):
             distances = np.linalg.norm(predicted[:, None, :] - uv[None, :, :], axis=2)
@@ -661,9 +672,10 @@ class BoardLocator:
             if len(rows) < self.min_corners:
                 return None
             if radius > 0.25:  # a quick fit on the previous plane, to predict the corners again
-                predicted = self._quick_prediction(camera, uv[used], _CORNER_IDX[rows], normal, offset)
-                if predicted is None:
+                again = self._quick_prediction(camera, uv[used], _CORNER_IDX[rows], normal, offset)
+                if again is None:
                     return None
+                predicted = again
         estimate = self._finish(frame, camera, uv[used], _CORNER_IDX[rows], normal, offset, tracked=True,
                                 square_hint=previous.square_m)
         if estimate is None or estimate.residual_m > 0.06 * estimate.square_m:
@@ -749,7 +761,7 @@ class BoardLocator:
         T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = x_axis, y_axis, normal, centre
         sight = centre - camera.centre
         angle = math.degrees(math.acos(min(1.0, abs(float(normal @ sight)) / float(np.linalg.norm(sight)))))
-        estimate = BoardEstimate(FOUND, "", T, square, int(len(template)), float(np.sqrt(np.mean(residual ** 2))), 0.0, angle,
+        estimate = BoardEstimate(FOUND, "", T, square, len(template), float(np.sqrt(np.mean(residual ** 2))), 0.0, angle,
                                  frame.stamp, uv.copy(), tracked)
         contrast = self._contrast(frame, camera, estimate)
         estimate = dataclasses.replace(estimate, contrast=contrast)

@@ -19,7 +19,9 @@ piece appeared from nowhere: more likely a perception problem or a knocked
 board than a move). No change at all is ``none``. Squares perception is unsure
 of can be left out of the comparison (``unsure``).
 
-The module holds :class:`MoveInference`, :func:`occupancy_of` and :func:`infer_move`.
+The module holds :class:`MoveInference`, :func:`occupancy_of`, :func:`infer_move` and
+:func:`infer_opponent_move` (the game's reading: promotions taken for queens
+when no type is seen, and the other side's stray pieces left out).
 """
 
 from __future__ import annotations
@@ -30,9 +32,11 @@ from collections.abc import Iterable, Mapping
 import chess
 import numpy as np
 
-__all__ = ["BLACK", "EMPTY", "KINDS", "WHITE", "MoveInference", "changes", "infer_move", "occupancy_of"]
+__all__ = ["BLACK", "EMPTY", "KINDS", "WHITE", "MoveInference", "changes", "explain_with_own_pieces_astray", "infer_move",
+           "infer_opponent_move", "occupancy_of"]
 
-EMPTY, WHITE, BLACK = 0, 1, 2
+from groundling.plugins.perception.chess.api import BLACK, EMPTY, WHITE
+
 _NAMES = {EMPTY: "empty", WHITE: "white", BLACK: "black"}
 KINDS = ("move", "none", "ambiguous", "illegal", "cannot_tell")
 
@@ -141,3 +145,48 @@ def _looks_like_a_move(board: chess.Board, before: np.ndarray, seen: np.ndarray)
     emptied = [s for s in diff if before[s] == mover and seen[s] == EMPTY]
     taken = [s for s in diff if seen[s] == mover and before[s] != mover]
     return len(emptied) == 1 and len(taken) == 1
+
+
+def explain_with_own_pieces_astray(board: chess.Board, seen: np.ndarray,
+                                   inference: MoveInference) -> tuple[MoveInference, list[int]]:
+    """The opponent's move when some of the *other* side's pieces are not where they should be.
+
+    No move of the side to move empties a square of the other side (but en
+    passant) or fills an empty square with the other side's colour, so such
+    squares cannot be part of the move: they are compared last. When the rest
+    is exactly one legal move, that is the move, and the squares it leaves
+    unexplained are returned: a piece that fell over, or was knocked aside.
+    Otherwise ``inference`` is returned unchanged with no squares.
+    """
+    before = occupancy_of(board)
+    other = WHITE if board.turn == chess.BLACK else BLACK
+    odd = [int(s) for s in np.flatnonzero(((before == other) & (seen == EMPTY)) | ((seen == other) & (before != other)))]
+    if not odd:
+        return inference, []
+    masked = infer_move(board, seen, unsure=odd)
+    if not masked.ok:
+        return inference, []
+    assert masked.move is not None
+    after = board.copy(stack=False)
+    after.push(masked.move)
+    expected = occupancy_of(after)
+    astray = [s for s in odd if expected[s] != seen[s]]
+    return (masked, astray) if astray else (inference, [])
+
+
+def infer_opponent_move(board: chess.Board, seen: np.ndarray | Iterable[int]) -> tuple[MoveInference, list[int]]:
+    """The opponent's move as a game reads it: (the inference, the other side's squares astray).
+
+    A promotion whose type cannot be told is taken for a queen (people
+    promote to queens); a change no legal move explains is tried again with
+    the other side's stray pieces left out (:func:`explain_with_own_pieces_astray`).
+    """
+    seen = _as_array(seen)
+    inference = infer_move(board, seen)
+    if inference.kind == "ambiguous" and inference.candidates and all(m.promotion for m in inference.candidates):
+        queen = [m for m in inference.candidates if m.promotion == chess.QUEEN]
+        inference = MoveInference("move", queen[0], inference.candidates, inference.seen) if queen else inference
+    astray: list[int] = []
+    if inference.kind in ("illegal", "cannot_tell"):
+        inference, astray = explain_with_own_pieces_astray(board, seen, inference)
+    return inference, astray

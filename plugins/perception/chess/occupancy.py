@@ -68,13 +68,24 @@ import cv2
 import numpy as np
 
 from groundling.bus.sensors import RGBDFrame
-from groundling.plugins.perception.chess.board import (CANNOT_TELL, NOT_FOUND, BoardEstimate, BoardLocator,
-                                                       BoardTracker, orient_by_position)
+from groundling.plugins.perception.chess.api import BLACK, EMPTY, WHITE
+from groundling.plugins.perception.chess.board import CANNOT_TELL, NOT_FOUND, BoardEstimate, BoardLocator, BoardTracker, orient_by_position
 
-__all__ = ["EMPTY", "WHITE", "BLACK", "OK", "PAUSED", "NOT_FOUND", "CANNOT_TELL", "BoardState", "ChessPerceiver",
-           "ColourModel", "Occupancy", "OccupancyDetector"]
+__all__ = [
+    "BLACK",
+    "CANNOT_TELL",
+    "EMPTY",
+    "NOT_FOUND",
+    "OK",
+    "PAUSED",
+    "WHITE",
+    "BoardState",
+    "ChessPerceiver",
+    "ColourModel",
+    "Occupancy",
+    "OccupancyDetector",
+]
 
-EMPTY, WHITE, BLACK = 0, 1, 2
 OK = "ok"
 PAUSED = "paused"
 
@@ -113,7 +124,7 @@ class Occupancy:
 
     def squares(self) -> list[str]:
         """Names of the occupied squares."""
-        return [chess.square_name(i) for i in np.flatnonzero(self.occupied)]
+        return [chess.square_name(int(i)) for i in np.flatnonzero(self.occupied)]
 
     def __repr__(self) -> str:
         return f"<Occupancy {self.status}{': ' + self.reason if self.reason else ''}, {int(self.occupied.sum())} occupied>"
@@ -165,8 +176,8 @@ class OccupancyDetector:
             return Occupancy(CANNOT_TELL, "the board is not in front of the camera", estimate=estimate, stamp=frame.stamp)
         u = K[0, 0] * optical[:, 0] / optical[:, 2] + K[0, 2]
         v = K[1, 1] * optical[:, 1] / optical[:, 2] + K[1, 2]
-        u0, u1 = max(0, int(math.floor(u.min()))), min(frame.width, int(math.ceil(u.max())) + 1)
-        v0, v1 = max(0, int(math.floor(v.min()))), min(frame.height, int(math.ceil(v.max())) + 1)
+        u0, u1 = max(0, math.floor(u.min())), min(frame.width, math.ceil(u.max()) + 1)
+        v0, v1 = max(0, math.floor(v.min())), min(frame.height, math.ceil(v.max()) + 1)
         if u1 - u0 < 8 or v1 - v0 < 8:
             return Occupancy(CANNOT_TELL, "the board is outside the image", estimate=estimate, stamp=frame.stamp)
 
@@ -203,19 +214,19 @@ class OccupancyDetector:
         px, py, ph = x[keep], y[keep], h[keep]
         prow, pcol = rows[keep], cols[keep]
         cell = self.cell_fraction * s
-        n = int(math.ceil(2 * reach / cell))
+        n = math.ceil(2 * reach / cell)
         gx = np.clip(((px + reach) / cell).astype(int), 0, n - 1)
         gy = np.clip(((py + reach) / cell).astype(int), 0, n - 1)
         flat = gy * n + gx
-        grid = (np.bincount(flat, minlength=n * n) > 0).astype(np.uint8).reshape(n, n)
-        grid = cv2.morphologyEx(grid, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
+        occupied_cells = (np.bincount(flat, minlength=n * n) > 0).astype(np.uint8).reshape(n, n)
+        grid = cv2.morphologyEx(occupied_cells, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
         _, labels, stats, _ = cv2.connectedComponentsWithStats(grid, connectivity=8)
         big = stats[:, cv2.CC_STAT_AREA] >= self.min_cluster_cells
         big[0] = False
         # a hand or an arm is wider than any piece's foot (and where it is wide, it is over the board)
-        width = max(3, int(round(self.hand_width_squares * s / cell)) | 1)
+        width = max(3, int(np.rint(self.hand_width_squares * s / cell)) | 1)
         core = cv2.erode(grid, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (width, width)))
-        outside = int(round((reach - near) / cell))
+        outside = int(np.rint((reach - near) / cell))
         if outside > 0:
             core[:outside, :] = 0
             core[-outside:, :] = 0
@@ -456,13 +467,25 @@ class ChessPerceiver:
 
     def start(self, frame: RGBDFrame) -> BoardState:
         """Find the board afresh and learn the piece colours from the initial position in ``frame``."""
-        self.tracker.reset()
-        estimate = self.tracker.update(frame)
+        estimate = self.find_board(frame)
         if not estimate.found:
             return BoardState(estimate.status, reason=estimate.reason, stamp=frame.stamp, estimate=estimate)
-        if self.orient_by_colour:
+        return self.learn_colours(frame)
+
+    def find_board(self, frame: RGBDFrame) -> BoardEstimate:
+        """Find the board afresh in ``frame`` (a frame of the initial position when ``orient_by_colour``)."""
+        self.tracker.reset()
+        estimate = self.tracker.update(frame)
+        if estimate.found and self.orient_by_colour:
             estimate = orient_by_position(frame, estimate)
             self.tracker.reset(estimate)
+        return estimate
+
+    def learn_colours(self, frame: RGBDFrame) -> BoardState:
+        """Fit the colour model on the initial position in ``frame``, on the board found last; the state seen."""
+        estimate = self.tracker.estimate
+        if estimate is None or not estimate.found:
+            return BoardState(NOT_FOUND, reason="the board has not been found", stamp=frame.stamp, estimate=estimate)
         occupancy = self.detector.measure(frame, estimate)
         if not occupancy.ok:
             return BoardState(occupancy.status, reason=occupancy.reason, stamp=frame.stamp, estimate=estimate, occupancy=occupancy)

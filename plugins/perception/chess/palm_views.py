@@ -60,8 +60,19 @@ from groundling.robot.kinematics import IKError, forward
 if typing.TYPE_CHECKING:  # the arm client is only needed to move; views can be cut from any frame
     from groundling.robot.client import Arm
 
-__all__ = ["BoardGeometry", "BoardLike", "PalmCamera", "PalmView", "is_light", "load_views", "save_views", "square_index", "square_window",
-           "DEFAULT_PX_PER_SQUARE", "DEFAULT_WINDOW_SQUARES"]
+__all__ = [
+    "DEFAULT_PX_PER_SQUARE",
+    "DEFAULT_WINDOW_SQUARES",
+    "BoardGeometry",
+    "BoardLike",
+    "PalmCamera",
+    "PalmView",
+    "is_light",
+    "load_views",
+    "save_views",
+    "square_index",
+    "square_window",
+]
 
 VIEW_LIMITS = ArchiveLimits(members=16, total_bytes=1 << 30, ratio=500.0)
 """A cache of collected views may be large and its rendered images compress well; still bounded."""
@@ -184,7 +195,7 @@ def square_window(frame: RGBDFrame, board: BoardLike, square: int | str, *, wind
     Raises ValueError when the window is not wholly in front of the camera.
     """
     geometry = BoardGeometry.of(board)
-    size = int(round(window_squares * px_per_square))
+    size = int(np.rint(window_squares * px_per_square))
     if size < 8:
         raise ValueError(f"a {window_squares} x {px_per_square} px window is too small")
     centre = geometry.square_in_board(square)

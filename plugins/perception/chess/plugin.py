@@ -1,14 +1,14 @@
-"""The chess perception plugin: ``groundling chess perceive``, ``eval-occupancy``, ``eval-moves``, ``eval-recognition``.
+"""The chess perception plugin: behaviours and beliefs for trees, and the ``groundling chess`` perception commands.
 
-Both commands run their own simulated arm (:class:`~groundling.plugins.
-actuators.simarm.session.SimSession`: ``groundling arm`` in a subprocess on a
-private port), set the scene up through the world side as a scenario script
-would, and then perceive only from the camera frames that come over the bus.
+Behaviours (``chess.find_board``, ``chess.pieces``, ``chess.occupancy``,
+``chess.moves``: :mod:`.behaviours`) write the beliefs of :mod:`.api` to the
+blackboard; ``groundling_beliefs`` announces their types.
 
-``perceive`` plays the start of a game: the robot sees the initial position
-first (that is where the piece colours are learned, as at the start of a real
-game), then the set is rearranged into the requested position and perceived;
-the report compares what was perceived with the position that was set up.
+The commands (``chess perceive``, ``eval-occupancy``, ``eval-moves``,
+``eval-recognition``) run their own simulated arm, set the scene up through
+the world side as a scenario script would, and then perceive only from the
+camera frames that come over the bus; what they need of the simulator is in
+:mod:`.evaluation`, imported inside the command that runs.
 """
 
 from __future__ import annotations
@@ -19,72 +19,40 @@ import typing
 
 from groundling import hookimpl
 
-SETTLE_S = 1.0
+
+@hookimpl
+def groundling_behaviours() -> dict[str, typing.Any]:
+    from groundling.plugins.perception.chess.behaviours import BEHAVIOURS
+
+    return dict(BEHAVIOURS)
+
+
+@hookimpl
+def groundling_beliefs() -> list[type[typing.Any]]:
+    from groundling.plugins.perception.chess import api
+
+    return [api.BoardBelief, api.PiecesBelief, api.OccupancyBelief, api.MoveBelief]
 
 
 def _load_spec(name: str) -> typing.Any:
     from groundling.cli.common import BadInput
-    from groundling.plugins.actuators.simarm.chess_sets import load_set
+    from groundling.plugins.perception.chess.evaluation.perceive import load_spec
 
     try:
-        return load_set(name)
+        return load_spec(name)
     except (OSError, ValueError) as exc:
         raise BadInput(str(exc).splitlines()[0]) from None
 
 
-def _placement(fen: str) -> str:
-    """The board field of a FEN (full FEN or placement only); BadInput when it is not one."""
-    import chess
-
-    from groundling.cli.common import BadInput
+def _perceive(args: argparse.Namespace, runtime: object) -> int:
+    from groundling.cli.common import BadInput, print_json
+    from groundling.plugins.perception.chess.evaluation.perceive import perceive, placement
 
     try:
-        board = chess.Board(fen) if " " in fen.strip() else chess.BaseBoard(fen.strip())
+        placement(args.fen)
     except ValueError as exc:
         raise BadInput(f"--fen: not a FEN position ({exc})") from None
-    return board.board_fen()
-
-
-def _settled_frame(sim: typing.Any) -> typing.Any:
-    """A shoulder frame taken ``SETTLE_S`` of simulated time from now, when what was just placed is at rest."""
-    until = sim.arm.state().stamp + SETTLE_S
-    state = sim.arm.state()
-    while state.stamp < until:
-        state = sim.arm.state(newer_than=state.stamp)
-    return sim.arm.request_frame("shoulder")
-
-
-def perceive(set_name: str, fen: str, seed: int = 0) -> dict[str, typing.Any]:
-    """Set up ``fen`` with set ``set_name`` in simulation and perceive it from the shoulder camera."""
-    import chess
-
-    from groundling.plugins.actuators.simarm.chess_sets import BoardPose, spawn_set
-    from groundling.plugins.actuators.simarm.session import SimSession
-    from groundling.plugins.perception.chess.occupancy import ChessPerceiver
-
-    spec = _load_spec(set_name)
-    placement = _placement(fen)
-    with SimSession(seed=seed) as sim:
-        sim.arm.tuck()
-        spawn_set(sim.world, spec, chess.STARTING_FEN, BoardPose(), seed=seed)
-        perceiver = ChessPerceiver()
-        start = perceiver.start(_settled_frame(sim))
-        if not start.ok:
-            return {"status": start.status, "reason": start.reason, "fen": None,
-                    "occupancy_accuracy": 0.0, "color_accuracy": 0.0}
-        spawn_set(sim.world, spec, placement, BoardPose(), seed=seed)
-        state = perceiver.update(_settled_frame(sim))
-    report: dict[str, typing.Any] = {"status": state.status, "reason": state.reason, "set": spec.name,
-                                     "fen": state.placement() if state.ok else None, "truth": placement}
-    scores = state.compare(placement) if state.ok else {"occupancy_accuracy": 0.0, "color_accuracy": 0.0}
-    report.update({k: round(v, 4) for k, v in scores.items()})
-    return report
-
-
-def _perceive(args: argparse.Namespace, runtime: object) -> int:
-    from groundling.cli.common import print_json
-
-    report = perceive(args.set, args.fen, args.seed)
+    report = perceive(_load_spec(args.set), args.fen, args.seed)
     print(f"{report['status']}: {report['fen']} (occupancy {report['occupancy_accuracy']}, "
           f"colour {report['color_accuracy']})", file=sys.stderr)
     if args.json:
@@ -109,12 +77,12 @@ def _eval_recognition(args: argparse.Namespace, runtime: object) -> int:
 
 def _eval_occupancy(args: argparse.Namespace, runtime: object) -> int:
     from groundling.cli.common import BadInput, print_json
-    from groundling.plugins.actuators.simarm.chess_sets import variant
     from groundling.plugins.perception.chess.evaluation.occupancy import evaluate_occupancy
+    from groundling.plugins.perception.chess.evaluation.perceive import variant_spec
 
     if args.positions < 1:
         raise BadInput("--positions must be at least 1")
-    spec = variant(args.variant) if args.variant is not None else _load_spec(args.set or "staunton")
+    spec = variant_spec(args.variant) if args.variant is not None else _load_spec(args.set or "staunton")
     result = evaluate_occupancy(spec, args.positions, args.seed, hand=not args.no_hand)
     print(f"{result['set']}: occupancy {result['occupancy_accuracy']}, colour {result['color_accuracy']}, "
           f"{result['exact']}/{result['positions']} positions exact; hand paused {result['hand_paused']}/"

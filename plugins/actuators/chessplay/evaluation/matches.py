@@ -16,6 +16,7 @@ In ``selfplay`` the robot plays both sides, so every move is a manipulation.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import io
 import logging
 import math
@@ -29,7 +30,7 @@ import numpy as np
 
 log = logging.getLogger("groundling.chess")
 
-__all__ = ["MatchSettings", "pgn_is_legal", "run_match"]
+__all__ = ["MatchSettings", "load_set", "pgn_is_legal", "run_match"]
 
 
 @dataclasses.dataclass
@@ -59,6 +60,17 @@ class MatchSettings:
             raise ValueError("games must be at least 1")
         if self.max_plies < 0:
             raise ValueError("max_plies must be >= 0 (0: play to the end)")
+
+
+def _same(value: typing.Any) -> typing.Any:
+    return value
+
+
+def load_set(name: str) -> typing.Any:
+    """The chess set a match is played with (a spec file or a shipped set's name); ``ValueError``/``OSError`` when bad."""
+    from groundling.plugins.actuators.simarm import chess_sets
+
+    return chess_sets.load_set(name)
 
 
 def pgn_is_legal(text: str) -> bool:
@@ -96,8 +108,9 @@ def _spawn_spares(world: typing.Any, spec: typing.Any, pose: typing.Any) -> None
 
 
 def run_match(settings: MatchSettings, *, progress: typing.TextIO = sys.stderr) -> dict[str, typing.Any]:
-    """Play ``settings.games`` games in simulation; the report has the DESIGN.md selfplay keys and the tables."""
+    """Play ``settings.games`` games in simulation; the report has the selfplay keys (docs/chess_play.md) and the tables."""
     from groundling.config import Config
+    from groundling.plugins.actuators.arm.behaviours import SHARED_KEY as ARM_KEY
     from groundling.plugins.actuators.chessplay.behaviours import GAME_KEY
     from groundling.plugins.actuators.chessplay.engines import EngineSettings
     from groundling.plugins.actuators.chessplay.game import ChessGame, GameSettings, tally
@@ -123,9 +136,10 @@ def run_match(settings: MatchSettings, *, progress: typing.TextIO = sys.stderr) 
             sim.world.reset()
             chess_sets.spawn_set(sim.world, spec, chess.STARTING_FEN, pose)
             _spawn_spares(sim.world, spec, pose)
-            referee_fixes = []
+            referee_fixes: list[str] = []
 
-            def referee(placement: chess.BaseBoard, pose: chess_sets.BoardPose = pose) -> bool:
+            def referee(placement: chess.BaseBoard, pose: chess_sets.BoardPose = pose, seed: int = seed,
+                        referee_fixes: list[str] = referee_fixes) -> bool:
                 seen = world_placement(sim.world, spec, pose)
                 if seen.board_fen() == placement.board_fen():
                     return True
@@ -145,7 +159,8 @@ def run_match(settings: MatchSettings, *, progress: typing.TextIO = sys.stderr) 
                     servo=settings.servo, max_plies=settings.max_plies, pgn_path=settings.pgn_path,
                     event=f"groundling {'selfplay' if settings.opponent == 'self' else 'vs simhuman'} game {game_index + 1}")
                 game = ChessGame(sim.arm, say=runtime.say, bus=sim.bus, settings=game_settings, referee=referee)
-                runtime.shared(GAME_KEY, lambda: game)
+                runtime.shared(GAME_KEY, functools.partial(_same, game))
+                runtime.shared(ARM_KEY, lambda: sim.arm)  # perception's frames come through the game's arm client
                 # the person across the board: the opponent, and in selfplay the one who helps when asked
                 # (without 'turn' events it only ever answers requests for help)
                 human = SimHuman(sim.bus, sim.world, spec, pose,

@@ -29,7 +29,7 @@ SETTLE_S = 0.5
 def play_game(rng: random.Random, max_plies: int = 200) -> list[chess.Move]:
     """A legal game that prefers captures (so it ends), to its end or ``max_plies``."""
     board = chess.Board()
-    moves = []
+    moves: list[chess.Move] = []
     while not board.is_game_over(claim_draw=True) and len(moves) < max_plies:
         legal = list(board.legal_moves)
         captures = [m for m in legal if board.is_capture(m) or m.promotion]

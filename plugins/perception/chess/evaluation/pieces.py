@@ -41,7 +41,6 @@ import typing
 import chess
 import numpy as np
 
-from groundling.robot.kinematics import IKError
 from groundling.plugins.perception.chess.palm_views import BoardGeometry, PalmCamera, PalmView
 from groundling.plugins.perception.chess.pieces import (
     EMPTY,
@@ -52,6 +51,7 @@ from groundling.plugins.perception.chess.pieces import (
     type_of,
 )
 from groundling.progress import Progress
+from groundling.robot.kinematics import IKError
 
 if typing.TYPE_CHECKING:
     from groundling.plugins.actuators.simarm.chess_sets import BoardPose, ChessSetSpec
@@ -283,10 +283,11 @@ def evaluate_recognition(spec: typing.Any, seed: int = 0, *, sim: typing.Any = N
             return evaluate_recognition(spec, seed, sim=own, train_scenes=train_scenes, test_scenes=test_scenes, empties=empties,
                                         plot=plot, model_out=model_out, recognizer=recognizer, pose_noise_m=pose_noise_m,
                                         pose_noise_deg=pose_noise_deg)
-    noise = {"pose_noise_m": pose_noise_m, "pose_noise_deg": pose_noise_deg}
-    train = collect_views(sim, spec, make_scenes(seed, train_scenes), empties=empties, label=f"{spec.name}: training views", **noise)
+    train = collect_views(sim, spec, make_scenes(seed, train_scenes), empties=empties, label=f"{spec.name}: training views",
+                          pose_noise_m=pose_noise_m, pose_noise_deg=pose_noise_deg)
     test = collect_views(sim, spec, make_scenes(seed + _TEST_SEED_OFFSET, test_scenes, initial=False), empties=empties,
-                         default_pose_first=False, label=f"{spec.name}: test views", **noise)
+                         default_pose_first=False, label=f"{spec.name}: test views", pose_noise_m=pose_noise_m,
+                         pose_noise_deg=pose_noise_deg)
     print(f"{spec.name}: training on {len(train.views)} views", file=sys.stderr, flush=True)
     model = (recognizer or PieceRecognizer()).fit(train.views, train.labels)
     if model_out is not None:
