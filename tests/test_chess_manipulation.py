@@ -36,6 +36,7 @@ from groundling.plugins.actuators.chessplay.manipulation import (
     hand_clearance,
     spare_in_board,
 )
+from groundling.plugins.actuators.chessplay.manipulation.timing import time_legs
 from groundling.plugins.actuators.simarm import chess_meshes, chess_sets, scene
 from groundling.plugins.perception.chess.board import BoardEstimate
 from groundling.plugins.perception.chess.heights import (
@@ -243,9 +244,9 @@ def test_planned_lines_are_straight_and_timed_within_the_limits():
     m.set_board(_estimate())
     start, end = np.array([0.45, -0.10, 0.16]), np.array([0.36, 0.12, 0.16])
     q0 = m.arm.solve(start, top_down(0.3))
-    travel = m._line(start, end, 0.3, 1.2, q0, m.settings.travel_speed)
-    descent = m._line(end, end - [0, 0, 0.11], 1.2, 1.2, travel.qs[-1], m.settings.approach_speed)
-    times, qs = m._timing(q0, start, [travel, descent])
+    travel = m.paths.line(start, end, 0.3, 1.2, q0, m.settings.travel_speed)
+    descent = m.paths.line(end, end - [0, 0, 0.11], 1.2, 1.2, travel.qs[-1], m.settings.approach_speed)
+    times, qs = time_legs(PANDA, m.settings, q0, start, [travel, descent])
     assert np.all(np.diff(times) > 0)
     from groundling.robot.kinematics import forward
 
@@ -320,13 +321,13 @@ def test_a_knight_is_gripped_across_its_narrow_side_or_near_it_never_obliquely()
     m = Manipulator(_ModelArm(), HeightTable.defaults(0.05))  # type: ignore[arg-type]
     m.set_board(_estimate())
     foot, offset = _knight_at_g1_among_the_back_rank(m)
-    travel_z = m._travel_height(None)
+    travel_z = m.workspace.travel_height(None)
     highest = m.heights.height(chess.KNIGHT) - m.heights.top_margin_m
     chosen = []
     for raise_by in (0.0, 0.25, 0.5, 0.75, 1.0):
         for margin in (m.settings.hand_margin_m, m.settings.tight_margin_m):
             try:
-                grasp, _, _ = m._choose(foot, 0.0, offset + raise_by * (highest - offset), 0.03, chess.KNIGHT, True, None,
+                grasp, _, _ = m.grasps.choose(foot, 0.0, offset + raise_by * (highest - offset), 0.03, chess.KNIGHT, True, None,
                                         np.asarray(PANDA.rest, float), travel_z, margin_m=margin)
             except Exception:  # noqa: BLE001 - no room at this height: the manipulator tries the next
                 continue
@@ -340,10 +341,10 @@ def test_a_knight_is_gripped_across_its_narrow_side_or_near_it_never_obliquely()
 def test_a_knight_is_opened_for_wider_the_further_the_jaws_turn_from_its_narrow_side():
     m = Manipulator(_ModelArm(), HeightTable.defaults(0.05))  # type: ignore[arg-type]
     m.set_board(_estimate())
-    widths = [m._elongated_width(chess.KNIGHT, 0.0, math.radians(d)) for d in (0, 10, 20, 30, 90)]
+    widths = [m.widths.elongated_width(chess.KNIGHT, 0.05, 0.0, math.radians(d)) for d in (0, 10, 20, 30, 90)]
     assert widths[0] < widths[1] < widths[2] < widths[3] <= widths[4] + 0.01
     m.widths_[(chess.KNIGHT, 0)] = [0.0295]  # a grasp across its narrow side met 29.5 mm
-    assert m._elongated_width(chess.KNIGHT, 0.0, 0.0) == pytest.approx(0.0275)
+    assert m.widths.elongated_width(chess.KNIGHT, 0.05, 0.0, 0.0) == pytest.approx(0.0275)
 
 
 @pytest.mark.slow

@@ -25,11 +25,13 @@ already received still works.
 from __future__ import annotations
 
 import collections
+import contextlib
 import threading
 import time
 import typing
 
 import numpy as np
+import numpy.typing as npt
 
 from groundling.bus.codec import encode
 from groundling.bus.commands import ArmEvent, CameraRequest, GripperCommand, JointTargets, Trajectory
@@ -267,22 +269,22 @@ class Arm:
 
     # -- motions (non-blocking) ---------------------------------------------------------
 
-    def start_joint_move(self, q: typing.Sequence[float], *, speed: float = 0.5, tolerance: float = 0.002, timeout: float = 20.0) -> Motion:
+    def start_joint_move(self, q: npt.ArrayLike, *, speed: float = 0.5, tolerance: float = 0.002, timeout: float = 20.0) -> Motion:
         """Move to joint positions ``q`` (rad), streaming targets until the arm is there."""
-        q = np.asarray(q, dtype=float)
-        if q.shape != (self.model.dof,):
-            raise ValueError(f"expected {self.model.dof} joint positions, got {q.shape}")
-        if not self.model.within_limits(q):
+        target = np.asarray(q, dtype=float)
+        if target.shape != (self.model.dof,):
+            raise ValueError(f"expected {self.model.dof} joint positions, got {target.shape}")
+        if not self.model.within_limits(target):
             raise ValueError("joint target outside the joint limits")
-        return self._start(_JointMotion(q[None, :], speed, tolerance, timeout, "joint move"))
+        return self._start(_JointMotion(target[None, :], speed, tolerance, timeout, "joint move"))
 
-    def start_pose_move(self, position: typing.Sequence[float], orientation: typing.Sequence[float] | None = None, *,
+    def start_pose_move(self, position: npt.ArrayLike, orientation: npt.ArrayLike | None = None, *,
                         speed: float = 0.5, timeout: float = 20.0) -> Motion:
         """Move the grasp frame to ``position`` (m) and ``orientation`` (quaternion x, y, z, w; default straight down)."""
         q = self.solve(position, orientation)
-        return self._start(_JointMotion(q[None, :], speed, 0.002, timeout, f"move to {np.round(position, 3).tolist()}"))
+        return self._start(_JointMotion(q[None, :], speed, 0.002, timeout, f"move to {np.round(np.asarray(position, dtype=float), 3).tolist()}"))
 
-    def start_linear(self, position: typing.Sequence[float], orientation: typing.Sequence[float] | None = None, *,
+    def start_linear(self, position: npt.ArrayLike, orientation: npt.ArrayLike | None = None, *,
                      step: float = 0.01, speed: float = 0.3, timeout: float = 20.0) -> Motion:
         """Move the grasp frame along a straight line to the pose (for approach and retreat)."""
         start = self.pose()
@@ -295,7 +297,7 @@ class Arm:
             waypoints.append(seed)
         return self._start(_JointMotion(np.array(waypoints), speed, 0.002, timeout, f"line to {np.round(goal, 3).tolist()}"))
 
-    def solve(self, position: typing.Sequence[float], orientation: typing.Sequence[float] | None = None,
+    def solve(self, position: npt.ArrayLike, orientation: npt.ArrayLike | None = None,
               seed: np.ndarray | None = None) -> np.ndarray:
         """Inverse kinematics from the current joints; raises :class:`IKError` when unreachable."""
         quaternion = top_down(0.0) if orientation is None else np.asarray(orientation, dtype=float)
@@ -326,17 +328,15 @@ class Arm:
             motion, self._motion = self._motion, None
         if motion is not None:
             motion.cancel("stopped")
-        try:
+        with contextlib.suppress(ArmTimeout):  # no joint state yet: there is no motion to stop either
             self._targets.put(encode(JointTargets(time.time(), self.joints())))
-        except ArmTimeout:
-            pass
 
     # -- blocking conveniences --------------------------------------------------------
 
-    def move_joints(self, q: typing.Sequence[float], **kwargs: typing.Any) -> bool:
+    def move_joints(self, q: npt.ArrayLike, **kwargs: typing.Any) -> bool:
         return self.start_joint_move(q, **kwargs).wait()
 
-    def move_pose(self, position: typing.Sequence[float], orientation: typing.Sequence[float] | None = None, **kwargs: typing.Any) -> bool:
+    def move_pose(self, position: npt.ArrayLike, orientation: npt.ArrayLike | None = None, **kwargs: typing.Any) -> bool:
         return self.start_pose_move(position, orientation, **kwargs).wait()
 
     def home(self, **kwargs: typing.Any) -> bool:
@@ -346,7 +346,7 @@ class Arm:
         """Fold out of the shoulder camera's view, so the table can be seen whole."""
         return self.move_joints(TUCKED, **kwargs)
 
-    def approach(self, position: typing.Sequence[float], yaw: float = 0.0, distance: float = 0.10, **kwargs: typing.Any) -> bool:
+    def approach(self, position: npt.ArrayLike, yaw: float = 0.0, distance: float = 0.10, **kwargs: typing.Any) -> bool:
         """Go to ``distance`` above the top-down grasp pose, then straight down to it."""
         orientation = top_down(yaw)
         above = np.asarray(position, dtype=float) + [0.0, 0.0, distance]
@@ -364,7 +364,29 @@ class Arm:
         """Close; True when the jaws hold something."""
         return self.start_gripper("close", **kwargs).wait()
 
-    def send_trajectory(self, times: typing.Sequence[float], positions: typing.Sequence[typing.Sequence[float]], trajectory_id: str = "") -> None:
+    def hold(self, position: npt.ArrayLike | None = None, *, speed: float = 1.0) -> None:
+        """Send one joint target: hold at ``position`` (default: where the arm is), ``speed`` the driver's speed scale (0, 1].
+
+        Ends the current motion. The driver keeps the speed scale of the last
+        target it was sent, and a streamed move leaves it at that move's
+        speed, so a caller about to send a timed trajectory holds at speed 1
+        first: the trajectory then runs as it was timed. Raises
+        :class:`ArmAborted` while aborted (the abort's own hold stands).
+        """
+        self._refuse_if_aborted("a joint target")
+        q = self.joints() if position is None else np.asarray(position, dtype=float)
+        if q.shape != (self.model.dof,):
+            raise ValueError(f"expected {self.model.dof} joint positions, got {q.shape}")
+        with self._lock:
+            motion, self._motion = self._motion, None
+        if motion is not None:
+            motion.cancel("superseded by a hold")
+        with self._send_lock:
+            if self._aborted:
+                raise ArmAborted(f"a joint target refused: the arm is stopped ({self._aborted})")
+            self._targets.put(encode(JointTargets(time.time(), q, speed)))
+
+    def send_trajectory(self, times: npt.ArrayLike, positions: npt.ArrayLike, trajectory_id: str = "") -> None:
         """Open loop: the driver runs the timed waypoints on its own clock."""
         self._refuse_if_aborted("a trajectory")
         with self._lock:

@@ -40,7 +40,7 @@ from groundling.robot.transforms import (
     rpy_to_matrix,
 )
 
-__all__ = ["ArmModel", "IKError", "PANDA", "forward", "inverse", "jacobian", "link_frames", "top_down"]
+__all__ = ["PANDA", "ArmModel", "IKError", "forward", "inverse", "jacobian", "link_frames", "top_down"]
 
 
 class IKError(ValueError):
