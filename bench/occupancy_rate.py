@@ -66,6 +66,7 @@ import chess
 import cv2
 import numpy as np
 
+from groundling.array_files import write_npz
 from groundling.bus.sensors import RGBDFrame
 from groundling.plugins.perception.chess.board import BoardLocator
 from groundling.plugins.perception.chess.occupancy import PAUSED, ChessPerceiver, OccupancyDetector
@@ -136,9 +137,7 @@ def record(sets: list[str], positions: int, seed: int, path: Path) -> None:
                 count += 1
             log(f"recorded {name} ({spec.pieces.style} pieces, scale {spec.pieces.scale}, {spec.board.square_m * 1000:.0f} mm squares)")
     path.parent.mkdir(parents=True, exist_ok=True)
-    partial = path.with_suffix(".partial.npz")
-    np.savez_compressed(partial, count=np.array(count), **arrays)
-    partial.replace(path)
+    write_npz(path, {"count": np.array(count), **arrays}, compressed=True)  # atomic: an interrupted run leaves no half file
 
 
 class Shot(typing.NamedTuple):
@@ -252,7 +251,9 @@ def main() -> int:
     if not update_times:
         print(json.dumps({"error": "no set was perceived", "per_set": per_set}))
         return 1
-    ms = lambda values: round(1000.0 * float(np.mean(values)), 2)  # noqa: E731
+    def ms(values: list[float]) -> float:
+        return round(1000.0 * float(np.mean(values)), 2)
+
     update_ms = ms(update_times)
     occupancy = float(np.mean([r["occupancy_accuracy"] for r in per_set.values()]))
     colour = float(np.mean([r["color_accuracy"] for r in per_set.values()]))

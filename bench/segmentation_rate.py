@@ -40,11 +40,13 @@ import math
 import sys
 import tempfile
 import time
+import typing
 from pathlib import Path
 
 import cv2
 import numpy as np
 
+from groundling.array_files import write_npz
 from groundling.bus.sensors import RGBDFrame
 from groundling.plugins.perception.tabletop.features import feature_vector
 from groundling.plugins.perception.tabletop.segmentation import segment_frame
@@ -125,9 +127,7 @@ def record(n: int, seed: int, path: Path) -> None:
             arrays[f"bin_{k}"] = bin_xy
             log(f"recorded layout {k}: {len(objects)} objects")
     path.parent.mkdir(parents=True, exist_ok=True)
-    partial = path.with_suffix(".partial.npz")
-    np.savez_compressed(partial, count=np.array(n), **arrays)
-    partial.replace(path)
+    write_npz(path, {"count": np.array(n), **arrays}, compressed=True)  # atomic: an interrupted run leaves no half file
 
 
 def load(path: Path):
@@ -165,7 +165,8 @@ def main() -> int:
     shots = load(path)
 
     found = total = spurious = 0
-    errors, bin_errors = [], []
+    errors: list[float] = []
+    bin_errors: list[float] = []
     for frame, truth, bin_xy in shots:
         result = segment_frame(frame)
         if not result.ok:
@@ -201,8 +202,10 @@ def main() -> int:
             tracked_times.append(t2 - t1)
             feature_times.append(t3 - t2)
             baseline_times.append(t4 - t3)
-    ms = lambda values: round(1000.0 * float(np.mean(values)), 2)  # noqa: E731
-    out = {
+    def ms(values: list[float]) -> float:
+        return round(1000.0 * float(np.mean(values)), 2)
+
+    out: dict[str, typing.Any] = {
         "hz": round(1000.0 / ms(segment_times), 1),
         "baseline_hz": round(1000.0 / ms(baseline_times), 1),
         "segment_ms": ms(segment_times),

@@ -60,10 +60,10 @@ import pybullet
 from groundling.bus.codec import decode
 from groundling.bus.session import Bus
 from groundling.config import BusConfig
-from groundling.robot.client import Arm
 from groundling.plugins.actuators.simarm import scene
 from groundling.plugins.actuators.simarm.driver import ARM_JOINTS, HOME, STATUS_KEY, ArmStatus
 from groundling.plugins.actuators.simarm.settings import ArmSettings
+from groundling.robot.client import Arm
 
 REPO = Path(__file__).resolve().parent.parent
 SEED = 7

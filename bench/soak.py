@@ -35,8 +35,8 @@ line of stdout is one JSON object.
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
-import os
 import signal
 import socket
 import subprocess
@@ -134,14 +134,13 @@ def main() -> int:
     arm = subprocess.Popen([*cli, "arm", "--config", str(folder / "arm.yaml"), "--quiet"], stdout=logs["arm"], stderr=subprocess.STDOUT)
     daemon = subprocess.Popen([*cli, "daemon", "--config", str(folder / "learner.yaml"), "--quiet"], stdout=logs["daemon"],
                               stderr=subprocess.STDOUT)
-    frames = {"n": 0, "seqs": []}
+    frame_seqs: list[int] = []  # every shoulder frame's sequence number, in arrival order
     lock = threading.Lock()
 
     def on_frame(_key: str, payload: bytes) -> None:
         frame = decode(payload, RGBDFrame)
         with lock:
-            frames["n"] += 1
-            frames["seqs"].append(frame.seq)
+            frame_seqs.append(frame.seq)
 
     tasks = failed = 0
     reasons: list[str] = []
@@ -151,7 +150,7 @@ def main() -> int:
         bus.subscribe("sensor/camera/shoulder/rgbd", on_frame)
         start_status = _status(bus)  # also waits for the driver to come up
         with lock:
-            frames["n"], frames["seqs"] = 0, []
+            frame_seqs.clear()
         started = time.monotonic()
         end = started + args.minutes * 60.0
         next_sample = started + args.warmup_s
@@ -182,14 +181,14 @@ def main() -> int:
                 if len(reasons) < 5:
                     reasons.append(reason if event is None else f"{event.state}: {event.reason}")
             elapsed = time.monotonic() - started
-            print(f"soak: {elapsed / 60:5.1f} min, {tasks} tasks ({failed} failed), {frames['n']} frames, "
+            print(f"soak: {elapsed / 60:5.1f} min, {tasks} tasks ({failed} failed), {len(frame_seqs)} frames, "
                   f"arm {memory['arm'][-1] if memory['arm'] else 0:.0f} MB, daemon {memory['daemon'][-1] if memory['daemon'] else 0:.0f} MB",
                   file=sys.stderr, flush=True)
         stop.set()
         end_status = _status(bus)
         time.sleep(1.0)  # drain frames in flight
         with lock:
-            received, seqs = frames["n"], sorted(frames["seqs"])
+            received, seqs = len(frame_seqs), sorted(frame_seqs)
     finally:
         bus.close()
         for process in (daemon, arm):
@@ -203,7 +202,7 @@ def main() -> int:
         for log in logs.values():
             log.close()
     sent = end_status.frames["shoulder"] - start_status.frames["shoulder"]
-    gaps = sum(b - a - 1 for a, b in zip(seqs, seqs[1:]) if b - a > 1)
+    gaps = sum(b - a - 1 for a, b in itertools.pairwise(seqs) if b - a > 1)
     result = {
         "minutes": args.minutes,
         "frame_hz": args.frame_hz,

@@ -24,6 +24,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import typing
 from pathlib import Path
 
 from groundling.trees.errors import TreeError
@@ -90,12 +91,12 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5, help="in-process loads per case (default 5)")
     args = parser.parse_args(argv)
-    report: dict[str, dict[str, object]] = {}
+    report: dict[str, dict[str, typing.Any]] = {}
     with tempfile.TemporaryDirectory(prefix="tree-limits-") as tmp:
         for name, data in cases().items():
             report[name] = measure(name, data, Path(tmp), max(1, args.repeat))
             print(f"{name}: {report[name]}", file=sys.stderr)
-    slowest = max(float(r["load_max_seconds"]) for r in report.values())  # type: ignore[arg-type]
+    slowest = max(float(r["load_max_seconds"]) for r in report.values())
     ok = all(r["validate_exit"] == 2 and r["validate_stderr_lines"] == 1 for r in report.values())
     print(json.dumps({"cases": report, "slowest_load_seconds": slowest, "all_one_line_exit_2": ok}))
     return 0

@@ -15,4 +15,4 @@ from groundling.hookspecs import hookimpl, hookspec
 
 __version__ = "0.1.0"
 
-__all__ = ["hookimpl", "hookspec", "__version__"]
+__all__ = ["__version__", "hookimpl", "hookspec"]

@@ -99,8 +99,8 @@ def atomic_open(path: str | os.PathLike[str], mode: str = "wb", *, encoding: str
     parent = _parent(target)
     fd, temporary = tempfile.mkstemp(dir=parent, prefix=f".{target.name}.", suffix=".tmp")
     try:
-        kwargs = {"encoding": encoding or "utf-8", "newline": ""} if mode == "w" else {}
-        with os.fdopen(fd, mode, **kwargs) as f:
+        stream: typing.IO[typing.Any] = os.fdopen(fd, "w", encoding=encoding or "utf-8", newline="") if mode == "w" else os.fdopen(fd, "wb")
+        with stream as f:
             yield f
             f.flush()
             os.fsync(f.fileno())

@@ -63,7 +63,7 @@ class Intrinsics:
         return Intrinsics(width, height, self.fx * sx, self.fy * sy, (self.cx + 0.5) * sx - 0.5, (self.cy + 0.5) * sy - 0.5)
 
 
-def _inverse_rigid(T: np.ndarray) -> np.ndarray:
+def inverse_rigid(T: np.ndarray) -> np.ndarray:
     """The inverse of a rigid transform, exactly (transpose of the rotation), rather than a general inverse."""
     T = np.asarray(T, dtype=float)
     if T.shape != (4, 4):
@@ -98,7 +98,7 @@ def back_project(depth: np.ndarray, intr: Intrinsics, T_base_camera: np.ndarray,
 def project(points_base: np.ndarray, intr: Intrinsics, T_base_camera: np.ndarray) -> np.ndarray:
     """(N, 2) pixel coordinates (u right, v down) of base-frame points; NaN for points not in front of the camera."""
     points = np.atleast_2d(np.asarray(points_base, dtype=float))
-    T_camera_base = _inverse_rigid(T_base_camera)
+    T_camera_base = inverse_rigid(T_base_camera)
     optical = points @ T_camera_base[:3, :3].T + T_camera_base[:3, 3]
     z = optical[:, 2]
     with np.errstate(divide="ignore", invalid="ignore"):

@@ -46,7 +46,7 @@ import typing
 from pathlib import Path
 
 from groundling.trees.errors import TreeError
-from groundling.trees.source import parse_yaml, plain
+from groundling.trees.source import plain, read_yaml
 
 MAX_CONFIG_BYTES = 256 * 1024  # a config is a page of settings
 ROBOT_NAME = re.compile(r"^[A-Za-z0-9_-]+$")
@@ -236,19 +236,10 @@ def load_config(path: str | Path | None) -> Config:
     if path is None:
         return Config()
     path = Path(path)
-    try:
-        with path.open("rb") as f:  # bounded: a config may have been handed over from another machine
-            raw = f.read(MAX_CONFIG_BYTES + 1)
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read config: {exc.strerror}") from None
-    if len(raw) > MAX_CONFIG_BYTES:
-        raise ConfigError(f"{path}: config too large (the limit is {MAX_CONFIG_BYTES // 1024} KiB)")
-    try:
-        data = parse_yaml(raw.decode("utf-8"), path, max_bytes=MAX_CONFIG_BYTES, what="config")
-    except UnicodeDecodeError:
-        raise ConfigError(f"{path}: not UTF-8 text (a config file is UTF-8 YAML)") from None
-    except TreeError as exc:  # the tree files' loader: no anchors, bounded depth and integers, one line
-        raise ConfigError(str(exc)) from None
+    try:  # bounded, with the tree files' limits: a config may have been handed over from another machine
+        data = read_yaml(path, max_bytes=MAX_CONFIG_BYTES, what="config")
+    except TreeError as exc:
+        raise ConfigError(f"{exc.file}: {exc.message}" if exc.line == 0 else str(exc)) from None
     data = plain(data)
     try:
         config = _build(Config, data or {}, str(path))

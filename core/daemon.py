@@ -184,7 +184,7 @@ class Daemon:
             return reason
         except ValueError as exc:  # a name that is not a tree name
             return str(exc)
-        except Exception as exc:  # noqa: BLE001 - a loader fault refuses the task, never the daemon; its text may quote the file
+        except Exception as exc:  # a loader fault refuses the task, never the daemon; its text may quote the file
             log.warning("task %s: loading its tree raised %s", request.id, type(exc).__name__, exc_info=True)
             return f"the tree could not be loaded ({type(exc).__name__})"
 
@@ -209,14 +209,14 @@ class Daemon:
         reason = reason or "cancelled on request"
         with self._lock:
             task = self._active.get(task_id)
-            first = task is not None and not task.cancel.is_set()  # a second cancel changes nothing
-            if first:
+            queued = False
+            if task is not None and not task.cancel.is_set():  # a second cancel changes nothing
                 task.cancel_reason = reason
                 task.cancel.set()  # a queued task is skipped; a running one's runner stops within a tick
-                if not task.started:
+                queued = not task.started
+                if queued:
                     del self._active[task_id]
-            queued = first and not task.started
-        if queued:
+        if task is not None and queued:
             event = TaskEvent(task_id, "cancelled", task.label, f"cancelled before it started: {reason}")
             self._publish(event)
             return event

@@ -60,6 +60,7 @@ def groundling_behaviours() -> dict[str, type[py_trees.behaviour.Behaviour]]:
     connect to hardware or the bus in ``setup(**kwargs)``, where the runtime
     passes ``runtime=`` (a :class:`groundling.runtime.Runtime`).
     """
+    raise NotImplementedError  # a specification: pluggy calls the plugins' implementations, never this
 
 
 @hookspec
@@ -106,6 +107,7 @@ def groundling_beliefs() -> list[type[Belief]]:
     .from_any_dict``) and shown. Define them in the plugin's public ``api``
     module, which other plugins may import.
     """
+    raise NotImplementedError  # a specification, as above
 
 
 @hookspec(firstresult=True)

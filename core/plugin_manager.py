@@ -171,7 +171,8 @@ class PluginManager:
                 self._pm.unregister(plugin)
                 self._fail(record, f"groundling_behaviours returned {problem}")
                 return
-            record.behaviours.update(offered or {})
+            if isinstance(offered, Mapping):  # None offers nothing; anything else was refused above
+                record.behaviours.update(offered)
 
     def _fail(self, record: PluginRecord, reason: str) -> None:
         record.status, record.reason = "failed", reason

@@ -14,6 +14,7 @@ import typing
 import uuid
 
 from conftest import bus_pair
+
 from groundling.bus.commands import ArmEvent
 from groundling.bus.sensors import JointState, RGBDFrame
 from groundling.bus.session import Bus
@@ -53,7 +54,7 @@ class DriverRig:
     def _run(self) -> None:
         try:
             self.driver.run()
-        except BaseException as exc:  # noqa: BLE001 - recorded, and asserted on by the tests
+        except BaseException as exc:  # recorded, and asserted on by the tests
             self.failure = exc
 
     def _add(self, into: list[typing.Any], item: typing.Any) -> None:

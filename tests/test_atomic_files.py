@@ -66,15 +66,13 @@ def test_permissions_are_a_plain_files_the_old_files_or_the_ones_asked_for(tmp_p
 def test_a_failed_write_leaves_the_old_file_and_no_temporary(tmp_path):
     target = tmp_path / "model.json"
     target.write_text("old", encoding="utf-8")
-    with pytest.raises(RuntimeError, match="disk on fire"):
-        with atomic.atomic_open(target, "w") as f:
-            f.write("new, half written")
-            raise RuntimeError("disk on fire")
+    with pytest.raises(RuntimeError, match="disk on fire"), atomic.atomic_open(target, "w") as f:
+        f.write("new, half written")
+        raise RuntimeError("disk on fire")
     assert target.read_text(encoding="utf-8") == "old"
     assert _entries(tmp_path) == ["model.json"]
-    with pytest.raises(ValueError, match="whole files"):
-        with atomic.atomic_open(target, "a"):
-            pass
+    with pytest.raises(ValueError, match="whole files"), atomic.atomic_open(target, "a"):
+        pass
 
 
 def test_a_writer_killed_mid_write_leaves_the_old_file(tmp_path):
@@ -106,7 +104,7 @@ def test_write_npz_writes_exactly_the_path_given(tmp_path):
 
 def test_arrays_round_trip_exactly(tmp_path):
     rng = np.random.default_rng(0)
-    arrays = {"f64": rng.normal(size=(3, 4)), "fortran": np.asfortranarray(rng.normal(size=(5, 2))), "u8": np.arange(7, dtype=np.uint8),
+    arrays: dict[str, np.ndarray] = {"f64": rng.normal(size=(3, 4)), "fortran": np.asfortranarray(rng.normal(size=(5, 2))), "u8": np.arange(7, dtype=np.uint8),
               "text": np.array(["red", "blue"]), "scalar": np.array(3.5), "empty": np.zeros((0, 4), dtype=np.float32),
               "bools": np.array([True, False])}
     write_npz(tmp_path / "a.npz", arrays)
@@ -144,10 +142,9 @@ def test_a_model_folder_is_swapped_in_whole(tmp_path):
 def test_a_failed_folder_save_leaves_the_old_model(tmp_path):
     folder = tmp_path / "model"
     _save_version(folder, 1)
-    with pytest.raises(RuntimeError):
-        with atomic.atomic_directory(folder, replaces=("model.json", "weights.npz")) as new:
-            (new / "model.json").write_text("{half", encoding="utf-8")
-            raise RuntimeError("killed")
+    with pytest.raises(RuntimeError), atomic.atomic_directory(folder, replaces=("model.json", "weights.npz")) as new:
+        (new / "model.json").write_text("{half", encoding="utf-8")
+        raise RuntimeError("killed")
     assert _read_version(folder) == (1, 1)
     assert _entries(tmp_path) == ["model"]
 
@@ -329,7 +326,7 @@ def test_declared_sizes_larger_than_the_file_are_refused(tmp_path):
 
 def test_too_many_members_are_refused(tmp_path):
     path = tmp_path / "many.npz"
-    np.savez(path, **{f"a{i}": np.zeros(1) for i in range(300)})
+    np.savez(path, *(np.zeros(1) for _ in range(300)))
     _refused_cheaply(lambda: read_npz(path), "300 members, more than 256")
     assert len(read_npz(path, ArchiveLimits(members=300))) == 300
 
@@ -403,11 +400,15 @@ def test_mutated_archives_load_or_give_one_valueerror(tmp_path):
 
 
 def test_classifier_models_with_foreign_headers_or_shapes_are_one_line(tmp_path):
-    from groundling.plugins.perception.chess.pieces import MODEL_FORMAT as PIECES, MODEL_VERSION as PIECES_VERSION, PieceRecognizer
-    from groundling.plugins.perception.tabletop.attributes import MODEL_FORMAT as ATTRIBUTES, MODEL_VERSION as ATTRIBUTES_VERSION, AttributeModel
+    from groundling.plugins.perception.chess.pieces import MODEL_FORMAT as PIECES
+    from groundling.plugins.perception.chess.pieces import MODEL_VERSION as PIECES_VERSION
+    from groundling.plugins.perception.chess.pieces import PieceRecognizer
+    from groundling.plugins.perception.tabletop.attributes import MODEL_FORMAT as ATTRIBUTES
+    from groundling.plugins.perception.tabletop.attributes import MODEL_VERSION as ATTRIBUTES_VERSION
+    from groundling.plugins.perception.tabletop.attributes import AttributeModel
 
     scalar = np.array(1.0)
-    attribute_cases = [({"attributes": ["color"], "features": ["a"]}, {f"color.{k}": scalar for k in ("classes", "coef", "intercept", "mean", "scale")}),
+    attribute_cases: list[tuple[dict[str, typing.Any], dict[str, np.ndarray]]] = [({"attributes": ["color"], "features": ["a"]}, {f"color.{k}": scalar for k in ("classes", "coef", "intercept", "mean", "scale")}),
                        ({"attributes": 7, "features": ["a"]}, {}),
                        ({"attributes": ["color"], "features": None}, {})]
     for extra, arrays in attribute_cases:

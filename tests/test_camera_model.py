@@ -148,7 +148,7 @@ def test_primesense_intrinsics_from_the_field_of_view():
     intr = Intrinsics.from_fov(640, 480, 58.0)
     assert intr.fx == pytest.approx(577.3, abs=0.05) and intr.fy == intr.fx
     assert (intr.cx, intr.cy) == (319.5, 239.5)
-    np.testing.assert_allclose(intr.K, [[intr.fx, 0, 319.5], [0, intr.fx, 239.5], [0, 0, 1]])
+    np.testing.assert_allclose(intr.K, np.array([[intr.fx, 0, 319.5], [0, intr.fx, 239.5], [0, 0, 1]]))
     half = intr.scaled(320, 240)
     assert (half.fx, half.cx, half.cy) == pytest.approx((intr.fx / 2, 159.5, 119.5))
     back = half.scaled(640, 480)

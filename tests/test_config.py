@@ -50,7 +50,7 @@ def test_bad_configs_say_what_is_wrong(write, text, message):
 
 
 def test_missing_config_file(tmp_path):
-    with pytest.raises(ConfigError, match="cannot read config"):
+    with pytest.raises(ConfigError, match=r"none\.yaml: no such config file$"):
         load_config(tmp_path / "none.yaml")
 
 
@@ -77,5 +77,5 @@ def test_a_hostile_config_is_one_line_and_builds_nothing(tmp_path, text, message
 def test_a_huge_config_is_refused_before_parsing(tmp_path):
     path = tmp_path / "huge.yaml"
     path.write_text("# padding\n" * 100_000)
-    with pytest.raises(ConfigError, match="config too large"):
+    with pytest.raises(ConfigError, match=r"huge\.yaml: config file too large \(1000000 bytes; the limit is 256 KiB\)$"):
         load_config(path)

@@ -12,8 +12,8 @@ import typing
 import uuid
 
 import pytest
-
 from conftest import REPO, bus_pair, groundling_cmd, run_cli
+
 from groundling.bus import keys
 from groundling.bus.codec import decode, encode
 from groundling.bus.messages import TaskEvent, TaskRequest
@@ -48,8 +48,8 @@ def served(runtime, tmp_path) -> typing.Iterator[Served]:
     client.close()
 
 
-def _submit(served: Served, tree: str, wait: bool = True, **blackboard: typing.Any) -> TaskEvent:
-    return submit(served.client, TaskRequest(tree=tree, blackboard=blackboard), wait=wait, timeout=20)
+def _submit(served: Served, tree: str, wait: bool = True, blackboard: dict[str, typing.Any] | None = None) -> TaskEvent:
+    return submit(served.client, TaskRequest(tree=tree, blackboard=blackboard or {}), wait=wait, timeout=20)
 
 
 def test_a_task_round_trip_with_blackboard_values(served, write):
@@ -65,11 +65,11 @@ def test_a_task_round_trip_with_blackboard_values(served, write):
 def test_failing_and_raising_trees_fail_their_task_not_the_daemon(served, write):
     write("fails.yaml", "name: fails\nroot:\n  check: /task/n\n  equals: 5\n")
     write("raises.yaml", "name: raises\nroot:\n  do: probe.explode\n")
-    failed = _submit(served, "fails", **{"/task/n": 4})
+    failed = _submit(served, "fails", blackboard={"/task/n": 4})
     assert failed.state == "failed" and not failed.bad_input and "check /task/n == 5" in failed.reason
     raised = _submit(served, "raises")
     assert raised.state == "failed" and "RuntimeError: gripper on fire" in raised.reason
-    assert _submit(served, "fails", **{"/task/n": 5}).state == "succeeded"  # still serving
+    assert _submit(served, "fails", blackboard={"/task/n": 5}).state == "succeeded"  # still serving
     assert served.thread.is_alive()
 
 
@@ -135,9 +135,8 @@ def test_shutdown_cancels_the_running_task_and_the_queued(served, write, journal
 
 def test_no_daemon_is_a_clear_error():
     _, client_config = bus_pair()
-    with Bus(client_config, "nobody-home") as bus:
-        with pytest.raises(NoDaemon, match="no daemon answered on groundling/nobody-home/task"):
-            submit(bus, TaskRequest(tree="demo"), connect_timeout=0.5)
+    with Bus(client_config, "nobody-home") as bus, pytest.raises(NoDaemon, match="no daemon answered on groundling/nobody-home/task"):
+        submit(bus, TaskRequest(tree="demo"), connect_timeout=0.5)
 
 
 @pytest.mark.slow

@@ -21,9 +21,9 @@ import pytest
 from groundling.bus.codec import encode
 from groundling.bus.commands import JointTargets
 from groundling.bus.sensors import JointState
-from groundling.robot.kinematics import PANDA
 from groundling.plugins.actuators.simarm.session import SimSession
 from groundling.plugins.actuators.simarm.settings import ArmSettings
+from groundling.robot.kinematics import PANDA
 
 pytestmark = pytest.mark.slow
 

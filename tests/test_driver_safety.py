@@ -14,19 +14,19 @@ import typing
 
 import numpy as np
 import pytest
-
 from driver_rig import DriverRig
+
 from groundling.bus.codec import decode, encode
 from groundling.bus.commands import CameraRequest, GripperCommand, JointTargets, Trajectory
 from groundling.bus.sensors import JointState, RGBDFrame
-from groundling.robot.kinematics import PANDA
 from groundling.plugins.actuators.simarm.admission import EventBudget, Freshness, Refusal, check_gripper
 from groundling.plugins.actuators.simarm.controller import ControllerLimits, JointController, Mode
 from groundling.plugins.actuators.simarm.driver import STATUS_KEY, ArmStatus
 from groundling.plugins.actuators.simarm.render_protocol import RenderRequest, RenderResult
-from groundling.plugins.actuators.simarm.renderer import Renderer, RenderError, RendererDied
+from groundling.plugins.actuators.simarm.renderer import Renderer, RendererDied, RenderError
 from groundling.plugins.actuators.simarm.session import SimSession
 from groundling.plugins.actuators.simarm.settings import ArmSettings, CameraSettings
+from groundling.robot.kinematics import PANDA
 
 
 def _with(msg: object, **fields: object) -> bytes:
@@ -128,7 +128,9 @@ class TestBadCommands:
         rig.wait_for(lambda: sum(rig.status().refused.values()) >= sum(before.refused.values()) + 200, 20, "200 refusals")
         after = rig.status()
         sent = 200 - (after.refusals_suppressed - before.refusals_suppressed)  # the events the driver published
-        refusals = lambda: [e for e in rig.snapshot()[0][seen:] if e.kind == "refused"]  # noqa: E731
+        def refusals() -> list:
+            return [e for e in rig.snapshot()[0][seen:] if e.kind == "refused"]
+
         rig.wait_for(lambda: len(refusals()) >= sent, 10, f"{sent} refusal events")
         events = refusals()
         assert after.refusals_suppressed > before.refusals_suppressed

@@ -7,8 +7,8 @@ import time
 import uuid
 
 import numpy as np
-
 from conftest import bus_pair
+
 from groundling.bus.codec import decode, encode
 from groundling.bus.sensors import JointState
 from groundling.bus.session import Bus

@@ -23,7 +23,6 @@ import uuid
 from pathlib import Path
 
 import pytest
-
 from conftest import REPO
 
 pytestmark = pytest.mark.slow
@@ -210,7 +209,8 @@ def run_learner(netns: Namespaces, driver: Driver, folder: Path, mode: str, wait
                                            mode, str(wait), config),
                               capture_output=True, text=True, cwd=REPO, env=dict(os.environ), timeout=timeout)
     except subprocess.TimeoutExpired as exc:
-        pytest.fail(f"the learner did not finish within {timeout:g}s\n--- learner stderr:\n{exc.stderr}\n--- arm log:\n{arm_log(driver)}")
+        stderr = exc.stderr.decode(errors="replace") if isinstance(exc.stderr, bytes) else exc.stderr
+        pytest.fail(f"the learner did not finish within {timeout:g}s\n--- learner stderr:\n{stderr}\n--- arm log:\n{arm_log(driver)}")
     assert driver.process.poll() is None, f"the arm driver exited ({driver.process.returncode})\n{arm_log(driver)}"
     assert done.returncode == 0, f"learner exited {done.returncode}\n--- stderr:\n{done.stderr}\n--- arm log:\n{arm_log(driver)}"
     lines = [line for line in done.stdout.splitlines() if line.startswith("{")]

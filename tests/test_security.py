@@ -21,10 +21,10 @@ from pathlib import Path
 
 import pytest
 import zenoh
+from conftest import REPO, free_port, groundling_cmd, run_cli
 from cryptography import x509
 from cryptography.x509.verification import PolicyBuilder, Store
 
-from conftest import REPO, free_port, groundling_cmd, run_cli
 from groundling.bus.session import Bus, check_exposure, zenoh_config
 from groundling.config import AuthConfig, BusConfig, ConfigError, load_config
 from groundling.security import certificates, profiles
@@ -325,10 +325,10 @@ def test_insecure_allows_it_and_tls_with_auth_needs_no_flag(deployment):
     secure = _bus(folder, "arm", listen=["tls/0.0.0.0:7447"])
     check_exposure(secure, zenoh_config(secure))  # TLS and a users file: may listen on every interface
     no_users = dataclasses.replace(secure, auth=dataclasses.replace(secure.auth, users_file=None))
-    with pytest.raises(InsecureBus, match="no bus.auth.users_file"):
+    with pytest.raises(InsecureBus, match=r"no bus\.auth\.users_file"):
         check_exposure(no_users, zenoh_config(no_users))
     no_auth = _bus(folder, "operator", auth=None, connect=["tls/10.0.0.2:7448"])
-    with pytest.raises(InsecureBus, match="to connect to tls/10.0.0.2:7448: .* no bus.auth"):
+    with pytest.raises(InsecureBus, match=r"to connect to tls/10\.0\.0\.2:7448: .* no bus\.auth"):
         check_exposure(no_auth, zenoh_config(no_auth))
 
 

@@ -24,8 +24,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from conftest import REPO, bus_pair, free_port, groundling_cmd, run_cli
+
 from groundling import hookimpl
 from groundling.bus.codec import encode
 from groundling.bus.commands import JointTargets
@@ -107,7 +107,7 @@ def _steps_module() -> types.ModuleType:
     def groundling_behaviours() -> dict[str, type]:
         return {"until_halted": UntilHalted, "stubborn": Stubborn, "quick": Quick}
 
-    module.groundling_behaviours = groundling_behaviours  # type: ignore[attr-defined]
+    vars(module)["groundling_behaviours"] = groundling_behaviours
     return module
 
 
@@ -226,7 +226,11 @@ def _runner(runtime, text: str, stop: threading.Event) -> TreeRunner:
 def test_a_step_that_ignores_the_cancel_is_waited_for_a_bounded_time_and_resumed_before_the_next_work(runtime, steps):
     stop = threading.Event()
     runner = _runner(runtime, "name: s\nroot:\n  do: steps.stubborn\n", stop)
-    threading.Thread(target=lambda: (steps.working.wait(10), stop.set()), daemon=True).start()
+    def stop_once_working() -> None:
+        steps.working.wait(10)
+        stop.set()
+
+    threading.Thread(target=stop_once_working, daemon=True).start()
     result = runner.run()
     assert result.status == "interrupted"
     assert not steps.work_ended.is_set()  # the run returned while the stubborn work still runs: nothing blocked for ever
@@ -392,6 +396,11 @@ def hold_time(watch: Watch, signal_stamp: float, settle: float = 0.3) -> tuple[f
     return float("inf"), float("inf")
 
 
+def _forward_lines(stream: typing.IO[str], into: queue.Queue[str]) -> None:
+    for line in stream:
+        into.put(line)
+
+
 class PickScene(typing.NamedTuple):
     sim: typing.Any
     daemon: subprocess.Popen[str]
@@ -416,7 +425,8 @@ def pick_scene(tmp_path) -> typing.Iterator[PickScene]:
         daemon = subprocess.Popen(groundling_cmd("daemon", "--config", str(tmp_path / "daemon.yaml")), stdout=subprocess.PIPE,
                                   stderr=subprocess.PIPE, text=True, cwd=REPO, env=dict(os.environ))
         said: queue.Queue[str] = queue.Queue()
-        threading.Thread(target=lambda: [said.put(line) for line in daemon.stdout], daemon=True).start()  # type: ignore[union-attr]
+        assert daemon.stdout is not None and daemon.stderr is not None
+        threading.Thread(target=_forward_lines, args=(daemon.stdout, said), daemon=True).start()
         client_config = type(sim.client_config)(listen=[], connect=[daemon_endpoint], multicast_scouting=False)
         try:
             with Bus(client_config, sim.robot) as client:
@@ -438,7 +448,7 @@ def _start_pick_and_wait_until_moving(scene: PickScene) -> TaskRequest:
         try:
             line = scene.said.get(timeout=1.0)
         except queue.Empty:
-            assert scene.daemon.poll() is None, scene.daemon.stderr.read()  # type: ignore[union-attr]
+            assert scene.daemon.poll() is None, scene.daemon.stderr.read() if scene.daemon.stderr else ""
             continue
         chose = "I'll put the" in line
     assert chose, "the robot never chose what to pick"

@@ -9,6 +9,7 @@ not use our client.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import threading
@@ -18,8 +19,8 @@ import uuid
 from pathlib import Path
 
 import pytest
-
 from conftest import bus_pair, run_cli
+
 from groundling.bus import keys
 from groundling.bus.codec import decode, encode
 from groundling.bus.messages import MAX_REASON, MAX_TREE_TEXT, TaskEvent, TaskRequest, tree_name_problem
@@ -79,14 +80,10 @@ def ask(served: Served, payload: bytes) -> TaskEvent:
 def secret_text() -> list[str]:
     """Pieces of files an attacker would like to read, that no event may ever contain: whole passwd fields, the host name."""
     pieces = []
-    try:
+    with contextlib.suppress(OSError):
         pieces += [":".join(line.split(":")[:3]) for line in Path("/etc/passwd").read_text().splitlines()[:20]]
-    except OSError:
-        pass
-    try:
+    with contextlib.suppress(OSError):
         pieces.append(Path("/etc/hostname").read_text().strip())
-    except OSError:
-        pass
     return [p for p in pieces if len(p) >= 6]
 
 
@@ -96,7 +93,7 @@ def secret_text() -> list[str]:
 @pytest.mark.parametrize("name", SECRETS)
 def test_a_path_cannot_name_a_tree_even_for_the_client(name):
     assert tree_name_problem(name)
-    with pytest.raises(ValueError, match="not a path|may hold only"):
+    with pytest.raises(ValueError, match=r"not a path|may hold only"):
         TaskRequest(tree=name)
 
 

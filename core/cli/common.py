@@ -46,7 +46,7 @@ def note(message: str) -> None:
     print(message, file=sys.stderr, flush=True)
 
 
-class CommandGroups(dict):  # type: ignore[type-arg]
+class CommandGroups(dict[str, argparse._SubParsersAction]):
     """The shared command groups (``train``, ``eval`` ...) handed to ``groundling_add_commands``.
 
     A plain mapping of group name to its sub-command action, plus :meth:`group`,
@@ -60,9 +60,9 @@ class CommandGroups(dict):  # type: ignore[type-arg]
         super().__init__(groups)
         self._subparsers = subparsers
 
-    def group(self, name: str, help: str) -> argparse._SubParsersAction:  # noqa: A002 - argparse's own word
+    def group(self, name: str, help: str) -> argparse._SubParsersAction:  # argparse's own word
         """The sub-command action of group ``name``, created (with ``help``) if no plugin made it yet."""
         if name not in self:
             parser = self._subparsers.add_parser(name, help=help)
             self[name] = parser.add_subparsers(dest=f"{name}_command", metavar="COMMAND", required=True)
-        return typing.cast(argparse._SubParsersAction, self[name])
+        return self[name]

@@ -14,6 +14,7 @@ when it had already ended otherwise, 2 for an id the daemon does not know.
 from __future__ import annotations
 
 import argparse
+import typing
 from pathlib import Path
 
 from groundling.bus.messages import MAX_TREE_TEXT, TaskEvent, TaskRequest
@@ -22,6 +23,8 @@ from groundling.daemon import Daemon
 from groundling.runtime import Runtime
 from groundling.shutdown import stop_on_signals
 from groundling.taskclient import NoDaemon, cancel, submit
+from groundling.trees.errors import TreeError
+from groundling.trees.source import TooLarge, read_text
 
 
 def add(subparsers: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
@@ -70,28 +73,20 @@ def _show(event: TaskEvent) -> None:
 
 
 def read_tree_file(path: Path) -> str:
-    """A tree file's text for sending inline: size checked before reading, UTF-8; one-line BadInput otherwise."""
+    """A tree file's text for sending inline: the bounded reader of tree files at the inline limit; one-line BadInput otherwise."""
     try:
-        size = path.stat().st_size
-        if size > MAX_TREE_TEXT:
-            raise BadInput(f"{path}: {size} bytes is larger than an inline tree may be ({MAX_TREE_TEXT}); "
-                           "put it in the daemon's tree folders and submit it by name")
-        with path.open("rb") as f:
-            data = f.read(MAX_TREE_TEXT + 1)
-    except OSError as exc:
-        raise BadInput(f"{path}: cannot read ({exc.strerror or type(exc).__name__})") from None
-    if len(data) > MAX_TREE_TEXT:
-        raise BadInput(f"{path}: larger than an inline tree may be ({MAX_TREE_TEXT} bytes)")
-    try:
-        return data.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise BadInput(f"{path}: not UTF-8 text (byte {exc.start})") from None
+        return read_text(path, max_bytes=MAX_TREE_TEXT, what="tree")
+    except TooLarge as exc:
+        raise BadInput(f"{exc.file}: {exc.message}: larger than an inline tree may be; "
+                       "put it in the daemon's tree folders and submit it by name") from None
+    except TreeError as exc:
+        raise BadInput(f"{exc.file}: {exc.message}" if exc.line == 0 else str(exc)) from None
 
 
 def _request(args: argparse.Namespace) -> TaskRequest:
     """The request ``task submit`` sends: a file's text inline, else the name."""
     given = Path(args.tree).expanduser()
-    fields: dict[str, object] = {"blackboard": parse_assignments(args.assignments), "timeout_s": args.deadline}
+    fields: dict[str, typing.Any] = {"blackboard": parse_assignments(args.assignments), "timeout_s": args.deadline}
     if args.task_id is not None:
         fields["id"] = args.task_id
     if given.is_file():
@@ -101,7 +96,7 @@ def _request(args: argparse.Namespace) -> TaskRequest:
     else:
         fields["tree"] = args.tree
     try:
-        return TaskRequest(**fields)  # type: ignore[arg-type]
+        return TaskRequest(**fields)
     except ValueError as exc:
         raise BadInput(str(exc)) from None
 

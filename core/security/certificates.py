@@ -85,7 +85,7 @@ def make_ca(name: str = "groundling CA", organisation: str = "groundling", days:
     """A new self-signed CA that may sign end-entity certificates only (path length 0)."""
     key = _new_key()
     subject = _subject(name, organisation)
-    now = datetime.datetime.now(datetime.timezone.utc)
+    now = datetime.datetime.now(datetime.UTC)
     cert = (
         x509.CertificateBuilder()
         .subject_name(subject).issuer_name(subject)
@@ -113,7 +113,7 @@ def issue(ca: Identity, name: str, hosts: typing.Sequence[str], days: int = CERT
         raise CertificateError(f"{name}: a certificate needs at least one host name or address")
     ca_cert, ca_key = ca.certificate, ca.private_key()
     key = _new_key()
-    now = datetime.datetime.now(datetime.timezone.utc)
+    now = datetime.datetime.now(datetime.UTC)
     organisation = ca_cert.subject.get_attributes_for_oid(NameOID.ORGANIZATION_NAME)
     cert = (
         x509.CertificateBuilder()
@@ -164,7 +164,7 @@ def verify(ca_pem: bytes, cert_pem: bytes, *, at: datetime.datetime | None = Non
         cert.verify_directly_issued_by(ca)
     except (InvalidSignature, ValueError, TypeError) as exc:
         raise CertificateError(f"{common_name(cert)!r} is not signed by CA {common_name(ca)!r} ({exc or 'bad signature'})") from None
-    now = at or datetime.datetime.now(datetime.timezone.utc)
+    now = at or datetime.datetime.now(datetime.UTC)
     if not cert.not_valid_before_utc <= now <= cert.not_valid_after_utc:
         raise CertificateError(f"{common_name(cert)!r} is valid from {cert.not_valid_before_utc:%Y-%m-%d} to {cert.not_valid_after_utc:%Y-%m-%d}, not now")
     return cert

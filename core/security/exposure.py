@@ -36,12 +36,15 @@ class InsecureBus(ConnectionError):
     """A bus that would reach the network without TLS and authentication; the message is one line."""
 
 
+Role = typing.Literal["listen", "connect", "scouting"]
+
+
 @dataclasses.dataclass(frozen=True)
 class Exposure:
     """One way the bus reaches past this host: ``what`` is an endpoint or the scouting interface."""
 
     what: str
-    role: typing.Literal["listen", "connect", "scouting"]
+    role: Role
     protocol: str
 
 
@@ -86,8 +89,9 @@ def exposures(listen: typing.Any, connect: typing.Any, scouting_interface: str |
 
     ``scouting_interface`` is ``None`` when multicast scouting is off.
     """
+    sides: tuple[tuple[Role, typing.Any], ...] = (("listen", listen), ("connect", connect))
     found = [Exposure(e, role, endpoint_host(e)[0])
-             for role, endpoints in (("listen", listen), ("connect", connect))
+             for role, endpoints in sides
              for e in _endpoint_list(endpoints) if not is_local_endpoint(e)]
     if scouting_interface is not None and scouting_interface not in LOOPBACK_INTERFACES:
         where = "every interface" if scouting_interface in ("", "auto") else f"interface {scouting_interface}"

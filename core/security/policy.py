@@ -34,7 +34,7 @@ import typing
 
 from groundling.bus import keys
 
-__all__ = ["DEFAULT_ROLES", "FLOWS", "Flow", "ROLES", "access_control", "check_roles"]
+__all__ = ["DEFAULT_ROLES", "FLOWS", "ROLES", "Flow", "access_control", "check_roles"]
 
 ROLES = ("arm", "learner", "operator")
 DEFAULT_ROLES: dict[str, list[str]] = {role: [role] for role in ROLES}
@@ -138,9 +138,9 @@ def access_control(robot: str, roles: typing.Mapping[str, list[str]] | None = No
             rules.append(_rule(rule_id, messages, direction, f"{prefix}/{key}"))
             policies.append({"rules": [rule_id], "subjects": list(who)})
     for index, (key, who_never) in enumerate(DENIED):
-        who = [r for r in who_never if r in present]
-        if who:
+        denied = [r for r in who_never if r in present]
+        if denied:
             rule_id = f"deny-{index}"
             rules.append(_rule(rule_id, ["put", "delete"], "ingress", f"{prefix}/{key}", "deny"))
-            policies.append({"rules": [rule_id], "subjects": who})
+            policies.append({"rules": [rule_id], "subjects": denied})
     return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects, "policies": policies}

@@ -34,7 +34,7 @@ from groundling.security import certificates
 from groundling.security.files import PRIVATE, PUBLIC, refuse_existing, write_atomically
 from groundling.security.policy import DEFAULT_ROLES, ROLES
 
-__all__ = ["Deployment", "SECRET_FILES", "plan", "write"]
+__all__ = ["SECRET_FILES", "Deployment", "plan", "write"]
 
 ARM_PORT, LEARNER_PORT = 7447, 7448
 LOCAL_NAMES = ("localhost", "127.0.0.1", "::1")  # every certificate also serves a peer on its own machine

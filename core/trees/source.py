@@ -17,6 +17,10 @@ overflow the stack) and more than :data:`MAX_NODES` values. Integers are bounded
 to :data:`MAX_INTEGER` as they are constructed. Every failure is one
 :class:`TreeError` line, and none quotes the file's text: PyYAML's quoted tokens
 are dropped from its messages.
+
+Configs, maps and chess-set specs may come from elsewhere too, so they are read
+through the same :func:`read_text` / :func:`parse_yaml` (``what=`` names the
+kind of file in the messages); there is one bounded reader, not one per format.
 """
 
 from __future__ import annotations
@@ -48,7 +52,7 @@ _QUOTED = re.compile(r"""\s*(?:'(?:[^'\\]|\\.)*'|"(?:[^"\\]|\\.)*")""")
 _MAX_INTEGER_TEXT = 40
 
 
-class LineMap(dict):  # type: ignore[type-arg]
+class LineMap(dict):
     """A dict from YAML that knows its line and each key's line (1-based)."""
 
     line: int = 0
@@ -59,7 +63,7 @@ class LineMap(dict):  # type: ignore[type-arg]
         return self.key_lines.get(key, self.line)
 
 
-class LineList(list):  # type: ignore[type-arg]
+class LineList(list):
     """A list from YAML that knows its line and each item's line (1-based)."""
 
     line: int = 0
@@ -82,7 +86,7 @@ _BASE_LOADER: type = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 _YAML_TAG = "tag:yaml.org,2002:"
 
 
-class LineLoader(_BASE_LOADER):  # type: ignore[misc, valid-type]
+class LineLoader(_BASE_LOADER):
     """SafeLoader whose mappings and sequences carry line numbers and whose integers are bounded.
 
     PyYAML's own constructors raise plain Python errors for some scalars its
@@ -95,7 +99,7 @@ class LineLoader(_BASE_LOADER):  # type: ignore[misc, valid-type]
             return super().construct_object(node, deep=deep)
         except yaml.YAMLError:
             raise
-        except Exception:  # noqa: BLE001 - any constructor failure is one error line, never a traceback
+        except Exception:  # any constructor failure is one error line, never a traceback
             kind = node.tag[len(_YAML_TAG):] if isinstance(node.tag, str) and node.tag.startswith(_YAML_TAG) else "value"
             raise _Refused(None, None, f"not a valid {kind}", node.start_mark) from None
 
@@ -156,48 +160,66 @@ def plain(value: typing.Any) -> typing.Any:
 
 
 def _size(limit: int) -> str:
-    return f"{limit // (1 << 20)} MiB" if limit % (1 << 20) == 0 else f"{limit} bytes"
+    if limit % (1 << 20) == 0:
+        return f"{limit // (1 << 20)} MiB"
+    return f"{limit // 1024} KiB" if limit % 1024 == 0 else f"{limit} bytes"
 
 
-def _read_bytes(path: Path, limit: int) -> bytes:
-    """At most ``limit`` bytes of a regular file; a TreeError (line 0) for anything else."""
+class TooLarge(TreeError):
+    """A file or text over its size limit; a caller may add where larger ones belong."""
+
+
+def read_text(path: str | Path, *, max_bytes: int = MAX_TREE_BYTES, what: str = "tree") -> str:
+    """The UTF-8 text of a regular file of at most ``max_bytes``; any other file is one :class:`TreeError` line.
+
+    The one bounded reader for files that may come from another machine (tree
+    files, configs, maps, chess-set specs, inline trees a client sends): the size
+    is checked by ``stat`` before opening and again by reading at most one byte
+    past the limit (the file may grow in between); folders and special files
+    (a FIFO would block the reader forever) are refused without opening them.
+    ``what`` names the kind of file in the message (``no such config file``);
+    errors carry line 0 except a bad UTF-8 byte, which names its own line.
+    """
+    path = Path(path)
     try:
         info = os.stat(path)
     except FileNotFoundError:
-        raise TreeError(path, 0, "no such tree file") from None
+        raise TreeError(path, 0, f"no such {what} file") from None
     except OSError as exc:
-        raise TreeError(path, 0, f"cannot read tree file: {exc.strerror or type(exc).__name__}") from None
+        raise TreeError(path, 0, f"cannot read {what} file: {exc.strerror or type(exc).__name__}") from None
     if stat.S_ISDIR(info.st_mode):
-        raise TreeError(path, 0, "is a folder, not a tree file")
+        raise TreeError(path, 0, f"is a folder, not a {what} file")
     if not stat.S_ISREG(info.st_mode):
         raise TreeError(path, 0, "not a regular file")
-    if info.st_size > limit:
-        raise TreeError(path, 0, f"tree file too large ({info.st_size} bytes; the limit is {_size(limit)})")
+    if info.st_size > max_bytes:
+        raise TooLarge(path, 0, f"{what} file too large ({info.st_size} bytes; the limit is {_size(max_bytes)})")
     try:
         with open(path, "rb") as f:
-            data = f.read(limit + 1)  # the file may have grown since the stat
+            data = f.read(max_bytes + 1)  # the file may have grown since the stat
     except OSError as exc:
-        raise TreeError(path, 0, f"cannot read tree file: {exc.strerror or type(exc).__name__}") from None
-    if len(data) > limit:
-        raise TreeError(path, 0, f"tree file too large (more than {_size(limit)})")
-    return data
-
-
-def _decode(data: bytes, origin: str | Path) -> str:
+        raise TreeError(path, 0, f"cannot read {what} file: {exc.strerror or type(exc).__name__}") from None
+    if len(data) > max_bytes:
+        raise TooLarge(path, 0, f"{what} file too large (more than {_size(max_bytes)})")
     try:
         return data.decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise TreeError(origin, data.count(b"\n", 0, exc.start) + 1, "not UTF-8 text (a tree file is UTF-8 YAML)") from None
+        raise TreeError(path, data.count(b"\n", 0, exc.start) + 1, f"not UTF-8 text (a {what} file is UTF-8 YAML)") from None
 
 
-def _check_characters(text: str, origin: str | Path) -> None:
+def _check_characters(text: str, origin: str | Path, what: str) -> None:
     bad = _NON_PRINTABLE.search(text)
     if bad is not None:
         line = text.count("\n", 0, bad.start()) + 1
-        raise TreeError(origin, line, f"control character U+{ord(bad.group()):04X} is not allowed in a tree file")
+        raise TreeError(origin, line, f"control character U+{ord(bad.group()):04X} is not allowed in a {what} file")
 
 
-def _scan_events(text: str) -> None:
+def _event_refused(message: str, event: yaml.Event) -> _Refused:
+    # libyaml's events carry its own Mark type, which the stubs keep apart from PyYAML's; both have .line
+    mark: typing.Any = event.start_mark
+    return _Refused(None, None, message, mark)
+
+
+def _scan_events(text: str, what: str) -> None:
     """Refuse anchors, aliases, deep nesting and too many values in one flat pass over the parser's events.
 
     The parser keeps its own explicit stack, so this never recurses however deep
@@ -207,15 +229,15 @@ def _scan_events(text: str) -> None:
     values = 0
     for event in yaml.parse(text, Loader=LineLoader):
         if isinstance(event, yaml.AliasEvent) or getattr(event, "anchor", None) is not None:
-            raise _Refused(None, None, "YAML anchors and aliases are not allowed in tree files", event.start_mark)
+            raise _event_refused(f"YAML anchors and aliases are not allowed in {what} files", event)
         if isinstance(event, (yaml.ScalarEvent, yaml.SequenceStartEvent, yaml.MappingStartEvent)):
             values += 1
             if values > MAX_NODES:
-                raise _Refused(None, None, f"too many values in one tree file (the limit is {MAX_NODES})", event.start_mark)
+                raise _event_refused(f"too many values in one {what} file (the limit is {MAX_NODES})", event)
         if isinstance(event, (yaml.SequenceStartEvent, yaml.MappingStartEvent)):
             depth += 1
             if depth > MAX_DEPTH:
-                raise _Refused(None, None, f"nested too deeply (the limit is {MAX_DEPTH} levels)", event.start_mark)
+                raise _event_refused(f"nested too deeply (the limit is {MAX_DEPTH} levels)", event)
         elif isinstance(event, (yaml.SequenceEndEvent, yaml.MappingEndEvent)):
             depth -= 1
 
@@ -246,24 +268,26 @@ def parse_yaml(text: str, origin: str | Path, *, max_bytes: int = MAX_TREE_BYTES
     if not isinstance(text, str):
         raise TreeError(origin, 0, f"a {what} is text; got {type(text).__name__}")
     if len(text) > max_bytes:  # every character is at least one byte of UTF-8
-        raise TreeError(origin, 0, f"{what} too large (more than {_size(max_bytes)})")
+        raise TooLarge(origin, 0, f"{what} too large (more than {_size(max_bytes)})")
     try:
         size = len(text.encode("utf-8"))
     except UnicodeEncodeError as exc:  # a lone surrogate
         raise TreeError(origin, text.count("\n", 0, exc.start) + 1, f"not UTF-8 text (a {what} file is UTF-8 YAML)") from None
     if size > max_bytes:
-        raise TreeError(origin, 0, f"{what} too large ({size} bytes; the limit is {_size(max_bytes)})")
-    _check_characters(text, origin)
+        raise TooLarge(origin, 0, f"{what} too large ({size} bytes; the limit is {_size(max_bytes)})")
+    _check_characters(text, origin, what)
     try:
-        _scan_events(text)
-        return yaml.load(text, Loader=LineLoader)  # noqa: S506 - LineLoader is a SafeLoader
+        _scan_events(text, what)
+        return yaml.load(text, Loader=LineLoader)  # LineLoader is a SafeLoader
     except yaml.YAMLError as exc:
         raise _yaml_error(exc, origin) from None
     except RecursionError:  # cannot happen below MAX_DEPTH; never a traceback if it does
         raise TreeError(origin, 0, f"nested too deeply (the limit is {MAX_DEPTH} levels)") from None
 
 
-def read_yaml(path: Path, *, max_bytes: int = MAX_TREE_BYTES) -> typing.Any:
-    """Read and parse one YAML tree file with line numbers and every limit; any failure is a :class:`TreeError`."""
-    text = _decode(_read_bytes(Path(path), max_bytes), path)
-    return parse_yaml(text, path, max_bytes=max_bytes)
+def read_yaml(path: str | Path, *, max_bytes: int = MAX_TREE_BYTES, what: str = "tree") -> typing.Any:
+    """Read and parse one YAML file with line numbers and every limit; any failure is a :class:`TreeError`.
+
+    ``what`` names the kind of file in errors (``tree``, ``map``, ``config``), as for :func:`read_text`.
+    """
+    return parse_yaml(read_text(path, max_bytes=max_bytes, what=what), path, max_bytes=max_bytes, what=what)

@@ -9,6 +9,7 @@ so every later ``import pybullet`` is silent.
 
 from __future__ import annotations
 
+import importlib
 import os
 import sys
 
@@ -21,7 +22,7 @@ def _import_pybullet_quietly() -> None:
     try:
         os.dup2(null, 1)
         os.dup2(null, 2)
-        import pybullet  # noqa: F401 - imported for its side effect: the banner goes to /dev/null
+        importlib.import_module("pybullet")  # for its side effect: the banner goes to /dev/null
     finally:
         os.dup2(saved[0], 1)
         os.dup2(saved[1], 2)

@@ -54,9 +54,21 @@ import typing
 import numpy as np
 
 from groundling.bus.codec import MessageError
-from groundling.bus.commands import (CAMERA_HEIGHT, CAMERA_WIDTH, GRIPPER_ACTIONS, MAX_CAMERA_HZ, MAX_GRIPPER_FORCE,
-                                     MAX_GRIPPER_WIDTH, MAX_NAME, MAX_TRAJECTORY_S, MAX_WAYPOINTS, CameraRequest,
-                                     GripperCommand, JointTargets, Trajectory)
+from groundling.bus.commands import (
+    CAMERA_HEIGHT,
+    CAMERA_WIDTH,
+    GRIPPER_ACTIONS,
+    MAX_CAMERA_HZ,
+    MAX_GRIPPER_FORCE,
+    MAX_GRIPPER_WIDTH,
+    MAX_NAME,
+    MAX_TRAJECTORY_S,
+    MAX_WAYPOINTS,
+    CameraRequest,
+    GripperCommand,
+    JointTargets,
+    Trajectory,
+)
 
 
 class BadField(ValueError):

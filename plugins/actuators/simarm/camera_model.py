@@ -37,7 +37,7 @@ import math
 
 import numpy as np
 
-from groundling.camera import Intrinsics, _inverse_rigid, back_project, project
+from groundling.camera import Intrinsics, back_project, inverse_rigid, project
 
 __all__ = ["Intrinsics", "PrimeSenseModel", "back_project", "linear_depth", "opengl_projection", "opengl_view", "project"]
 
@@ -102,7 +102,7 @@ def opengl_view(T_base_camera: np.ndarray) -> list[float]:
     OpenGL wants base-to-eye with the eye looking down -z, y up; that is the
     inverse of the pose, followed by the half turn about x from optical to OpenGL axes.
     """
-    return _column_major(_GL_FROM_OPTICAL @ _inverse_rigid(T_base_camera))
+    return _column_major(_GL_FROM_OPTICAL @ inverse_rigid(T_base_camera))
 
 
 def linear_depth(depth_buffer: np.ndarray, near: float, far: float) -> np.ndarray:

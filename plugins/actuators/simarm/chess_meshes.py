@@ -36,6 +36,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import hashlib
+import itertools
 import math
 import os
 import tempfile
@@ -43,8 +44,10 @@ import typing
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from groundling import atomic
+
 FAMILIES = ("staunton", "lewis", "ball")
 PIECE_TYPES = ("king", "queen", "rook", "bishop", "knight", "pawn")
 SQUARE_M = 0.05  # the square the meshes are drawn for at scale 1
@@ -127,7 +130,9 @@ def revolve(profile: typing.Sequence[typing.Sequence[float]], segments: int, *, 
     top = len(vertices) - 1
     j = np.arange(segments)
     jn = (j + 1) % segments
-    ring = lambda i, col: 1 + i * segments + col  # noqa: E731 - the index of ring i, column col
+    def ring(i: typing.Any, col: typing.Any) -> typing.Any:  # the index of ring i, column col (ints or index arrays)
+        return 1 + i * segments + col
+
     i = np.arange(k - 1)[:, None]
     a, b, c, d = ring(i, j), ring(i, jn), ring(i + 1, jn), ring(i + 1, j)
     quads = np.concatenate([np.stack([a, b, c], -1).reshape(-1, 3), np.stack([a, c, d], -1).reshape(-1, 3)])
@@ -149,7 +154,7 @@ def triangulate(polygon: np.ndarray) -> np.ndarray:
     """
     pts = np.asarray(polygon, dtype=float)
     order = list(range(len(pts))) if _polygon_area(pts) > 0 else list(range(len(pts)))[::-1]
-    triangles = []
+    triangles: list[tuple[int, ...]] = []
     while len(order) > 3:
         for n in range(len(order)):
             i, j, k = order[n - 1], order[n], order[(n + 1) % len(order)]
@@ -175,7 +180,7 @@ def triangulate(polygon: np.ndarray) -> np.ndarray:
 _AXES = {"xy": (0, 1, 2), "xz": (0, 2, 1), "yz": (2, 0, 1)}  # (u, v, w) -> which column of x, y, z
 
 
-def extrude(outline: typing.Sequence[typing.Sequence[float]], w0: float, w1: float, plane: str = "xz") -> Mesh:
+def extrude(outline: ArrayLike, w0: float, w1: float, plane: str = "xz") -> Mesh:
     """A prism: a simple 2-D outline in ``plane`` (u, v) swept from ``w0`` to ``w1`` along the third axis.
 
     ``plane="xz"`` draws a side profile (u = x forward, v = z up) and gives it a
@@ -233,8 +238,8 @@ def densify(points: typing.Sequence[typing.Sequence[float]], step: float) -> lis
     """The same polyline with extra points so no segment is longer than ``step`` (for carving detail into it)."""
     p = np.asarray(points, dtype=float)
     out = [tuple(p[0])]
-    for a, b in zip(p[:-1], p[1:]):
-        n = max(1, int(math.ceil(np.linalg.norm(b - a) / step)))
+    for a, b in itertools.pairwise(p):
+        n = max(1, math.ceil(np.linalg.norm(b - a) / step))
         out += [tuple(a + (b - a) * t) for t in np.arange(1, n + 1) / n]
     return [(float(r), float(z)) for r, z in out]
 
@@ -442,7 +447,7 @@ def parse_name(name: str) -> tuple[str, str]:
     return family, piece
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def piece_mesh(family: str, piece: str, collision: bool = False) -> Mesh:
     """The piece at scale 1 in metres (``collision``: the coarse version for the physics' convex hull)."""
     parse_name(f"{family}/{piece}")

@@ -54,14 +54,17 @@ from pathlib import Path
 import chess
 import numpy as np
 import yaml
+from numpy.typing import ArrayLike
 
 from groundling.camera import Intrinsics, project
 from groundling.plugins.actuators.simarm import chess_meshes, scene
 from groundling.plugins.actuators.simarm.scene import ObjectSpec
 from groundling.plugins.actuators.simarm.world import WorldClient, WorldRequest
-
+from groundling.trees.errors import TreeError
+from groundling.trees.source import parse_yaml, plain, read_text
 
 SETS_KIND = "chess/sets"  # data/chess/sets/<name>.yaml
+MAX_SPEC_BYTES = 64 * 1024  # a set spec is a dozen lines; a bigger file is not one
 BOARD_THICKNESS_M = 0.012  # the frame box, from the table top up
 TILE_THICKNESS_M = 0.002  # the squares, on top of the frame
 BOARD_TOP_Z = BOARD_THICKNESS_M + TILE_THICKNESS_M  # the playing surface above the table top
@@ -91,7 +94,7 @@ def _rgb(value: typing.Any, field: str) -> RGB:
     if (not isinstance(value, (list, tuple)) or len(value) != 3
             or any(isinstance(c, bool) or not isinstance(c, (int, float)) or not 0 <= c <= 255 for c in value)):
         raise ValueError(f"{field} must be three numbers 0-255 (RGB), got {value!r}")
-    return (int(round(value[0])), int(round(value[1])), int(round(value[2])))
+    return (round(value[0]), round(value[1]), round(value[2]))
 
 
 def _length(value: typing.Any, field: str, lo: float, hi: float) -> float:
@@ -208,12 +211,12 @@ class ChessSetSpec:
 
     @classmethod
     def from_yaml(cls, text: str, source: str = "<string>") -> ChessSetSpec:
+        """A spec from YAML text, read with the tree files' bounded loader (a spec may come from elsewhere)."""
         try:
-            data = yaml.safe_load(text)
-        except yaml.YAMLError as exc:
-            mark = getattr(exc, "problem_mark", None)
-            where = f" line {mark.line + 1}" if mark is not None else ""
-            raise ValueError(f"{source}{where}: not valid YAML ({getattr(exc, 'problem', None) or exc})") from None
+            data = plain(parse_yaml(text, source, max_bytes=MAX_SPEC_BYTES, what="chess set"))
+        except TreeError as exc:
+            where = f" line {exc.line}" if exc.line else ""
+            raise ValueError(f"{source}{where}: not valid YAML ({exc.message})") from None
         try:
             return cls.from_mapping(data)
         except ValueError as exc:
@@ -234,13 +237,17 @@ def load_set(name_or_path: str | Path) -> ChessSetSpec:
     path = find_data(str(name_or_path), SETS_KIND)
     if path is None:
         raise ValueError(f"no chess set {str(name_or_path)!r}: not a file, nor one of {', '.join(shipped_sets())}")
-    return ChessSetSpec.from_yaml(path.read_text(encoding="utf-8"), str(path))
+    try:
+        text = read_text(path, max_bytes=MAX_SPEC_BYTES, what="chess set")
+    except TreeError as exc:
+        raise ValueError(f"{exc.file}: {exc.message}" if exc.line == 0 else str(exc)) from None
+    return ChessSetSpec.from_yaml(text, str(path))
 
 
 def _colour(rng: np.random.Generator, hue: tuple[float, float], sat: tuple[float, float], val: tuple[float, float]) -> RGB:
     h = rng.uniform(*hue) % 1.0
     r, g, b = colorsys.hsv_to_rgb(h, rng.uniform(*sat), rng.uniform(*val))
-    return (int(round(r * 255)), int(round(g * 255)), int(round(b * 255)))
+    return (round(r * 255), round(g * 255), round(b * 255))
 
 
 def _distance(a: RGB, b: RGB) -> float:
@@ -446,12 +453,13 @@ def parse_piece_id(oid: str) -> tuple[str, str]:
     return parts[1], parts[2]
 
 
-def piece_spec(spec: ChessSetSpec, pose: BoardPose, square: str | int, symbol: str, *, offset_board: typing.Sequence[float] = (0.0, 0.0),
+def piece_spec(spec: ChessSetSpec, pose: BoardPose, square: str | int, symbol: str, *, offset_board: ArrayLike = (0.0, 0.0),
                turn: float = 0.0, oid: str | None = None) -> ObjectSpec:
     """One piece (FEN letter ``symbol``) standing on ``square``, ``offset_board`` metres off its centre, turned by ``turn``."""
     piece = chess.Piece.from_symbol(symbol)
     name = chess.piece_name(piece.piece_type)
-    where = pose.to_base(square_in_board(spec, square) + np.array([offset_board[0], offset_board[1], 0.0]))[0]
+    offset = np.asarray(offset_board, dtype=float)
+    where = pose.to_base(square_in_board(spec, square) + np.array([offset[0], offset[1], 0.0]))[0]
     facing = pose.yaw + (0.0 if piece.color == chess.WHITE else math.pi) + turn  # meshes face +x; board +y is world yaw `pose.yaw`
     scale = spec.pieces.scale
     mass = float(np.clip(PIECE_MASS_KG[name] * scale ** 3, 0.01, 0.05))
@@ -509,7 +517,7 @@ def hand_objects(spec: ChessSetSpec, pose: BoardPose, over_square: str | int, he
     def at(x: float, y: float, zz: float) -> list[float]:
         return [float(v) for v in pose.to_base(np.array([c[0] + x * s, c[1] + y * s, zz]))[0]]
 
-    def along(direction_board: typing.Sequence[float]) -> list[float]:
+    def along(direction_board: ArrayLike) -> list[float]:
         return _quaternion_z_to(rot @ np.asarray(direction_board, dtype=float))
 
     finger_r = 0.17 * s
@@ -606,7 +614,7 @@ def _board_pose_now(spec: ChessSetSpec, listing: list[dict]) -> BoardPose:
     frame = next((o for o in listing if o["id"] == "board"), None)
     if frame is None:
         raise ValueError("there is no board in the world (spawn_set first)")
-    qx, qy, qz, qw = frame["orientation"]
+    _qx, _qy, qz, qw = frame["orientation"]
     return BoardPose(float(frame["position"][0]), float(frame["position"][1]), 2 * math.atan2(qz, qw) + math.pi / 2)
 
 

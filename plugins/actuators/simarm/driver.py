@@ -46,14 +46,14 @@ from groundling.bus.commands import ArmEvent, CameraRequest, GripperCommand, Joi
 from groundling.bus.keys import suffix_of
 from groundling.bus.sensors import JointState, RGBDFrame
 from groundling.bus.session import Bus
-from groundling.robot.kinematics import PANDA
 from groundling.plugins.actuators.simarm import admission, scene
 from groundling.plugins.actuators.simarm.admission import EventBudget, Freshness, Refusal
 from groundling.plugins.actuators.simarm.controller import ControllerLimits, JointController, Mode
 from groundling.plugins.actuators.simarm.render_protocol import RenderRequest, RenderResult
-from groundling.plugins.actuators.simarm.renderer import RENDER_NICENESS, Renderer, RenderError, RendererDied
+from groundling.plugins.actuators.simarm.renderer import RENDER_NICENESS, Renderer, RendererDied, RenderError
 from groundling.plugins.actuators.simarm.settings import ArmSettings, CameraSettings
 from groundling.plugins.actuators.simarm.world import WORLD_KEY, World, WorldReply, WorldRequest
+from groundling.robot.kinematics import PANDA
 
 log = logging.getLogger("groundling.simarm")
 
@@ -171,7 +171,7 @@ class Driver:
     def _admitting(self, cls: type[T], check: typing.Callable[[T], None],
                    store: typing.Callable[[T, float], None]) -> typing.Callable[[str, bytes], None]:
         """A raw-bytes handler: decode as ``cls``, ``check``, test the stamp's freshness, then ``store``."""
-        stamped = "stamp" in {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+        stamped = "stamp" in getattr(cls, "__dataclass_fields__", {})
 
         def handler(full_key: str, payload: bytes) -> None:
             received_wall, received = time.time(), time.monotonic()
@@ -179,11 +179,11 @@ class Driver:
             try:
                 msg = decode(payload, cls, max_bytes=self.bus.max_bytes)
                 check(msg)
-            except Exception as exc:  # noqa: BLE001 - MessageError, BadField, or a check that tripped over a value
+            except Exception as exc:  # MessageError, BadField, or a check that tripped over a value
                 self.refuse(Refusal.from_error(key, exc, cls))
                 return
             if stamped:
-                verdict = self._freshness.check(cls.__name__, float(msg.stamp), received_wall)  # type: ignore[attr-defined]
+                verdict = self._freshness.check(cls.__name__, float(msg.stamp), received_wall)
                 if verdict is not None:
                     self.refuse(Refusal(key, f"{cls.__name__}.stamp", verdict[1], verdict[0]))
                     return
@@ -204,7 +204,7 @@ class Driver:
             data["suppressed"] = suppressed
         try:
             self.event("refused", refusal.detail, **data)
-        except Exception as exc:  # noqa: BLE001 - a refusal must never fail its caller (bus closing)
+        except Exception as exc:  # a refusal must never fail its caller (bus closing)
             self._error("refusal-event", exc)
 
     def _store_targets(self, msg: JointTargets, received: float) -> None:
@@ -351,7 +351,7 @@ class Driver:
         """Run one part of a step; an exception is counted and logged, and the loop goes on."""
         try:
             step(*args)
-        except Exception as exc:  # noqa: BLE001 - the loop must outlive any one step
+        except Exception as exc:  # the loop must outlive any one step
             self._error(part, exc)
             if part == "control":
                 self._hold_safely()
@@ -361,7 +361,7 @@ class Driver:
         try:
             self.controller.stop_here(self._measured()[0])
             self._actuate(self.controller.setpoint)
-        except Exception as exc:  # noqa: BLE001
+        except Exception as exc:
             self._error("hold", exc)
 
     def _physics(self) -> None:
@@ -404,7 +404,7 @@ class Driver:
         """Apply one command; one that raises is dropped, refused, counted, and the arm holds where it is."""
         try:
             apply(command)
-        except Exception as exc:  # noqa: BLE001 - no command may stop the loop
+        except Exception as exc:  # no command may stop the loop
             self._error("command", exc)
             self.refuse(Refusal.from_error(key, exc))
             self._hold_safely()
@@ -488,9 +488,8 @@ class Driver:
 
     def _cameras_step(self, now: float) -> None:
         """Collect a finished frame and ask for the next one due; replace a renderer that died."""
-        if self.renderer is None:
-            if now < self._renderer_due or not self._start_renderer(now):
-                return
+        if self.renderer is None and (now < self._renderer_due or not self._start_renderer(now)):
+            return
         try:
             self._render_step(now)
         except RendererDied as exc:
@@ -502,7 +501,7 @@ class Driver:
         started = time.monotonic()
         try:
             self.renderer = self._new_renderer(self.settings.seed + self._renderer_restarts)
-        except Exception as exc:  # noqa: BLE001 - no processes left, say: the arm goes on without frames
+        except Exception as exc:  # no processes left, say: the arm goes on without frames
             self._error("renderer-start", exc)
             self._schedule_restart(now)
             return False
@@ -531,7 +530,7 @@ class Driver:
         if old is not None:
             try:
                 old.discard()
-            except Exception as exc:  # noqa: BLE001 - it is gone either way
+            except Exception as exc:  # it is gone either way
                 self._error("renderer-close", exc)
         owed = self._cameras.get(self._in_flight or "")
         self._in_flight = None
@@ -608,7 +607,7 @@ class Driver:
                 return
             try:
                 reply = self.world.handle(request)
-            except Exception as exc:  # noqa: BLE001 - answer, never leave the caller waiting
+            except Exception as exc:  # answer, never leave the caller waiting
                 self._error("world", exc)
                 reply = WorldReply(False, error=f"the simulation failed on this request ({type(exc).__name__})")
             future.set_result(reply)

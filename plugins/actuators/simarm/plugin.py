@@ -14,10 +14,14 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import logging
+import typing
 
 from groundling import hookimpl
 from groundling.bus.session import Bus
 from groundling.config import BusConfig
+
+if typing.TYPE_CHECKING:
+    from groundling.runtime import Runtime
 
 log = logging.getLogger("groundling.simarm")
 
@@ -32,14 +36,14 @@ def driver_bus_config(bus: BusConfig) -> BusConfig:
     return bus
 
 
-def _run(args: argparse.Namespace, runtime: object) -> int:
+def _run(args: argparse.Namespace, runtime: Runtime) -> int:
     # imported here so `groundling --help` and tree loading never pay for pybullet
     from groundling.cli.common import BadInput
     from groundling.plugins.actuators.simarm.driver import Driver
     from groundling.plugins.actuators.simarm.settings import ArmSettings
     from groundling.shutdown import stop_on_signals
 
-    config = runtime.config  # type: ignore[attr-defined]
+    config = runtime.config
     try:
         settings = ArmSettings.from_mapping(config.plugins.get("simarm", {}))
         overrides = {k: v for k, v in (("gui", args.gui or None), ("realtime", args.realtime or None), ("seed", args.seed)) if v is not None}

@@ -17,6 +17,7 @@ loop never waits on this process and never fails because of it.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 import multiprocessing
@@ -152,10 +153,9 @@ def _lower_priority(pid: int | None, niceness: int) -> None:
     """
     if pid is None:
         return
-    try:
+    # gone already, not permitted, or not POSIX: render at the driver's priority
+    with contextlib.suppress(OSError, AttributeError):
         os.setpriority(os.PRIO_PROCESS, pid, os.getpriority(os.PRIO_PROCESS, 0) + niceness)
-    except (OSError, AttributeError):  # gone already, not permitted, or not POSIX: render at the driver's priority
-        pass
 
 
 class _Mirror:
@@ -239,7 +239,7 @@ def serve(conn: multiprocessing.connection.Connection, seed: int) -> None:
         else:
             try:
                 reply = _render_one(mirror, sensor, rng, req)
-            except Exception as exc:  # noqa: BLE001 - one bad request must not end the process
+            except Exception as exc:  # one bad request must not end the process
                 reply = RenderError(req.seq, str(req.camera), " ".join(f"{type(exc).__name__}: {exc}".split())[:300])
                 mirror.version = -1  # the scene may be half rebuilt: take the next specs in full
         try:

@@ -16,7 +16,6 @@ position, which is the centre of the piece's foot.
 from __future__ import annotations
 
 import dataclasses
-
 import typing
 
 import numpy as np

@@ -17,6 +17,7 @@ is the evaluation's hand on the simulator, as a scenario script's would be.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import socket
@@ -73,8 +74,8 @@ class SimSession:
         self.process: subprocess.Popen[str] | None = None
 
     def __enter__(self) -> SimSession:
-        from groundling.robot.client import Arm
         from groundling.plugins.actuators.simarm.world import WorldClient
+        from groundling.robot.client import Arm
 
         endpoint = f"tcp/127.0.0.1:{_free_port()}"
         server = BusConfig(listen=[endpoint], multicast_scouting=False)
@@ -107,10 +108,8 @@ class SimSession:
         for closing in ("arm", "bus"):
             handle = getattr(self, closing, None)
             if handle is not None:
-                try:
+                with contextlib.suppress(Exception):  # closing must not hide the real error
                     handle.close()
-                except Exception:  # noqa: BLE001 - closing must not hide the real error
-                    pass
         if self.process is not None:
             self.process.terminate()
             try:

@@ -114,10 +114,10 @@ def illegal_moves(board: chess.Board, *, max_distance: int = 2) -> list[chess.Mo
             move = chess.Move(source, target)
             if board.is_legal(move) or (piece.piece_type == chess.PAWN and chess.square_rank(target) in (0, 7)):
                 continue
-            after = chess.BaseBoard(board.board_fen())
-            after.remove_piece_at(source)
-            after.set_piece_at(target, piece)
-            if _occupancy(after) not in legal:
+            slipped = chess.BaseBoard(board.board_fen())
+            slipped.remove_piece_at(source)
+            slipped.set_piece_at(target, piece)
+            if _occupancy(slipped) not in legal:
                 out.append(move)
     return out
 
@@ -172,7 +172,7 @@ class SimHuman:
                     self.play(chess.Board(event.fen))
                 elif event.kind in ("intervention", "illegal"):
                     self.fix(event.placement)
-            except Exception as exc:  # noqa: BLE001 - a person who fails just stops; the game times out and says so
+            except Exception as exc:  # a person who fails just stops; the game times out and says so
                 self.errors.append(f"{type(exc).__name__}: {exc}")
                 log.warning("the simulated person could not act: %s", exc)
 

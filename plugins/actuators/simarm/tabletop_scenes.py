@@ -264,7 +264,7 @@ def _within(outline: np.ndarray, half: tuple[float, float], centre: tuple[float,
     return bool(np.all(d[:, 0] <= half[0] + 1e-9) and np.all(d[:, 1] <= half[1] + 1e-9))
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _next(n: int) -> np.ndarray:
     """Each corner's successor around an outline of ``n`` corners."""
     return (np.arange(n) + 1) % n

@@ -81,7 +81,7 @@ def _arch(size: float, collision: bool) -> Mesh:
     return extrude(outline, -width / 2, width / 2, plane="xz")
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def toy_mesh(kind: str, collision: bool = False) -> Mesh:
     """The toy at scale 1 in metres (``collision``: what the physics' convex hull is made from)."""
     parse_name(f"{FAMILY}/{kind}")

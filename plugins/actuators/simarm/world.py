@@ -12,6 +12,7 @@ orientation), ``remove`` (ids), ``list`` (every object with its pose now),
 
 from __future__ import annotations
 
+import builtins
 import dataclasses
 import typing
 
@@ -92,6 +93,8 @@ class World:
 
     def _move(self, o: typing.Mapping[str, typing.Any]) -> None:
         oid = o.get("id")
+        if not isinstance(oid, str):
+            raise ValueError("move takes each object's id")
         self._require([oid])
         position = o.get("position", self.specs[oid].position)
         orientation = o.get("orientation", [0.0, 0.0, 0.0, 1.0])
@@ -145,5 +148,5 @@ class WorldClient:
     def list(self) -> list[dict]:
         return self.request(WorldRequest("list"))
 
-    def reset(self) -> list[dict]:
+    def reset(self) -> builtins.list[dict]:  # `list` is a method here
         return self.request(WorldRequest("reset"))
