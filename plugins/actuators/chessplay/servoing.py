@@ -62,17 +62,18 @@ import math
 import typing
 
 import numpy as np
+
 from groundling.bus.sensors import RGBDFrame
-from groundling.robot.kinematics import IKError, top_down
 from groundling.plugins.perception.chess.palm_views import (
     BoardGeometry,
     BoardLike,
     PalmCamera,
-    _quaternion_matrix,
     square_window,
 )
 from groundling.plugins.perception.chess.pieces import SquareDetector
 from groundling.plugins.perception.chess.servoing import PieceBlob, segment_piece
+from groundling.robot.kinematics import IKError, top_down
+from groundling.robot.transforms import quaternion_to_matrix
 
 if typing.TYPE_CHECKING:
     from groundling.robot.client import Arm
@@ -117,13 +118,12 @@ class VisualServo:
                  max_correction_squares: float = 0.6, round_elongation: float = 1.12, default_yaw: float | None = 0.0,
                  px_per_square: int = 64, register: bool = True, register_min_score: float = 0.3,
                  segment: typing.Mapping[str, typing.Any] | None = None) -> None:
-        if palm is None or isinstance(palm, typing.Mapping):
-            settings = {"width": 320, "height": 240, **(palm or {})}
-            palm = PalmCamera(arm, **settings)
         if iterations < 1:
             raise ValueError(f"iterations must be at least 1, got {iterations}")
         self.arm = arm
-        self.palm = palm
+        if palm is None or isinstance(palm, typing.Mapping):
+            palm = PalmCamera(arm, **{"width": 320, "height": 240, **(palm or {})})
+        self.palm: PalmCamera = palm
         self.board = board
         self.surface_z = surface_z
         self.square_m = square_m
@@ -177,7 +177,7 @@ class VisualServo:
         centre = local.to_base(local.square_in_board(_ANCHOR))[0]
         camera = (centre + local.T_base_board[:3, 2] * self.palm.height_m
                   - local.T_base_board[:3, 1] * self.palm.offset_squares * local.square_m)
-        R = _quaternion_matrix(top_down(yaw))
+        R = quaternion_to_matrix(top_down(yaw))
         return camera - R @ self.palm.T_grasp_camera[:3, 3]
 
     def _move_camera_over(self, arm: Arm, local: BoardGeometry, yaw: float | None = None) -> bool:
