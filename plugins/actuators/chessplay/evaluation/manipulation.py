@@ -233,17 +233,17 @@ def evaluate_transfers(set_name: str = "staunton", n: int = 60, seed: int = 0, *
         elif dst.kind == "graveyard":
             graveyard_next -= 1
         fixes = []
-        for k, w in believed.items():
+        for piece_id, w in believed.items():
             want = true_target(w)
-            got = after[k]
+            got = after[piece_id]
             if np.linalg.norm(np.asarray(got["position"][:2]) - want[:2]) > PUSH_LIMIT_M or _tilt_deg(got["orientation"]) >= TILT_LIMIT_DEG:
-                fixes.append(k)
+                fixes.append(piece_id)
         if fixes:
             manipulator.park()
-            for k in fixes:
-                want = true_target(believed[k])
-                facing = pose.yaw + (0.0 if (k.split("_")[-1].isupper() or k.startswith("spare_w")) else math.pi)
-                sim.world.move(k, [float(want[0]), float(want[1]), float(want[2])], [0.0, 0.0, math.sin(facing / 2), math.cos(facing / 2)])
+            for piece_id in fixes:
+                want = true_target(believed[piece_id])
+                facing = pose.yaw + (0.0 if (piece_id.split("_")[-1].isupper() or piece_id.startswith("spare_w")) else math.pi)
+                sim.world.move(piece_id, [float(want[0]), float(want[1]), float(want[2])], [0.0, 0.0, math.sin(facing / 2), math.cos(facing / 2)])
         where = believed
         since_look += 1
         if fixes or since_look >= rng.choice((1, 2)):

@@ -75,16 +75,17 @@ import typing
 
 import chess
 import numpy as np
-from groundling.robot.kinematics import IKError, top_down
+
 from groundling.plugins.actuators.chessplay.servoing import VisualServo
 from groundling.plugins.perception.chess.palm_views import BoardGeometry, PalmCamera
 from groundling.progress import Progress
+from groundling.robot.kinematics import IKError, top_down
 
 if typing.TYPE_CHECKING:
-    from groundling.robot.client import Arm
     from groundling.plugins.actuators.simarm.chess_sets import BoardPose, ChessSetSpec
     from groundling.plugins.actuators.simarm.scene import ObjectSpec
     from groundling.plugins.actuators.simarm.world import WorldClient
+    from groundling.robot.client import Arm
 
 __all__ = ["CENTRED_MM", "GraspPlan", "StagingError", "Trial", "choose_yaw", "evaluate_servoing", "grasp_table", "hand_clearance", "main", "make_trials",
            "stage_trial"]
