@@ -5,8 +5,8 @@ gripper: the jaws close across the footprint's minor axis (the segment's
 ``yaw`` is its major axis, and :func:`~groundling.robot.kinematics.top_down`
 closes the fingers across its heading), at half the object's height, where a
 ball is widest and a prism still has two faces to hold. Before going down the
-hand may stop with the palm camera above the object (``look``, see
-:mod:`.closer_look`): the shoulder's slanted view puts a prism's heading 5-20
+hand may have stopped with the palm camera above the object (a closer look,
+see :mod:`.closer_look`, whose footprint comes as ``view``): the shoulder's slanted view puts a prism's heading 5-20
 degrees off, and jaws that far off pinch two corners and turn it out. The
 jaws open a little wider than the object's minor extent (than its diagonal,
 for a nearly square footprint seen only from the shoulder, whose axes are a
@@ -19,7 +19,7 @@ camera's view, so the next look sees the whole table.
 Everything here comes from the segment (perception) and the arm's own state;
 the world is never read.
 
-The module holds :class:`PickSettings`, :class:`PickOutcome` and :func:`put_in_bin`.
+The module holds :class:`PickSettings`, :class:`PickOutcome`, :class:`Seen` and :func:`put_in_bin`.
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ from groundling.robot.kinematics import IKError, top_down
 if typing.TYPE_CHECKING:
     from groundling.robot.client import Arm
 
-__all__ = ["PickOutcome", "PickSettings", "put_in_bin"]
+__all__ = ["PickOutcome", "PickSettings", "Seen", "put_in_bin"]
 
 
 class _Seen(typing.Protocol):
@@ -126,8 +126,8 @@ class _View(typing.Protocol):
 
 
 @dataclasses.dataclass(frozen=True)
-class _Refined:
-    """A segment with the centre, heading and size a closer look gave it."""
+class Seen:
+    """What a pick needs of an object: its centre at mid height, top, heading of its long side and footprint size."""
 
     centroid: np.ndarray
     top_z: float
@@ -136,27 +136,22 @@ class _Refined:
 
 
 def put_in_bin(arm: Arm, seen: _Seen, drop_xyz: typing.Sequence[float], settings: PickSettings | None = None, *,
-               look: typing.Callable[[_Seen], _View | None] | None = None) -> PickOutcome:
+               view: _View | None = None) -> PickOutcome:
     """Pick ``seen`` from the table and let it go with its bottom at ``drop_xyz`` (base frame: just over the bin's rim).
 
     The hand is lowered as far as the object hangs below it, so a small toy
     falls no further than a large one and does not bounce out.
 
-    ``look`` (e.g. a :class:`~.closer_look.CloserLook` bound to the object)
-    moves the palm camera above the object and returns its footprint seen from
-    there, or None; its centre, heading and size then replace the segment's.
+    ``view`` is the object's footprint from the palm camera straight above it
+    (a closer look, which leaves the hand there); its centre, heading and size
+    then replace the shoulder's.
     """
     s = settings or PickSettings()
-    view = None
-    if look is not None:
-        if arm.pose()[2, 3] < s.carry_height_m - 0.02 and not arm.home(speed=s.speed, timeout=s.timeout_s):
-            return PickOutcome(False, "arm", "did not reach the ready pose")
-        view = look(seen)
     if view is not None:
         z = float(seen.centroid[2])
         # from above, a ball's or a prism's sides project short onto the plane of its top: open for the larger size
         extent = (max(view.extent[0], seen.extent[0]), max(view.extent[1], seen.extent[1]))
-        seen = _Refined(np.array([view.xy[0], view.xy[1], z]), float(seen.top_z), float(view.yaw), extent)
+        seen = Seen(np.array([view.xy[0], view.xy[1], z]), float(seen.top_z), float(view.yaw), extent)
     centre = np.asarray(seen.centroid, dtype=float)
     grasp = np.array([centre[0], centre[1], max(s.min_grasp_z, s.grasp_fraction * float(seen.top_z))])
     opening = _opening(seen, s, seen_from_above=view is not None)

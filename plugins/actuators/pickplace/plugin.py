@@ -22,13 +22,12 @@ def groundling_behaviours() -> dict[str, typing.Any]:
 
 def _run(args: argparse.Namespace, runtime: object = None) -> int:
     from groundling.cli.common import BadInput, print_json
-    from groundling.plugins.actuators.pickplace.evaluation.runs import run_tabletop
-    from groundling.plugins.actuators.simarm.tabletop_scenes import load_scene
+    from groundling.plugins.actuators.pickplace.evaluation.runs import check_scenes, run_tabletop
 
     if not args.say.strip():
         raise BadInput("--say needs a sentence, e.g. --say \"put the red cubes in the bin\"")
     try:
-        load_scene(args.scene)
+        check_scenes([args.scene])
     except (OSError, ValueError) as exc:
         raise BadInput(str(exc).splitlines()[0]) from None
     report = run_tabletop(args.scene, args.say, model=args.model)
@@ -41,18 +40,15 @@ def _run(args: argparse.Namespace, runtime: object = None) -> int:
 
 def _eval(args: argparse.Namespace, runtime: object = None) -> int:
     from groundling.cli.common import BadInput, print_json
-    from groundling.plugins.actuators.pickplace.evaluation.runs import eval_selection, read_cases
+    from groundling.plugins.actuators.pickplace.evaluation.runs import check_scenes, eval_selection, read_cases
 
     try:
         cases = read_cases(args.data)
-        from groundling.plugins.actuators.simarm.tabletop_scenes import load_scene
-
-        for scene in sorted({c["scene"] for c in cases}):
-            load_scene(scene)
+        check_scenes(sorted({c["scene"] for c in cases}))
         if args.model:
-            from groundling.plugins.perception.tabletop.training import load_model
+            from groundling.plugins.perception.tabletop.behaviours import load_attribute_model
 
-            load_model(args.model)
+            load_attribute_model(args.model)
     except (OSError, ValueError) as exc:
         raise BadInput(str(exc).splitlines()[0]) from None
     report = eval_selection(args.data, model=args.model, nbest=args.nbest)

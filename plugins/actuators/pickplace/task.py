@@ -1,22 +1,24 @@
-"""One pick-and-place request: look at the table, work out which objects are meant, put them in the bin, check.
+"""One pick-and-place request, from the robot's beliefs: choose the objects meant, put them in the bin, check.
 
-The tree (``trees/pick_and_place.yaml``) says when; this module says what,
-as plain blocking methods the behaviours run on the task's worker thread
-(:mod:`.behaviours`):
+The tree (``trees/pick_and_place.yaml``) says when; this module says what, as
+plain methods the behaviours (:mod:`.behaviours`) run on the task's worker
+thread. It reads what perception believes -- an
+:class:`~groundling.beliefs.ObjectsBelief` with colour and shape
+distributions, and a closer look's :class:`~groundling.plugins.perception.tabletop.api.TopViewBelief`
+-- and calls no perception code:
 
-* :meth:`PickPlaceTask.look` — one shoulder frame: the table's objects as
-  segments, each with P(colour) and P(shape) from the attribute classifiers;
-* :meth:`PickPlaceTask.understand` — the description parsed (n-best logical
+* :meth:`PickPlaceTask.clear_view` -- the hand open and the arm folded out of
+  the shoulder camera's view, so a look sees the whole table;
+* :meth:`PickPlaceTask.understand` -- the description parsed (n-best logical
   forms with their probabilities, through the runtime's parser plugins) and
-  grounded: the set maximising P(G | x, O) (:mod:`.grounding`); when it is
-  empty the robot says what it could not find and moves nothing;
-* :meth:`PickPlaceTask.put_next` — the next chosen object into the bin
-  (:mod:`.picking`);
-* :meth:`PickPlaceTask.check` — a fresh look: the chosen objects must be gone
-  from the table and the others still there.
-
-The robot knows the objects only from the camera: ids of a scene file, when
-a caller wants them (an evaluation), are matched to segments by the caller.
+  grounded in the objects believed: the set maximising P(G | x, O)
+  (:mod:`.grounding`); when it is empty the robot says what it could not find
+  and moves nothing;
+* :meth:`PickPlaceTask.frame_over` -- the palm camera above the next chosen
+  object, for a closer look (:mod:`.closer_look`);
+* :meth:`PickPlaceTask.put` -- that object into the bin (:mod:`.picking`);
+* :meth:`PickPlaceTask.check` -- a fresh belief against the first: the chosen
+  objects must be gone from the table and the others still there.
 """
 
 from __future__ import annotations
@@ -27,14 +29,17 @@ import typing
 
 import numpy as np
 
-from groundling.plugins.actuators.pickplace.closer_look import CloserLook, outline_height
+from groundling.beliefs.objects import ContainerHypothesis, ObjectHypothesis, ObjectsBelief
+from groundling.plugins.actuators.pickplace.closer_look import CloserLook
 from groundling.plugins.actuators.pickplace.grounding import Grounding, ground
-from groundling.plugins.actuators.pickplace.picking import PickOutcome, PickSettings, put_in_bin
+from groundling.plugins.actuators.pickplace.picking import PickOutcome, PickSettings, Seen, put_in_bin
 
 if typing.TYPE_CHECKING:
+    from groundling.bus.sensors import RGBDFrame
+    from groundling.plugins.perception.tabletop.api import TopViewBelief
     from groundling.robot.client import Arm
 
-__all__ = ["PickPlaceTask", "SeenObject", "TaskSettings", "describe_beliefs"]
+__all__ = ["PickPlaceTask", "TaskSettings", "describe_attributes", "follow"]
 
 log = logging.getLogger("groundling.tabletop")
 
@@ -44,36 +49,25 @@ log = logging.getLogger("groundling.tabletop")
 DROP_SPOTS = ((0.6, 0.6), (-0.6, -0.6), (0.6, -0.6), (-0.6, 0.6), (0.0, 0.6), (0.0, -0.6), (0.6, 0.0), (-0.6, 0.0), (0.0, 0.0))
 RIM_CLEARANCE_M = 0.02  # an object is let go with its bottom this far over the rim
 DEFAULT_RIM_M = 0.05  # the rim's height over the table when the bin is given, not seen
+DEFAULT_INNER_M = 0.16  # and its inside
 
 
-@dataclasses.dataclass
-class SeenObject:
-    """An object on the table as the robot sees it: its segment and what it believes it is."""
-
-    segment: typing.Any
-    beliefs: dict[str, dict[str, float]]
-    colour: np.ndarray | None = None  # Lab of its top, as the palm camera's closer look matches it
-
-    def likeliest(self) -> dict[str, str]:
-        return {a: max(d, key=d.get) for a, d in self.beliefs.items()}
-
-
-def describe_beliefs(beliefs: typing.Mapping[str, typing.Mapping[str, float]]) -> str:
+def describe_attributes(obj: ObjectHypothesis) -> str:
     """'red cube' from the likeliest colour and shape."""
-    colour = max(beliefs["color"], key=beliefs["color"].get) if "color" in beliefs else ""
-    shape = max(beliefs["shape"], key=beliefs["shape"].get) if "shape" in beliefs else "object"
+    colour = obj.most_probable("color") or ""
+    shape = obj.most_probable("shape") or "object"
     return f"{colour} {shape}".strip()
 
 
 @dataclasses.dataclass
 class TaskSettings:
-    """The attribute model (a file; default: the shipped one), parses kept, the bin's floor centre (base frame), the pick."""
+    """Parses kept, the bin's floor centre (base frame) when it is given rather than seen, the pick, the closer look."""
 
-    model_path: str | None = None
     nbest: int = 5
     bin_xyz: tuple[float, float, float] | None = None
     pick: PickSettings = dataclasses.field(default_factory=PickSettings)
     closer_look: bool = True  # the palm camera above each object before its grasp
+    tries: int = 2  # grasps of one object (a miss is tried again from a new closer look)
 
 
 class PickPlaceTask:
@@ -86,158 +80,155 @@ class PickPlaceTask:
         self.say = say
         self.parse = parse
         self.settings = settings or TaskSettings()
-        self.seen: list[SeenObject] = []
-        self.bin_xyz: np.ndarray | None = None if self.settings.bin_xyz is None else np.asarray(self.settings.bin_xyz, float)
-        self.grounding: Grounding | None = None
-        self.queue: list[int] = []
-        self.outcomes: dict[int, PickOutcome] = {}
         self.problem = ""
-        self._model: typing.Any = None
         self._closer: CloserLook | None = None
-        self._bin: typing.Any = None  # the bin as last seen (rim height, inner size), when seen
+        self.reset()
 
-    # -- perception ----------------------------------------------------------------------
+    def reset(self) -> None:
+        """Forget the last request (a runtime's task serves one request after another)."""
+        self.before: ObjectsBelief | None = None  # what the choice was made on
+        self.grounding: Grounding | None = None
+        self.selected: tuple[str, ...] = ()
+        self.done: list[str] = []
+        self.tries: dict[str, int] = {}
+        self.outcomes: dict[str, PickOutcome] = {}
+        self.problem = ""
 
-    def _attribute_model(self) -> typing.Any:
-        if self._model is None:
-            from groundling.plugins.perception.tabletop.training import load_model
+    # -- the arm out of the way ---------------------------------------------------------------
 
-            self._model = load_model(self.settings.model_path)
-        return self._model
-
-    def perceive(self, frame: typing.Any) -> list[SeenObject]:
-        """Segments of one shoulder frame, with their attribute beliefs; the bin too, if seen."""
-        from groundling.plugins.perception.tabletop.features import feature_vector, top_pixels
-        from groundling.plugins.perception.tabletop.segmentation import segment_frame
-        from groundling.plugins.perception.tabletop.top_view import object_lab
-
-        result = segment_frame(frame)
-        if result.status != "ok":
-            self.problem = f"I can't see the table: {result.reason}"
-            return []
-        if self.bin_xyz is None and result.bin is not None:
-            self.bin_xyz = np.asarray(result.bin.centre, dtype=float)
-            self._bin = result.bin
-        if result.bin is None and self._bin is not None:
-            # a full bin, toys leaning on its walls, may not segment as a bin: it has not moved since it was seen
-            for s in result.segments:
-                s.in_bin = bool(self._bin.contains(np.asarray(s.centroid, dtype=float)[None, :2])[0])
-        on_table = [s for s in result.segments if not s.in_bin]  # what is in the bin already is not on offer
-        if not on_table:
-            return []
-        X = np.vstack([feature_vector(frame, s) for s in on_table])
-        beliefs = self._attribute_model().predict_proba(X)
-        return [SeenObject(s, b, object_lab(frame, top_pixels(s))) for s, b in zip(on_table, beliefs)]
-
-    def look(self) -> bool:
-        """Fold the arm out of view and take the table in."""
+    def clear_view(self) -> bool:
+        """Open the hand and fold the arm out of the shoulder camera's view."""
+        self.problem = ""
         self.arm.open_gripper()
         if not self.arm.tuck(timeout=60):
             self.problem = "the arm did not get out of the camera's view"
             return False
-        self.seen = self.perceive(self.arm.request_frame("shoulder"))
-        log.info("seen: %s", ", ".join(describe_beliefs(o.beliefs) for o in self.seen) or "nothing")
-        return not self.problem
+        return True
 
-    # -- language --------------------------------------------------------------------------
+    # -- language -------------------------------------------------------------------------------
 
-    def understand(self, text: str) -> bool:
+    def choose(self, text: str, belief: ObjectsBelief) -> Grounding:
+        """The set of ``belief``'s objects ``text`` most probably means (indices into ``belief.objects``)."""
+        return ground(self.parse(text, self.settings.nbest), [o.attributes for o in belief.objects])
+
+    def understand(self, text: str, belief: ObjectsBelief) -> bool:
         """Parse and ground ``text``; False (having said why) when it names nothing on the table."""
+        self.reset()
+        self.before = belief
         parses = self.parse(text, self.settings.nbest)
-        self.grounding = ground(parses, [o.beliefs for o in self.seen])
-        self.queue = list(self.grounding.selected)
+        self.grounding = ground(parses, [o.attributes for o in belief.objects])
+        self.selected = tuple(belief.objects[i].id for i in self.grounding.selected)
         if not parses:
             self.problem = f"I don't understand \"{text}\"."
-        elif not self.queue:
+        elif not self.selected:
             self.problem = f"I can't find {_what(text)} on the table."
         if self.problem:
             self.say(self.problem)
             return False
-        names = [describe_beliefs(self.seen[i].beliefs) for i in self.queue]
+        names = [describe_attributes(belief.objects[i]) for i in self.grounding.selected]
         self.say(f"I'll put the {_and(names)} in the bin.")
         return True
 
-    # -- acting -------------------------------------------------------------------------------
+    # -- acting ---------------------------------------------------------------------------------
 
-    def has_next(self) -> bool:
-        return bool(self.queue)
+    def next_id(self, selected: typing.Sequence[str]) -> str | None:
+        """The first of ``selected`` not yet put (or given up on)."""
+        return next((i for i in selected if i not in self.done), None)
 
-    def put_next(self) -> bool:
-        """The next chosen object into the bin; False (with ``problem``) when it did not go."""
-        if self.bin_xyz is None:
-            self.problem = "I don't know where the bin is."
+    def frame_over(self, obj: ObjectHypothesis, xy: typing.Sequence[float] | None = None) -> RGBDFrame | None:
+        """The palm camera above ``obj`` (or above ``xy``, where a closer look found it): one frame, or None."""
+        s = self.settings.pick
+        if self.arm.pose()[2, 3] < s.carry_height_m - 0.02 and not self.arm.home(speed=s.speed, timeout=s.timeout_s):
+            return None  # from the folded pose a move straight over the object would sweep through the toys
+        if self._closer is None:
+            self._closer = CloserLook(self.arm, speed=s.speed, timeout=s.timeout_s)
+        target = obj.position[:2] if xy is None else xy
+        return self._closer.frame_over(target, obj.bottom_z, float(obj.yaw))
+
+    def needs_second_look(self, view: TopViewBelief | None) -> bool:
+        """A closer look that found the object further than the closer look's ``recentre_m`` from where the camera was centred."""
+        if view is None or not view.found:
             return False
-        index = self.queue.pop(0)
-        drop = self._drop_point(len(self.outcomes))
-        outcome = put_in_bin(self.arm, self.seen[index].segment, drop, self.settings.pick, look=self._look_for(self.seen[index]))
-        if outcome.cause == "grasp" and self.settings.closer_look:
-            # the jaws closed on nothing or lost it on the lift: the object is still near, look again and try once more
-            log.info("object %d (%s): %s; trying once more", index, describe_beliefs(self.seen[index].beliefs), outcome.detail)
-            outcome = put_in_bin(self.arm, self.seen[index].segment, drop, self.settings.pick, look=self._look_for(self.seen[index]))
-        self.outcomes[index] = outcome
-        log.info("object %d (%s): %s", index, describe_beliefs(self.seen[index].beliefs),
-                 "in the bin" if outcome.ok else f"{outcome.cause}: {outcome.detail}")
-        if not outcome.ok:
-            self.problem = f"I couldn't put the {describe_beliefs(self.seen[index].beliefs)} in the bin: {outcome.detail}."
-            self.say(self.problem)
-        return True  # one object failing does not stop the others; check() reports it
+        recentre = self._closer.recentre_m if self._closer is not None else 0.01
+        return float(np.linalg.norm(np.asarray(view.xy) - np.asarray(view.camera_xy))) > recentre
 
-    def _drop_point(self, k: int) -> np.ndarray:
+    def put(self, obj: ObjectHypothesis, container: ContainerHypothesis | None, view: TopViewBelief | None) -> bool:
+        """``obj`` into the bin. False (with ``problem``) only for a missed grasp with a try left: look again and retry.
+
+        Any other outcome is final for this object, and True: one object failing
+        does not stop the others (the check reports it).
+        """
+        self.problem = ""
+        drop = self._drop_point(len(self.outcomes), container)
+        if drop is None:
+            self.problem = "I don't know where the bin is."
+            self.say(self.problem)
+            self._finish(obj, PickOutcome(False, "bin", self.problem))
+            return True
+        seen = Seen(np.asarray(obj.position, dtype=float), obj.top_z, float(obj.yaw), (float(obj.size[0]), float(obj.size[1])))
+        used = view if self.settings.closer_look and view is not None and view.found and view.object_id == obj.id else None
+        if self.settings.closer_look and not used:
+            log.info("closer look at %s: %s; keeping the shoulder's estimate", obj.id, view.reason if view is not None else "none")
+        outcome = put_in_bin(self.arm, seen, drop, self.settings.pick, view=used)
+        self.tries[obj.id] = self.tries.get(obj.id, 0) + 1
+        if outcome.cause == "grasp" and self.settings.closer_look and self.tries[obj.id] < self.settings.tries:
+            # the jaws closed on nothing or lost it on the lift: the object is still near, look again and try once more
+            log.info("object %s (%s): %s; trying again", obj.id, describe_attributes(obj), outcome.detail)
+            self.problem = f"the grasp missed the {describe_attributes(obj)}: {outcome.detail}"
+            return False
+        self._finish(obj, outcome)
+        return True
+
+    def _finish(self, obj: ObjectHypothesis, outcome: PickOutcome) -> None:
+        self.outcomes[obj.id] = outcome
+        self.done.append(obj.id)
+        log.info("object %s (%s): %s", obj.id, describe_attributes(obj), "in the bin" if outcome.ok else f"{outcome.cause}: {outcome.detail}")
+        if not outcome.ok and outcome.cause != "bin":
+            self.problem = f"I couldn't put the {describe_attributes(obj)} in the bin: {outcome.detail}."
+            self.say(self.problem)
+
+    def _drop_point(self, k: int, container: ContainerHypothesis | None) -> np.ndarray | None:
         """Where the ``k``-th object's bottom is let go: spot ``k`` of :data:`DROP_SPOTS`, just over the rim."""
         fx, fy = DROP_SPOTS[k % len(DROP_SPOTS)]
-        assert self.bin_xyz is not None
-        if self._bin is None:  # given, not seen: a 16 cm bin with a 5 cm wall, as the world side builds it
-            half, yaw, rim = (0.08, 0.08), 0.0, float(self.bin_xyz[2]) + DEFAULT_RIM_M
+        if container is not None:
+            centre, half = np.asarray(container.position, dtype=float), np.asarray(container.inner, dtype=float) / 2
+            yaw, rim = float(container.yaw), float(container.rim_z)
+        elif self.settings.bin_xyz is not None:  # given, not seen: a 16 cm bin with a 5 cm wall, as the world side builds it
+            centre = np.asarray(self.settings.bin_xyz, dtype=float)
+            half, yaw, rim = np.array([DEFAULT_INNER_M / 2, DEFAULT_INNER_M / 2]), 0.0, float(centre[2]) + DEFAULT_RIM_M
         else:
-            half, yaw, rim = (self._bin.inner[0] / 2, self._bin.inner[1] / 2), self._bin.yaw, float(self._bin.rim_z)
+            return None
         local = np.array([fx * half[0], fy * half[1]])
         c, s = np.cos(yaw), np.sin(yaw)
-        xy = self.bin_xyz[:2] + np.array([c * local[0] - s * local[1], s * local[0] + c * local[1]])
+        xy = centre[:2] + np.array([c * local[0] - s * local[1], s * local[0] + c * local[1]])
         return np.array([xy[0], xy[1], rim + RIM_CLEARANCE_M])
 
-    def _look_for(self, obj: SeenObject) -> typing.Callable[[typing.Any], typing.Any] | None:
-        """The palm camera's closer look at ``obj``, for :func:`~.picking.put_in_bin`; None when it is switched off."""
-        if not self.settings.closer_look or obj.colour is None:
-            return None
-        if self._closer is None:
-            self._closer = CloserLook(self.arm, speed=self.settings.pick.speed, timeout=self.settings.pick.timeout_s)
-        closer, colour, shape = self._closer, obj.colour, obj.likeliest().get("shape", "")
+    # -- checking -------------------------------------------------------------------------------
 
-        def look(segment: typing.Any) -> typing.Any:
-            table_z = 2.0 * float(segment.centroid[2]) - float(segment.top_z)
-            outline_z = outline_height(shape, table_z, float(segment.top_z))
-            view = closer.look(segment.centroid[:2], table_z, outline_z, float(segment.yaw), segment.extent, colour)
-            log.info("closer look: %s", view if view is not None else "nothing plain, keeping the shoulder's estimate")
-            return view
+    def check(self, after: ObjectsBelief) -> bool:
+        """Every chosen object gone from the table, every other one still on it, nothing new there.
 
-        return look
-
-    def check(self) -> bool:
-        """Look again: every chosen object gone from the table, every other one still on it, nothing new there.
-
-        Objects are followed from the first look to this one by colour and
-        place (:func:`_follow`): a neighbour nudged a few centimetres by a
-        grasp is still the same object, and is no failure.
+        Objects are followed from the belief the choice was made on to
+        ``after`` by colour and place (:func:`follow`): a neighbour nudged a
+        few centimetres by a grasp is still the same object, and is no failure.
         """
-        if self.grounding is None:
+        if self.before is None:
+            self.problem = "nothing was chosen to check"
             return False
-        before = self.seen
-        self.arm.tuck(timeout=60)
-        after = self.perceive(self.arm.request_frame("shoulder"))
-        followed = _follow(before, after)
-        chosen = set(self.grounding.selected)
+        before = self.before.objects
+        followed = follow(before, after.objects)
+        chosen = {i for i, o in enumerate(before) if o.id in self.selected}
         left = [i for i in sorted(chosen) if i in followed]
         gone = [i for i in range(len(before)) if i not in chosen and i not in followed]
-        strays = [o for j, o in enumerate(after) if j not in followed.values()]  # where nothing was: dropped there
-        self.seen = after
+        strays = [o for j, o in enumerate(after.objects) if j not in followed.values()]  # where nothing was: dropped there
         if left or gone or strays:
             parts = []
             if strays:
-                parts.append(_and([_a(describe_beliefs(o.beliefs)) for o in strays]) + " on the table that was not there before")
+                parts.append(_and([_a(describe_attributes(o)) for o in strays]) + " on the table that was not there before")
             if left:
-                parts.append("the " + _and([describe_beliefs(before[i].beliefs) for i in left]) + " still on the table")
+                parts.append("the " + _and([describe_attributes(before[i]) for i in left]) + " still on the table")
             if gone:
-                parts.append("the " + _and([describe_beliefs(before[i].beliefs) for i in gone]) + " gone from the table")
+                parts.append("the " + _and([describe_attributes(before[i]) for i in gone]) + " gone from the table")
             self.problem = "I see " + " and ".join(parts) + "."
             self.say(self.problem)
             return False
@@ -248,7 +239,7 @@ class PickPlaceTask:
 FOLLOW_RADIUS_M = 0.08  # how far a grasp may push a neighbour and it is still surely the same object
 
 
-def _follow(before: typing.Sequence[SeenObject], after: typing.Sequence[SeenObject]) -> dict[int, int]:
+def follow(before: typing.Sequence[ObjectHypothesis], after: typing.Sequence[ObjectHypothesis]) -> dict[int, int]:
     """Which object of ``after`` each of ``before`` became: the same likeliest colour, nearest first.
 
     Colour, not shape: the classifiers read colour without error but a toy
@@ -260,9 +251,9 @@ def _follow(before: typing.Sequence[SeenObject], after: typing.Sequence[SeenObje
     pairs = []
     for i, b in enumerate(before):
         for j, a in enumerate(after):
-            if b.likeliest().get("color") != a.likeliest().get("color"):
+            if b.most_probable("color") != a.most_probable("color"):
                 continue
-            d = float(np.linalg.norm(np.asarray(b.segment.centroid, float)[:2] - np.asarray(a.segment.centroid, float)[:2]))
+            d = float(np.linalg.norm(np.asarray(b.position, float)[:2] - np.asarray(a.position, float)[:2]))
             pairs.append((d > FOLLOW_RADIUS_M, d, i, j))
     followed: dict[int, int] = {}
     taken: set[int] = set()

@@ -1,17 +1,36 @@
-"""The tabletop perception plugin: ``groundling train attributes`` and ``groundling eval attributes``.
+"""The tabletop perception plugin: its behaviours and beliefs, ``groundling train attributes`` and ``groundling eval attributes``.
 
-The attribute classifiers learn from generated labelled scenes rendered in
-simulation (:mod:`.training`); the shipped model is
-``data/models/tabletop/attributes.npz``. Segmentation and the classifiers
-themselves are used by the pick-and-place task directly.
+Behaviours (:mod:`.behaviours`): ``tabletop.segment`` (a camera frame to an
+:class:`~groundling.beliefs.ObjectsBelief` on the blackboard),
+``tabletop.attributes`` (P(colour) and P(shape) of each object) and
+``tabletop.top_view`` (one object's footprint from the palm camera above it);
+their own belief type is in :mod:`.api`. The attribute classifiers learn from
+generated labelled scenes rendered in simulation (:mod:`.training`, reached
+only by the commands); the shipped model is ``data/models/tabletop/attributes.npz``.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+import typing
 
 from groundling import hookimpl
+
+
+@hookimpl
+def groundling_behaviours() -> dict[str, typing.Any]:
+    from groundling.plugins.perception.tabletop.behaviours import BEHAVIOURS
+
+    return dict(BEHAVIOURS)
+
+
+@hookimpl
+def groundling_beliefs() -> list[type]:
+    from groundling.beliefs import ObjectsBelief
+    from groundling.plugins.perception.tabletop.api import TopViewBelief
+
+    return [ObjectsBelief, TopViewBelief]
 
 
 def _seeds(text: str) -> range:

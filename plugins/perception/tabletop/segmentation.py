@@ -49,12 +49,14 @@ What it holds:
 * :func:`segment_frame` -- the whole pass.
 * :class:`SegmentationResult`, :class:`Segment`, :class:`BinEstimate` -- its results.
 * :func:`fit_table` -- the plane step on its own.
+* :func:`measure_pixels` -- a segment measured at given pixels (another segmenter's object).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import typing
 
 import cv2
 import numpy as np
@@ -62,7 +64,7 @@ import numpy as np
 from groundling.bus.sensors import RGBDFrame
 from groundling.plugins.perception.chess.board import fit_plane_ransac
 
-__all__ = ["OK", "NO_TABLE", "BinEstimate", "Segment", "SegmentationResult", "Segmenter", "fit_table", "segment_frame"]
+__all__ = ["OK", "NO_TABLE", "BinEstimate", "Segment", "SegmentationResult", "Segmenter", "fit_table", "measure_pixels", "segment_frame"]
 
 OK = "ok"
 NO_TABLE = "no_table"
@@ -289,17 +291,7 @@ class Segmenter:
         plane, reason = fit_table(frame, previous=table_model, seed=self.seed)
         if plane is None:
             return SegmentationResult(NO_TABLE, reason, stamp=frame.stamp)
-        depth = np.asarray(frame.depth, dtype=np.float32)
-        valid = np.isfinite(depth) & (depth > 0)
-        z = np.where(valid, depth, 0.0).astype(np.float32)
-        T = frame.T_base_camera
-        normal_c = T[:3, :3].T @ plane[:3]  # the plane normal in the optical frame
-        u = ((np.arange(frame.width, dtype=np.float32) - frame.cx) / frame.fx)
-        v = ((np.arange(frame.height, dtype=np.float32) - frame.cy) / frame.fy)
-        gain = (normal_c[0] * u[None, :] + normal_c[1] * v[:, None] + normal_c[2]).astype(np.float32)
-        c0 = np.float32(plane[:3] @ T[:3, 3] + plane[3])
-        height = np.where(valid, z * gain + c0, 0.0).astype(np.float32)
-        smooth = cv2.medianBlur(height, 5)
+        depth, valid, z, gain, c0, smooth = _height_map(frame, plane)
         sigma = _K_AXIAL_PER_M * z * z * np.abs(gain)
         threshold = np.maximum(np.float32(self.min_height_m), 4.0 * _MEDIAN_NOISE_FACTOR * sigma)
         mask = valid & (smooth > threshold)
@@ -496,7 +488,50 @@ class Segmenter:
                            pixels=np.stack([pr, pc], axis=1))
 
 
+def _height_map(frame: RGBDFrame, plane: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.float32, np.ndarray]:
+    """Depth, its validity, depth with 0 where invalid, the per-pixel gain and offset of height in depth, the smoothed height map."""
+    depth = np.asarray(frame.depth, dtype=np.float32)
+    valid = np.isfinite(depth) & (depth > 0)
+    z = np.where(valid, depth, 0.0).astype(np.float32)
+    T = frame.T_base_camera
+    normal_c = T[:3, :3].T @ plane[:3]  # the plane normal in the optical frame
+    u = ((np.arange(frame.width, dtype=np.float32) - frame.cx) / frame.fx)
+    v = ((np.arange(frame.height, dtype=np.float32) - frame.cy) / frame.fy)
+    gain = (normal_c[0] * u[None, :] + normal_c[1] * v[:, None] + normal_c[2]).astype(np.float32)
+    c0 = np.float32(plane[:3] @ T[:3, 3] + plane[3])
+    height = np.where(valid, z * gain + c0, 0.0).astype(np.float32)
+    return depth, valid, z, gain, c0, cv2.medianBlur(height, 5)
+
+
 _DEFAULT = Segmenter()
+
+
+def measure_pixels(frame: RGBDFrame, plane: typing.Sequence[float] | np.ndarray, pixels: typing.Sequence[np.ndarray],
+                   segmenter: Segmenter | None = None) -> list[Segment | None]:
+    """The :class:`Segment` standing at each array of ``pixels`` ``(row, col)`` of ``frame`` over the table ``plane``.
+
+    What another segmenter found can be measured here as if this one had
+    found it, so the colour and shape features (:mod:`.features`) work on
+    any segmenter's objects; measuring a segment's own ``pixels`` again gives
+    the same segment. None for pixels too few of which have depth above the
+    table, or that are not an object (the arm, the bin, something too large).
+    """
+    if frame.depth is None:
+        return [None for _ in pixels]
+    p = np.asarray(plane, dtype=float)
+    depth, _, _, gain, c0, smooth = _height_map(frame, p)
+    out: list[Segment | None] = []
+    for k, array in enumerate(pixels):
+        px = np.asarray(array, dtype=np.int64).reshape(-1, 2)
+        px = px[(px[:, 0] >= 0) & (px[:, 0] < frame.height) & (px[:, 1] >= 0) & (px[:, 1] < frame.width)]
+        measured = (segmenter or _DEFAULT)._measure(frame, p, depth, px[:, 0], px[:, 1], smooth, gain, float(c0))
+        if measured is None or measured[0] != "object":
+            out.append(None)
+            continue
+        segment = typing.cast(Segment, measured[1])
+        segment.index = k
+        out.append(segment)
+    return out
 
 
 def segment_frame(frame: RGBDFrame, *, table_model=None, segmenter: Segmenter | None = None) -> SegmentationResult:

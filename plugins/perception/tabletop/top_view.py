@@ -24,7 +24,7 @@ A neighbour of the same colour touching the object joins its silhouette; the
 answer is then too large or off-centre and :func:`footprint_from_above`
 returns ``None``, so the caller keeps the shoulder's estimate.
 
-The module holds :class:`TopView`, :func:`object_lab` and :func:`footprint_from_above`.
+The module holds :class:`TopView`, :func:`object_lab`, :func:`outline_height` and :func:`footprint_from_above`.
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ import numpy as np
 
 from groundling.bus.sensors import RGBDFrame
 
-__all__ = ["TopView", "footprint_from_above", "object_lab"]
+__all__ = ["TopView", "footprint_from_above", "object_lab", "outline_height"]
 
 log = logging.getLogger("groundling.tabletop")
 
@@ -61,6 +61,15 @@ class TopView:
     def __repr__(self) -> str:
         return (f"<TopView at ({self.xy[0]:.3f}, {self.xy[1]:.3f}) m, {self.extent[0] * 1000:.0f} x {self.extent[1] * 1000:.0f} mm, "
                 f"yaw {math.degrees(self.yaw):.0f} deg, {self.pixels} px>")
+
+
+def outline_height(shape: str, table_z: float, top_z: float) -> float:
+    """The height of a toy's widest section, which is its silhouette from above: a ball's middle, a prism's base, else its top."""
+    if shape == "ball":
+        return (table_z + top_z) / 2
+    if shape == "triangle":
+        return table_z
+    return top_z
 
 
 def _lab(rgb: np.ndarray) -> np.ndarray:

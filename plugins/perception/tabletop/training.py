@@ -9,9 +9,13 @@ one object, are left out of the data). This harness is the only part that
 reads the world; the classifiers learn from the segments' features alone,
 and are measured on scenes of other seeds (held-out objects).
 
+Three disjoint sets of scene seeds: :data:`TRAIN_SEEDS` to learn from,
+:data:`VALIDATION_SEEDS` for every design choice (features, regularisation),
+:data:`TEST_SEEDS` only to report the figure in docs/tabletop.md.
+
 The shipped model is ``data/models/tabletop/attributes.npz``; ``groundling
 train attributes`` writes a new one and ``groundling eval attributes``
-measures one.
+measures one (``--split validation`` or ``test``).
 
 The module holds :func:`collect`, :func:`train`, :func:`evaluate`,
 :func:`load_model` and :func:`default_model_path`.
@@ -30,26 +34,28 @@ import numpy as np
 from groundling.plugins.perception.tabletop.attributes import AttributeModel
 from groundling.vocabulary import ATTRIBUTES
 
-__all__ = ["TEST_SEEDS", "TRAIN_SEEDS", "collect", "default_model_path", "evaluate", "load_model", "train"]
+__all__ = ["SPLITS", "TEST_SEEDS", "TRAIN_SEEDS", "VALIDATION_SEEDS", "collect", "default_model_path", "evaluate", "load_model",
+           "train"]
 
-TRAIN_SEEDS = range(1000, 1120)  # scene seeds for training; the evaluation's are elsewhere
-TEST_SEEDS = range(5000, 5040)
+TRAIN_SEEDS = range(1000, 1120)  # scene seeds for training
+VALIDATION_SEEDS = range(6000, 6040)  # design choices are made on these
+TEST_SEEDS = range(5000, 5040)  # only the reported figure
+SPLITS = {"train": TRAIN_SEEDS, "validation": VALIDATION_SEEDS, "test": TEST_SEEDS}
 MATCH_RADIUS_M = 0.025
-MODEL_NAME = "models/tabletop/attributes.npz"
 
 
 def default_model_path() -> Path:
     """Where the shipped model lives (data/ of the checkout, installed as package data)."""
-    from groundling.resources import shipped_data_dir
+    from groundling.plugins.perception.tabletop.behaviours import default_model_path as shipped
 
-    return shipped_data_dir() / MODEL_NAME
+    return Path(shipped())
 
 
 def load_model(path: str | None = None) -> AttributeModel:
     """The attribute model at ``path``, or the shipped one; a one-line ValueError when it cannot be read."""
-    from groundling.plugins.perception.tabletop.features import FEATURE_NAMES
+    from groundling.plugins.perception.tabletop.behaviours import load_attribute_model
 
-    return AttributeModel.load(path or default_model_path(), feature_names=FEATURE_NAMES)
+    return load_attribute_model(path)
 
 
 def _settle(sim: typing.Any, seconds: float) -> None:
@@ -117,9 +123,10 @@ def train(seeds: typing.Iterable[int] = TRAIN_SEEDS, *, C: float = 1.0, sim: typ
     """An attribute model learned from the scenes of ``seeds``."""
     from groundling.plugins.perception.tabletop.features import FEATURE_NAMES
 
+    seeds = list(seeds)
     X, labels, counts = collect(seeds, sim=sim, progress=progress)
-    model = AttributeModel.fit(X, labels, FEATURE_NAMES, C=C)
-    model.info.update({"scene_seeds": [min(seeds), max(seeds)] if seeds else [], **counts})
+    model = AttributeModel(feature_names=FEATURE_NAMES, C=C).fit(X, labels)
+    model.info_.update({"scene_seeds": [min(seeds), max(seeds)] if seeds else [], **counts})
     return model, counts
 
 
@@ -137,11 +144,12 @@ def evaluate(model: AttributeModel, seeds: typing.Iterable[int] = TEST_SEEDS, *,
              progress: typing.TextIO | None = sys.stderr) -> dict[str, typing.Any]:
     """Per attribute: accuracy, macro F1, F1 per value and the confusion matrix, on the objects of the scenes of ``seeds``."""
     X, labels, counts = collect(seeds, sim=sim, progress=progress)
-    guesses = model.predict(X) if len(X) else []
+    predicted = model.predict(X) if len(X) else np.zeros((0, len(model.attributes_)), dtype=str)
     report: dict[str, typing.Any] = {"n": int(len(X)), "counts": counts}
     for attribute, values in ATTRIBUTES.items():
         truth = labels[attribute]
-        guess = [g[attribute] for g in guesses]
+        column = list(model.attributes_).index(attribute)
+        guess = [str(g) for g in predicted[:, column]]
         per_value = _f1_per_value(truth, guess, values)
         seen = [f for v, f in per_value.items() if not math.isnan(f)]
         confusion = [[sum(t == a and g == b for t, g in zip(truth, guess)) for b in values] for a in values]

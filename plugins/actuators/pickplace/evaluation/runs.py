@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["eval_pickplace", "eval_selection", "read_cases", "run_tabletop"]
+__all__ = ["check_scenes", "eval_pickplace", "eval_selection", "read_cases", "run_tabletop"]
 
 MATCH_RADIUS_M = 0.025
 
@@ -55,25 +55,50 @@ def read_cases(path: str | Path) -> list[dict[str, typing.Any]]:
     return cases
 
 
+def check_scenes(paths: typing.Iterable[str | Path]) -> None:
+    """Load every scene file of ``paths``: a one-line ValueError (or OSError) for the first that is not a scene."""
+    from groundling.plugins.actuators.simarm.tabletop_scenes import load_scene
+
+    for path in paths:
+        load_scene(path)
+
+
 def _settle(sim: typing.Any, seconds: float) -> None:
     until = sim.arm.state().stamp + seconds
     while sim.arm.state().stamp < until:
         sim.arm.state(newer_than=time.monotonic())
 
 
-def _ids_of_segments(sim: typing.Any, scene: typing.Any, seen: typing.Sequence[typing.Any]) -> list[str | None]:
-    """The scene id standing under each seen object (the referee's matching), None where nothing does."""
+def _standing(sim: typing.Any, scene: typing.Any) -> tuple[list[str], np.ndarray]:
+    """The referee's record of where the scene's objects really stand now (ids, base-frame xy)."""
     positions = {o["id"]: np.asarray(o["position"][:2]) for o in sim.world.list()}
     ids = [o.id for o in scene.objects if o.id in positions]
-    centres = np.array([positions[i] for i in ids]) if ids else np.zeros((0, 2))
+    return ids, np.array([positions[i] for i in ids]) if ids else np.zeros((0, 2))
+
+
+def _ids_of(standing: tuple[list[str], np.ndarray], objects: typing.Sequence[typing.Any]) -> list[str | None]:
+    """The scene id standing under each believed object (the referee's matching), None where nothing does."""
+    ids, centres = standing
     out: list[str | None] = []
-    for obj in seen:
+    for obj in objects:
         if not len(centres):
             out.append(None)
             continue
-        d = np.linalg.norm(centres - np.asarray(obj.segment.centroid[:2]), axis=1)
+        d = np.linalg.norm(centres - np.asarray(obj.position[:2]), axis=1)
         out.append(ids[int(np.argmin(d))] if d.min() <= MATCH_RADIUS_M else None)
     return out
+
+
+class _Borrowed:
+    """The simulation's arm lent to a runtime, which closes what it shares when it closes: not this one, the session does."""
+
+    close = None
+
+    def __init__(self, arm: typing.Any) -> None:
+        self._arm = arm
+
+    def __getattr__(self, name: str) -> typing.Any:
+        return getattr(self._arm, name)
 
 
 def _parser(runtime: typing.Any) -> typing.Callable[[str, int], list[tuple[typing.Any, float]]]:
@@ -84,11 +109,16 @@ def _parser(runtime: typing.Any) -> typing.Callable[[str, int], list[tuple[typin
 
 def eval_selection(cases_path: str | Path, *, model: str | None = None, nbest: int = 5,
                    progress: typing.TextIO | None = sys.stderr) -> dict[str, typing.Any]:
-    """Precision, recall, F1 and scene success of the chosen sets over the cases of ``cases_path``."""
-    from groundling.plugins.actuators.pickplace.grounding import ground
+    """Precision, recall, F1 and scene success of the chosen sets over the cases of ``cases_path``.
+
+    Each scene is seen once, through the same steps the tree runs
+    (``tabletop.segment`` and ``tabletop.attributes`` as functions), and every
+    case of it chosen from that belief as ``pickplace.select`` chooses.
+    """
     from groundling.plugins.actuators.pickplace.task import PickPlaceTask, TaskSettings
     from groundling.plugins.actuators.simarm import tabletop_scenes
     from groundling.plugins.actuators.simarm.session import SimSession
+    from groundling.plugins.perception.tabletop.behaviours import load_attribute_model, segment_objects, with_attributes
     from groundling.runtime import Runtime
 
     cases = read_cases(cases_path)
@@ -96,12 +126,12 @@ def eval_selection(cases_path: str | Path, *, model: str | None = None, nbest: i
     for case in cases:
         by_scene[case["scene"]].append(case)
     scenes = {name: tabletop_scenes.load_scene(name) for name in by_scene}  # bad scene files fail before any simulation
+    attribute_model = load_attribute_model(model)
     tp = fp = fn = exact = done = 0
     failures: list[dict[str, typing.Any]] = []
     started = time.monotonic()
     with Runtime.create() as runtime, SimSession(seed=0) as sim:
-        parse = _parser(runtime)
-        task = PickPlaceTask(sim.arm, say=lambda text: None, parse=parse, settings=TaskSettings(model_path=model, nbest=nbest))
+        task = PickPlaceTask(sim.arm, say=lambda text: None, parse=_parser(runtime), settings=TaskSettings(nbest=nbest))
         if not sim.arm.tuck(timeout=60):
             raise RuntimeError("the arm did not fold out of the camera's view")
         for name, scene_cases in by_scene.items():
@@ -109,11 +139,14 @@ def eval_selection(cases_path: str | Path, *, model: str | None = None, nbest: i
             sim.world.reset()
             tabletop_scenes.spawn_scene(sim.world, scene)
             _settle(sim, 0.5)
-            seen = task.perceive(sim.arm.request_frame("shoulder"))
-            ids = _ids_of_segments(sim, scene, seen)
-            beliefs = [o.beliefs for o in seen]
+            frame = sim.arm.request_frame("shoulder")
+            belief, reason = segment_objects(frame)
+            if belief is None:
+                raise RuntimeError(f"{Path(name).name}: {reason}")
+            belief = with_attributes(frame, belief, attribute_model)
+            ids = _ids_of(_standing(sim, scene), belief.objects)
             for case in scene_cases:
-                chosen = ground(parse(case["text"], nbest), beliefs).selected
+                chosen = task.choose(case["text"], belief).selected
                 selected = {ids[i] or f"unknown{i}" for i in chosen}
                 target = set(case["target"])
                 tp += len(selected & target)
@@ -134,14 +167,21 @@ def eval_selection(cases_path: str | Path, *, model: str | None = None, nbest: i
             "scenes": len(by_scene), "wall_seconds": round(time.monotonic() - started, 1), "failures": failures}
 
 
-def run_tabletop(scene_path: str | Path, text: str, *, model: str | None = None,
+def run_tabletop(scene_path: str | Path, text: str, *, model: str | None = None, tree: str | Path = "pick_and_place",
                  progress: typing.TextIO | None = sys.stderr) -> dict[str, typing.Any]:
-    """Run the pick-and-place tree on one scene for one sentence; the report says what was chosen and what is in the bin."""
+    """Run a pick-and-place tree (default ``trees/pick_and_place.yaml``) on one scene for one sentence.
+
+    The report says what was chosen (in the scene's ids) and what is in the bin.
+    The runtime's arm is the simulation's, so every behaviour (the tabletop
+    plugin's or any other that asks the runtime for the arm) sees this scene.
+    """
     from groundling.config import Config
+    from groundling.plugins.actuators.arm.behaviours import SHARED_KEY
     from groundling.plugins.actuators.pickplace.behaviours import TASK_KEY
-    from groundling.plugins.actuators.pickplace.task import PickPlaceTask, TaskSettings
+    from groundling.plugins.actuators.pickplace.task import PickPlaceTask
     from groundling.plugins.actuators.simarm import tabletop_scenes
     from groundling.plugins.actuators.simarm.session import SimSession
+    from groundling.plugins.perception.tabletop.behaviours import PERCEPTION_KEY, Perception
     from groundling.resources import find_tree
     from groundling.runtime import Runtime
     from groundling.trees.loader import load_tree
@@ -152,28 +192,22 @@ def run_tabletop(scene_path: str | Path, text: str, *, model: str | None = None,
     with SimSession(seed=0) as sim:
         tabletop_scenes.spawn_scene(sim.world, scene)
         _settle(sim, 0.5)
+        standing = _standing(sim, scene)  # nothing moves before the tree's first look: the referee notes where each is
         with Runtime.create(Config(robot=sim.robot, bus=sim.client_config)) as runtime:
             def say(sentence: str) -> None:
                 said.append(sentence)
                 runtime.say(sentence)
 
-            task = PickPlaceTask(sim.arm, say=say, parse=_parser(runtime), settings=TaskSettings(model_path=model))
+            task = PickPlaceTask(sim.arm, say=say, parse=_parser(runtime))
+            runtime.shared(SHARED_KEY, lambda: _Borrowed(sim.arm))
             runtime.shared(TASK_KEY, lambda: task)
-            tree_path = find_tree("pick_and_place")
-            assert tree_path is not None, "trees/pick_and_place.yaml is not installed"
-            tree = load_tree(tree_path, runtime.behaviours(), runtime.plugins.unavailable())
-            looked: list[str | None] = []
-            original_look = task.look
-
-            def look_and_note() -> bool:  # the referee notes which scene object each seen one is, before anything moves
-                ok = original_look()
-                looked[:] = _ids_of_segments(sim, scene, task.seen)
-                return ok
-
-            task.look = look_and_note  # type: ignore[method-assign]
-            result = TreeRunner(tree, runtime, rate_hz=20.0).run({"/task/text": text})
-        chosen = task.grounding.selected if task.grounding is not None else ()
-        selected = [looked[i] or f"unknown{i}" for i in chosen] if looked else []
+            runtime.shared(PERCEPTION_KEY, lambda: Perception(model))
+            tree_path = find_tree(str(tree))
+            assert tree_path is not None, f"{tree} is not a tree file nor a shipped tree"
+            loaded = load_tree(tree_path, runtime.behaviours(), runtime.plugins.unavailable())
+            result = TreeRunner(loaded, runtime, rate_hz=20.0).run({"/task/text": text})
+        ids = _ids_of(standing, task.before.objects) if task.before is not None else []
+        selected = [ids[k] or f"unknown{k}" for k, o in enumerate(task.before.objects) if o.id in task.selected] if task.before else []
         _settle(sim, 1.0)
         in_bin = tabletop_scenes.objects_in_bin(sim.world, scene)
     return {"selected": selected, "in_bin": in_bin, "status": result.status, "reason": result.reason, "said": said,
