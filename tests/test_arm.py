@@ -11,20 +11,20 @@ import uuid
 
 import numpy as np
 import pytest
-
 from conftest import REPO, bus_pair, groundling_cmd
+
 from groundling.bus.codec import decode, encode
 from groundling.bus.commands import JointTargets
 from groundling.bus.session import Bus
 from groundling.config import BusConfig, Config
-from groundling.runtime import Runtime
-from groundling.trees.loader import load_tree
-from groundling.trees.runner import TreeRunner
-from groundling.robot.client import Arm
-from groundling.robot.kinematics import PANDA, forward, top_down
 from groundling.plugins.actuators.simarm.driver import STATUS_KEY, ArmStatus
 from groundling.plugins.actuators.simarm.scene import ObjectSpec
 from groundling.plugins.actuators.simarm.world import WorldClient
+from groundling.robot.client import Arm
+from groundling.robot.kinematics import PANDA, forward, top_down
+from groundling.runtime import Runtime
+from groundling.trees.loader import load_tree
+from groundling.trees.runner import TreeRunner
 
 pytestmark = pytest.mark.slow
 
@@ -60,7 +60,7 @@ def rig(tmp_path_factory) -> typing.Iterator[Rig]:
         arm.close()
         bus.close()
         process.terminate()
-        out, err = process.communicate(timeout=20)
+        _out, err = process.communicate(timeout=20)
         assert process.returncode == 0, err
 
 
@@ -179,6 +179,8 @@ def test_arm_behaviours_run_in_a_tree(rig, tmp_path):
     tree_file = tmp_path / "tour.yaml"
     tree_file.write_text("""
 name: tour
+blackboard:
+  /tour/grasp: [0.5, -0.1, 0.12]
 root:
   sequence:
     - do: arm.home
@@ -186,7 +188,7 @@ root:
       with: {position: [0.5, -0.1, 0.3], yaw: 0.5}
     - do: arm.release
     - do: arm.approach
-      with: {position: [0.5, -0.1, 0.12], yaw: 0.5, distance: 0.08}
+      with: {position_key: /tour/grasp, yaw: 0.5, distance: 0.08}
     - invert:
         do: arm.grip
     - do: arm.retreat
@@ -202,6 +204,7 @@ root:
     assert result.status == "failure"  # the slow move is cut off by its timeout ...
     statuses = {(n.form, n.name): n.status for n in result.nodes}
     assert statuses[("do", "arm.retreat")] == "success" and statuses[("invert", "invert")] == "success"
+    assert statuses[("do", "arm.approach")] == "success"  # down onto the point the blackboard held
     time.sleep(0.8)
     first = rig.arm.state(newer_than=time.monotonic()).position
     time.sleep(0.5)

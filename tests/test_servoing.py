@@ -246,12 +246,12 @@ def test_the_pick_turns_the_hand_away_from_a_tall_neighbour():
 
 @pytest.mark.slow
 def test_servo_onto_an_off_centre_pawn_and_pick_it_up():
-    from groundling.robot.kinematics import top_down
     from groundling.plugins.actuators.chessplay.evaluation.servoing import grasp_table
     from groundling.plugins.actuators.chessplay.servoing import VisualServo
     from groundling.plugins.actuators.simarm import chess_sets
     from groundling.plugins.actuators.simarm.session import SimSession
     from groundling.plugins.perception.chess.palm_views import BoardGeometry, PalmCamera
+    from groundling.robot.kinematics import top_down
 
     spec = chess_sets.load_set("staunton")
     pose = chess_sets.BoardPose()

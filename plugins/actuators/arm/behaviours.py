@@ -1,23 +1,40 @@
 """Tree behaviours over the learner's Arm: ``arm.move_to``, ``arm.approach``, ``arm.retreat``,
 ``arm.grip``, ``arm.release``, ``arm.home``.
 
-Each starts a non-blocking :class:`~.client.Motion` in ``initialise`` and
-polls it in ``update``; when the tree stops one early, ``terminate`` stops the
-arm where it is. All share one :class:`~.client.Arm` per runtime.
+Each is a :class:`~groundling.trees.threaded.ThreadedStep`: the inverse
+kinematics (a straight line is one solve per centimetre) and the wait for
+the arm run on the task's worker thread, never on the tick, and the node
+answers RUNNING meanwhile. When the tree stops one early (a timeout, a
+cancelled task) the arm is aborted (:class:`~.steps.AbortsArm`): the motion
+fails at once and the arm holds where it is; it takes commands again for
+the next step. All share one :class:`~groundling.robot.client.Arm` per
+runtime (:func:`arm_of`).
+
+Blackboard: ``arm.move_to`` and ``arm.approach`` take their target from
+``position_key`` instead of ``position`` when given (a base-frame ``[x, y,
+z]``, or a belief with a ``position``, such as an
+:class:`~groundling.beliefs.ObjectHypothesis`); the key is read on the tick
+the node starts, through the node's blackboard client, so ``groundling tree
+show`` lists it. The other behaviours read and write no key.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import typing
 
 import numpy as np
 import py_trees
-from py_trees.common import Status
+from py_trees.common import Access
 
+from groundling.plugins.actuators.arm.link import LinkMonitor
+from groundling.plugins.actuators.arm.steps import AbortsArm
 from groundling.robot.client import Arm, ArmTimeout, Motion
 from groundling.robot.kinematics import IKError, top_down
-from groundling.plugins.actuators.arm.link import LinkMonitor
 from groundling.robot.transforms import matrix_to_quaternion
+from groundling.trees.threaded import ThreadedStep
+
+__all__ = ["BEHAVIOURS", "LINK_KEY", "SHARED_KEY", "Approach", "ArmStep", "Grip", "Home", "MoveTo", "Release", "Retreat", "arm_of"]
 
 SHARED_KEY = "arm.client"
 LINK_KEY = "arm.link"
@@ -31,132 +48,180 @@ def arm_of(runtime: typing.Any) -> Arm:
     return runtime.shared(SHARED_KEY, lambda: Arm(runtime.bus))
 
 
-class _ArmBehaviour(py_trees.behaviour.Behaviour):
-    """Start a motion on entry, poll it each tick, stop the arm if interrupted."""
+@dataclasses.dataclass
+class ArmJob:
+    """What one run of an arm step works on: the arm, the target read on the tick, and why it failed."""
+
+    arm: Arm
+    target: np.ndarray | None = None
+    problem: str = ""
+
+
+def _position(value: typing.Any, key: str) -> np.ndarray:
+    """A base-frame xyz from a blackboard value: ``[x, y, z]`` or anything with a ``position``."""
+    try:
+        point = np.asarray(getattr(value, "position", value), dtype=float).ravel()
+    except (TypeError, ValueError):
+        point = np.zeros(0)
+    if point.shape != (3,) or not np.all(np.isfinite(point)):
+        raise ValueError(f"{key} holds no position [x, y, z] (got {value!r:.80})")
+    return point
+
+
+class ArmStep(AbortsArm, ThreadedStep):
+    """Plan and move on the worker; the step succeeds when the motion does. Subclasses give :meth:`move`.
+
+    ``move(job)`` starts motions and waits for them (blocking, on the worker),
+    returning whether they succeeded; a motion's failure reason becomes the
+    node's feedback message.
+    """
+
+    needs = "the groundling runtime (run arm behaviours with groundling run or the daemon)"
 
     def __init__(self, name: str) -> None:
         super().__init__(name)
+        self.bb = self.attach_blackboard_client(name=name)
         self.arm: Arm | None = None
-        self.motion: Motion | None = None
+        self.job: ArmJob | None = None
 
     def setup(self, **kwargs: typing.Any) -> None:
-        self.arm = arm_of(kwargs.get("runtime"))
+        super().setup(**kwargs)
+        self.arm = arm_of(self.runtime)
 
-    def start(self, arm: Arm) -> Motion:
-        raise NotImplementedError
+    def target(self) -> np.ndarray | None:
+        """What the step reads from the blackboard, on the tick it starts (None: nothing)."""
+        return None
+
+    def subject(self) -> ArmJob:
+        assert self.job is not None, "the step was not initialised"
+        return self.job
 
     def initialise(self) -> None:
         assert self.arm is not None, "setup() was not called"
-        self.motion = None
+        self.job = ArmJob(self.arm)
         try:
-            self.motion = self.start(self.arm)
+            self.job.target = self.target()
+        except (KeyError, ValueError) as exc:
+            self.job.problem = str(exc)
+        super().initialise()
+
+    def work(self, subject: ArmJob) -> bool:
+        if subject.problem:
+            return False
+        try:
+            return self.move(subject)
         except (IKError, ValueError, ArmTimeout) as exc:
-            self.feedback_message = str(exc)
+            subject.problem = str(exc)
+            return False
 
-    def update(self) -> Status:
-        if self.motion is None:
-            return Status.FAILURE
-        status = self.motion.status()
-        if status == "running":
-            return Status.RUNNING
-        self.feedback_message = self.motion.reason or status
-        return Status.SUCCESS if status == "succeeded" else Status.FAILURE
+    def move(self, job: ArmJob) -> bool:
+        raise NotImplementedError
 
-    def terminate(self, new_status: Status) -> None:
-        if new_status == Status.INVALID and self.motion is not None and self.motion.status() == "running" and self.arm is not None:
-            self.arm.stop()
+    @staticmethod
+    def _wait(job: ArmJob, motion: Motion) -> bool:
+        ok = motion.wait()
+        if not ok:
+            job.problem = motion.reason or motion.status()
+        return ok
 
 
-class MoveTo(_ArmBehaviour):
-    """Move to ``joints`` (rad), or put the gripper at ``position`` (m, base frame), top-down at ``yaw``."""
+class _TargetStep(ArmStep):
+    """A step whose target position is a parameter or a blackboard key (``position_key``)."""
+
+    def __init__(self, name: str, position: list | None, position_key: str | None) -> None:
+        super().__init__(name)
+        self.position = position
+        self.position_key = position_key
+        if position_key is not None:
+            self.bb.register_key(key=position_key, access=Access.READ)
+
+    def target(self) -> np.ndarray | None:
+        if self.position_key is not None:
+            return _position(self.bb.get(self.position_key), self.position_key)
+        return None if self.position is None else np.asarray(self.position, dtype=float)
+
+
+class MoveTo(_TargetStep):
+    """Move to ``joints`` (rad), or put the gripper at ``position`` (m, base frame; or the one at ``position_key``), top-down at ``yaw``."""
 
     def __init__(self, name: str, joints: list | None = None, position: list | None = None, yaw: float = 0.0,
-                 speed: float = 0.5, timeout: float = 20.0) -> None:
-        super().__init__(name)
-        if (joints is None) == (position is None):
-            raise ValueError("give exactly one of joints: [7 angles] or position: [x, y, z]")
-        self.joints, self.position, self.yaw, self.speed, self.timeout = joints, position, yaw, speed, timeout
+                 speed: float = 0.5, timeout: float = 20.0, position_key: str | None = None) -> None:
+        if sum(x is not None for x in (joints, position, position_key)) != 1:
+            raise ValueError("give exactly one of joints: [7 angles], position: [x, y, z] or position_key: /blackboard/key")
+        super().__init__(name, position, position_key)
+        self.joints, self.yaw, self.speed, self.timeout = joints, yaw, speed, timeout
 
-    def start(self, arm: Arm) -> Motion:
+    def move(self, job: ArmJob) -> bool:
         if self.joints is not None:
-            return arm.start_joint_move(self.joints, speed=self.speed, timeout=self.timeout)
-        return arm.start_pose_move(self.position, top_down(self.yaw), speed=self.speed, timeout=self.timeout)
+            return self._wait(job, job.arm.start_joint_move(self.joints, speed=self.speed, timeout=self.timeout))
+        return self._wait(job, job.arm.start_pose_move(job.target, top_down(self.yaw), speed=self.speed, timeout=self.timeout))
 
 
-class Home(_ArmBehaviour):
+class Home(ArmStep):
     """Back to the arm's rest (ready) pose."""
 
     def __init__(self, name: str, speed: float = 0.5, timeout: float = 20.0) -> None:
         super().__init__(name)
         self.speed, self.timeout = speed, timeout
 
-    def start(self, arm: Arm) -> Motion:
-        return arm.start_joint_move(arm.model.rest, speed=self.speed, timeout=self.timeout)
+    def move(self, job: ArmJob) -> bool:
+        return self._wait(job, job.arm.start_joint_move(job.arm.model.rest, speed=self.speed, timeout=self.timeout))
 
 
-class Approach(_ArmBehaviour):
-    """Straight down onto ``position`` from ``distance`` above it (the gripper must be above already)."""
+class Approach(_TargetStep):
+    """Straight down onto ``position`` (or the one at ``position_key``) from ``distance`` above it."""
 
-    def __init__(self, name: str, position: list, yaw: float = 0.0, distance: float = 0.10, timeout: float = 20.0) -> None:
-        super().__init__(name)
-        self.position, self.yaw, self.distance, self.timeout = position, yaw, distance, timeout
-        self._phase = 0
+    def __init__(self, name: str, position: list | None = None, yaw: float = 0.0, distance: float = 0.10, timeout: float = 20.0,
+                 position_key: str | None = None) -> None:
+        if (position is None) == (position_key is None):
+            raise ValueError("give exactly one of position: [x, y, z] or position_key: /blackboard/key")
+        super().__init__(name, position, position_key)
+        self.yaw, self.distance, self.timeout = yaw, distance, timeout
 
-    def initialise(self) -> None:
-        self._phase = 0
-        super().initialise()
-
-    def start(self, arm: Arm) -> Motion:
-        above = np.asarray(self.position, dtype=float) + [0.0, 0.0, self.distance]
-        return arm.start_pose_move(above, top_down(self.yaw), timeout=self.timeout)
-
-    def update(self) -> Status:
-        status = super().update()
-        if status == Status.SUCCESS and self._phase == 0 and self.arm is not None:
-            self._phase = 1
-            try:
-                self.motion = self.arm.start_linear(self.position, top_down(self.yaw), timeout=self.timeout)
-            except (IKError, ValueError) as exc:
-                self.feedback_message = str(exc)
-                return Status.FAILURE
-            return Status.RUNNING
-        return status
+    def move(self, job: ArmJob) -> bool:
+        assert job.target is not None
+        orientation = top_down(self.yaw)
+        above = job.target + [0.0, 0.0, self.distance]
+        if not self._wait(job, job.arm.start_pose_move(above, orientation, timeout=self.timeout)):
+            return False
+        return self._wait(job, job.arm.start_linear(job.target, orientation, timeout=self.timeout))
 
 
-class Retreat(_ArmBehaviour):
+class Retreat(ArmStep):
     """Back away along the gripper's axis."""
 
     def __init__(self, name: str, distance: float = 0.10, timeout: float = 20.0) -> None:
         super().__init__(name)
         self.distance, self.timeout = distance, timeout
 
-    def start(self, arm: Arm) -> Motion:
-        pose = arm.pose()
-        return arm.start_linear(pose[:3, 3] - pose[:3, 2] * self.distance, matrix_to_quaternion(pose[:3, :3]), timeout=self.timeout)
+    def move(self, job: ArmJob) -> bool:
+        pose = job.arm.pose()
+        return self._wait(job, job.arm.start_linear(pose[:3, 3] - pose[:3, 2] * self.distance, matrix_to_quaternion(pose[:3, :3]),
+                                                    timeout=self.timeout))
 
 
-class Grip(_ArmBehaviour):
+class Grip(ArmStep):
     """Close the gripper; fails when it closes on nothing."""
 
     def __init__(self, name: str, force: float = 40.0, timeout: float = 5.0) -> None:
         super().__init__(name)
         self.force, self.timeout = force, timeout
 
-    def start(self, arm: Arm) -> Motion:
-        return arm.start_gripper("close", force=self.force, timeout=self.timeout)
+    def move(self, job: ArmJob) -> bool:
+        return self._wait(job, job.arm.start_gripper("close", force=self.force, timeout=self.timeout))
 
 
-class Release(_ArmBehaviour):
+class Release(ArmStep):
     """Open the gripper (fully, or to ``width`` metres)."""
 
     def __init__(self, name: str, width: float | None = None, timeout: float = 5.0) -> None:
         super().__init__(name)
         self.width, self.timeout = width, timeout
 
-    def start(self, arm: Arm) -> Motion:
+    def move(self, job: ArmJob) -> bool:
         if self.width is None:
-            return arm.start_gripper("open", timeout=self.timeout)
-        return arm.start_gripper("width", self.width, timeout=self.timeout)
+            return self._wait(job, job.arm.start_gripper("open", timeout=self.timeout))
+        return self._wait(job, job.arm.start_gripper("width", self.width, timeout=self.timeout))
 
 
 BEHAVIOURS: dict[str, type[py_trees.behaviour.Behaviour]] = {

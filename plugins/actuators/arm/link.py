@@ -89,7 +89,7 @@ class LinkMonitor:
         (log.warning if state == "lost" else log.info)("%s", detail)
         try:
             self.bus.put(LINK_EVENT_KEY, encode(LinkEvent(time.time(), state, round(silence, 4), detail)))
-        except Exception as exc:  # noqa: BLE001 - a closed session must not kill the watcher
+        except Exception as exc:  # a closed session must not kill the watcher
             log.debug("could not publish the link event: %s", exc)
 
     def close(self) -> None:
