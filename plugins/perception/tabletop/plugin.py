@@ -65,17 +65,19 @@ def _train(args: argparse.Namespace, runtime: object = None) -> int:
 
 def _eval(args: argparse.Namespace, runtime: object = None) -> int:
     from groundling.cli.common import BadInput, print_json
-    from groundling.plugins.perception.tabletop.training import TEST_SEEDS, evaluate, load_model
+    from groundling.plugins.perception.tabletop.training import SPLITS, evaluate, load_model
 
     try:
         model = load_model(args.model)
     except ValueError as exc:
         raise BadInput(str(exc)) from None
-    seeds = TEST_SEEDS if args.scenes is None else range(TEST_SEEDS.start + args.scenes.start, TEST_SEEDS.start + args.scenes.stop)
+    base = SPLITS[args.split]
+    seeds = base if args.scenes is None else range(base.start + args.scenes.start, base.start + args.scenes.stop)
     report = evaluate(model, seeds)
+    report["split"], report["scene_seeds"] = args.split, [seeds.start, seeds.stop - 1]
     for attribute in ("color", "shape"):
         r = report[attribute]
-        print(f"{attribute}: accuracy {r['accuracy']:.3f}, macro F1 {r['macro_f1']:.3f} over {report['n']} held-out objects; "
+        print(f"{attribute}: accuracy {r['accuracy']:.3f}, macro F1 {r['macro_f1']:.3f} over {report['n']} held-out objects ({args.split}); "
               + ", ".join(f"{v} {f:.2f}" for v, f in r["f1"].items()), file=sys.stderr)
     if args.json:
         print_json(report)
@@ -93,7 +95,9 @@ def groundling_add_commands(subparsers: argparse._SubParsersAction, groups: dict
 
     e = groups["eval"].add_parser("attributes", help="per-attribute F1 of the classifiers on held-out generated scenes")
     e.add_argument("--model", metavar="F", help="a model from 'groundling train attributes' (default: the shipped one)")
-    e.add_argument("--scenes", type=_seeds, metavar="N|A:B", help="held-out scenes (default: the 40 test seeds)")
+    e.add_argument("--split", choices=("validation", "test"), default="test",
+                   help="held-out scenes: validation (seeds 6000-6039, for design choices) or test (5000-5039, the reported figure)")
+    e.add_argument("--scenes", type=_seeds, metavar="N|A:B", help="a part of the split's scenes (offsets from its first seed)")
     e.add_argument("--json", action="store_true")
     e.set_defaults(func=_eval)
 
