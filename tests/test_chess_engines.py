@@ -9,6 +9,7 @@ import time
 
 import chess
 import pytest
+
 from groundling.plugins.actuators.chessplay import engines
 from groundling.plugins.actuators.chessplay.engines import (
     BuiltinEngine,

@@ -8,7 +8,7 @@ import chess
 import numpy as np
 import pytest
 
-from groundling.plugins.perception.chess.moves import BLACK, EMPTY, WHITE, infer_move, occupancy_of
+from groundling.plugins.perception.chess.moves import BLACK, EMPTY, WHITE, explain_with_own_pieces_astray, infer_move, infer_opponent_move, occupancy_of
 
 
 def after(board: chess.Board, uci: str) -> np.ndarray:
@@ -80,3 +80,55 @@ def test_every_move_of_twenty_random_games_is_inferred():
             found = infer_move(board, seen, types=types)
             assert found.kind == "move" and found.move == move, (board.fen(), move)
             board.push(move)
+
+
+# -- the game's reading: promotions, the other side's pieces astray -------------------------
+
+
+def _seen_after(board: chess.Board, uci: str, *, gone: tuple[int, ...] = ()) -> np.ndarray:
+    squares = after(board, uci)
+    squares[list(gone)] = EMPTY
+    return squares
+
+
+def test_a_fallen_robot_piece_does_not_hide_the_opponents_move():
+    board = chess.Board()
+    board.push_uci("g1f3")
+    seen = _seen_after(board, "e7e5", gone=(chess.F3,))
+    assert not infer_move(board, seen).ok  # the knight's absence alone makes the move unexplainable
+    inference, astray = infer_opponent_move(board, seen)
+    assert inference.ok and inference.move == chess.Move.from_uci("e7e5") and astray == [chess.F3]
+
+
+def test_a_robot_piece_knocked_onto_another_square_is_both_missing_and_extra():
+    board = chess.Board()
+    board.push_uci("g1f3")
+    seen = _seen_after(board, "d7d5", gone=(chess.F3,))
+    seen[chess.G5] = WHITE
+    inference, astray = infer_opponent_move(board, seen)
+    assert inference.move == chess.Move.from_uci("d7d5") and sorted(astray) == [chess.F3, chess.G5]
+
+
+def test_a_plain_illegal_move_is_still_illegal():
+    board = chess.Board()
+    board.push_uci("e2e4")
+    seen = occupancy_of(board)
+    seen[chess.D7], seen[chess.D4] = EMPTY, BLACK  # a pawn three ranks on
+    first = infer_move(board, seen)
+    assert not first.ok
+    assert explain_with_own_pieces_astray(board, seen, first) == (first, [])
+    assert infer_opponent_move(board, seen) == (first, [])
+
+
+def test_an_en_passant_capture_is_not_taken_for_a_fallen_pawn():
+    board = chess.Board()
+    for uci in ("a2a3", "e7e5", "a3a4", "e5e4", "d2d4"):
+        board.push_uci(uci)
+    inference, astray = infer_opponent_move(board, after(board, "e4d3"))  # en passant empties the robot's d4
+    assert inference.ok and inference.move == chess.Move.from_uci("e4d3") and astray == []
+
+
+def test_a_promotion_whose_type_is_not_seen_is_taken_for_a_queen():
+    board = chess.Board("8/4P3/8/8/8/8/k7/7K w - - 0 1")
+    inference, _ = infer_opponent_move(board, after(board, "e7e8q"))
+    assert inference.ok and inference.move == chess.Move.from_uci("e7e8q") and len(inference.candidates) == 4

@@ -29,16 +29,24 @@ import pytest
 
 from groundling.bus.sensors import RGBDFrame
 from groundling.camera import project
-from groundling.robot.client import TUCKED
 from groundling.plugins.actuators.simarm import chess_sets, scene
 from groundling.plugins.actuators.simarm.camera_model import Intrinsics, PrimeSenseModel, linear_depth, opengl_projection, opengl_view
 from groundling.plugins.actuators.simarm.chess_sets import BoardPose, ChessSetSpec
-from groundling.plugins.perception.chess.board import (CANNOT_TELL, NOT_FOUND, BoardEstimate, BoardLocator, BoardTracker,
-                                                       locate, orient_by_position, saddle_points)
-from groundling.plugins.perception.chess.occupancy import (BLACK, EMPTY, OK, PAUSED, WHITE, BoardState, ChessPerceiver,
-                                                           ColourModel, OccupancyDetector)
+from groundling.plugins.perception.chess.board import (
+    CANNOT_TELL,
+    NOT_FOUND,
+    BoardEstimate,
+    BoardLocator,
+    BoardTracker,
+    locate,
+    orient_by_position,
+    saddle_points,
+)
+from groundling.plugins.perception.chess.occupancy import BLACK, EMPTY, OK, PAUSED, WHITE, BoardState, ChessPerceiver, ColourModel, OccupancyDetector
+from groundling.robot.client import TUCKED
 
 SHIPPED = ("staunton", "lewis", "ball")
+DEFAULT_POSE = BoardPose()
 MM = 0.001
 
 
@@ -109,7 +117,7 @@ class Studio:
             partial.replace(path)
         return frame
 
-    def chess(self, spec: ChessSetSpec, fen: str, pose: BoardPose = BoardPose(), *, hand: tuple[str, float] | None = None,
+    def chess(self, spec: ChessSetSpec, fen: str, pose: BoardPose = DEFAULT_POSE, *, hand: tuple[str, float] | None = None,
               forearm: bool = True, eye: typing.Sequence[float] | None = None,
               target: typing.Sequence[float] | None = None) -> RGBDFrame:
         objects = chess_sets.board_objects(spec, pose) + chess_sets.piece_objects(spec, pose, fen)
@@ -410,3 +418,120 @@ def test_perception_through_a_running_arm():
         assert paused.status == PAUSED and np.array_equal(paused.squares, state.squares)
         again = perceiver.update(look(fen))
         assert again.ok and again.compare(fen)["occupancy_accuracy"] == 1.0
+
+
+# -- beliefs and behaviours -----------------------------------------------------------------
+
+
+def _beliefs() -> list:
+    from groundling.plugins.perception.chess import api
+
+    T = np.eye(4)
+    T[:3, 3] = [0.5, 0.0, 0.02]
+    squares = api.occupancy_of(chess.Board())
+    return [api.BoardBelief("found", 12.5, T, 0.05, camera="shoulder"),
+            api.BoardBelief("not_found", 1.0, reason="no grid"),
+            api.PiecesBelief(3.0, 0.05, {"pawn": 0.045, "king": 0.09}, ("pawn",), np.array([[200.0, 128, 128], [40, 130, 126]])),
+            api.OccupancyBelief("ok", 4.0, squares, np.full(64, 0.9), settled=True),
+            api.OccupancyBelief("paused", 4.5, squares, np.zeros(64), "a hand", fresh=False),
+            api.MoveBelief("move", chess.STARTING_FEN, 5.0, "e2e4", ("e2e4",), "e2 white -> empty, e4 empty -> white"),
+            api.MoveBelief("illegal", chess.STARTING_FEN, 5.0, seen="e2 white -> empty", astray=(21,))]
+
+
+@pytest.mark.parametrize("index", range(7))
+def test_chess_beliefs_round_trip_through_json(index):
+    import json
+
+    from groundling.beliefs import from_any_dict
+
+    belief = _beliefs()[index]
+    data = json.loads(json.dumps(belief.to_dict()))
+    again = from_any_dict(data)
+    assert type(again) is type(belief) and again.to_dict() == belief.to_dict()
+    for name, value in vars(belief).items():
+        if isinstance(value, np.ndarray):
+            assert np.array_equal(getattr(again, name), value) and getattr(again, name).dtype == value.dtype
+
+
+def test_chess_beliefs_refuse_what_they_cannot_be():
+    from groundling.beliefs import BeliefError
+    from groundling.plugins.perception.chess import api
+
+    good = api.OccupancyBelief("ok", 1.0, api.occupancy_of(chess.Board()), np.ones(64)).to_dict()
+    with pytest.raises(BeliefError, match="squares"):
+        api.OccupancyBelief.from_dict({**good, "squares": [3] * 64})
+    with pytest.raises(BeliefError, match="version"):
+        api.OccupancyBelief.from_dict({**good, "version": 99})
+    with pytest.raises(BeliefError, match=r"chess\.board"):
+        api.BoardBelief.from_dict(good)
+    with pytest.raises(BeliefError, match="T_base_board"):
+        api.BoardBelief.from_dict({**api.BoardBelief("found", 1.0).to_dict(), "T_base_board": [[1, 0], [0, 1]]})
+
+
+def test_the_board_belief_gives_the_estimates_geometry():
+    from groundling.plugins.perception.chess import api
+
+    T = np.eye(4)
+    T[:3, 3] = [0.5, 0.1, 0.02]
+    belief = api.BoardBelief("found", 1.0, T, 0.05)
+    estimate = belief.estimate()
+    for square in (chess.A1, chess.E4, chess.H8):
+        assert np.allclose(belief.square_centre(square), estimate.square_centre(square))
+    assert api.BoardBelief.of(estimate).to_dict() == belief.to_dict()
+    assert api.placement_of(api.occupancy_of(chess.Board())) == BoardState.from_placement(chess.STARTING_FEN).placement()
+
+
+class _FramesArm:
+    """An arm client that hands out recorded shoulder frames, the last one for ever."""
+
+    def __init__(self, frames: list[RGBDFrame]) -> None:
+        self.frames = frames
+
+    def request_frame(self, camera: str = "palm", **kwargs: typing.Any) -> RGBDFrame:
+        return self.frames.pop(0) if len(self.frames) > 1 else self.frames[0]
+
+    def abort(self, reason: str = "") -> None:
+        pass
+
+    def resume(self) -> None:
+        pass
+
+
+def test_the_perception_behaviours_write_beliefs_from_frames(studio, tmp_path):
+    import py_trees
+
+    from groundling.plugins.perception.chess import api
+    from groundling.runtime import Runtime
+    from groundling.trees.loader import load_tree
+    from groundling.trees.runner import TreeRunner
+
+    spec = chess_sets.load_set("staunton")
+    moved = chess.Board()
+    moved.push_uci("e2e4")
+    frames = [studio.chess(spec, chess.STARTING_FEN), studio.chess(spec, chess.STARTING_FEN), studio.chess(spec, moved.board_fen())]
+    path = tmp_path / "perceive.yaml"
+    path.write_text(f"""
+name: perceive
+blackboard:
+  /chess/position: "{chess.STARTING_FEN}"
+  /chess/expected: "{chess.STARTING_BOARD_FEN}"
+root:
+  sequence:
+    - do: chess.find_board
+    - do: chess.pieces
+    - do: chess.occupancy
+      with: {{wait_for: change, expected_key: /chess/expected, timeout_s: 30}}
+    - do: chess.moves
+""")
+    with Runtime.create() as runtime:
+        runtime.shared("arm.client", lambda: _FramesArm(frames))
+        tree = load_tree(path, runtime.behaviours(), runtime.plugins.unavailable())
+        assert TreeRunner(tree, runtime, rate_hz=0).run().status == "success"
+        reader = py_trees.blackboard.Client(name="test reader")
+        for key in (api.BOARD, api.PIECES, api.OCCUPANCY, api.MOVE):
+            reader.register_key(key=key, access=py_trees.common.Access.READ)
+        board, pieces, seen, move = (reader.get(k) for k in (api.BOARD, api.PIECES, api.OCCUPANCY, api.MOVE))
+    assert board.found and abs(board.square_m - spec.board.square_m) < 0.002
+    assert set(pieces.measured) == set(chess.PIECE_NAMES[1:]) and pieces.heights["king"] > pieces.heights["pawn"]
+    assert seen.ok and seen.settled and seen.shows(moved)
+    assert move.ok and move.move == "e2e4" and move.position == chess.STARTING_FEN

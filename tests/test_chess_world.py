@@ -23,8 +23,8 @@ import chess
 import numpy as np
 import pybullet
 import pytest
-
 from conftest import REPO, bus_pair, groundling_cmd
+
 from groundling.camera import project
 from groundling.plugins.actuators.simarm import chess_meshes, chess_sets, scene
 from groundling.plugins.actuators.simarm.chess_sets import BOARD_TOP_Z, BoardPose, ChessSetSpec
@@ -231,9 +231,10 @@ def test_object_spec_takes_meshes_and_refuses_bad_ones():
     spec = ObjectSpec("p", "mesh", [1.0], mesh="staunton/king")
     assert ObjectSpec.from_dict(spec.as_dict()) == spec
     assert ObjectSpec.from_dict({"id": "b", "shape": "box", "size": [0.1, 0.1, 0.1]}).mesh == ""
-    for kwargs, words in [({"size": [1.0], "mesh": "staunton/emperor"}, "mesh must be"),
+    cases: list[tuple[dict[str, typing.Any], str]] = [({"size": [1.0], "mesh": "staunton/emperor"}, "mesh must be"),
                           ({"size": [1.0, 2.0], "mesh": "ball/pawn"}, "1 size value"),
-                          ({"size": [1.0]}, "mesh must be")]:
+                          ({"size": [1.0]}, "mesh must be")]
+    for kwargs, words in cases:
         with pytest.raises(ValueError, match=words):
             ObjectSpec("p", "mesh", **kwargs)
     with pytest.raises(ValueError, match="only shape 'mesh'"):
@@ -254,7 +255,7 @@ def test_board_frame_convention():
     turned = BoardPose(0.5, 0.0, math.pi / 2)  # a quarter turn left: rank 1 now on the robot's right
     assert chess_sets.square_centre(spec, turned, "a1")[:2] == pytest.approx([0.5 - 3.5 * 0.05, -3.5 * 0.05])
     R = turned.rotation()
-    assert R @ R.T == pytest.approx(np.eye(3)) and np.linalg.det(R) == pytest.approx(1.0)
+    assert pytest.approx(np.eye(3)) == R @ R.T and np.linalg.det(R) == pytest.approx(1.0)
     points = np.random.default_rng(0).normal(size=(5, 3))
     assert turned.to_board(turned.to_base(points)) == pytest.approx(points)
     assert pose.matrix()[:3, :3] @ [1, 0, 0] == pytest.approx([0, -1, 0])
@@ -377,8 +378,8 @@ class Rig(typing.NamedTuple):
 def rig(tmp_path_factory) -> typing.Iterator[Rig]:
     """`groundling arm` in a subprocess (frames only on request), and a client bus connected to it."""
     from groundling.bus.session import Bus
-    from groundling.robot.client import Arm
     from groundling.plugins.actuators.simarm.world import WorldClient
+    from groundling.robot.client import Arm
 
     folder = tmp_path_factory.mktemp("chess-arm")
     server, client = bus_pair()

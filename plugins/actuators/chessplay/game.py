@@ -554,11 +554,11 @@ class ChessGame:
         if inferred is None or inferred.position != self.board.fen():
             self.problem = "cannot_tell: no move inferred from this position"
             return False
-        log.info("ply %d: the opponent's move: %s%s", len(self.board.move_stack) + 1, inferred.kind,
+        log.info("ply %d: the opponent's move: %s%s", len(self.board.move_stack) + 1, inferred.verdict,
                  f" {inferred.move}" if inferred.move else f" ({inferred.seen})")
         move = inferred.chess_move()
         if not inferred.ok or move is None or not self.board.is_legal(move):
-            self.problem = f"{inferred.kind}: {inferred.seen}"
+            self.problem = f"{inferred.verdict}: {inferred.seen}"
             return False
         self.say(narration.describe_move(self.board, move, speaker="opponent"))
         self.board.push(move)
@@ -601,7 +601,7 @@ class ChessGame:
         """Say the move was not legal and ask for the position back; :meth:`board_restored` waits, then hands the turn over."""
         self.illegal_caught += 1
         inferred = self.inference
-        text = narration.illegal_move((inferred.seen or inferred.kind) if inferred is not None else "cannot_tell")
+        text = narration.illegal_move((inferred.seen or inferred.verdict) if inferred is not None else "cannot_tell")
         self.say(text)
         self._await(self.board.copy(stack=False), thank=False)
         self._publish(ChessEvent("illegal", fen=self.board.fen(), placement=self.board.board_fen(), text=text))

@@ -197,7 +197,7 @@ class OccupancyBelief(Belief):
 class MoveBelief(Belief):
     """The move that turned ``position`` (a FEN) into the occupancy seen.
 
-    ``kind``: ``move`` (``move`` is its UCI), ``none``, ``ambiguous``
+    ``verdict``: ``move`` (``move`` is its UCI), ``none``, ``ambiguous``
     (``candidates`` fit), ``illegal`` (one piece of the side to move went
     where it may not) or ``cannot_tell``; ``seen`` says in words what changed.
     ``astray``: squares of the *other* side's pieces that are not where the
@@ -207,7 +207,7 @@ class MoveBelief(Belief):
     KIND = "chess.move"
     VERSION = 1
 
-    kind: str
+    verdict: str
     position: str
     stamp: float
     move: str = ""
@@ -217,7 +217,7 @@ class MoveBelief(Belief):
 
     @property
     def ok(self) -> bool:
-        return self.kind == "move"
+        return self.verdict == "move"
 
     def chess_move(self) -> chess.Move | None:
         return chess.Move.from_uci(self.move) if self.move else None

@@ -53,6 +53,32 @@ class ChessPerception:
     def frame(self, camera: str) -> RGBDFrame:
         return self.arm.request_frame(camera)
 
+    def find_board(self, camera: str) -> api.BoardBelief:
+        """Find the board afresh in one frame (of the initial position, whose colours settle its half-turn)."""
+        return api.BoardBelief.of(self.perceiver.find_board(self.frame(camera)), camera)
+
+    def board(self, camera: str) -> api.BoardBelief | None:
+        """Where the tracker last saw the board (None before it was found)."""
+        estimate = self.perceiver.tracker.estimate
+        return api.BoardBelief.of(estimate, camera) if estimate is not None else None
+
+    def learn_set(self, camera: str) -> tuple[api.PiecesBelief, api.OccupancyBelief] | None:
+        """The set learned from the initial position in one frame, and the state seen; None (``problem`` says why) when it cannot be."""
+        frame = self.frame(camera)
+        state = self.perceiver.learn_colours(frame)
+        if not state.ok:
+            self.problem = f"cannot start the game: {state.status.replace('_', ' ')} ({state.reason})"
+            return None
+        initial = chess.Board()
+        expected = api.occupancy_of(initial)
+        if not np.array_equal(state.squares, expected):
+            wrong = [chess.square_name(int(s)) for s in np.flatnonzero(state.squares != expected)]
+            self.problem = f"the board does not show the initial position (squares {', '.join(wrong[:6])} differ)"
+            return None
+        assert state.estimate is not None
+        heights = measure_heights(frame, state.estimate, initial)
+        return api.PiecesBelief.of(heights, float(frame.stamp), self.perceiver.colours.medians_), belief_of(state, settled=True)
+
     def look(self, camera: str) -> BoardState:
         """One frame through the tracker: the board state now (maybe ``paused``)."""
         return self.perceiver.update(self.frame(camera))
@@ -132,11 +158,10 @@ class FindBoard(_PerceptionStep):
         self.found: api.BoardBelief | None = None
 
     def work(self, subject: ChessPerception) -> bool:
-        estimate = subject.perceiver.find_board(subject.frame(self.camera))
-        self.found = api.BoardBelief.of(estimate, self.camera)
-        if not estimate.found:
-            subject.problem = f"no board in view: {estimate.status.replace('_', ' ')} ({estimate.reason})"
-        return estimate.found
+        self.found = found = subject.find_board(self.camera)
+        if not found.found:
+            subject.problem = f"no board in view: {found.status.replace('_', ' ')} ({found.reason})"
+        return found.found
 
     def publish(self, subject: ChessPerception) -> None:
         self.bb.set(self.board_key, self.found, overwrite=True)
@@ -167,21 +192,10 @@ class Pieces(_PerceptionStep):
         if self.board is None or not self.board.found:
             subject.problem = "cannot learn the set: the board has not been found"
             return False
-        frame = subject.frame(self.camera)
-        state = subject.perceiver.learn_colours(frame)
-        if not state.ok:
-            subject.problem = f"cannot start the game: {state.status.replace('_', ' ')} ({state.reason})"
+        learned = subject.learn_set(self.camera)
+        if learned is None:
             return False
-        initial = chess.Board()
-        expected = api.occupancy_of(initial)
-        if not np.array_equal(state.squares, expected):
-            wrong = [chess.square_name(int(s)) for s in np.flatnonzero(state.squares != expected)]
-            subject.problem = f"the board does not show the initial position (squares {', '.join(wrong[:6])} differ)"
-            return False
-        assert state.estimate is not None
-        heights = measure_heights(frame, state.estimate, initial)
-        self.learned = api.PiecesBelief.of(heights, float(frame.stamp), subject.perceiver.colours.medians_)
-        self.seen = belief_of(state, settled=True)
+        self.learned, self.seen = learned
         return True
 
     def publish(self, subject: ChessPerception) -> None:
@@ -228,8 +242,7 @@ class Occupancy(_PerceptionStep):
     def work(self, subject: ChessPerception) -> bool:
         state, settled = self._wait(subject)
         self.seen = belief_of(state, settled)
-        estimate = subject.perceiver.tracker.estimate
-        self.board = api.BoardBelief.of(estimate, self.camera) if estimate is not None else None
+        self.board = subject.board(self.camera)
         if self.wait_for == "change" and not settled:
             subject.problem = f"the opponent has not moved for {self.timeout_s:.0f} s"
             return False

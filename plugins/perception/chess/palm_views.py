@@ -56,6 +56,7 @@ from groundling.array_files import ArchiveLimits, read_npz, write_npz
 from groundling.bus.sensors import RGBDFrame
 from groundling.camera import project
 from groundling.robot.kinematics import IKError, forward
+from groundling.robot.transforms import quaternion_to_matrix
 
 if typing.TYPE_CHECKING:  # the arm client is only needed to move; views can be cut from any frame
     from groundling.robot.client import Arm
@@ -220,11 +221,7 @@ def _top_down_quaternion(yaw: float) -> np.ndarray:
     return np.array([math.cos(yaw / 2.0), math.sin(yaw / 2.0), 0.0, 0.0])
 
 
-def _quaternion_matrix(q: np.ndarray) -> np.ndarray:
-    x, y, z, w = q / np.linalg.norm(q)
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+_quaternion_matrix = quaternion_to_matrix  # kept for chessplay/servoing.py until it imports groundling.robot.transforms
 
 
 class PalmCamera:
@@ -270,7 +267,7 @@ class PalmCamera:
         yaw = math.atan2(files[1], files[0]) + (math.pi if flip else 0.0)  # tool x (= camera x, image right) along the files
         quaternion = _top_down_quaternion(yaw)
         T_cam = np.eye(4)
-        T_cam[:3, :3] = _quaternion_matrix(quaternion)
+        T_cam[:3, :3] = quaternion_to_matrix(quaternion)
         T_cam[:3, 3] = (geometry.square_centre(square) + geometry.T_base_board[:3, 2] * self.height_m
                         - geometry.T_base_board[:3, 1] * self.offset_squares * geometry.square_m)
         offset = np.eye(4)  # only the mount's offset is used, so the camera looks straight down even if it is tilted a little
