@@ -34,18 +34,18 @@ root:
                               - do: chessplay.execute
                               - do: chess.occupancy
                                 with: {expected_key: /chess/expected, timeout_s: 8}
-                                name: look at the move made
+                                name: chess.occupancy (the move made)
                               - do: chessplay.verify
                             name: make the move and check it
                           - sequence:
                               - do: chessplay.grasp_failed
                               - do: chess.occupancy
                                 with: {timeout_s: 10}
-                                name: is the piece still there
+                                name: chess.occupancy (is the piece still there)
                               - do: chessplay.regrasp
                               - do: chess.occupancy
                                 with: {expected_key: /chess/expected, timeout_s: 8}
-                                name: look at the move made again
+                                name: chess.occupancy (the move made, again)
                               - do: chessplay.verify
                             name: grasp once more
                           - sequence:
@@ -67,7 +67,7 @@ root:
                           do: chessplay.robot_to_move
                       - do: chess.occupancy
                         with: {wait_for: change, expected_key: /chess/expected, timeout_s: 300}
-                        name: wait for the opponent's move
+                        name: chess.occupancy (the opponent moved)
                       - do: chess.moves
                       - selector:
                           - do: chessplay.take_opponent_move
