@@ -39,7 +39,7 @@ def table(*objects: ObjectHypothesis) -> ObjectsBelief:
 def task_reading(readings: dict[str, str]) -> tuple[PickPlaceTask, list[str]]:
     said: list[str] = []
     parse = lambda text, nbest: [(read_lf(readings[text]), 1.0)] if text in readings else []  # noqa: E731
-    return PickPlaceTask(types.SimpleNamespace(), say=said.append, parse=parse), said  # type: ignore[arg-type]
+    return PickPlaceTask(types.SimpleNamespace(), say=said.append, parse=parse), said
 
 
 def test_the_red_cubes_are_chosen_and_said():
@@ -100,7 +100,7 @@ class _Runtime:
 
 def test_select_reads_beliefs_declares_its_keys_and_writes_only_on_the_tick():
     py_trees.blackboard.Blackboard.clear()
-    task, said = task_reading({"the red ones": "lambda x. color(x, red)"})
+    task, _ = task_reading({"the red ones": "lambda x. color(x, red)"})
     step = Select("select")
     assert {"/task/text", "/beliefs/objects"} <= set(step.bb.read) and set(step.bb.write) == {"/task/selected"}
     writer = py_trees.blackboard.Client(name="test")

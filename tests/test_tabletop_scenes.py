@@ -25,8 +25,19 @@ from groundling.camera import Intrinsics, project
 from groundling.plugins.actuators.simarm import chess_meshes, scene, tabletop_scenes, toy_meshes
 from groundling.plugins.actuators.simarm.scene import ObjectSpec
 from groundling.plugins.actuators.simarm.tabletop_scenes import (
-    BIN_INNER_M, BIN_WALL_HEIGHT_M, BIN_XY, TABLE_HALF, WORK_AREA, Scene, SceneObject, footprint_gap, generate_scene,
-    load_scene, save_scene, touching_pairs)
+    BIN_INNER_M,
+    BIN_WALL_HEIGHT_M,
+    BIN_XY,
+    TABLE_HALF,
+    WORK_AREA,
+    Scene,
+    SceneObject,
+    footprint_gap,
+    generate_scene,
+    load_scene,
+    save_scene,
+    touching_pairs,
+)
 from groundling.vocabulary import COLORS, SHAPES
 
 SEEDS = range(12)

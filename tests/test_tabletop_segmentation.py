@@ -16,8 +16,7 @@ import pytest
 
 from groundling.bus.sensors import RGBDFrame
 from groundling.camera import Intrinsics
-from groundling.plugins.perception.tabletop.features import (FEATURE_NAMES, colour_features, feature_vector,
-                                                             shape_features)
+from groundling.plugins.perception.tabletop.features import FEATURE_NAMES, colour_features, feature_vector, shape_features
 from groundling.plugins.perception.tabletop.segmentation import NO_TABLE, OK, Segmenter, segment_frame
 
 MM = 1e-3
@@ -275,3 +274,93 @@ def test_segments_a_simulated_frame():
         assert len(near) == 1, (spec.id, xy, result.segments)
         found.append(near[0].index)
     assert len(set(found)) == len(specs) == len(result.segments), result.segments
+
+
+# -- the plugin's behaviours and beliefs ------------------------------------------------------------------------------
+
+
+def test_measuring_a_segments_own_pixels_gives_the_same_segment():
+    from groundling.plugins.perception.tabletop.segmentation import measure_pixels
+
+    frame = render(THREE, seed=1)
+    result = segment_frame(frame)
+    again = measure_pixels(frame, result.plane, [s.pixels for s in result.segments])
+    for s, m in zip(result.segments, again):
+        assert m is not None
+        assert np.array_equal(s.points, m.points) and np.array_equal(s.centroid, m.centroid) and (s.yaw, s.extent) == (m.yaw, m.extent)
+
+
+def test_the_objects_belief_carries_geometry_pixels_and_attributes_and_round_trips():
+    from groundling.beliefs import ObjectsBelief
+    from groundling.plugins.perception.tabletop.api import LAB_TOP
+    from groundling.plugins.perception.tabletop.behaviours import load_attribute_model, segment_objects, with_attributes
+
+    frame = render(THREE, seed=2)
+    belief, reason = segment_objects(frame)
+    assert belief is not None, reason
+    segments = segment_frame(frame).segments
+    assert len(belief.objects) == len(segments) == 3
+    for o, s in zip(belief.objects, segments):
+        assert np.allclose(o.position, s.centroid) and o.top_z == pytest.approx(s.top_z) and len(o.pixels) == len(s.pixels)
+    believed = with_attributes(frame, belief, load_attribute_model())
+    for o in believed.objects:
+        assert set(o.attributes) == {"color", "shape"} and sum(o.attributes["color"].values()) == pytest.approx(1.0)
+        assert o.descriptors[LAB_TOP].shape == (3,)
+    back = ObjectsBelief.from_dict(believed.to_dict())
+    assert back.to_dict() == believed.to_dict() and back.objects[0].pixels.dtype.kind == "i"
+
+
+class _Arm:
+    def __init__(self, frame):
+        self.frame = frame
+
+    def request_frame(self, camera, **kwargs):
+        return self.frame
+
+
+class _Runtime:
+    def __init__(self, **shared):
+        self.objects = dict(shared)
+
+    def shared(self, key, factory):
+        if key not in self.objects:
+            self.objects[key] = factory()
+        return self.objects[key]
+
+
+def _tick_to_end(behaviour, limit_s: float = 30.0):
+    import time
+
+    from py_trees.common import Status
+
+    behaviour.tick_once()
+    until = time.monotonic() + limit_s
+    while behaviour.status == Status.RUNNING and time.monotonic() < until:
+        time.sleep(0.01)
+        behaviour.tick_once()
+    return behaviour.status
+
+
+def test_segment_then_attributes_write_the_belief_on_the_tick_through_their_clients():
+    import py_trees
+    from py_trees.common import Status
+
+    from groundling.beliefs import ObjectsBelief
+    from groundling.plugins.perception.tabletop.behaviours import Attributes, SegmentTable
+
+    py_trees.blackboard.Blackboard.clear()
+    frame = render(THREE, seed=4)
+    runtime = _Runtime(**{"arm.client": _Arm(frame)})
+    segment, attributes = SegmentTable("segment"), Attributes("attributes")
+    assert set(segment.bb.write) == {"/beliefs/objects", "/frames/shoulder"}
+    assert {"/beliefs/objects", "/frames/shoulder"} <= set(attributes.bb.read) and set(attributes.bb.write) == {"/beliefs/objects"}
+    for b in (segment, attributes):
+        b.setup(runtime=runtime)
+    assert _tick_to_end(segment) == Status.SUCCESS
+    belief = py_trees.blackboard.Blackboard.get("/beliefs/objects")
+    assert isinstance(belief, ObjectsBelief) and len(belief.objects) == 3 and not belief.objects[0].attributes
+    assert _tick_to_end(attributes) == Status.SUCCESS
+    believed = py_trees.blackboard.Blackboard.get("/beliefs/objects")
+    assert [o.id for o in believed.objects] == [o.id for o in belief.objects] and all(o.attributes for o in believed.objects)
+    runtime.objects["tabletop.worker"].close()
+    py_trees.blackboard.Blackboard.clear()

@@ -39,10 +39,14 @@ __all__ = ["PickOutcome", "PickSettings", "Seen", "put_in_bin"]
 
 
 class _Seen(typing.Protocol):
-    centroid: np.ndarray
-    top_z: float
-    yaw: float
-    extent: tuple[float, float]
+    @property
+    def centroid(self) -> np.ndarray: ...
+    @property
+    def top_z(self) -> float: ...
+    @property
+    def yaw(self) -> float: ...
+    @property
+    def extent(self) -> tuple[float, float]: ...
 
 
 @dataclasses.dataclass

@@ -30,7 +30,11 @@ def _run(args: argparse.Namespace, runtime: object = None) -> int:
         check_scenes([args.scene])
     except (OSError, ValueError) as exc:
         raise BadInput(str(exc).splitlines()[0]) from None
-    report = run_tabletop(args.scene, args.say, model=args.model)
+    from groundling.resources import find_tree
+
+    if find_tree(args.tree) is None:
+        raise BadInput(f"--tree {args.tree}: no such tree file, nor a shipped tree")
+    report = run_tabletop(args.scene, args.say, model=args.model, tree=args.tree)
     print(f"{report['status']}: chose {', '.join(report['selected']) or 'nothing'}; in the bin: {', '.join(report['in_bin']) or 'nothing'}",
           file=sys.stderr)
     if args.json:
@@ -86,6 +90,8 @@ def groundling_add_commands(subparsers: argparse._SubParsersAction, groups: typi
     r.add_argument("--scene", required=True, metavar="F", help="a scene JSON file (DESIGN.md) or a shipped scene's name")
     r.add_argument("--say", required=True, metavar="TEXT")
     r.add_argument("--model", metavar="F", help="an attribute model from 'groundling train attributes' (default: the shipped one)")
+    r.add_argument("--tree", default="pick_and_place", metavar="F",
+                   help="the tree to run: a file (e.g. a copy of pick_and_place.yaml with another plugin's step) or a shipped tree's name")
     r.add_argument("--json", action="store_true")
     r.set_defaults(func=_run)
 

@@ -22,7 +22,7 @@ import numpy as np
 from groundling.beliefs import Belief, register
 from groundling.beliefs.keys import OBJECTS, frame_key
 
-__all__ = ["LAB_TOP", "OBJECTS", "PALM_FRAME", "SHOULDER_FRAME", "TOP_VIEW", "TARGET", "TopViewBelief"]
+__all__ = ["LAB_TOP", "OBJECTS", "PALM_FRAME", "SHOULDER_FRAME", "TARGET", "TOP_VIEW", "TopViewBelief"]
 
 SHOULDER_FRAME = frame_key("shoulder")  # the frame the objects belief was made from (RGBDFrame)
 PALM_FRAME = frame_key("palm")  # the palm camera's latest view (RGB), taken above one object

@@ -110,7 +110,7 @@ def segment_objects(frame: RGBDFrame, camera: str = "shoulder", previous: Object
         return None, result.reason
     containers: tuple[ContainerHypothesis, ...] = (container_of(result.bin),) if result.bin is not None else (
         previous.containers if previous is not None else ())
-    objects = []
+    objects: list[ObjectHypothesis] = []
     for s in result.segments:
         xy = np.asarray(s.centroid, dtype=float)[None, :2]
         if s.in_bin or any(bool(c.contains(xy)[0]) for c in containers):

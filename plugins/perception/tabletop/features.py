@@ -89,7 +89,7 @@ def _fills(local: np.ndarray) -> tuple[float, float]:
     """Covered share of the footprint's minimum-area rectangle and convex hull, on a grid of ``_CELL_M`` cells."""
     cells = np.floor((local - local.min(axis=0)) / _CELL_M).astype(np.int32)
     shape = cells.max(axis=0) + 3
-    grid = np.zeros((int(shape[1]), int(shape[0])), np.uint8)
+    grid: np.ndarray = np.zeros((int(shape[1]), int(shape[0])), np.uint8)
     grid[cells[:, 1] + 1, cells[:, 0] + 1] = 1
     grid = cv2.morphologyEx(grid, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))  # the gaps between pixel samples
     area = float(grid.sum())

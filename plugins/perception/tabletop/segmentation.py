@@ -64,7 +64,7 @@ import numpy as np
 from groundling.bus.sensors import RGBDFrame
 from groundling.plugins.perception.chess.board import fit_plane_ransac
 
-__all__ = ["OK", "NO_TABLE", "BinEstimate", "Segment", "SegmentationResult", "Segmenter", "fit_table", "measure_pixels", "segment_frame"]
+__all__ = ["NO_TABLE", "OK", "BinEstimate", "Segment", "SegmentationResult", "Segmenter", "fit_table", "measure_pixels", "segment_frame"]
 
 OK = "ok"
 NO_TABLE = "no_table"
@@ -183,7 +183,9 @@ def fit_table(frame: RGBDFrame, *, previous: tuple[float, float, float, float] |
         return None, f"only {len(cloud)} depth readings in the sparse cloud"
     camera = frame.T_base_camera[:3, 3]
     threshold = max(0.012, 4.0 * _K_AXIAL_PER_M * float(np.median(np.linalg.norm(cloud - camera, axis=1))) ** 2)
-    normal = offset = inliers = None
+    normal: np.ndarray | None = None
+    offset = 0.0
+    inliers: np.ndarray | None = None
     if previous is not None:
         p = np.asarray(previous, dtype=float)
         near = np.abs(cloud @ p[:3] + p[3]) < threshold
@@ -198,6 +200,7 @@ def fit_table(frame: RGBDFrame, *, previous: tuple[float, float, float, float] |
         near = np.abs(cloud @ fit[0] + fit[1]) < threshold
         normal, offset = _lsq_plane(cloud[near]) if near.sum() >= 3 else fit[:2]
         inliers = np.abs(cloud @ normal + offset) < threshold
+    assert normal is not None and inliers is not None
     if normal @ camera + offset < 0:
         normal, offset = -normal, -offset
     tilt = math.degrees(math.acos(min(1.0, abs(float(normal[2])))))
@@ -295,7 +298,7 @@ class Segmenter:
         sigma = _K_AXIAL_PER_M * z * z * np.abs(gain)
         threshold = np.maximum(np.float32(self.min_height_m), 4.0 * _MEDIAN_NOISE_FACTOR * sigma)
         mask = valid & (smooth > threshold)
-        result = SegmentationResult(OK, plane=tuple(float(x) for x in plane), height_map=smooth, stamp=frame.stamp)
+        result = SegmentationResult(OK, plane=(float(plane[0]), float(plane[1]), float(plane[2]), float(plane[3])), height_map=smooth, stamp=frame.stamp)
         if not mask.any():
             return result
 
@@ -306,7 +309,7 @@ class Segmenter:
         roi_mask = mask[r0:r1, q0:q1]
         cut = self._cuts(frame.rgb[r0:r1, q0:q1], smooth[r0:r1, q0:q1])
         keep = (roi_mask & ~cut).astype(np.uint8)
-        count, labels, stats, _ = cv2.connectedComponentsWithStats(keep, connectivity=4)
+        _, labels, stats, _ = cv2.connectedComponentsWithStats(keep, connectivity=4)
         # specks go: a pixel at depth z sees (z / f)^2 of surface, so the area floor does not depend on range;
         # z is the table's (most of the view), not the mask's, which an arm close to the camera would dominate
         pixel_area = float(np.median(z[valid][::16])) ** 2 / (frame.fx * frame.fy)
@@ -327,7 +330,7 @@ class Segmenter:
         if len(idx) == 0:
             return result
         order = idx[np.argsort(flat[idx], kind="stable")]
-        ids, starts = np.unique(flat[order], return_index=True)
+        _, starts = np.unique(flat[order], return_index=True)
         groups = np.split(order, starts[1:])
         roi_w = q1 - q0
         candidates = []
@@ -468,23 +471,23 @@ class Segmenter:
         wall = h > 0.6 * top_h
         if wall.sum() < 20:
             return None
-        (cx, cy), (w, l), angle = cv2.minAreaRect(xy[wall].astype(np.float32))
+        (cx, cy), (w, breadth), angle = cv2.minAreaRect(xy[wall].astype(np.float32))
         yaw = math.radians(angle)
-        if w < l:
-            w, l, yaw = l, w, yaw + math.pi / 2
-        if l < 0.06:
+        if w < breadth:
+            w, breadth, yaw = breadth, w, yaw + math.pi / 2
+        if breadth < 0.06:
             return None
         local = _to_local(xy[wall], np.array([cx, cy]), yaw)
-        inside = (np.abs(local[:, 0]) < w / 2 - 0.02) & (np.abs(local[:, 1]) < l / 2 - 0.02)
+        inside = (np.abs(local[:, 0]) < w / 2 - 0.02) & (np.abs(local[:, 1]) < breadth / 2 - 0.02)
         if inside.mean() > 0.2:  # high points fill the rectangle: a solid block, not an open bin
             return None
         # wall thickness: the high points' distance in from the outer edge, robustly
-        edge = np.minimum(w / 2 - np.abs(local[:, 0]), l / 2 - np.abs(local[:, 1]))
+        edge = np.minimum(w / 2 - np.abs(local[:, 0]), breadth / 2 - np.abs(local[:, 1]))
         wall_m = float(np.clip(np.percentile(edge, 90) + pixel_m / 2, 0.002, 0.03))
         n, d = plane[:3], plane[3]
         table_z = float(-(n[0] * cx + n[1] * cy + d) / n[2])
-        return BinEstimate(centre=np.array([cx, cy, table_z]), yaw=_wrap_axis(yaw), outer=(float(w + pixel_m), float(l + pixel_m)),
-                           inner=(float(w - 2 * wall_m), float(l - 2 * wall_m)), rim_z=table_z + top_h, wall_m=wall_m,
+        return BinEstimate(centre=np.array([cx, cy, table_z]), yaw=_wrap_axis(yaw), outer=(float(w + pixel_m), float(breadth + pixel_m)),
+                           inner=(float(w - 2 * wall_m), float(breadth - 2 * wall_m)), rim_z=table_z + top_h, wall_m=wall_m,
                            pixels=np.stack([pr, pc], axis=1))
 
 

@@ -93,7 +93,7 @@ def _rays_to_plane(frame: RGBDFrame, rows: np.ndarray, cols: np.ndarray, z: floa
     return origin[:2] + t[:, None] * rays[:, :2]
 
 
-def _none(why: str) -> None:
+def _none(why: str) -> TopView | None:
     log.info("closer look: %s", why)
     return None
 
@@ -119,7 +119,7 @@ def footprint_from_above(frame: RGBDFrame, expected_xy: typing.Sequence[float], 
         return _none("the object looks like the table")
     mask = ((d_obj < d_table) & (d_obj < _MAX_COLOUR_DIST)).astype(np.uint8)
     mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
-    count, labels, stats, centres = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    count, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
     if count < 2:
         return _none("nothing of the object's colour in view")
     expected = np.asarray(expected_xy[:2], dtype=float)
@@ -154,4 +154,4 @@ def _footprint(frame: RGBDFrame, rows: np.ndarray, cols: np.ndarray, z: float) -
     yaw = (yaw + math.pi / 2) % math.pi - math.pi / 2
     length, width = max(w, h), min(w, h)
     centre = np.array([cx, cy])
-    return TopView(centre, float(yaw), (float(length), float(width)), int(len(rows)))
+    return TopView(centre, float(yaw), (float(length), float(width)), len(rows))

@@ -145,7 +145,7 @@ def evaluate(model: AttributeModel, seeds: typing.Iterable[int] = TEST_SEEDS, *,
     """Per attribute: accuracy, macro F1, F1 per value and the confusion matrix, on the objects of the scenes of ``seeds``."""
     X, labels, counts = collect(seeds, sim=sim, progress=progress)
     predicted = model.predict(X) if len(X) else np.zeros((0, len(model.attributes_)), dtype=str)
-    report: dict[str, typing.Any] = {"n": int(len(X)), "counts": counts}
+    report: dict[str, typing.Any] = {"n": len(X), "counts": counts}
     for attribute, values in ATTRIBUTES.items():
         truth = labels[attribute]
         column = list(model.attributes_).index(attribute)

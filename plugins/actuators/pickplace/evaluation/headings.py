@@ -54,65 +54,80 @@ def _summary(rows: list[dict[str, typing.Any]]) -> dict[str, typing.Any]:
             "look_found": sum(r["look_deg"] is not None for r in rows)}
 
 
-def run(n_scenes: int, progress: typing.TextIO | None = sys.stderr) -> dict[str, typing.Any]:
-    from groundling.plugins.actuators.pickplace.closer_look import CloserLook, outline_height
+def closer_view(look: typing.Any, obj: typing.Any) -> typing.Any:
+    """The closer look as the tree takes it: the palm camera over the object, again over where it was found if off centre."""
+    from groundling.plugins.perception.tabletop.behaviours import top_view_of
+
+    frame = look.frame_over(obj.position[:2], obj.bottom_z, float(obj.yaw))
+    view = top_view_of(frame, obj) if frame is not None else None
+    if view is None or not view.found:
+        return None
+    if float(np.linalg.norm(view.xy - view.camera_xy)) > look.recentre_m:
+        frame = look.frame_over(view.xy, obj.bottom_z, float(view.yaw))
+        again = top_view_of(frame, obj, view.xy) if frame is not None else None
+        view = again if again is not None and again.found else view
+    return view
+
+
+def run(n_scenes: int, split: str = "test", progress: typing.TextIO | None = sys.stderr) -> dict[str, typing.Any]:
+    from groundling.plugins.actuators.pickplace.closer_look import CloserLook
     from groundling.plugins.actuators.simarm import tabletop_scenes
     from groundling.plugins.actuators.simarm.session import SimSession
-    from groundling.plugins.perception.tabletop.features import feature_vector, top_pixels
-    from groundling.plugins.perception.tabletop.segmentation import segment_frame
-    from groundling.plugins.perception.tabletop.top_view import object_lab
-    from groundling.plugins.perception.tabletop.training import TEST_SEEDS, load_model
+    from groundling.plugins.perception.tabletop.behaviours import load_attribute_model, segment_objects, with_attributes
+    from groundling.plugins.perception.tabletop.training import SPLITS
 
-    model = load_model()
+    model = load_attribute_model()
 
     rows: list[dict[str, typing.Any]] = []
     with SimSession(seed=0) as sim:
         look = CloserLook(sim.arm)
-        for k, seed in enumerate(list(TEST_SEEDS)[:n_scenes]):
+        for k, seed in enumerate(list(SPLITS[split])[:n_scenes]):
             scene = tabletop_scenes.generate_scene(seed)
             sim.world.reset()
             tabletop_scenes.spawn_scene(sim.world, scene)
             if not sim.arm.tuck(timeout=60):
                 raise RuntimeError("the arm did not fold out of the camera's view")
             frame = sim.arm.request_frame("shoulder")
-            result = segment_frame(frame)
+            belief, reason = segment_objects(frame)
+            if belief is None:
+                raise RuntimeError(f"scene {seed}: {reason}")
+            belief = with_attributes(frame, belief, model)
             truth = {o["id"]: o for o in sim.world.list()}
-            for segment in (s for s in result.segments if not s.in_bin):
-                near = [(float(np.linalg.norm(np.asarray(truth[o.id]["position"][:2]) - segment.centroid[:2])), o)
+            for obj in belief.objects:
+                near = [(float(np.linalg.norm(np.asarray(truth[o.id]["position"][:2]) - obj.position[:2])), o)
                         for o in scene.objects if o.id in truth]
                 if not near:
                     continue
-                d, obj = min(near, key=lambda t: t[0])
-                if d > MATCH_RADIUS_M or obj.shape not in SHAPES:
+                d, toy = min(near, key=lambda t: t[0])
+                if d > MATCH_RADIUS_M or toy.shape not in SHAPES:
                     continue
-                true_xy = np.asarray(truth[obj.id]["position"][:2])
-                true_yaw = _yaw_of(truth[obj.id]["orientation"])
-                table_z = 2.0 * float(segment.centroid[2]) - float(segment.top_z)
-                belief = model.predict_proba(feature_vector(frame, segment)[None, :])[0]["shape"]
-                outline_z = outline_height(max(belief, key=belief.get), table_z, float(segment.top_z))  # as the robot believes it
-                view = look.look(segment.centroid[:2], table_z, outline_z, float(segment.yaw), segment.extent,
-                                 object_lab(frame, top_pixels(segment)))
-                rows.append({"seed": seed, "shape": obj.shape,
-                             "shoulder_deg": _axis_error_deg(segment.yaw, true_yaw), "shoulder_mm": d * 1000,
+                true_xy = np.asarray(truth[toy.id]["position"][:2])
+                true_yaw = _yaw_of(truth[toy.id]["orientation"])
+                view = closer_view(look, obj)
+                rows.append({"seed": seed, "shape": toy.shape,
+                             "shoulder_deg": _axis_error_deg(obj.yaw, true_yaw), "shoulder_mm": d * 1000,
                              "look_deg": None if view is None else _axis_error_deg(view.yaw, true_yaw),
                              "look_mm": None if view is None else float(np.linalg.norm(view.xy - true_xy)) * 1000})
             if progress is not None:
                 print(f"\rscenes {k + 1}/{n_scenes}: {len(rows)} toys", end="", file=progress, flush=True)
     if progress is not None:
         print(file=progress)
-    return {"all": _summary(rows), **{s: _summary([r for r in rows if r["shape"] == s]) for s in SHAPES}}
+    return {"split": split, "all": _summary(rows), **{s: _summary([r for r in rows if r["shape"] == s]) for s in SHAPES}}
 
 
 def main(argv: typing.Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m groundling.plugins.actuators.pickplace.evaluation.headings", description=__doc__.split("\n")[0])
     p.add_argument("--scenes", type=int, default=20, help="how many of the held-out attribute scenes")
+    p.add_argument("--split", choices=("validation", "test"), default="test", help="the attribute scenes' split (default: %(default)s)")
     p.add_argument("--json", action="store_true")
     args = p.parse_args(argv)
-    report = run(args.scenes)
+    report = run(args.scenes, args.split)
     if args.json:
         print(json.dumps(report))
     else:
         for name, s in report.items():
+            if name == "split":
+                continue
             print(f"{name:10s} n={s['n']:3d}  heading shoulder {s['shoulder_heading_deg']['median']:5.1f} (p90 "
                   f"{s['shoulder_heading_deg']['p90']:5.1f}) deg, closer look {s['look_heading_deg']['median']:5.1f} (p90 "
                   f"{s['look_heading_deg']['p90']:5.1f}) deg; found {s['look_found']}/{s['n']}")

@@ -40,6 +40,7 @@ The module holds :class:`HeldOut`, :func:`target_of`, :func:`cases_for` and :fun
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import os
 import random
@@ -83,7 +84,7 @@ class HeldOut:
     def _pairs(self, text: str) -> set[tuple[str, str]]:
         words = ["<s>"] + ["<colour>" if w in self.colours else "<noun>" if w in self.nouns else w
                            for w in text.lower().replace(",", " , ").split()] + ["</s>"]
-        return set(zip(words, words[1:]))
+        return set(itertools.pairwise(words))
 
     def phrasing(self, text: str) -> bool:
         """A word pair (attribute words as placeholders) no training sentence has."""
@@ -161,7 +162,7 @@ def cases_for(scene: typing.Any, rng: random.Random, n: int = PER_SCENE, held_ou
             description = Description((_group_of(rng, rng.choice(scene.objects)),), exclude=True)
         target = target_of(description, scene.objects)
         key = tuple(target)
-        if (key in seen and target) or (description.exclude and not target) or len(target) == len(scene.objects) and not description.exclude:
+        if (key in seen and target) or (description.exclude and not target) or (len(target) == len(scene.objects) and not description.exclude):
             continue  # the same set again, or a request for everything by accident
         # one group names its objects in the number there are of them ("the red cube", "the red cubes")
         plural = None if len(description.groups) > 1 or description.exclude or not target else len(target) > 1
