@@ -4,7 +4,8 @@ Plugins are found through the entry-point groups ``groundling.<kind>`` (kinds:
 parsers, perception, actuators, dialogue), exactly as pytest finds its plugins.
 The manager never imports a plugin by name and never lets one plugin take the
 runtime down: a plugin that fails to import, declares a hook the runtime does
-not know, or whose ``groundling_behaviours`` raises is recorded as *failed* with
+not know, or whose ``groundling_behaviours`` or ``groundling_beliefs`` raises
+(or answers with something else than behaviour or belief classes) is recorded as *failed* with
 its reason and left out; a hook that raises later is logged with the plugin's
 name and skipped for that call, and the plugin is listed *degraded* from then on
 with the hook and the reason, so ``groundling plugins`` never calls a plugin
@@ -29,6 +30,7 @@ import pluggy
 import py_trees
 
 from groundling import hookspecs
+from groundling.beliefs import base as belief_base
 
 log = logging.getLogger("groundling.plugin_manager")
 
@@ -54,10 +56,11 @@ class PluginRecord:
     status: Status = "ok"
     reason: str = ""
     behaviours: dict[str, type[py_trees.behaviour.Behaviour]] = dataclasses.field(default_factory=dict)
+    beliefs: dict[str, type[belief_base.Belief]] = dataclasses.field(default_factory=dict)  # KIND -> class, from groundling_beliefs
     hook_errors: dict[str, str] = dataclasses.field(default_factory=dict)  # hook name -> last call-time failure
 
     def as_dict(self) -> dict[str, typing.Any]:
-        """A JSON-ready summary (behaviour classes by their keys)."""
+        """A JSON-ready summary (behaviour classes by their keys, belief classes by their kinds)."""
         return {
             "kind": self.kind,
             "name": self.name,
@@ -67,6 +70,7 @@ class PluginRecord:
             "status": self.status,
             "reason": self.reason,
             "behaviours": sorted(self.behaviours),
+            "beliefs": sorted(self.beliefs),
             "hook_errors": dict(self.hook_errors),
         }
 
@@ -155,9 +159,10 @@ class PluginManager:
             self._pm.unregister(plugin)
             self._fail(record, f"implements unknown hook(s) {', '.join(sorted(unknown))}")
             return
-        self._collect_behaviours(record, plugin)
+        if self._collect_behaviours(record, plugin):
+            self._collect_beliefs(record, plugin)
 
-    def _collect_behaviours(self, record: PluginRecord, plugin: object) -> None:
+    def _collect_behaviours(self, record: PluginRecord, plugin: object) -> bool:
         impls = [i for i in self._pm.hook.groundling_behaviours.get_hookimpls() if i.plugin is plugin]
         for impl in impls:
             try:
@@ -165,14 +170,31 @@ class PluginManager:
             except Exception as exc:
                 self._pm.unregister(plugin)
                 self._fail(record, f"groundling_behaviours raised {_reason(exc)}")
-                return
+                return False
             problem = _check_behaviours(offered)
             if problem:
                 self._pm.unregister(plugin)
                 self._fail(record, f"groundling_behaviours returned {problem}")
-                return
+                return False
             if isinstance(offered, Mapping):  # None offers nothing; anything else was refused above
                 record.behaviours.update(offered)
+        return True
+
+    def _collect_beliefs(self, record: PluginRecord, plugin: object) -> None:
+        """Register the belief classes the plugin announces, so a logged belief decodes by kind; a bad answer fails the plugin."""
+        for impl in [i for i in self._pm.hook.groundling_beliefs.get_hookimpls() if i.plugin is plugin]:
+            try:
+                announced = impl.function()
+                found = _check_beliefs(announced)
+            except Exception as exc:
+                self._pm.unregister(plugin)
+                self._fail(record, f"groundling_beliefs raised {_reason(exc)}")
+                return
+            if isinstance(found, str):
+                self._pm.unregister(plugin)
+                self._fail(record, f"groundling_beliefs returned {found}")
+                return
+            record.beliefs.update(found)
 
     def _fail(self, record: PluginRecord, reason: str) -> None:
         record.status, record.reason = "failed", reason
@@ -188,6 +210,10 @@ class PluginManager:
             if record.status in USABLE
             for key, cls in record.behaviours.items()
         }
+
+    def beliefs(self) -> dict[str, type[belief_base.Belief]]:
+        """Every belief class the usable plugins announce, keyed by its ``KIND``."""
+        return {kind: cls for record in self.records.values() if record.status in USABLE for kind, cls in record.beliefs.items()}
 
     def unavailable(self) -> dict[str, str]:
         """Plugins that exist but cannot be used, with the reason, for error messages."""
@@ -232,6 +258,22 @@ class PluginManager:
         """The first non-``None`` answer to a hook, or ``None``."""
         results = self.call(hook_name, firstresult=True, **kwargs)
         return results[0] if results else None
+
+
+def _check_beliefs(announced: object) -> dict[str, type[belief_base.Belief]] | str:
+    """The announced belief classes by kind, each registered for decoding; or why the answer is not valid."""
+    if announced is None:
+        return {}
+    if not isinstance(announced, (list, tuple)):
+        return f"{type(announced).__name__}, expected a list of Belief subclasses"
+    found: dict[str, type[belief_base.Belief]] = {}
+    for cls in announced:
+        try:
+            belief_base.register(cls)
+        except TypeError as exc:  # not a Belief subclass with a KIND, or its kind is another class's
+            return str(exc)
+        found[cls.KIND] = cls
+    return found
 
 
 def _check_behaviours(offered: object) -> str:

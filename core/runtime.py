@@ -19,6 +19,9 @@ from groundling.config import Config
 from groundling.hookspecs import ParseResult
 from groundling.plugin_manager import PluginManager, disabled_from_env
 
+if typing.TYPE_CHECKING:
+    from groundling.beliefs import Belief
+
 log = logging.getLogger("groundling.runtime")
 
 T = typing.TypeVar("T")
@@ -107,18 +110,9 @@ class Runtime:
         """Readings of ``text`` in ``target`` from the first parser plugin for it."""
         return list(self.plugins.call_first("groundling_parse", text=text, target=target, nbest=nbest) or [])
 
-    def belief_types(self) -> dict[str, type]:
-        """Belief classes the plugins announce (``groundling_beliefs``), keyed by kind; each is registered for decoding."""
-        from groundling.beliefs import base
-
-        found: dict[str, type] = {}
-        for answer in self.plugins.call("groundling_beliefs"):
-            for cls in answer or ():
-                try:
-                    found[base.register(cls).KIND] = cls
-                except TypeError as exc:
-                    log.warning("a plugin announced a belief that cannot be used: %s", exc)
-        return found
+    def belief_types(self) -> dict[str, type[Belief]]:
+        """Belief classes the usable plugins announce (``groundling_beliefs``), keyed by kind; each was registered for decoding when its plugin loaded."""
+        return self.plugins.beliefs()
 
     def behaviours(self) -> dict[str, typing.Any]:
         """Registered behaviours, keyed as trees name them."""

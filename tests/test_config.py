@@ -79,3 +79,13 @@ def test_a_huge_config_is_refused_before_parsing(tmp_path):
     path.write_text("# padding\n" * 100_000)
     with pytest.raises(ConfigError, match=r"huge\.yaml: config file too large \(1000000 bytes; the limit is 256 KiB\)$"):
         load_config(path)
+
+
+def test_a_config_is_read_by_the_tree_files_bounded_reader(tmp_path):
+    """A folder, a special file or a bad byte is one line naming the file, as for a tree file (trees.source.read_text)."""
+    with pytest.raises(ConfigError, match=r": is a folder, not a config file$"):
+        load_config(tmp_path)
+    latin1 = tmp_path / "latin1.yaml"
+    latin1.write_bytes("robot: gambit\n# café\n".encode("latin-1"))
+    with pytest.raises(ConfigError, match=r"latin1\.yaml:2: not UTF-8 text \(a config file is UTF-8 YAML\)$"):
+        load_config(latin1)

@@ -1,14 +1,20 @@
-"""A third-party plugin distribution, built and pip-installed, drives a YAML tree with no change to the core."""
+"""A third-party plugin distribution, built and pip-installed, drives a YAML tree with no change to the core; the groundling_beliefs hook."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import subprocess
 import sys
 import textwrap
+import types
 
 import pytest
 from conftest import run_cli
+
+from groundling import hookimpl
+from groundling.beliefs import Belief, BeliefError, from_any_dict
+from groundling.plugin_manager import PluginManager
 
 PYPROJECT = """
 [build-system]
@@ -27,23 +33,38 @@ py-modules = ["myarm_plugin"]
 """
 
 PLUGIN = '''
-"""A third-party actuator: waves, one swing per tick."""
+"""A third-party actuator: waves, one swing per tick; announces a belief type of its own."""
+import dataclasses
+
 import py_trees
 from groundling import hookimpl
+from groundling.beliefs import Belief, register
+
+
+@register
+@dataclasses.dataclass(frozen=True)
+class SwingsBelief(Belief):
+    KIND = "myarm.swings"
+    VERSION = 1
+
+    swings: int
 
 
 class Wave(py_trees.behaviour.Behaviour):
-    def __init__(self, name: str, times: int = 1) -> None:
+    def __init__(self, name: str, times: int = 1, key: str = "/wave/swings") -> None:
         super().__init__(name)
         self.times = times
         self.swings = 0
+        self.key = key
+        self.bb = self.attach_blackboard_client(name=name)
+        self.bb.register_key(key=key, access=py_trees.common.Access.WRITE)
 
     def initialise(self) -> None:
         self.swings = 0
 
     def update(self) -> py_trees.common.Status:
         self.swings += 1
-        py_trees.blackboard.Blackboard.set("/wave/swings", self.swings)
+        self.bb.set(self.key, self.swings, overwrite=True)
         if self.swings < self.times:
             return py_trees.common.Status.RUNNING
         return py_trees.common.Status.SUCCESS
@@ -52,6 +73,11 @@ class Wave(py_trees.behaviour.Behaviour):
 @hookimpl
 def groundling_behaviours():
     return {"wave": Wave}
+
+
+@hookimpl
+def groundling_beliefs():
+    return [SwingsBelief]
 
 
 @hookimpl
@@ -92,6 +118,12 @@ def test_pip_installed_plugin_runs_in_a_tree(tmp_path):
     listed = run_cli("plugins", "--json", env=env)
     plugin = {p["name"]: p for p in json.loads(listed.stdout.splitlines()[-1])["plugins"]}["myarm"]
     assert (plugin["distribution"], plugin["version"], plugin["status"], plugin["behaviours"]) == ("groundling-wave", "0.3.0", "ok", ["wave"])
+    assert plugin["beliefs"] == ["myarm.swings"]
+
+    shown = run_cli("tree", "show", str(tree), "--json", env=env)
+    assert shown.returncode == 0, shown.stderr
+    keys = json.loads(shown.stdout.splitlines()[-1])["keys"]
+    assert keys["/wave/swings"] == {"readers": ["check /wave/swings == 3"], "writers": ["myarm.wave"]}  # declared on its client
 
     result = run_cli("run", str(tree), "--json", "--rate", "0", env=env)
     assert result.returncode == 0, result.stderr
@@ -107,3 +139,61 @@ def test_pip_installed_plugin_runs_in_a_tree(tmp_path):
     without = run_cli("run", str(tree), env={**env, "GROUNDLING_DISABLE_PLUGINS": "myarm"})
     assert without.returncode == 2
     assert "unknown behaviour 'myarm.wave': plugin 'myarm' is disabled" in without.stderr
+
+
+# -- the groundling_beliefs hook, in process ---------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class BlobsBelief(Belief):
+    """A belief type a third-party perceiver might announce."""
+
+    KIND = "thirdparty.blobs"
+    VERSION = 1
+
+    stamp: float
+    count: int
+
+
+def _plugin(answer: object) -> types.ModuleType:
+    module = types.ModuleType("thirdparty_plugin")
+
+    @hookimpl
+    def groundling_beliefs() -> object:
+        return answer
+
+    vars(module)["groundling_beliefs"] = groundling_beliefs
+    return module
+
+
+def test_announced_beliefs_are_listed_and_decode_by_kind():
+    plugins = PluginManager()
+    record = plugins.register("thirdparty", _plugin([BlobsBelief]), kind="perception")
+    assert (record.status, record.as_dict()["beliefs"]) == ("ok", ["thirdparty.blobs"])
+    assert plugins.beliefs() == {"thirdparty.blobs": BlobsBelief}
+    logged = BlobsBelief(stamp=2.5, count=3).to_dict()
+    assert logged == {"kind": "thirdparty.blobs", "version": 1, "stamp": 2.5, "count": 3}
+    assert from_any_dict(logged) == BlobsBelief(stamp=2.5, count=3)
+    with pytest.raises(BeliefError, match=r"thirdparty\.blobs: version 2 is not one this build reads"):
+        from_any_dict({**logged, "version": 2})
+
+
+@pytest.mark.parametrize("answer, reason", [
+    ({"blobs": BlobsBelief}, "groundling_beliefs returned dict, expected a list of Belief subclasses"),
+    ([dict], "groundling_beliefs returned <class 'dict'> is not a Belief subclass with a KIND"),
+])
+def test_a_bad_beliefs_answer_fails_the_whole_plugin(answer, reason):
+    plugins = PluginManager()
+    record = plugins.register("thirdparty", _plugin(answer), kind="perception")
+    assert (record.status, record.reason) == ("failed", reason)
+    assert plugins.beliefs() == {}
+
+
+def test_a_belief_kind_taken_by_another_class_fails_the_plugin():
+    @dataclasses.dataclass(frozen=True)
+    class Impostor(Belief):
+        KIND = "core.objects"  # groundling.beliefs.ObjectsBelief's
+
+    plugins = PluginManager()
+    record = plugins.register("thirdparty", _plugin([Impostor]), kind="perception")
+    assert record.status == "failed" and "belief kind 'core.objects' is already taken" in record.reason

@@ -9,7 +9,7 @@ from groundling.runtime import Runtime
 
 
 def add(subparsers: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
-    p = subparsers.add_parser("plugins", parents=[common], help="list discovered plugins and their behaviours")
+    p = subparsers.add_parser("plugins", parents=[common], help="list discovered plugins, their behaviours and beliefs")
     p.add_argument("--json", action="store_true", help="print the list as JSON")
     p.set_defaults(func=run)
 
@@ -27,6 +27,8 @@ def run(args: argparse.Namespace, runtime: Runtime) -> int:
         if r["behaviours"]:
             names = ", ".join(f"{r['name']}.{b}" for b in r["behaviours"])
             print(f"{'':<11} behaviours: {names}")
+        if r["beliefs"]:
+            print(f"{'':<11} beliefs: {', '.join(r['beliefs'])}")
         if r["reason"] and r["status"] != "ok":  # failed, disabled, or degraded by a hook that raised
             print(f"{'':<11} reason: {r['reason']}")
     return EXIT_OK

@@ -6,7 +6,7 @@ a running arm through the world client, and :func:`objects_in_bin` tells an
 evaluation which toys ended up in the bin. The learner never reads any of it;
 it sees the toys only through the cameras.
 
-Scene files are the JSON of shared/DESIGN.md, in the table frame (metres,
+Scene files are the JSON of docs/formats.md ("Tabletop scene"), in the table frame (metres,
 origin at the table centre, ``scene.TABLE_CENTRE`` in the base frame, x away
 from the robot, y to its left)::
 
