@@ -211,7 +211,7 @@ def run_tabletop(scene_path: str | Path, text: str, *, model: str | None = None,
         _settle(sim, 1.0)
         in_bin = tabletop_scenes.objects_in_bin(sim.world, scene)
     return {"selected": selected, "in_bin": in_bin, "status": result.status, "reason": result.reason, "said": said,
-            "problem": task.problem}
+            "problem": task.problem, "grasps_tried_again": sum(n > 1 for n in task.tries.values())}
 
 
 def eval_pickplace(cases_path: str | Path, *, limit: int = 20, stride: int = 1, model: str | None = None,
@@ -228,8 +228,9 @@ def eval_pickplace(cases_path: str | Path, *, limit: int = 20, stride: int = 1, 
     """
     if stride < 1:
         raise ValueError("stride must be at least 1")
+    started = time.monotonic()
     cases = [c for c in read_cases(cases_path) if c["target"]][::stride][:limit]
-    chosen = landed = others = clean = 0
+    chosen = landed = others = clean = again = 0
     runs = []
     for k, case in enumerate(cases):
         report = run_tabletop(case["scene"], case["text"], model=model, progress=None)
@@ -238,6 +239,7 @@ def eval_pickplace(cases_path: str | Path, *, limit: int = 20, stride: int = 1, 
         landed += len(picked & binned)
         others += len(binned - picked)
         clean += binned == picked
+        again += report["grasps_tried_again"]
         runs.append({"scene": Path(case["scene"]).name, "text": case["text"], "target": case["target"], **report})
         if progress is not None:
             print(f"\rruns {k + 1}/{len(cases)}: {landed}/{chosen} chosen objects in the bin, {others} others", end="", file=progress,
@@ -245,4 +247,5 @@ def eval_pickplace(cases_path: str | Path, *, limit: int = 20, stride: int = 1, 
     if progress is not None:
         print(file=progress)
     return {"n": len(cases), "chosen": chosen, "in_bin": landed, "in_bin_rate": landed / chosen if chosen else math.nan,
-            "others_in_bin": others, "clean_runs": clean, "runs": runs}
+            "others_in_bin": others, "clean_runs": clean, "grasps_tried_again": again, "wall_seconds": round(time.monotonic() - started, 1),
+            "runs": runs}
