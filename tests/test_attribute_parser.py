@@ -102,7 +102,7 @@ def trained() -> tuple[AttributeParser, list[dict[str, str]]]:
     pairs = generate(700, seed=11)
     train = [(p["text"], p["lf"]) for p in pairs if p["split"] == "train"][:320]
     test = [p for p in pairs if p["split"] == "test"][:120]
-    return AttributeParser(epochs=3).fit(train), test
+    return AttributeParser(epochs=3).fit([text for text, _ in train], [lf for _, lf in train]), test
 
 
 def test_held_out_sentences_are_parsed_at_a_measured_rate(trained) -> None:
@@ -128,13 +128,22 @@ def test_unions_exclusions_plurals_and_unknown_words(trained) -> None:
 
 def test_save_and_load_give_identical_parses(trained, tmp_path) -> None:
     parser, test = trained
-    parser.save(tmp_path)
-    loaded = AttributeParser.load(tmp_path)
+    parser.save(tmp_path / "parser.npz")
+    loaded = AttributeParser.load(tmp_path / "parser.npz")
     for p in test[:30]:
         assert loaded.parse(p["text"], 3) == parser.parse(p["text"], 3)
-    (tmp_path / "weights.npz").write_bytes(b"damaged")
+    assert loaded.get_params() == parser.get_params() and "min_something" in parser.get_params()
+    (tmp_path / "parser.npz").write_bytes(b"damaged")
     with pytest.raises(ValueError, match="cannot load attribute parser model"):
-        AttributeParser.load(tmp_path)
+        AttributeParser.load(tmp_path / "parser.npz")
+
+
+def test_predict_and_score_read_logical_forms(trained) -> None:
+    parser, test = trained
+    texts, forms = [p["text"] for p in test[:20]], [p["lf"] for p in test[:20]]
+    predicted = parser.predict(texts + ["zorp quux"])
+    assert predicted[-1] is None and all(p is None or read_lf(p) is not None for p in predicted)
+    assert parser.score(texts, forms) == sum(p is not None and read_lf(p) == read_lf(f) for p, f in zip(predicted, forms)) / 20
 
 
 def test_the_plugin_answers_for_attributes_only() -> None:

@@ -46,7 +46,7 @@ def test_no_parse_is_exit_1_and_never_a_crash():
 
 def test_train_then_parse_and_evaluate_with_that_model(tmp_path):
     corpus = _corpus(tmp_path)
-    model = tmp_path / "model"
+    model = tmp_path / "model.npz"
     trained = run_cli("train", "parser", "--data", str(corpus), "--out", str(model))
     assert trained.returncode == 0, trained.stderr
     parsed = run_cli("parse", "turn left", "--model", str(model), "--json")
@@ -65,19 +65,24 @@ def test_cross_validation_on_a_tiny_corpus(tmp_path, learner):
 
 
 def test_a_partial_parse_is_shown_when_there_is_no_parse(tmp_path):
-    model = tmp_path / "model"
+    model = tmp_path / "model.npz"
     assert run_cli("train", "parser", "--data", str(_corpus(tmp_path)), "--out", str(model)).returncode == 0
     result = run_cli("parse", "", "--model", str(model))
     assert result.returncode == 1 and "nothing in it was understood" in result.stderr
 
 
-def test_a_corrupt_model_is_refused_in_one_line(tmp_path):
-    bad = tmp_path / "bad"
-    bad.mkdir()
-    (bad / "model.json").write_text("{not json")
+@pytest.mark.parametrize("damage", ["garbage", "folder"])
+def test_a_corrupt_model_is_refused_in_one_line(tmp_path, damage):
+    bad = tmp_path / "bad.npz"
+    if damage == "folder":  # a model folder of an older groundling
+        bad.mkdir()
+        (bad / "model.json").write_text("{}")
+    else:
+        bad.write_bytes(b"PK not a zip")
     result = run_cli("parse", "turn left", "--model", str(bad))
     assert result.returncode == 2
     assert len(result.stderr.strip().splitlines()) == 1 and result.stderr.startswith("groundling: error:")
+    assert f"cannot load RCL parser model from {bad}" in result.stderr
 
 
 def test_a_bad_corpus_line_is_named(tmp_path):

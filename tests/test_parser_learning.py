@@ -7,15 +7,16 @@ a misspelling and an unknown filler word.
 
 from __future__ import annotations
 
-import json
 import math
 import os
 
 import numpy as np
 import pytest
+from sklearn.base import clone
 
+from groundling.models import read_model, write_model
 from groundling.plugins.parsers.rcl import meaning as M
-from groundling.plugins.parsers.rcl.language import Expr, check, equal, read_program
+from groundling.plugins.parsers.rcl.language import Expr, check, equal, read_program, to_text
 from groundling.plugins.parsers.rcl.lexicon import induce
 from groundling.plugins.parsers.rcl.model import RclParser
 from groundling.plugins.parsers.rcl.ordinals import PLACEHOLDER, tokenize
@@ -72,9 +73,20 @@ PAIRS = [
 ]
 
 
+def xy(pairs: list[tuple[str, str]]) -> tuple[list[str], list[str]]:
+    """(sentence, program) pairs as scikit-learn's X and y."""
+    return [text for text, _ in pairs], [rcl for _, rcl in pairs]
+
+
+def rewrite(path, header=None, arrays=None) -> None:
+    """Write the model file at ``path`` again with its header and arrays passed through the given functions."""
+    h, a = read_model(path)
+    write_model(path, header(h) if header else h, arrays(a) if arrays else a)
+
+
 @pytest.fixture(scope="module")
 def parser() -> RclParser:
-    return RclParser(beam=12, epochs=4, seed=0).fit(PAIRS)
+    return RclParser(beam=12, epochs=4, seed=0).fit(*xy(PAIRS))
 
 
 def best(parser: RclParser, text: str) -> Expr | None:
@@ -161,8 +173,8 @@ def test_empty_or_foreign_text_gives_no_parse(parser, text):
 
 
 def test_training_is_deterministic():
-    a = RclParser(beam=8, epochs=1, seed=3).fit(PAIRS[:12])
-    b = RclParser(beam=8, epochs=1, seed=3).fit(PAIRS[:12])
+    a = RclParser(beam=8, epochs=1, seed=3).fit(*xy(PAIRS[:12]))
+    b = RclParser(beam=8, epochs=1, seed=3).fit(*xy(PAIRS[:12]))
     assert a.features_ == b.features_ and np.array_equal(a.weights_, b.weights_)
 
 
@@ -172,11 +184,32 @@ def test_parameters_live_in_init_and_learned_state_has_trailing_underscores(pars
     with pytest.raises(ValueError, match="not fitted"):
         RclParser().parse("turn left")
     assert len(parser.weights_) == len(parser.features_) and parser.lexicon_
+    copy = clone(parser)  # scikit-learn's contract: the parameters, none of the learned state
+    assert copy.get_params() == parser.get_params() and not hasattr(copy, "weights_")
+    assert copy.set_params(beam=3) is copy and copy.beam == 3
+
+
+def test_predict_and_score_mean_what_scikit_learn_means(parser):
+    X, y = xy(PAIRS[:6])
+    assert parser.predict(X + ["le chat est noir"]) == [to_text(read_program(r)) for r in y] + [None]
+    assert parser.score(X, y) == 1.0 and parser.score(["le chat est noir"], ["(turn-left)"]) == 0.0
+
+
+def test_progress_is_reported_fit_steps_times():
+    class Count:
+        n = 0
+
+        def advance(self, n: int = 1, note: str = "") -> None:
+            Count.n += n
+
+    model = RclParser(beam=8, epochs=2, seed=0)
+    model.fit(*xy(PAIRS[:10]), progress=Count())
+    assert Count.n == model.fit_steps(10) == 20
 
 
 def test_bad_training_rcl_is_refused():
     with pytest.raises(ValueError):
-        RclParser().fit([("turn left", "(turn-left forward-loc)")])
+        RclParser().fit(["turn left"], ["(turn-left forward-loc)"])
 
 
 # -- saving and loading ---------------------------------------------------------------
@@ -187,44 +220,41 @@ SENTENCES = ["take the fourth left", "exit the room and go to the end of the hal
 
 
 def test_save_and_load_give_identical_parses(parser, tmp_path):
-    parser.save(tmp_path / "model")
-    assert sorted(os.listdir(tmp_path / "model")) == ["model.json", "weights.npz"]
-    header = json.loads((tmp_path / "model" / "model.json").read_text())
-    assert header["format"] == "groundling-rcl-pccg" and header["version"] == 1
-    assert header["params"] == parser.get_params()
-    assert all(isinstance(e["words"], str) and isinstance(e["meaning"], str) for e in header["lexicon"])
-    loaded = RclParser.load(tmp_path / "model")
+    parser.save(tmp_path / "model.npz")
+    assert os.listdir(tmp_path) == ["model.npz"]
+    header, arrays = read_model(tmp_path / "model.npz")
+    assert header["format"] == "groundling-rcl-pccg" and header["version"] == 2
+    assert header["params"] == parser.get_params() and set(arrays) == {"weights"} and arrays["weights"].dtype == np.float64
+    assert all(isinstance(e["words"], str) and isinstance(e["meaning"], str) for e in header["state"]["lexicon"])
+    loaded = RclParser.load(tmp_path / "model.npz")
     for text in SENTENCES:
         a, b = parser.parse(text, nbest=5), loaded.parse(text, nbest=5)
         assert [str(e) for e, _ in a] == [str(e) for e, _ in b]
         assert all(math.isclose(p, q, rel_tol=1e-12) for (_, p), (_, q) in zip(a, b))
-    with np.load(tmp_path / "model" / "weights.npz", allow_pickle=False) as data:
-        assert data["weights"].dtype == np.float64
 
 
-@pytest.mark.parametrize("damage", ["json", "format", "version", "lexicon", "weights", "npz", "missing"])
+def _lexicon_damaged(header: dict) -> dict:
+    header["state"]["lexicon"][0]["meaning"] = "(fly-to moon)"
+    return header
+
+
+DAMAGE = {
+    "format": lambda path: rewrite(path, header=lambda h: {**h, "format": "something-else"}),
+    "version": lambda path: rewrite(path, header=lambda h: {**h, "version": 99}),
+    "params": lambda path: rewrite(path, header=lambda h: {**h, "params": {**h["params"], "colour": 1}}),
+    "lexicon": lambda path: rewrite(path, header=_lexicon_damaged),
+    "weights": lambda path: rewrite(path, arrays=lambda a: {"weights": np.zeros(3)}),
+    "npz": lambda path: path.write_bytes(b"garbage"),
+    "missing": lambda path: path.unlink(),
+    "folder": lambda path: (path.unlink(), path.mkdir()),
+}
+
+
+@pytest.mark.parametrize("damage", sorted(DAMAGE))
 def test_a_corrupt_or_incompatible_model_is_refused_in_one_line(parser, tmp_path, damage):
-    directory = tmp_path / "model"
-    parser.save(directory)
-    header_path, weights_path = directory / "model.json", directory / "weights.npz"
-    header = json.loads(header_path.read_text())
-    if damage == "json":
-        header_path.write_text("{not json")
-    elif damage == "format":
-        header["format"] = "something-else"
-        header_path.write_text(json.dumps(header))
-    elif damage == "version":
-        header["version"] = 99
-        header_path.write_text(json.dumps(header))
-    elif damage == "lexicon":
-        header["lexicon"][0]["meaning"] = "(fly-to moon)"
-        header_path.write_text(json.dumps(header))
-    elif damage == "weights":
-        np.savez(weights_path, weights=np.zeros(3))
-    elif damage == "npz":
-        weights_path.write_bytes(b"garbage")
-    else:
-        weights_path.unlink()
+    path = tmp_path / "model.npz"
+    parser.save(path)
+    DAMAGE[damage](path)
     with pytest.raises(ValueError) as error:
-        RclParser.load(directory)
-    assert "\n" not in str(error.value) and "cannot load RCL parser model" in str(error.value)
+        RclParser.load(path)
+    assert "\n" not in str(error.value) and str(error.value).startswith(f"cannot load RCL parser model from {path}: ")

@@ -7,15 +7,15 @@ training ("fourth", "5"), a misspelling, unknown words and an unseen verb.
 
 from __future__ import annotations
 
-import json
 import math
 import os
 
 import numpy as np
 import pytest
-from test_parser_learning import PAIRS, END, TL, TR, junction, nth, room, seq, steps
+from test_parser_learning import END, PAIRS, TL, TR, junction, nth, rewrite, room, seq, steps, xy
 
-from groundling.plugins.parsers.rcl.language import Expr, check, equal, read_program
+from groundling.models import read_model
+from groundling.plugins.parsers.rcl.language import Expr, check, equal, read_program, to_text
 from groundling.plugins.parsers.rcl.learners import LEARNERS, learner, load
 from groundling.plugins.parsers.rcl.segmental import SegmentalParser
 from groundling.plugins.parsers.rcl.templates import Template, abstract, statements
@@ -23,7 +23,7 @@ from groundling.plugins.parsers.rcl.templates import Template, abstract, stateme
 
 @pytest.fixture(scope="module")
 def parser() -> SegmentalParser:
-    return SegmentalParser(seed=0).fit(PAIRS)
+    return SegmentalParser(seed=0).fit(*xy(PAIRS))
 
 
 def best(parser: SegmentalParser, text: str) -> Expr | None:
@@ -81,13 +81,15 @@ def test_no_parse_still_shows_the_closest_partial_reading(parser):
 
 
 def test_training_is_deterministic_and_unfitted_use_is_refused():
-    a = SegmentalParser(epochs=2, seed=3).fit(PAIRS[:12])
-    b = SegmentalParser(epochs=2, seed=3).fit(PAIRS[:12])
+    a = SegmentalParser(epochs=2, seed=3).fit(*xy(PAIRS[:12]))
+    b = SegmentalParser(epochs=2, seed=3).fit(*xy(PAIRS[:12]))
     assert all(np.array_equal(a.weights_[k], b.weights_[k]) for k in a.weights_)
     with pytest.raises(ValueError, match="not fitted"):
         SegmentalParser().parse("turn left")
     with pytest.raises(ValueError):
-        SegmentalParser().fit([("turn left", "(turn-left forward-loc)")])
+        SegmentalParser().fit(["turn left"], ["(turn-left forward-loc)"])
+    with pytest.raises(ValueError, match="2 sentences and 1 programs"):
+        SegmentalParser().fit(["turn left", "turn right"], ["(turn-left)"])
 
 
 SENTENCES = ["take the fourth left", "exit the room and go to the end of the hall", "tunr left",
@@ -95,12 +97,12 @@ SENTENCES = ["take the fourth left", "exit the room and go to the end of the hal
 
 
 def test_save_and_load_give_identical_parses(parser, tmp_path):
-    parser.save(tmp_path / "model")
-    assert sorted(os.listdir(tmp_path / "model")) == ["model.json", "weights.npz"]
-    header = json.loads((tmp_path / "model" / "model.json").read_text())
-    assert header["format"] == "groundling-rcl-segmental" and header["version"] == 1
-    assert header["params"] == parser.get_params()
-    loaded = load(tmp_path / "model")  # the learner is read from the file
+    parser.save(tmp_path / "model.npz")
+    assert os.listdir(tmp_path) == ["model.npz"]
+    header, arrays = read_model(tmp_path / "model.npz")
+    assert header["format"] == "groundling-rcl-segmental" and header["version"] == 2
+    assert header["params"] == parser.get_params() and set(arrays) == set(parser.weights_)
+    loaded = load(tmp_path / "model.npz")  # the learner is read from the file
     assert isinstance(loaded, SegmentalParser)
     for text in SENTENCES:
         a, b = parser.parse(text, nbest=5), loaded.parse(text, nbest=5)
@@ -108,34 +110,44 @@ def test_save_and_load_give_identical_parses(parser, tmp_path):
         assert all(math.isclose(p, q, rel_tol=1e-12) for (_, p), (_, q) in zip(a, b))
 
 
-@pytest.mark.parametrize("damage", ["json", "format", "version", "template", "shape", "npz", "missing"])
+def test_predict_score_and_progress_follow_the_one_learner_api(parser):
+    X, y = xy(PAIRS[:8])
+    assert parser.predict(X) == [to_text(read_program(r)) for r in y]
+    assert parser.score(X, y) == 1.0
+
+    class Count:
+        n = 0
+
+        def advance(self, n: int = 1, note: str = "") -> None:
+            Count.n += n
+
+    model = SegmentalParser(epochs=2, seed=0)
+    model.fit(*xy(PAIRS[:10]), progress=Count())
+    assert Count.n == model.fit_steps(10) == 20
+
+
+def _template_damaged(header: dict) -> dict:
+    header["state"]["templates"][0] = "(fly-to moon)"
+    return header
+
+
+DAMAGE = {
+    "format": lambda path: rewrite(path, header=lambda h: {**h, "format": "something-else"}),
+    "version": lambda path: rewrite(path, header=lambda h: {**h, "version": 99}),
+    "template": lambda path: rewrite(path, header=_template_damaged),
+    "shape": lambda path: rewrite(path, arrays=lambda a: {**a, "word": a["word"][:-1]}),
+    "npz": lambda path: path.write_bytes(b"garbage"),
+    "missing": lambda path: path.unlink(),
+}
+
+
+@pytest.mark.parametrize("damage", sorted(DAMAGE))
 def test_a_corrupt_or_incompatible_model_is_refused_in_one_line(parser, tmp_path, damage):
-    directory = tmp_path / "model"
-    parser.save(directory)
-    header_path, weights_path = directory / "model.json", directory / "weights.npz"
-    header = json.loads(header_path.read_text())
-    if damage == "json":
-        header_path.write_text("{not json")
-    elif damage == "format":
-        header["format"] = "something-else"
-        header_path.write_text(json.dumps(header))
-    elif damage == "version":
-        header["version"] = 99
-        header_path.write_text(json.dumps(header))
-    elif damage == "template":
-        header["templates"][0] = "(fly-to moon)"
-        header_path.write_text(json.dumps(header))
-    elif damage == "shape":
-        with np.load(weights_path) as data:
-            arrays = {k: data[k] for k in data.files}
-        arrays["word"] = arrays["word"][:-1]
-        np.savez(weights_path, **arrays)
-    elif damage == "npz":
-        weights_path.write_bytes(b"garbage")
-    else:
-        weights_path.unlink()
+    path = tmp_path / "model.npz"
+    parser.save(path)
+    DAMAGE[damage](path)
     with pytest.raises(ValueError) as error:
-        load(directory)
+        load(path)
     assert "\n" not in str(error.value) and "cannot load RCL parser model" in str(error.value)
 
 

@@ -219,7 +219,7 @@ def run_compiled(program: Expr, robot: Robot, step_limit: int = DEFAULT_STEP_LIM
     root = compile_program(program, robot, step_limit)
     root.setup_with_descendants()
     for _ in range(max_ticks):
-        for _node_ in root.tick():
+        for _ in root.tick():
             pass
         if root.status != Status.RUNNING:
             break

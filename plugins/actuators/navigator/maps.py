@@ -50,7 +50,6 @@ import typing
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 
-
 from groundling.trees.errors import TreeError, display_path
 from groundling.trees.source import LineMap, parse_yaml, read_yaml
 
@@ -184,7 +183,7 @@ class Map:
     ((('h1', 'h2'),), {'E': 'h2'}, 1)
     """
 
-    __slots__ = ("_name", "_nodes", "_nodes_view", "_adjacent", "_edges")
+    __slots__ = ("_adjacent", "_edges", "_name", "_nodes", "_nodes_view")
 
     _name: str
     _nodes: dict[str, MapNode]

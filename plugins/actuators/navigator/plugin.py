@@ -1,23 +1,35 @@
 """The navigator plugin: ``groundling rcl run`` and the behaviours ``navigator.parse`` and ``navigator.follow``.
 
+``navigator.parse`` asks whichever parser plugin answers ``rcl`` for the
+instruction's best reading. Parsing (and, on first use, loading or training
+the parser's model) takes from milliseconds to a minute, so it runs on the
+task's worker thread (:class:`~groundling.trees.threaded.ThreadedStep`); the
+tick reads the instruction when the step starts and writes the program when
+the work is done, and nothing else touches the blackboard.
+
 ``navigator.follow`` runs an RCL program as a live subtree of the task's tree:
 when it starts it reads the program, map, start node and heading from the
 blackboard, compiles the program for a robot on that map, and ticks it, so the
 program's own nodes show in ``groundling run --show``. The robot gets only its
 local view; the path it took goes back on the blackboard.
+
+Both declare the keys they read and write on py_trees blackboard clients, so
+``groundling tree show`` lists them per node.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import typing
 from pathlib import Path
 
 import py_trees
-from py_trees.common import Status
+from py_trees.common import Access, Status
 
 from groundling import hookimpl
+from groundling.trees.threaded import ThreadedStep
 
 
 def _load_world(map_name: str) -> typing.Any:
@@ -30,29 +42,51 @@ def _load_world(map_name: str) -> typing.Any:
     return load_map(path)
 
 
-class Parse(py_trees.behaviour.Behaviour):
-    """Parse the instruction at ``text_key`` into RCL at ``program_key``, through whichever parser plugin is installed."""
+@dataclasses.dataclass
+class Parsing:
+    """One parse in flight: the instruction read on the tick, the program the worker found, or why not."""
+
+    text: str | None
+    program: str = ""
+    problem: str = ""
+
+
+class Parse(ThreadedStep):
+    """Parse the instruction at ``text_key`` into RCL at ``program_key``, through whichever parser plugin is installed.
+
+    The parse runs on the task's worker; the instruction is read when the step
+    starts and the program written when it is done, both on the tick.
+    """
 
     def __init__(self, name: str, text_key: str = "/task/instruction", program_key: str = "/task/program") -> None:
         super().__init__(name)
         self.text_key, self.program_key = text_key, program_key
-        self.runtime: typing.Any = None
+        self.bb = self.attach_blackboard_client(name=self.name)
+        self.bb.register_key(key=text_key, access=Access.READ)
+        self.bb.register_key(key=program_key, access=Access.WRITE)
+        self.parsing = Parsing(None)
 
-    def setup(self, **kwargs: typing.Any) -> None:
-        self.runtime = kwargs.get("runtime")
+    def initialise(self) -> None:
+        self.parsing = Parsing(str(self.bb.get(self.text_key)) if self.bb.exists(self.text_key) else None)
+        super().initialise()
 
-    def update(self) -> Status:
-        board = py_trees.blackboard.Blackboard
-        if not board.exists(self.text_key):
-            self.feedback_message = f"no instruction at {self.text_key}"
-            return Status.FAILURE
-        readings = self.runtime.parse(str(board.get(self.text_key)), "rcl", 1) if self.runtime is not None else []
+    def subject(self) -> Parsing:
+        return self.parsing
+
+    def work(self, subject: Parsing) -> bool:
+        if subject.text is None:
+            subject.problem = f"no instruction at {self.text_key}"
+            return False
+        readings = self.runtime.parse(subject.text, "rcl", 1)
         if not readings:
-            self.feedback_message = "no parser plugin for RCL is installed, or it found no reading"
-            return Status.FAILURE
-        board.set(self.program_key, readings[0].program)
-        self.feedback_message = readings[0].program
-        return Status.SUCCESS
+            subject.problem = "no parser plugin for RCL is installed, or it found no reading"
+            return False
+        subject.program = readings[0].program
+        return True
+
+    def publish(self, subject: Parsing) -> None:
+        self.bb.set(self.program_key, subject.program, overwrite=True)
+        self.feedback_message = subject.program
 
 
 class Follow(py_trees.composites.Composite):
@@ -66,6 +100,10 @@ class Follow(py_trees.composites.Composite):
         self.path_key = path_key
         self.step_limit = step_limit
         self.program: typing.Any = None
+        self.bb = self.attach_blackboard_client(name=self.name)
+        for key in self.keys:
+            self.bb.register_key(key=key, access=Access.READ)
+        self.bb.register_key(key=path_key, access=Access.WRITE)
 
     def _build(self) -> str:
         """Compile the program into this node's child; returns a reason on failure."""
@@ -73,11 +111,10 @@ class Follow(py_trees.composites.Composite):
         from groundling.plugins.actuators.navigator.robot import Robot
         from groundling.plugins.parsers.rcl.language import read_program
 
-        board = py_trees.blackboard.Blackboard
-        missing = [k for k in self.keys if not board.exists(k)]
+        missing = [k for k in self.keys if not self.bb.exists(k)]
         if missing:
             return f"nothing on the blackboard at {', '.join(missing)}"
-        program_text, map_name, start, heading = (board.get(k) for k in self.keys)
+        program_text, map_name, start, heading = (self.bb.get(k) for k in self.keys)
         try:
             robot = Robot(_load_world(str(map_name)), str(start), str(heading))
             self.program = compile_program(read_program(str(program_text)), robot, self.step_limit)
@@ -101,7 +138,7 @@ class Follow(py_trees.composites.Composite):
             self.status = Status.RUNNING
         else:
             outcome = self.program.outcome()
-            py_trees.blackboard.Blackboard.set(self.path_key, outcome.path)
+            self.bb.set(self.path_key, outcome.path, overwrite=True)
             self.feedback_message = outcome.reason or f"arrived at {outcome.path[-1]} facing {outcome.heading}"
             self.stop(child.status)
         yield self

@@ -87,7 +87,7 @@ class LocalView:
 class Robot:
     """A robot on ``map`` at node ``start``, facing ``heading`` (N, E, S or W)."""
 
-    def __init__(self, map: Map, start: str, heading: str) -> None:  # noqa: A002 - the natural name
+    def __init__(self, map: Map, start: str, heading: str) -> None:
         if not isinstance(map, Map):
             raise TypeError(f"a Robot needs a Map, not {type(map).__name__}")
         if heading not in HEADINGS:

@@ -114,7 +114,7 @@ class _Phraser:
 
     def determiner(self, plural: bool, avoid: str = "") -> str:
         """A determiner, one not starting with ``avoid`` when given (no "both both of the ...")."""
-        pieces = _DETS_PL if plural else _DETS_SG
+        pieces: tuple[tuple[str, str], ...] = _DETS_PL if plural else _DETS_SG
         if avoid:
             pieces = tuple(p for p in pieces if not p[0].startswith(avoid))
         return self.pick(pieces)
@@ -138,7 +138,7 @@ class _Phraser:
 
     def shared_phrase(self, groups: Sequence[Group], determiner: bool = True, avoid: str = "") -> str:
         """Groups that differ only in colour, their colours coordinated before one plural noun: "the red and blue cubes"."""
-        colors = [g.get("color") for g in groups]
+        colors = [str(g.get("color")) for g in groups]
         shape = groups[0].get("shape")
         if len(colors) == 2:
             cs = self.pick(_COLORS2).format(a=colors[0], b=colors[1])

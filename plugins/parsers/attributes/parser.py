@@ -1,6 +1,7 @@
 """The learned attribute parser: descriptions ("the red cubes and the blue ball") to logical forms.
 
-    >>> parser = AttributeParser().fit(read_pairs("data/tabletop/descriptions.jsonl", "train"))  # doctest: +SKIP
+    >>> texts, forms = zip(*read_pairs("data/tabletop/descriptions.jsonl", "train"))            # doctest: +SKIP
+    >>> parser = AttributeParser().fit(texts, forms)                                            # doctest: +SKIP
     >>> parser.parse("all but the green ones")                                                  # doctest: +SKIP
     [(Description(groups=(Group(literals=(('color', 'green'),)),), exclude=True), 0.99)]
 
@@ -12,7 +13,8 @@ segment, its length; skipped words and their bigrams), the same training (exact
 forward-backward expectations, derivation hidden, AdaGrad with L2, the
 rare-word unknown-token trick), the same decoder (beam over positions merging
 equal readings, probabilities over the exact partition function), the same
-tokeniser, spelling correction of unknown words and JSON + npz model files.
+tokeniser, spelling correction of unknown words, scikit-learn estimator API
+(``fit(X, y)``, ``predict``, ``score``) and model file (one ``.npz``).
 Nothing of it is copied: the subclass replaces only the hooks that name the
 term language (``_read_target``, ``_abstract``, ``_read_template``, the
 format name) and how a reading becomes an output.
@@ -60,15 +62,11 @@ The module holds :class:`AttributeParser` and :data:`STATEMENTS`.
 from __future__ import annotations
 
 import itertools
-import math
-import os
 import typing
-from collections.abc import Iterable, Sequence
+from collections.abc import Sequence
 
-import numpy as np
-
-from groundling.plugins.parsers.rcl.ordinals import tokenize
-from groundling.plugins.parsers.rcl.segmental import SegmentalParser, _forward, _logsumexp, _mistyped_numbers
+from groundling.models import ProgressLike
+from groundling.plugins.parsers.rcl.segmental import SegmentalParser
 from groundling.plugins.parsers.rcl.templates import Template
 
 from .logical_forms import ATTRIBUTES, Description, Group, lf_text, read_lf
@@ -76,7 +74,7 @@ from .logical_forms import ATTRIBUTES, Description, Group, lf_text, read_lf
 __all__ = ["FORMAT", "STATEMENTS", "VERSION", "AttributeParser", "statements_of"]
 
 FORMAT = "groundling-attributes-segmental"
-VERSION = 1
+VERSION = 2
 UNION, SHARE, ALL_BUT = "(union)", "(share)", "(all-but)"
 STATEMENTS = tuple(f"({a} {v})" for a, values in ATTRIBUTES.items() for v in values) + (UNION, SHARE, ALL_BUT)
 """The term table: one statement per attribute value, and the connectives."""
@@ -84,7 +82,7 @@ _LITERAL = {f"({a} {v})": (a, v) for a, values in ATTRIBUTES.items() for v in va
 _SHARED_ATTRIBUTE = "color"  # "the red and blue cubes": colours coordinated, the rest shared
 
 
-class _Orders(list):  # type: ignore[type-arg]
+class _Orders(list[str]):
     """The statements of a description in one order (the list) and every order it may be said in (``orders``)."""
 
     orders: list[tuple[str, ...]]
@@ -216,7 +214,7 @@ class AttributeParser(SegmentalParser):
 
     FORMAT = FORMAT
     VERSION = VERSION
-    _PARAMS = SegmentalParser._PARAMS + ("min_something",)
+    REFUSAL = "cannot load attribute parser model from {path}: {reason}"
 
     def __init__(self, max_segment: int = 4, max_statements: int = 1, epochs: int = 6, learning_rate: float = 0.3,
                  l2: float = 1e-5, unknown_rate: float = 0.5, beam: int = 8, stem: int = 0, min_known: float = 0.5,
@@ -225,9 +223,6 @@ class AttributeParser(SegmentalParser):
                          learning_rate=learning_rate, l2=l2, unknown_rate=unknown_rate, beam=beam, stem=stem,
                          min_known=min_known, seed=seed)
         self.min_something = min_something
-
-    def __repr__(self) -> str:
-        return "AttributeParser(" + ", ".join(f"{k}={v!r}" for k, v in self.get_params().items()) + ")"
 
     # -- the term language (hooks of the segmental learner) -------------------------
 
@@ -268,26 +263,18 @@ class AttributeParser(SegmentalParser):
 
     # -- learning and parsing ------------------------------------------------------
 
-    def fit(self, pairs: Iterable[tuple[str, str | Description]], progress: typing.Any = None) -> AttributeParser:
-        """Learn from (text, logical form) pairs, the form as text or :class:`Description`; ValueError for a bad one."""
-        super().fit(((text, lf if isinstance(lf, str) else lf_text(lf)) for text, lf in pairs), progress=progress)
+    def fit(self, X: Sequence[str], y: Sequence[str | Description], *, progress: ProgressLike | None = None) -> AttributeParser:
+        """Learn from texts ``X`` and their logical forms ``y`` (text or :class:`Description`); ValueError for a bad one."""
+        super().fit(X, [lf if isinstance(lf, str) else lf_text(lf) for lf in y], progress=progress)
         return self
 
-    def something(self, text: str) -> float:
-        """The probability that ``text`` says anything: that its reading is not every word skipped."""
-        if not hasattr(self, "weights_"):
-            raise ValueError("this AttributeParser is not fitted yet; call fit() or AttributeParser.load()")
-        tokens, values = tokenize(text if isinstance(text, str) else "", marks=True)
-        if not tokens:
-            return 0.0
-        tokens, values = _mistyped_numbers(tokens, values, {t for t in tokens if t not in self._word_ids})
-        s = self._encode([self._substitute(t) for t in tokens], values, tokens)
-        sc = self._scores(s)
-        z = _forward(_logsumexp(sc.total, axis=2), sc.skip)[len(tokens)]
-        empty = float(np.sum(sc.skip)) - z
-        return -math.expm1(empty) if empty < 0 else 0.0
+    def _text(self, output: typing.Any) -> str:
+        return lf_text(output)
 
-    def parse(self, text: str, nbest: int = 5) -> list[tuple[Description, float]]:  # type: ignore[override]
+    def _matches(self, output: typing.Any, gold: typing.Any) -> bool:
+        return bool(output == (read_lf(gold) if isinstance(gold, str) else gold))
+
+    def parse(self, text: str, nbest: int = 5) -> list[tuple[Description, float]]:
         """Up to ``nbest`` (description, probability) pairs, most probable first; [] when nothing parses.
 
         Nothing parses when the sentence has no words, most of its words are
@@ -301,7 +288,7 @@ class AttributeParser(SegmentalParser):
             return []
         return self._programs(readings, nbest)
 
-    def _programs(self, readings: list[tuple[tuple[str, ...], float]], nbest: int) -> list[tuple[Description, float]]:  # type: ignore[override]
+    def _programs(self, readings: list[tuple[tuple[str, ...], float]], nbest: int) -> list[tuple[Description, float]]:
         merged: dict[Description, float] = {}
         for stmts, probability in readings:
             try:
@@ -311,23 +298,15 @@ class AttributeParser(SegmentalParser):
             merged[d] = merged.get(d, 0.0) + probability
         return sorted(merged.items(), key=lambda kv: (-kv[1], lf_text(kv[0])))[:nbest]
 
-    def partial(self, text: str) -> tuple[Description, float] | None:  # type: ignore[override]
+    def partial(self, text: str) -> tuple[Description, float] | None:
         found = self._programs(self._readings(text)[0], 1)
         return found[0] if found else None
 
-    # -- files ---------------------------------------------------------------------
-
-    @classmethod
-    def load(cls, directory: str | os.PathLike) -> AttributeParser:
-        """A parser saved by :meth:`save`; ValueError (one line) for a missing, corrupt or incompatible model."""
-        try:
-            return typing.cast(AttributeParser, super().load(directory))
-        except ValueError as error:
-            raise ValueError(str(error).replace("RCL parser model", "attribute parser model")) from None
+    # -- the shipped model ------------------------------------------------------------
 
     @classmethod
     def default(cls) -> AttributeParser:
-        """The shipped model (data/models/attributes), else one trained on the shipped corpus and cached."""
+        """The shipped model (data/models/attributes/parser.npz), else one trained on the shipped corpus and cached."""
         from .plugin import load_model
 
         return typing.cast(AttributeParser, load_model())

@@ -3,18 +3,16 @@
 Hooks: ``groundling_parse`` (target ``"attributes"``, programs as :func:`~.logical_forms.lf_text`)
 and the commands ``groundling train attributes-parser`` and ``groundling eval
 attributes-parser``. The default model is the one shipped in
-data/models/attributes, or, when none is shipped, one trained on the training
-split of data/tabletop/descriptions.jsonl on first use and cached under
-``$XDG_CACHE_HOME/groundling`` (keyed by the corpus's content and the parameters).
+data/models/attributes/parser.npz if this code reads it, else one trained on
+the training split of data/tabletop/descriptions.jsonl on first use and
+cached under ``$XDG_CACHE_HOME/groundling`` (keyed by the corpus's content
+and the learner's format, version and parameters: :func:`groundling.models.load_or_train`).
 """
 
 from __future__ import annotations
 
 import argparse
 import functools
-import hashlib
-import json
-import os
 import sys
 import typing
 from pathlib import Path
@@ -23,7 +21,7 @@ from groundling import hookimpl
 from groundling.hookspecs import ParseResult
 
 CORPUS = "tabletop/descriptions.jsonl"
-MODEL = "models/attributes"
+MODEL = "models/attributes/parser.npz"
 
 
 def _shipped(relative: str) -> Path:
@@ -34,38 +32,34 @@ def _shipped(relative: str) -> Path:
 
 def train(corpus: Path, split: str | None = "train") -> typing.Any:
     """An :class:`~.parser.AttributeParser` fitted on ``corpus`` (its ``split``), with a progress bar."""
+    from groundling.models import file_digest
     from groundling.plugins.parsers.attributes.corpus import read_pairs
     from groundling.plugins.parsers.attributes.parser import AttributeParser
     from groundling.progress import Progress
 
     pairs = read_pairs(corpus, split)
     parser = AttributeParser()
-    with Progress(parser.epochs * len(pairs), f"training the attribute parser on {len(pairs)} pairs") as bar:
-        return parser.fit(pairs, progress=bar)
+    with Progress(parser.fit_steps(len(pairs)), f"training the attribute parser on {len(pairs)} pairs") as bar:
+        parser.fit([text for text, _ in pairs], [lf for _, lf in pairs], progress=bar)
+    shipped = _shipped(CORPUS)
+    same = shipped.is_file() and corpus.resolve() == shipped.resolve()
+    parser.info_ = {"trained_on": {"data": CORPUS if same else corpus.name, "shipped": same, "split": split, "sha256": file_digest(corpus),
+                                   "n": len(pairs)}}
+    return parser
 
 
 @functools.lru_cache(maxsize=4)
-def load_model(directory: str | None = None) -> typing.Any:
-    """The parser in ``directory``, else the shipped one, else a cached one trained on first use."""
+def load_model(path: str | None = None) -> typing.Any:
+    """The parser saved at ``path``, else the shipped one, else a cached one trained on first use."""
+    from groundling.models import file_digest, load_or_train
     from groundling.plugins.parsers.attributes.parser import AttributeParser
 
-    if directory is not None:
-        return AttributeParser.load(directory)
-    shipped = _shipped(MODEL)
-    if (shipped / "model.json").is_file():
-        return AttributeParser.load(shipped)
+    if path is not None:
+        return AttributeParser.load(path)
     corpus = _shipped(CORPUS)
-    digest = hashlib.sha1(corpus.read_bytes() + json.dumps(AttributeParser().get_params(), sort_keys=True).encode()).hexdigest()[:16]
-    cache = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "groundling" / "models" / f"attributes-{digest}"
-    if (cache / "model.json").is_file():
-        try:
-            return AttributeParser.load(cache)
-        except ValueError:
-            pass  # a stale or damaged cache: train again
-    parser = train(corpus)
-    parser.save(cache)
-    print(f"cached the trained attribute parser in {cache}", file=sys.stderr)
-    return parser
+    key = {"format": AttributeParser.FORMAT, "version": AttributeParser.VERSION, "params": AttributeParser().get_params(),
+           "corpus": file_digest(corpus), "split": "train"}
+    return load_or_train(AttributeParser.load, lambda: train(corpus), name="attributes", key=key, shipped=_shipped(MODEL))
 
 
 @hookimpl
@@ -138,13 +132,13 @@ def groundling_add_commands(subparsers: argparse._SubParsersAction, groups: dict
     t = train_group.add_parser("attributes-parser", help="train the attribute description parser")
     t.add_argument("--data", metavar="F", help="pairs JSONL (default: the shipped data/tabletop/descriptions.jsonl)")
     t.add_argument("--split", default="train", help="the split to train on, or 'all' (default: %(default)s)")
-    t.add_argument("--out", metavar="DIR", required=True)
+    t.add_argument("--out", metavar="F", required=True, help="the model file to write (.npz)")
     t.add_argument("--json", action="store_true")
     t.set_defaults(func=_train)
 
     e = eval_group.add_parser("attributes-parser", help="exact-match precision, recall and F1 of the attribute parser")
     e.add_argument("--data", metavar="F", help="pairs JSONL (default: the shipped corpus)")
     e.add_argument("--split", default="test", help="the split to score, or 'all' (default: %(default)s)")
-    e.add_argument("--model", metavar="DIR", help="a model saved by 'groundling train attributes-parser' (default: the shipped one)")
+    e.add_argument("--model", metavar="F", help="a model saved by 'groundling train attributes-parser' (default: the shipped one)")
     e.add_argument("--json", action="store_true")
     e.set_defaults(func=_eval)

@@ -43,7 +43,7 @@ class Item:
     A derivation is (local score, local features, children); the children are items.
     """
 
-    __slots__ = ("meaning", "score", "derivations", "head", "applied", "order")
+    __slots__ = ("applied", "derivations", "head", "meaning", "order", "score")
 
     def __init__(self, meaning: M.Meaning, head: int, applied: int) -> None:
         self.meaning = meaning
@@ -93,7 +93,7 @@ def parse_chart(
             j = i + length
             cell: dict[M.Meaning, Item] = {}
 
-            def item(meaning: M.Meaning, head: int, applied: int) -> Item:
+            def item(meaning: M.Meaning, head: int, applied: int, cell: dict[M.Meaning, Item] = cell) -> Item:
                 found = cell.get(meaning)
                 if found is None:
                     found = cell[meaning] = Item(meaning, head, applied)

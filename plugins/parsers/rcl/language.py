@@ -61,14 +61,14 @@ __all__ = [
     "INT",
     "LOC",
     "MAX_DEPTH",
-    "N",
-    "T",
     "TERMS",
     "TYPES",
     "Expr",
+    "N",
     "RCLError",
     "RCLSyntaxError",
     "RCLTypeError",
+    "T",
     "Term",
     "canonical",
     "check",
@@ -364,9 +364,9 @@ def _atom(token: _Token) -> Expr:
         value = int(word)
         if word != str(value):
             raise RCLSyntaxError(position, f"write the integer {word} as {value}")
-        return Expr(INT, value=value, **span)
+        return Expr(INT, value=value, start=span["start"], end=span["end"])
     if word in CONSTANTS:
-        return Expr(word, **span)
+        return Expr(word, start=span["start"], end=span["end"])
     if not _NAME.match(word):
         raise RCLSyntaxError(position, f"expected a term or an integer, got {word!r}")
     if word in TERMS:

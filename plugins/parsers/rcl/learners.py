@@ -1,8 +1,9 @@
 """The RCL learners by name, and loading a saved model whichever learner wrote it.
 
-Two learners sit side by side and answer the same interface (``fit``,
-``parse``, ``save``, ``load``, ``get_params``), so every command and figure is
-available for both (``--learner``):
+Two learners sit side by side and answer the same interface (scikit-learn's:
+``fit(X, y)``, ``predict``, ``score``, ``get_params``; plus ``parse`` for the
+n-best list and ``save`` / ``load``), so every command and figure is available
+for both (``--learner``):
 
 - ``segmental`` (:mod:`.segmental`, the default): sentences read as sequences
   of clause segments evoking statement templates; it does better on held-out
@@ -10,8 +11,7 @@ available for both (``--learner``):
 - ``ccg`` (:mod:`.model`): the PCCG with a CKY chart closest to the reference
   method, kept for comparison.
 
-A model folder's ``model.json`` names its format, so :func:`load` needs no
-hint.
+A model file's header names its format, so :func:`load` needs no hint.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ import importlib
 import os
 import typing
 
-from groundling.array_files import read_json
+from groundling.models import Estimator, ModelFileError, read_model
 
 __all__ = ["DEFAULT", "LEARNERS", "learner", "load"]
 
@@ -31,25 +31,22 @@ LEARNERS: dict[str, tuple[str, str]] = {
 DEFAULT = "segmental"
 
 
-def learner(name: str = DEFAULT) -> type:
+def learner(name: str = DEFAULT) -> type[Estimator]:
     """The parser class of learner ``name``; ValueError naming the choices for an unknown one."""
     if name not in LEARNERS:
         raise ValueError(f"unknown learner {name!r} (choose from {', '.join(sorted(LEARNERS))})")
     module, cls = LEARNERS[name]
-    return typing.cast(type, getattr(importlib.import_module(module), cls))
+    return typing.cast(type[Estimator], getattr(importlib.import_module(module), cls))
 
 
-def load(directory: str | os.PathLike) -> typing.Any:
-    """The parser saved in ``directory`` by any learner; ValueError (one line) when it cannot be read."""
-    path = os.path.join(directory, "model.json")
+def load(path: str | os.PathLike[str]) -> typing.Any:
+    """The parser saved at ``path`` by any learner; ValueError (one line) when it cannot be read."""
     try:
-        header = read_json(path)
-        fmt = header.get("format") if isinstance(header, dict) else None
-    except (OSError, ValueError) as error:
-        reason = getattr(error, "strerror", None) or str(error).splitlines()[0]
-        raise ValueError(f"cannot load RCL parser model from {os.fspath(directory)}: {reason}") from None
+        header, arrays = read_model(path)
+    except ModelFileError as error:
+        raise ValueError(f"cannot load RCL parser model from {os.fspath(path)}: {error}") from None
     for name in LEARNERS:
         cls = learner(name)
-        if fmt == importlib.import_module(cls.__module__).FORMAT:
-            return cls.load(directory)
-    raise ValueError(f"cannot load RCL parser model from {os.fspath(directory)}: unknown format {fmt!r}")
+        if header.get("format") == cls.FORMAT:
+            return cls.from_model_file(path, header, arrays)
+    raise ValueError(f"cannot load RCL parser model from {os.fspath(path)}: unknown format {str(header.get('format'))[:60]!r}")

@@ -62,12 +62,12 @@ def induce(
     span_count = {s: b.bit_count() for s, b in span_bits.items()}
     piece_count = {p: b.bit_count() for p, b in piece_bits.items()}
     lexicon: dict[tuple[tuple[str, ...], M.Meaning], float] = {}
-    for spans, found in per_example:
+    for spans, pieces in per_example:
         for span in spans:
             numbers_in_span = span.count(PLACEHOLDER)
             sb, sc = span_bits[span], span_count[span]
             scored = []
-            for piece, has_num in found:
+            for piece, has_num in pieces:
                 if has_num and numbers_in_span != 1:
                     continue
                 both = (sb & piece_bits[piece]).bit_count()

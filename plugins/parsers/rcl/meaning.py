@@ -27,7 +27,7 @@ from __future__ import annotations
 import re
 from collections.abc import Iterator
 
-from .language import CONSTANTS, INT, LOC, N, T, TERMS, Expr
+from .language import CONSTANTS, INT, LOC, TERMS, Expr, N, T
 
 __all__ = [
     "NUM", "SEQ", "Meaning", "apply", "constants", "fits", "from_expr", "instantiate",

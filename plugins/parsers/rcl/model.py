@@ -1,6 +1,6 @@
 """The learned English -> RCL parser: a probabilistic categorial grammar trained UBL-style.
 
-    >>> parser = RclParser(beam=16, epochs=6).fit([("turn left", "(turn-left)"), ...])  # doctest: +SKIP
+    >>> parser = RclParser(beam=16, epochs=6).fit(["turn left", ...], ["(turn-left)", ...])  # doctest: +SKIP
     >>> parser.parse("take the fourth left", nbest=3)                                      # doctest: +SKIP
     [(Expr('(do-sequentially (do-n-times 4 ...) (turn-left))'), 0.91), ...]
 
@@ -19,9 +19,11 @@ only be skipped), parses with the beam and returns up to ``nbest``
 type-checked canonical programs with probabilities normalised over the
 programs the beam holds, best first; [] when there is no parse.
 
-Saved models are a directory with ``model.json`` (format, version,
-hyper-parameters, lexicon entries and feature names as text) and
-``weights.npz`` (the weight vector); never pickle.
+It is a scikit-learn estimator (:class:`groundling.models.Estimator`), as the
+segmental learner is. A saved model is one ``.npz`` file
+(:mod:`groundling.models.files`): format, version, hyper-parameters, lexicon
+entries and feature names in its JSON header, the weight vector as an array;
+never pickle.
 
 The module holds :class:`RclParser`.
 """
@@ -29,30 +31,28 @@ The module holds :class:`RclParser`.
 from __future__ import annotations
 
 import difflib
-import json
 import math
-import os
-from collections.abc import Iterable
+import typing
+from collections.abc import Sequence
 
 import numpy as np
 
-from groundling.array_files import read_npz
-from groundling.atomic import atomic_directory, read_folder
+from groundling.models import Estimator, ProgressLike
+from groundling.numerics import logsumexp_list
 
 from . import meaning as M
 from .ccg import expectations, parse_chart
-from .model_files import MODEL_FILES, read_header, refusal
-from .language import Expr, RCLError, canonical, check, read_program
+from .language import Expr, RCLError, canonical, check, equal, read_program, to_text
 from .lexicon import induce
 from .ordinals import PLACEHOLDER, tokenize
 
 __all__ = ["FORMAT", "VERSION", "RclParser"]
 
 FORMAT = "groundling-rcl-pccg"
-VERSION = 1
+VERSION = 2
 
 
-class RclParser:
+class RclParser(Estimator):
     """English route instructions to RCL programs, learned from (sentence, program) pairs.
 
     Parameters: ``beam`` (items kept per chart cell), ``epochs``, ``learning_rate``
@@ -89,23 +89,25 @@ class RclParser:
         self.spelling_cutoff = spelling_cutoff
         self.seed = seed
 
-    # -- scikit-learn style parameters -----------------------------------------------
-
-    _PARAMS = ("beam", "epochs", "learning_rate", "decay", "max_span", "max_meaning_size", "per_span",
-               "init_scale", "skip_weight", "max_tokens", "spelling_cutoff", "seed")
-
-    def get_params(self) -> dict:
-        return {name: getattr(self, name) for name in self._PARAMS}
-
-    def __repr__(self) -> str:
-        return "RclParser(" + ", ".join(f"{k}={v!r}" for k, v in self.get_params().items()) + ")"
+    FORMAT = FORMAT
+    VERSION = VERSION
+    REFUSAL = "cannot load RCL parser model from {path}: {reason}"
 
     # -- learning ----------------------------------------------------------------------
 
-    def fit(self, pairs: Iterable[tuple[str, str]]) -> RclParser:
-        """Learn from (English text, RCL text) pairs; RCL that does not type-check raises ValueError."""
+    def fit_steps(self, n_samples: int) -> int:
+        return self.epochs * n_samples
+
+    def fit(self, X: Sequence[str], y: Sequence[str], *, progress: ProgressLike | None = None) -> RclParser:
+        """Learn from sentences ``X`` and their programs ``y`` (RCL text); RCL that does not type-check raises ValueError.
+
+        ``progress``, if given, is advanced once per pair per epoch (:meth:`fit_steps` times).
+        """
+        X, y = list(X), list(y)
+        if len(X) != len(y):
+            raise ValueError(f"{len(X)} sentences and {len(y)} programs")
         examples = []
-        for text, rcl in pairs:
+        for text, rcl in zip(X, y):
             tokens, values = tokenize(text)
             tree = M.from_expr(read_program(rcl))
             if tokens:
@@ -127,7 +129,11 @@ class RclParser:
         trainable = [i for i, ex in enumerate(examples) if len(ex[0]) <= self.max_tokens]
         for _ in range(self.epochs):
             gold_found = 0
+            if progress is not None:
+                progress.advance(len(X) - len(trainable))  # the pairs too long to train on
             for index in rng.permutation(len(trainable)):
+                if progress is not None:
+                    progress.advance()
                 tokens, values, tree = examples[trainable[index]]
                 cache = fits_cache[trainable[index]]
 
@@ -145,8 +151,8 @@ class RclParser:
                 step = self.learning_rate / (1.0 + self.decay * updates)
                 updates += 1
                 for items, sign in ((gold, 1.0), (roots, -1.0)):
-                    for key, value in expectations(items).items():
-                        weights[key] = weights.get(key, 0.0) + sign * step * value
+                    for feature, value in expectations(items).items():
+                        weights[feature] = weights.get(feature, 0.0) + sign * step * value
             self.n_gold_ = gold_found
         self.n_train_ = len(trainable)
         self.features_ = sorted(weights)
@@ -199,8 +205,7 @@ class RclParser:
 
     def parse(self, text: str, nbest: int = 5) -> list[tuple[Expr, float]]:
         """Up to ``nbest`` (program, probability) pairs for ``text``, most probable first; [] if none."""
-        if not hasattr(self, "weights_"):
-            raise ValueError("this RclParser is not fitted yet; call fit() or RclParser.load()")
+        self._require_fitted()
         tokens, values = tokenize(text if isinstance(text, str) else "")
         if not tokens:
             return []
@@ -212,7 +217,7 @@ class RclParser:
             roots = parse_chart(tokens, self._lexical(tokens, values), self._weights, self.beam)
         if not roots:
             return []
-        total = _logsumexp([r.score for r in roots])
+        total = logsumexp_list([r.score for r in roots])
         out = []
         for root in roots:
             try:
@@ -224,62 +229,48 @@ class RclParser:
         out.sort(key=lambda pair: -pair[1])
         return out[:nbest]
 
-    # -- saving ------------------------------------------------------------------------
+    # -- scikit-learn's predict and score ------------------------------------------------
 
-    def save(self, directory: str | os.PathLike) -> None:
-        """Write ``model.json`` and ``weights.npz`` as folder ``directory``, swapped in whole (a reader never sees a mix).
+    def predict(self, X: Sequence[str]) -> list[str | None]:
+        """The best reading of each sentence as RCL text; None for a sentence with no parse."""
+        out: list[str | None] = []
+        for text in X:
+            found = self.parse(text, 1)
+            out.append(to_text(found[0][0]) if found else None)
+        return out
 
-        An existing ``directory`` holding other files is left alone (FileExistsError).
-        """
-        header = {
-            "format": FORMAT,
-            "version": VERSION,
-            "params": self.get_params(),
-            "lexicon": [{"words": " ".join(words), "meaning": M.to_text(meaning)} for words, meaning in self.lexicon_],
-            "vocabulary": self.vocabulary_,
-            "features": self.features_,
-        }
-        with atomic_directory(directory, replaces=MODEL_FILES) as folder:
-            with open(folder / "model.json", "w", encoding="utf-8") as f:
-                json.dump(header, f, indent=1)
-            np.savez(folder / "weights.npz", weights=self.weights_)
+    def score(self, X: Sequence[str], y: Sequence[str]) -> float:
+        """Exact-match accuracy: the share of sentences whose best reading is their gold program."""
+        X, y = list(X), list(y)
+        if not X or len(X) != len(y):
+            raise ValueError(f"{len(X)} sentences and {len(y)} programs")
+        right = 0
+        for text, gold in zip(X, y):
+            found = self.parse(text, 1)
+            right += bool(found) and bool(equal(found[0][0], read_program(gold)))
+        return right / len(X)
 
-    @classmethod
-    def load(cls, directory: str | os.PathLike) -> RclParser:
-        """A parser saved by :meth:`save`; ValueError (one line) for a missing, corrupt or incompatible model.
+    # -- the model file ----------------------------------------------------------------
 
-        Read again if the folder is swapped by a save meanwhile, so header and weights are always one model's.
-        """
-        return read_folder(directory, lambda: cls._load_once(directory))
+    def _state(self) -> tuple[dict[str, typing.Any], dict[str, np.ndarray]]:
+        state = {"lexicon": [{"words": " ".join(words), "meaning": M.to_text(meaning)} for words, meaning in self.lexicon_],
+                 "vocabulary": self.vocabulary_, "features": self.features_}
+        return state, {"weights": self.weights_}
 
-    @classmethod
-    def _load_once(cls, directory: str | os.PathLike) -> RclParser:
-        try:
-            header = read_header(directory, FORMAT, VERSION, cls._PARAMS)
-            parser = cls(**header["params"])
-            lexicon = []
-            for entry in header["lexicon"]:
-                words = tuple(entry["words"].split())
-                if not words:
-                    raise ValueError("lexicon entry without words")
-                lexicon.append((words, M.read(entry["meaning"])))
-            features = [str(k) for k in header["features"]]
-            vocabulary = [str(w) for w in header["vocabulary"]]
-            data = read_npz(os.path.join(directory, "weights.npz"))
-            weights = np.asarray(data["weights"], dtype=np.float64)
-            if weights.shape != (len(features),) or not np.all(np.isfinite(weights)):
-                raise ValueError(f"{weights.shape[0] if weights.ndim else 0} weights for {len(features)} features")
-        except Exception as error:  # noqa: BLE001 - any damage is refused in one line
-            raise refusal(directory, error) from None
-        parser.lexicon_ = lexicon
-        parser.vocabulary_ = vocabulary
-        parser.features_ = features
-        parser.weights_ = weights
-        parser._weights = dict(zip(features, weights.tolist()))
-        parser._index()
-        return parser
-
-
-def _logsumexp(values: list[float]) -> float:
-    top = max(values)
-    return top + math.log(sum(math.exp(v - top) for v in values))
+    def _restore(self, state: dict[str, typing.Any], arrays: typing.Mapping[str, np.ndarray]) -> None:
+        lexicon = []
+        for entry in state["lexicon"]:
+            words = tuple(entry["words"].split())
+            if not words:
+                raise ValueError("lexicon entry without words")
+            lexicon.append((words, M.read(entry["meaning"])))
+        features = [str(k) for k in state["features"]]
+        weights = np.asarray(arrays["weights"], dtype=np.float64)
+        if weights.shape != (len(features),) or not np.all(np.isfinite(weights)):
+            raise ValueError(f"{weights.shape[0] if weights.ndim else 0} weights for {len(features)} features")
+        self.lexicon_ = lexicon
+        self.vocabulary_ = [str(w) for w in state["vocabulary"]]
+        self.features_ = features
+        self.weights_ = weights
+        self._weights = dict(zip(features, weights.tolist()))
+        self._index()

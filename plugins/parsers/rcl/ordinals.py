@@ -8,14 +8,18 @@ trained on "second" and "third" reads "fourth", "4th", "4" and "four" alike.
 The tables below are a tokenisation table (how English writes numbers), not a
 rule from words to RCL: which RCL a number takes part in is learned.
 
-The module holds :data:`PLACEHOLDER`, :func:`number_value` and :func:`tokenize`.
+The module holds :data:`PLACEHOLDER`, :func:`number_value`, :func:`tokenize`
+and :func:`mistyped_numbers`.
 """
 
 from __future__ import annotations
 
+import functools
 import re
 
-__all__ = ["NUMBER_WORDS", "PLACEHOLDER", "number_value", "tokenize"]
+from .spelling import Speller
+
+__all__ = ["NUMBER_WORDS", "PLACEHOLDER", "mistyped_numbers", "number_value", "tokenize"]
 
 PLACEHOLDER = "<N>"
 """The token that stands for any number or ordinal; its value travels beside it."""
@@ -68,3 +72,24 @@ def tokenize(text: str, marks: bool = False) -> tuple[list[str], list[int | None
         tokens.append(PLACEHOLDER if value is not None else word)
         values.append(value)
     return tokens, values
+
+
+@functools.lru_cache(maxsize=1)
+def _number_speller() -> Speller:
+    return Speller({word: 1 for word in NUMBER_WORDS})
+
+
+def mistyped_numbers(tokens: list[str], values: list[int | None], suspects: set[str]) -> tuple[list[str], list[int | None]]:
+    """``tokens`` with each suspect word that is a typo of a number word ("thrid", "secound") made a number.
+
+    Suspects are the words a model does not know (parsing) or saw at most
+    twice (training): a frequent word such as "to" or "on" is itself, not a
+    mistyped "two" or "one".
+    """
+    out_tokens, out_values = list(tokens), list(values)
+    for k, token in enumerate(tokens):
+        if token in suspects and token != PLACEHOLDER:
+            number = _number_speller().correct(token)
+            if number is not None:
+                out_tokens[k], out_values[k] = PLACEHOLDER, NUMBER_WORDS[number]
+    return out_tokens, out_values

@@ -3,18 +3,19 @@
 Hooks: ``groundling_parse`` (target ``"rcl"``) and the commands
 ``groundling parse``, ``groundling train parser``, ``groundling eval parser``
 and ``groundling eval routes``. The default model is the one shipped in
-data/models/rcl, or, when none is shipped, one trained on the shipped corpus
-on first use and cached under ``$XDG_CACHE_HOME/groundling`` (keyed by the
-corpus's content and the parser's parameters).
+data/models/rcl/parser.npz if this code reads it, else one trained on the
+shipped corpus on first use and cached under ``$XDG_CACHE_HOME/groundling``
+(keyed by the corpus's content and the learner's format, version and
+parameters: :func:`groundling.models.load_or_train`).
+
+Loading (or training) the model takes seconds: ``navigator.parse`` calls
+``groundling_parse`` on a worker thread, never on the tick.
 """
 
 from __future__ import annotations
 
 import argparse
 import functools
-import hashlib
-import json
-import os
 import sys
 import typing
 from pathlib import Path
@@ -23,6 +24,7 @@ from groundling import hookimpl
 from groundling.hookspecs import ParseResult
 
 CORPUS = "corpus/directions.jsonl"
+MODEL = "models/rcl/parser.npz"
 ROUTES = ("routes/short.jsonl", "routes/long.jsonl")
 
 
@@ -32,50 +34,41 @@ def _shipped(relative: str) -> Path:
     return shipped_data_dir() / relative
 
 
-def _cache_dir(corpus: Path, params: dict[str, typing.Any]) -> Path:
-    digest = hashlib.sha1(corpus.read_bytes() + json.dumps(params, sort_keys=True).encode()).hexdigest()[:16]
-    base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "groundling" / "models"
-    return base / f"rcl-{digest}"
-
-
 def train(corpus: Path, name: str | None = None) -> typing.Any:
-    """A parser of learner ``name`` (default: the default learner) fitted on ``corpus``, with a progress bar."""
+    """A parser of learner ``name`` (default: the default learner) fitted on ``corpus``, with a progress bar.
+
+    The parser's ``info_`` records what it was trained on (the corpus's name,
+    SHA-256 and size), which a saved model keeps: ``groundling eval routes``
+    reads it to make sure route cases it scores with a model were not in its training data.
+    """
+    from groundling.models import file_digest
     from groundling.plugins.parsers.rcl.evaluation.parses import load_corpus
     from groundling.plugins.parsers.rcl.learners import DEFAULT, learner
     from groundling.progress import Progress
 
     examples = load_corpus(corpus)
     parser = learner(name or DEFAULT)()
-    epochs = int(parser.get_params().get("epochs", 1))
-    with Progress(epochs * len(examples), f"training the {name or DEFAULT} RCL parser on {len(examples)} pairs") as bar:
-        if "progress" in parser.fit.__code__.co_varnames:
-            return parser.fit([(e.text, e.rcl) for e in examples], progress=bar)
-        parser = parser.fit([(e.text, e.rcl) for e in examples])
-        bar.advance(epochs * len(examples))
-        return parser
+    X, y = [e.text for e in examples], [e.rcl for e in examples]
+    with Progress(parser.fit_steps(len(X)), f"training the {name or DEFAULT} RCL parser on {len(examples)} pairs") as bar:
+        parser.fit(X, y, progress=bar)
+    shipped = _shipped(CORPUS)
+    same = shipped.is_file() and corpus.resolve() == shipped.resolve()
+    parser.info_ = {"trained_on": {"data": CORPUS if same else corpus.name, "shipped": same, "sha256": file_digest(corpus), "n": len(X)}}
+    return parser
 
 
 @functools.lru_cache(maxsize=4)
-def load_model(directory: str | None = None) -> typing.Any:
-    """The parser in ``directory``, else the shipped one, else a cached one trained on first use."""
+def load_model(path: str | None = None) -> typing.Any:
+    """The parser saved at ``path``, else the shipped one, else a cached one trained on first use."""
+    from groundling.models import file_digest, load_or_train
     from groundling.plugins.parsers.rcl.learners import DEFAULT, learner, load
 
-    if directory is not None:
-        return load(directory)
-    shipped = _shipped("models/rcl")
-    if (shipped / "model.json").is_file():
-        return load(shipped)
+    if path is not None:
+        return load(path)
     corpus = _shipped(CORPUS)
-    cache = _cache_dir(corpus, {"learner": DEFAULT, **learner(DEFAULT)().get_params()})
-    if (cache / "model.json").is_file():
-        try:
-            return load(cache)
-        except ValueError:
-            pass  # a stale or damaged cache: train again
-    parser = train(corpus)
-    parser.save(cache)
-    print(f"cached the trained parser in {cache}", file=sys.stderr)
-    return parser
+    cls = learner(DEFAULT)
+    key = {"learner": DEFAULT, "format": cls.FORMAT, "version": cls.VERSION, "params": cls().get_params(), "corpus": file_digest(corpus)}
+    return load_or_train(load, lambda: train(corpus), name="rcl", key=key, shipped=_shipped(MODEL))
 
 
 @hookimpl
@@ -90,11 +83,11 @@ def groundling_parse(text: str, target: str, nbest: int) -> list[ParseResult] | 
 # -- commands ------------------------------------------------------------------------
 
 
-def _model_or_bad_input(directory: str | None) -> typing.Any:
+def _model_or_bad_input(path: str | None) -> typing.Any:
     from groundling.cli.common import BadInput
 
     try:
-        return load_model(directory)
+        return load_model(path)
     except ValueError as exc:
         raise BadInput(str(exc)) from None
 
@@ -206,20 +199,20 @@ def groundling_add_commands(subparsers: argparse._SubParsersAction, groups: dict
     p = subparsers.add_parser("parse", help="parse an English instruction into RCL")
     p.add_argument("text")
     p.add_argument("--nbest", type=int, default=5, metavar="K")
-    p.add_argument("--model", metavar="DIR", help="a model saved by 'groundling train parser' (default: the shipped one)")
+    p.add_argument("--model", metavar="F", help="a model saved by 'groundling train parser' (default: the shipped one)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_parse)
 
     t = groups["train"].add_parser("parser", help="train the RCL parser on a corpus")
     t.add_argument("--data", metavar="F", help="corpus JSONL (default: the shipped corpus)")
-    t.add_argument("--out", metavar="DIR", required=True)
+    t.add_argument("--out", metavar="F", required=True, help="the model file to write (.npz)")
     t.add_argument("--learner", choices=_learner_names(), default=_default_learner())
     t.add_argument("--json", action="store_true")
     t.set_defaults(func=_train)
 
     e = groups["eval"].add_parser("parser", help="exact-match precision, recall and F1 of the RCL parser")
     e.add_argument("--data", metavar="F", help="corpus JSONL (default: the shipped corpus)")
-    e.add_argument("--model", metavar="DIR")
+    e.add_argument("--model", metavar="F", help="a model saved by 'groundling train parser' (default: the shipped one)")
     e.add_argument("--cv", type=int, metavar="K", help="K-fold cross-validation")
     e.add_argument("--split-by", choices=("author",), help="folds that keep each author on one side")
     e.add_argument("--learner", choices=_learner_names(), default=_default_learner(),
@@ -230,7 +223,8 @@ def groundling_add_commands(subparsers: argparse._SubParsersAction, groups: dict
 
     r = groups["eval"].add_parser("routes", help="end-to-end route following with the RCL parser")
     r.add_argument("--data", metavar="F", action="append", help="route cases JSONL (default: the shipped short and long cases)")
-    r.add_argument("--model", metavar="DIR", help="use this model for every case (default: train per author fold, test on held-out authors)")
+    r.add_argument("--model", metavar="F", help="use this model for every case (default: train per author fold, test on held-out authors; "
+                   "cases that name no authors are followed with the shipped model if none of their sentences is in its training data)")
     r.add_argument("--corpus", metavar="F", help="corpus to train the per-fold models on (default: the shipped corpus)")
     r.add_argument("--learner", choices=_learner_names(), default=_default_learner(),
                    help="the learner trained per fold (default: %(default)s)")

@@ -49,38 +49,39 @@ over the exact partition function, conditioned on the reading not being empty
 (no training program is). A sentence most of whose words are unknown has no
 parse; :meth:`partial` then gives the closest partial reading.
 
-Saved models are a directory with ``model.json`` (format, version,
-hyper-parameters, vocabulary, bigrams and templates as text) and
-``weights.npz`` (one array per feature block, loaded with
-``allow_pickle=False``).
+It is a scikit-learn estimator (:class:`groundling.models.Estimator`):
+``fit(X, y)`` on sentences and their RCL programs, ``predict(X)`` (the best
+program's text, None for no parse), ``score(X, y)`` (exact-match accuracy),
+``parse`` for the n-best list. A saved model is one ``.npz`` file
+(:mod:`groundling.models.files`): format, version, hyper-parameters,
+vocabulary, bigrams and templates in its JSON header, one float32 array per
+feature block.
 
-The module holds :class:`SegmentalParser`.
+The module holds :class:`SegmentalParser` and :func:`forward`.
 """
 
 from __future__ import annotations
 
 import collections
-import json
+import itertools
 import math
-import os
 import typing
-from collections.abc import Iterable
+from collections.abc import Sequence
 
 import numpy as np
 
-from groundling.array_files import read_npz
-from groundling.atomic import atomic_directory, read_folder
+from groundling.models import Estimator, ProgressLike
+from groundling.numerics import logaddexp, logsumexp
 
-from .model_files import MODEL_FILES, read_header, refusal
-from .language import Expr, RCLError, check, read_program
-from .ordinals import NUMBER_WORDS, PLACEHOLDER, tokenize
+from .language import Expr, RCLError, check, equal, read_program, to_text
+from .ordinals import PLACEHOLDER, mistyped_numbers, tokenize
 from .spelling import Speller
 from .templates import SIDES, Template, abstract, program_of, statements
 
-__all__ = ["FORMAT", "VERSION", "SegmentalParser"]
+__all__ = ["FORMAT", "VERSION", "SegmentalParser", "forward"]
 
 FORMAT = "groundling-rcl-segmental"
-VERSION = 1
+VERSION = 2
 UNKNOWN = "<unk>"
 _NOT_A_SIDE_WORD = -1e4
 """The side weight of a word that never names a side: a template with a side slot needs a side word."""
@@ -91,43 +92,7 @@ _BLOCKS = ("bias", "word", "stem", "bigram", "first", "last", "before", "after",
 
 
 
-
-def _lae(a: float, b: float) -> float:
-    """log(exp(a) + exp(b)) for Python floats (the decoder's inner loop)."""
-    if a < b:
-        a, b = b, a
-    if b == -math.inf:
-        return a
-    return a + math.log1p(math.exp(b - a))
-
-
-def _logsumexp(a: np.ndarray, axis: int) -> np.ndarray:
-    top = np.max(a, axis=axis, keepdims=True)
-    top = np.where(np.isfinite(top), top, 0.0)
-    with np.errstate(divide="ignore"):
-        return np.squeeze(top, axis) + np.log(np.sum(np.exp(a - top), axis=axis))
-
-
-_NUMBERS = Speller({word: 1 for word in NUMBER_WORDS})
-
-
-def _mistyped_numbers(tokens: list[str], values: list[int | None], suspects: set[str]) -> tuple[list[str], list[int | None]]:
-    """``tokens`` with each suspect word that is a typo of a number word ("thrid", "secound") made a number.
-
-    Suspects are the words the model does not know (parsing) or saw at most
-    twice (training): a frequent word such as "to" or "on" is itself, not a
-    mistyped "two" or "one".
-    """
-    out_tokens, out_values = list(tokens), list(values)
-    for k, token in enumerate(tokens):
-        if token in suspects and token != PLACEHOLDER:
-            number = _NUMBERS.correct(token)
-            if number is not None:
-                out_tokens[k], out_values[k] = PLACEHOLDER, NUMBER_WORDS[number]
-    return out_tokens, out_values
-
-
-def _forward(seg: np.ndarray, skip: np.ndarray) -> np.ndarray:
+def forward(seg: np.ndarray, skip: np.ndarray) -> np.ndarray:
     """Log inside scores of every prefix: ``alpha[j]`` sums all derivations of the first ``j`` words.
 
     ``seg[i, l - 1]`` is the log-sum over templates of a segment of ``l`` words
@@ -138,7 +103,7 @@ def _forward(seg: np.ndarray, skip: np.ndarray) -> np.ndarray:
     alpha[0] = 0.0
     for j in range(1, T + 1):
         ls = np.arange(1, min(L, j) + 1)
-        alpha[j] = np.logaddexp(alpha[j - 1] + skip[j - 1], _logsumexp(alpha[j - ls] + seg[j - ls, ls - 1], 0))
+        alpha[j] = np.logaddexp(alpha[j - 1] + skip[j - 1], logsumexp(alpha[j - ls] + seg[j - ls, ls - 1], 0))
     return alpha
 
 
@@ -159,7 +124,7 @@ class _Scores(typing.NamedTuple):
     skip: np.ndarray        # (T,) weight of skipping each word
 
 
-class SegmentalParser:
+class SegmentalParser(Estimator):
     """English route instructions to RCL programs, learned from (sentence, program) pairs.
 
     Parameters: ``max_segment`` (words in one segment), ``max_statements``
@@ -170,17 +135,20 @@ class SegmentalParser:
     a sentence's words that must be known, or matched by spelling, for it to
     have a parse) and ``seed``.
 
-    Learned state: ``vocabulary_``, ``bigrams_``, ``templates_`` and
-    ``weights_`` (a dict of numpy arrays, one per feature block).
+    Learned state: ``vocabulary_``, ``counts_``, ``bigrams_``, ``stems_``,
+    ``templates_``, ``weights_`` (a dict of numpy arrays, one per feature
+    block) and ``n_unreachable_`` (training pairs whose gold the model could
+    not derive in the last epoch).
     """
-
-    _PARAMS = ("max_segment", "max_statements", "epochs", "learning_rate", "l2", "unknown_rate", "beam", "stem", "min_known", "seed")
 
     # The term language, as hooks a subclass may replace to learn another one (the attribute parser does):
     # the saved format, how a training target becomes statements, how a run of statements becomes a template,
     # and how a saved template is read back. Readings are turned into outputs by ``_programs``.
     FORMAT = FORMAT
     VERSION = VERSION
+    COMPRESSED = True
+    REFUSAL = "cannot load RCL parser model from {path}: {reason}"
+    weights_: dict[str, np.ndarray]
 
     def _read_target(self, text: str) -> list[typing.Any]:
         """The statements of a training target (RCL text); ValueError when it does not type-check."""
@@ -206,31 +174,31 @@ class SegmentalParser:
         self.min_known = min_known
         self.seed = seed
 
-    def get_params(self) -> dict[str, typing.Any]:
-        return {name: getattr(self, name) for name in self._PARAMS}
-
-    def __repr__(self) -> str:
-        return "SegmentalParser(" + ", ".join(f"{k}={v!r}" for k, v in self.get_params().items()) + ")"
-
     # -- learning ----------------------------------------------------------------------
 
-    def fit(self, pairs: Iterable[tuple[str, str]], progress: typing.Any = None) -> SegmentalParser:
-        """Learn from (English text, RCL text) pairs; RCL that does not type-check raises ValueError.
+    def fit_steps(self, n_samples: int) -> int:
+        return self.epochs * n_samples
+
+    def fit(self, X: Sequence[str], y: Sequence[typing.Any], *, progress: ProgressLike | None = None) -> SegmentalParser:
+        """Learn from sentences ``X`` and their programs ``y`` (RCL text); RCL that does not type-check raises ValueError.
 
         ``progress``, if given, is advanced once per training pair per epoch
-        (a :class:`groundling.progress.Progress` sized ``epochs * len(pairs)``).
+        (:meth:`fit_steps` times).
         """
+        X, y = list(X), list(y)
+        if len(X) != len(y):
+            raise ValueError(f"{len(X)} sentences and {len(y)} programs")
         data = []
-        for text, rcl in pairs:
+        for text, rcl in zip(X, y):
             stmts = self._read_target(rcl)
             tokens, values = tokenize(text, marks=True)
             if tokens:
                 data.append((tokens, values, stmts))
         if not data:
             raise ValueError("no training pairs with words")
-        seen = collections.Counter(t for tokens, _, _ in data for t in tokens)
-        rare = {t for t, n in seen.items() if n <= 2}
-        data = [(*_mistyped_numbers(tokens, values, rare), stmts) for tokens, values, stmts in data]
+        word_counts = collections.Counter(t for tokens, _, _ in data for t in tokens)
+        rare_words = {t for t, n in word_counts.items() if n <= 2}
+        data = [(*mistyped_numbers(tokens, values, rare_words), stmts) for tokens, values, stmts in data]
         self._build_tables(data)
         golds = [self._gold_options(stmts) for _, _, stmts in data]
         sentences = [self._encode(tokens, values) for tokens, values, _ in data]
@@ -274,7 +242,7 @@ class SegmentalParser:
         words = collections.Counter(t for tokens, _, _ in data for t in tokens)
         self.vocabulary_ = [UNKNOWN] + sorted(words)
         self.counts_ = [0] + [words[w] for w in self.vocabulary_[1:]]
-        bigrams = collections.Counter(f"{a} {b}" for tokens, _, _ in data for a, b in zip(tokens, tokens[1:]))
+        bigrams = collections.Counter(f"{a} {b}" for tokens, _, _ in data for a, b in itertools.pairwise(tokens))
         self.bigrams_ = ["<unseen>"] + sorted(bigrams)
         self.stems_ = ["<unseen>"] + sorted({self._stem(t) for t in words} - {""})
         runs: collections.Counter[Template] = collections.Counter()
@@ -361,7 +329,7 @@ class SegmentalParser:
 
     def _bigram_ids(self, words: np.ndarray) -> np.ndarray:
         vocab = self.vocabulary_
-        return np.array([self._bigram_index.get(f"{vocab[a]} {vocab[b]}", 0) for a, b in zip(words[:-1], words[1:])],
+        return np.array([self._bigram_index.get(f"{vocab[a]} {vocab[b]}", 0) for a, b in itertools.pairwise(words.tolist())],
                         dtype=np.int64)
 
     def _encode(self, tokens: list[str], values: list[int | None], raw: list[str] | None = None) -> _Sentence:
@@ -427,13 +395,13 @@ class SegmentalParser:
         sc = self._scores(s)
         T, L, Y = sc.total.shape
         # the model's expectations
-        seg = _logsumexp(sc.total, axis=2)
-        alpha = _forward(seg, sc.skip)
+        seg = logsumexp(sc.total, axis=2)
+        alpha = forward(seg, sc.skip)
         beta = np.full(T + 1, -np.inf)
         beta[T] = 0.0
         for i in range(T - 1, -1, -1):
             ls = np.arange(1, min(L, T - i) + 1)
-            beta[i] = np.logaddexp(sc.skip[i] + beta[i + 1], _logsumexp(seg[i, ls - 1] + beta[i + ls], 0))
+            beta[i] = np.logaddexp(sc.skip[i] + beta[i + 1], logsumexp(seg[i, ls - 1] + beta[i + ls], 0))
         z = alpha[T]
         ends = np.arange(T)[:, None] + np.arange(1, L + 1)[None, :]
         beta_end = np.where(ends <= T, beta[np.minimum(ends, T)], -np.inf)
@@ -457,7 +425,7 @@ class SegmentalParser:
             return None
         option_scores = []
         is_number = s.values >= 0
-        for start, stop, y, side_index, count in gold:
+        for _start, _stop, y, side_index, count in gold:
             score = sc.base[:, :, y].copy()
             if side_index >= 0:
                 score += sc.side[:, :, side_index]
@@ -480,7 +448,7 @@ class SegmentalParser:
         for j in range(1, T + 1):
             ga[j] = ga[j - 1] + sc.skip[j - 1]
             ls = np.arange(1, min(L, j) + 1)
-            into = _logsumexp(ga[j - ls][:, starts].T + stacked[:, j - ls, ls - 1], 1)
+            into = logsumexp(ga[j - ls][:, starts].T + stacked[:, j - ls, ls - 1], 1)
             np.logaddexp.at(ga[j], stops, into)
         zg = ga[T, G]
         if not np.isfinite(zg):
@@ -490,7 +458,7 @@ class SegmentalParser:
         for i in range(T - 1, -1, -1):
             gb[i] = sc.skip[i] + gb[i + 1]
             ls = np.arange(1, min(L, T - i) + 1)
-            into = _logsumexp(stacked[:, i, ls - 1] + gb[i + ls][:, stops].T, 1)
+            into = logsumexp(stacked[:, i, ls - 1] + gb[i + ls][:, stops].T, 1)
             np.logaddexp.at(gb[i], starts, into)
         gm = np.zeros((T, L, Y))
         g_side_mass = np.zeros((T, L, 2))
@@ -511,7 +479,7 @@ class SegmentalParser:
                 share = np.nan_to_num(share)
                 g_count_default[y] += (mo * share).sum()
                 g_count_word[y] += (mo * (1 - share)).sum()
-        g_skip = np.exp(_logsumexp(ga[:T] + sc.skip[:, None] + gb[1:], 1) - zg)
+        g_skip = np.exp(logsumexp(ga[:T] + sc.skip[:, None] + gb[1:], 1) - zg)
         goldx = self._accumulate(s, sc, gm, g_skip, g_side_mass, sc.side, g_count_default, g_count_word)
         return {name: goldx[name] - model[name] for name in model}
 
@@ -575,19 +543,18 @@ class SegmentalParser:
         Every training program says something, so the probabilities are
         conditioned on the reading not being empty (every word skipped).
         """
-        if not hasattr(self, "weights_"):
-            raise ValueError("this SegmentalParser is not fitted yet; call fit() or SegmentalParser.load()")
+        self._require_fitted()
         tokens, values = tokenize(text if isinstance(text, str) else "", marks=True)
         if not tokens:
             return [], 0.0
-        tokens, values = _mistyped_numbers(tokens, values, {t for t in tokens if t not in self._word_ids})
+        tokens, values = mistyped_numbers(tokens, values, {t for t in tokens if t not in self._word_ids})
         substituted = [self._substitute(t) for t in tokens]
         known = sum(t != UNKNOWN for t in substituted) / len(substituted)
         s = self._encode(substituted, values, tokens)
         sc = self._scores(s)
-        T, L, Y = sc.total.shape
-        seg = _logsumexp(sc.total, axis=2)
-        alpha = _forward(seg, sc.skip)
+        T, L, _ = sc.total.shape
+        seg = logsumexp(sc.total, axis=2)
+        alpha = forward(seg, sc.skip)
         z = alpha[T]
         # a few best templates per segment, each with its best slot fillings
         per_segment = 3
@@ -604,6 +571,7 @@ class SegmentalParser:
                         continue
                     template = self.templates_[y]
                     sides = [(d, sc.side[i, length - 1, k]) for k, d in enumerate(SIDES)] if template.has_side else [(None, 0.0)]
+                    counts: dict[int | None, float]
                     if template.has_count:
                         counts = {v: count_word[y] + math.log(c) for v, c in numbers.items()}
                         counts[1] = float(np.logaddexp(counts.get(1, -np.inf), count_default[y]))
@@ -613,7 +581,7 @@ class SegmentalParser:
                         for count, count_score in counts.items():
                             key = template.fill(side, count)
                             score = base + side_score + count_score
-                            found[key] = _lae(found.get(key, -math.inf), float(score))
+                            found[key] = logaddexp(found.get(key, -math.inf), float(score))
                 options[(i, length)] = sorted(((v, k) for k, v in found.items()), reverse=True)[:per_segment * 2]
         skip = sc.skip.tolist()
         beams: list[dict[tuple[str, ...], float]] = [dict() for _ in range(T + 1)]
@@ -621,13 +589,13 @@ class SegmentalParser:
         for j in range(1, T + 1):
             here: dict[tuple[str, ...], float] = {}
             for key, score in beams[j - 1].items():
-                here[key] = _lae(here.get(key, -math.inf), score + skip[j - 1])
+                here[key] = logaddexp(here.get(key, -math.inf), score + skip[j - 1])
             for length in range(1, min(L, j) + 1):
                 i = j - length
                 for key, score in beams[i].items():
                     for option_score, stmts in options.get((i, length), ()):
                         new = key + stmts
-                        here[new] = _lae(here.get(new, -math.inf), score + option_score)
+                        here[new] = logaddexp(here.get(new, -math.inf), score + option_score)
             beams[j] = dict(sorted(here.items(), key=lambda kv: -kv[1])[:self.beam])
         empty = float(np.sum(sc.skip)) - z
         something = -math.expm1(empty) if empty < 0 else 0.0
@@ -654,6 +622,47 @@ class SegmentalParser:
         found = self._programs(self._readings(text)[0], 1)
         return found[0] if found else None
 
+    def something(self, text: str) -> float:
+        """The probability that ``text`` says anything: that its reading is not every word skipped."""
+        self._require_fitted()
+        tokens, values = tokenize(text if isinstance(text, str) else "", marks=True)
+        if not tokens:
+            return 0.0
+        tokens, values = mistyped_numbers(tokens, values, {t for t in tokens if t not in self._word_ids})
+        sc = self._scores(self._encode([self._substitute(t) for t in tokens], values, tokens))
+        z = forward(logsumexp(sc.total, axis=2), sc.skip)[len(tokens)]
+        empty = float(np.sum(sc.skip)) - z
+        return -math.expm1(empty) if empty < 0 else 0.0
+
+    # -- scikit-learn's predict and score ------------------------------------------------
+
+    def _text(self, output: typing.Any) -> str:
+        """An output of :meth:`parse` as text (RCL)."""
+        return to_text(output)
+
+    def _matches(self, output: typing.Any, gold: typing.Any) -> bool:
+        """Whether a parse is the gold program (canonical trees equal)."""
+        return bool(equal(output, read_program(gold) if isinstance(gold, str) else gold))
+
+    def predict(self, X: Sequence[str]) -> list[str | None]:
+        """The best reading of each sentence as text; None for a sentence with no parse."""
+        out: list[str | None] = []
+        for text in X:
+            found = self.parse(text, 1)
+            out.append(self._text(found[0][0]) if found else None)
+        return out
+
+    def score(self, X: Sequence[str], y: Sequence[typing.Any]) -> float:
+        """Exact-match accuracy: the share of sentences whose best reading is their gold (no parse counts as wrong)."""
+        X, y = list(X), list(y)
+        if not X or len(X) != len(y):
+            raise ValueError(f"{len(X)} sentences and {len(y)} gold outputs")
+        right = 0
+        for text, gold in zip(X, y):
+            found = self.parse(text, 1)
+            right += bool(found) and self._matches(found[0][0], gold)
+        return right / len(X)
+
     @staticmethod
     def _programs(readings: list[tuple[tuple[str, ...], float]], nbest: int) -> list[tuple[Expr, float]]:
         out = []
@@ -670,64 +679,33 @@ class SegmentalParser:
                 break
         return out
 
-    # -- saving ------------------------------------------------------------------------
+    # -- the model file ----------------------------------------------------------------
 
-    def save(self, directory: str | os.PathLike) -> None:
-        """Write ``model.json`` and ``weights.npz`` as folder ``directory``, swapped in whole (a reader never sees a mix).
+    def _state(self) -> tuple[dict[str, typing.Any], dict[str, np.ndarray]]:
+        state = {"vocabulary": self.vocabulary_, "counts": self.counts_, "bigrams": self.bigrams_, "stems": self.stems_,
+                 "templates": [str(t) for t in self.templates_]}
+        return state, {name: w.astype(np.float32) for name, w in self.weights_.items()}
 
-        An existing ``directory`` holding other files is left alone (FileExistsError).
-        """
-        header = {
-            "format": self.FORMAT,
-            "version": self.VERSION,
-            "params": self.get_params(),
-            "vocabulary": self.vocabulary_,
-            "counts": self.counts_,
-            "bigrams": self.bigrams_,
-            "stems": self.stems_,
-            "templates": [str(t) for t in self.templates_],
-        }
-        with atomic_directory(directory, replaces=MODEL_FILES) as folder:
-            with open(folder / "model.json", "w", encoding="utf-8") as f:
-                json.dump(header, f, indent=0)
-            np.savez_compressed(folder / "weights.npz", **{name: w.astype(np.float32) for name, w in self.weights_.items()})
-
-    @classmethod
-    def load(cls, directory: str | os.PathLike) -> SegmentalParser:
-        """A parser saved by :meth:`save`; ValueError (one line) for a missing, corrupt or incompatible model.
-
-        Read again if the folder is swapped by a save meanwhile, so header and weights are always one model's.
-        """
-        return read_folder(directory, lambda: cls._load_once(directory))
-
-    @classmethod
-    def _load_once(cls, directory: str | os.PathLike) -> SegmentalParser:
-        try:
-            header = read_header(directory, cls.FORMAT, cls.VERSION, cls._PARAMS)
-            parser = cls(**header["params"])
-            parser.vocabulary_ = [str(w) for w in header["vocabulary"]]
-            parser.counts_ = [int(n) for n in header["counts"]]
-            if len(parser.counts_) != len(parser.vocabulary_):
-                raise ValueError("counts do not match the vocabulary")
-            parser.bigrams_ = [str(b) for b in header["bigrams"]]
-            parser.stems_ = [str(b) for b in header["stems"]]
-            parser.templates_ = [parser._read_template(str(t)) for t in header["templates"]]
-            V, B, Y = len(parser.vocabulary_), len(parser.bigrams_), len(parser.templates_)
-            shapes = {"bias": (Y,), "word": (V, Y), "stem": (len(parser.stems_), Y), "bigram": (B, Y), "first": (V, Y), "last": (V, Y),
-                      "before": (V + 1, Y), "after": (V + 1, Y), "skip_next": (B,), "skip_prev": (B,),
-                      "length": (parser.max_segment, Y), "side": (V, 2), "skip": (V,), "count_default": (Y,),
-                      "count_word": (Y,)}
-            weights = {}
-            data = read_npz(os.path.join(directory, "weights.npz"))
-            for name, shape in shapes.items():
-                array = np.asarray(data[name], dtype=np.float64)
-                if array.shape != shape or not np.all(np.isfinite(array)):
-                    raise ValueError(f"weights {name!r} have shape {array.shape}, expected {shape}")
-                weights[name] = array
-            if not parser.vocabulary_ or parser.vocabulary_[0] != UNKNOWN:
-                raise ValueError("the vocabulary does not start with the unknown-word token")
-        except Exception as error:  # noqa: BLE001 - any damage is refused in one line
-            raise refusal(directory, error) from None
-        parser.weights_ = weights
-        parser._prepare()
-        return parser
+    def _restore(self, state: dict[str, typing.Any], arrays: typing.Mapping[str, np.ndarray]) -> None:
+        self.vocabulary_ = [str(w) for w in state["vocabulary"]]
+        self.counts_ = [int(n) for n in state["counts"]]
+        if len(self.counts_) != len(self.vocabulary_):
+            raise ValueError("counts do not match the vocabulary")
+        if not self.vocabulary_ or self.vocabulary_[0] != UNKNOWN:
+            raise ValueError("the vocabulary does not start with the unknown-word token")
+        self.bigrams_ = [str(b) for b in state["bigrams"]]
+        self.stems_ = [str(b) for b in state["stems"]]
+        self.templates_ = [self._read_template(str(t)) for t in state["templates"]]
+        V, B, Y = len(self.vocabulary_), len(self.bigrams_), len(self.templates_)
+        shapes = {"bias": (Y,), "word": (V, Y), "stem": (len(self.stems_), Y), "bigram": (B, Y), "first": (V, Y), "last": (V, Y),
+                  "before": (V + 1, Y), "after": (V + 1, Y), "skip_next": (B,), "skip_prev": (B,),
+                  "length": (self.max_segment, Y), "side": (V, 2), "skip": (V,), "count_default": (Y,),
+                  "count_word": (Y,)}
+        weights = {}
+        for name, shape in shapes.items():
+            array = np.asarray(arrays[name], dtype=np.float64)
+            if array.shape != shape or not np.all(np.isfinite(array)):
+                raise ValueError(f"weights {name!r} have shape {array.shape}, expected {shape}")
+            weights[name] = array
+        self.weights_ = weights
+        self._prepare()

@@ -104,7 +104,7 @@ def cross_validate(make_parser: typing.Callable[[], typing.Any], examples: typin
         for test in splits:
             held = set(test)
             train = [examples[i] for i in range(len(examples)) if i not in held]
-            parser = make_parser().fit([(e.text, e.rcl) for e in train])
+            parser = make_parser().fit([e.text for e in train], [e.rcl for e in train])
             result = score(parser, [examples[i] for i in test], bar)
             per_fold.append(result.as_dict())
             total = total.add(result)
