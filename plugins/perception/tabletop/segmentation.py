@@ -74,7 +74,7 @@ _MEDIAN_NOISE_FACTOR = 0.35  # residual sigma of a 5 x 5 median of quantised noi
 
 @dataclasses.dataclass(eq=False)
 class Segment:
-    """One object standing on the table (see docs/tabletop_contracts.md, "Perception").
+    """One object standing on the table (see docs/tabletop.md, "Perception").
 
     ``points`` are base-frame points of its visible surface, ``centroid`` the
     top-surface centre in xy at mid height, ``top_z`` a robust highest point
