@@ -79,7 +79,10 @@ def test_the_dead_man_holds_within_deadman_s_of_the_last_target_and_the_arm_come
               f"{(seen_at - last_sent) * 1000:.1f} ms after its last send")
         assert settings.deadman_s < since <= bound
         assert seen_at - last_sent < 1.0  # a generous bound on the learner's view: transport and scheduling included
-        rest = [s for _, s in arrived if s.stamp > holding.stamp + 0.5]
+        # states stamped half a second (sim time) after the hold: under load the simulation runs
+        # slower than the wall clock, so wait for them by their stamps rather than by arrival time
+        _wait(lambda: states.snapshot()[-1][1].stamp > holding.stamp + 0.6, 20, "half a second of states after the hold")
+        rest = [s for _, s in states.snapshot() if s.stamp > holding.stamp + 0.5]
         assert rest and all(s.mode == "holding" for s in rest)
         velocity = max(float(np.max(np.abs(s.velocity))) for s in rest)
         drift = float(np.max(np.abs(rest[-1].position - rest[0].position)))
