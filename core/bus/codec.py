@@ -34,12 +34,14 @@ of defence, and counted (:func:`boundary_escapes`) so the fuzzer
 from __future__ import annotations
 
 import collections
+import contextlib
 import dataclasses
 import functools
 import json
 import logging
 import re
 import struct
+import sys
 import threading
 import typing
 
@@ -71,7 +73,7 @@ _ESCAPES: collections.Counter[str] = collections.Counter()
 _ESCAPES_LOCK = threading.Lock()
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _field_names(cls: type) -> tuple[str, ...]:
     return tuple(f.name for f in dataclasses.fields(cls))
 
@@ -108,10 +110,8 @@ def message(type_name: str, schema: int) -> typing.Callable[[type[T]], type[T]]:
             raise TypeError(f"{cls.__name__} must be a dataclass to be a message")
         if type_name in _REGISTRY and _REGISTRY[type_name] is not cls:
             raise TypeError(f"message type {type_name!r} is already registered by {_REGISTRY[type_name].__name__}")
-        try:
+        with contextlib.suppress(NameError):  # a forward reference the module defines later: compiled on first decode
             spec_of(cls)
-        except NameError:
-            pass  # a forward reference the module defines later: compiled on first decode
         cls.MESSAGE_TYPE = type_name  # type: ignore[attr-defined]
         cls.SCHEMA = schema  # type: ignore[attr-defined]
         _REGISTRY[type_name] = cls
@@ -131,26 +131,55 @@ def boundary_escapes() -> dict[str, int]:
         return dict(_ESCAPES)
 
 
+_HEADER_JSON = json.JSONEncoder(separators=(",", ":"))  # what json.dumps(..., separators=...) builds anew each call
+_LITTLE_ENDIAN_HOST = sys.byteorder == "little"
+_AS_IS_BYTE_ORDERS = frozenset("<|=") if _LITTLE_ENDIAN_HOST else frozenset("<|")  # byte orders that are little endian already
+
+
+@functools.cache
+def _header_start(cls: type) -> str:
+    """The header's fixed opening for a message type, ``{"type":...,"schema":...,"fields":``."""
+    return '{"type":' + json.dumps(cls.MESSAGE_TYPE) + ',"schema":' + json.dumps(cls.SCHEMA) + ',"fields":'  # type: ignore[attr-defined]
+
+
+@functools.lru_cache(maxsize=64)
+def _dtype_name(dtype: np.dtype) -> str:
+    """``dtype.name``, cached: numpy computes the name in Python on every access."""
+    return dtype.name
+
+
+def _wire_array(value: np.ndarray) -> np.ndarray:
+    """``value`` as the frame carries it: C order, little endian; the array itself when it already is (no copy)."""
+    if value.flags.c_contiguous and value.dtype.byteorder in _AS_IS_BYTE_ORDERS:
+        return value
+    return np.ascontiguousarray(value, dtype=value.dtype.newbyteorder("<"))
+
+
 def encode(msg: object) -> bytes:
-    """Frame a registered message: JSON for plain fields, raw buffers for arrays."""
-    cls = type(msg)
+    """Frame a registered message: JSON for plain fields, raw buffers for arrays.
+
+    The frame is built by one ``bytes.join`` over the header and memoryviews of
+    the arrays' own buffers, so each array is copied exactly once, straight
+    from its buffer into the frame (zenoh's ``put`` takes bytes or a bytearray,
+    one buffer, and copies it once more into its own; it has no
+    several-buffer payload). The header's fixed parts are built once per type.
+    """
+    cls: type = type(msg)
     if not hasattr(cls, "MESSAGE_TYPE"):
         raise TypeError(f"{cls.__name__} is not a registered message type")
     fields: dict[str, typing.Any] = {}
-    arrays: list[dict[str, typing.Any]] = []
-    buffers: list[memoryview] = []
+    arrays: list[str] = []
+    buffers: list[memoryview | bytes] = []
     for name in _field_names(cls):
         value = getattr(msg, name)
         if isinstance(value, np.ndarray):
-            array = np.ascontiguousarray(value, dtype=value.dtype.newbyteorder("<"))
-            arrays.append({"field": name, "dtype": array.dtype.name, "shape": list(array.shape)})
-            buffers.append(memoryview(array).cast("B") if array.size else memoryview(b""))
+            array = _wire_array(value)
+            # the description as json.dumps writes {"field", "dtype", "shape"}: field and dtype names need no escaping
+            arrays.append(f'{{"field":"{name}","dtype":"{_dtype_name(array.dtype)}","shape":[{",".join(map(str, array.shape))}]}}')
+            buffers.append(array.data.cast("B") if array.size else b"")
         else:
             fields[name] = value
-    header = json.dumps(
-        {"type": cls.MESSAGE_TYPE, "schema": cls.SCHEMA, "fields": fields, "arrays": arrays},  # type: ignore[attr-defined]
-        separators=(",", ":"),
-    ).encode("utf-8")
+    header = (_header_start(cls) + _HEADER_JSON.encode(fields) + ',"arrays":[' + ",".join(arrays) + "]}").encode("utf-8")
     if len(header) > MAX_HEADER_BYTES:
         raise ValueError(f"{cls.__name__}: header of {len(header)} bytes exceeds the limit of {MAX_HEADER_BYTES}")
     return b"".join([_HEAD.pack(MAGIC, len(header)), header, *buffers])  # the one copy of each array
@@ -234,6 +263,8 @@ def _parse_int(text: str) -> int | HugeInteger:
 
 
 _JSON = json.JSONDecoder(parse_int=_parse_int)  # NaN and Infinity parse; the field checks refuse them
+_PLAIN_JSON = json.JSONDecoder()  # a header without such a run: no integer literal can be longer than MAX_INT_DIGITS characters
+_LONG_DIGITS = re.compile(rb"[0-9]{%d}" % MAX_INT_DIGITS)  # a run this long may be (part of) an integer the hook must see
 
 
 def _read_header(raw: bytes) -> tuple[str, int, dict[str, typing.Any], list[typing.Any]]:
@@ -242,7 +273,8 @@ def _read_header(raw: bytes) -> tuple[str, int, dict[str, typing.Any], list[typi
     if depth > MAX_DEPTH:
         raise MessageError("malformed", f"header nests {depth} deep (at most {MAX_DEPTH})")
     try:
-        header = _JSON.decode(raw.decode("utf-8"))
+        decoder = _JSON if _LONG_DIGITS.search(raw) else _PLAIN_JSON  # a Python call per integer only when one may be huge
+        header = decoder.decode(raw.decode("utf-8"))
     except ValueError as exc:  # JSONDecodeError, UnicodeDecodeError, an over-long integer
         raise MessageError("malformed", f"unreadable header ({_short(str(exc), 120)})") from None
     if not isinstance(header, dict) or set(header) != _HEADER_KEYS:
