@@ -22,10 +22,13 @@ What is measured, in one run, between two processes on this machine:
   (``sample.payload.to_bytes()``, as ``Bus`` does) and reads the header; no
   encode, no decode. This is the floor of what any bus on zenoh can do.
 
-Both sides publish at a paced 30 Hz (absolute schedule, no skipping), in
-``--rounds`` alternating rounds of ``--seconds`` each (ours first in odd
-rounds, raw first in even ones) so machine drift lands on both alike; one
-second of unrecorded warm-up of each goes first. Lost frames are counted from
+Both sides publish at a paced 30 Hz (absolute schedule, no skipping) at the
+same time, interleaved: one side's frame, half a period (16.7 ms) later the
+other's, so every moment of the machine's load (other processes, frequency
+scaling) lands on both alike and the ratio compares like with like; each
+frame has the link to itself (one takes a few milliseconds). There are
+``--rounds`` rounds of ``--seconds`` each, ours leading in odd rounds and raw
+in even ones; one second of unrecorded warm-up goes first. Lost frames are counted from
 sequence numbers (sent minus received, after a drain). ``fps`` is ours'
 received frames over the wall time from each round's first send to its last
 reception. ``ratio_p50`` is ours' median latency over raw's.
@@ -99,7 +102,8 @@ DRAIN_SECONDS = 3.0   # at most, waiting for the last frames of a round
 QUIET_SECONDS = 0.3   # a round is drained when nothing arrived for this long
 
 Mode = typing.Literal["ours", "raw", "joint"]
-JobMode = typing.Literal["ours", "raw", "joint", "mixed"]
+SIDES: tuple[Mode, Mode] = ("ours", "raw")
+JobMode = typing.Literal["ours", "raw", "joint", "mixed", "paired-ours", "paired-raw"]
 
 
 def log(message: str) -> None:
@@ -157,9 +161,9 @@ def congestion(name: str) -> zenoh.CongestionControl:
 class Job:
     """One publishing run: ``rate_hz`` 0 publishes as fast as possible."""
 
-    mode: JobMode
+    mode: JobMode       # "paired-ours" / "paired-raw": both sides interleaved, the named one first
     seconds: float
-    rate_hz: float      # of the frames in "mixed", whose joint states go at JOINT_RATE_HZ
+    rate_hz: float      # of the frames in "mixed", whose joint states go at JOINT_RATE_HZ; of each side in "paired-*"
     seq0: int
 
 
@@ -170,6 +174,12 @@ class Sent:
     last_send: float
     slowest_put_ms: float
     joint_count: int = 0  # joint states sent alongside, in "mixed"
+    other: Sent | None = None  # the second side of a "paired-*" job
+
+
+def _matched(status: typing.Any) -> bool:
+    """Whether a publisher's matching status says a subscriber is there (the stubs allow a bare bool)."""
+    return status if isinstance(status, bool) else bool(status.matching)
 
 
 class Publisher:
@@ -193,7 +203,7 @@ class Publisher:
         deadline = time.monotonic() + timeout
         pubs = (self.frame_pub, self.joint_pub, self.raw_pub)
         while time.monotonic() < deadline:
-            if all(p.matching_status.matching for p in pubs):
+            if all(_matched(p.matching_status) for p in pubs):
                 return True
             time.sleep(0.02)
         return False
@@ -212,6 +222,8 @@ class Publisher:
     def run(self, job: Job) -> Sent:
         if job.mode == "mixed":
             return self.run_mixed(job)
+        if job.mode in ("paired-ours", "paired-raw"):
+            return self.run_paired(job)
         period = 1.0 / job.rate_hz if job.rate_hz > 0 else 0.0
         start = time.monotonic()
         first = time.time()
@@ -231,6 +243,34 @@ class Publisher:
             slowest = max(slowest, time.perf_counter() - put_start)
             count += 1
         return Sent(count, first, time.time(), slowest * 1000.0)
+
+    def run_paired(self, job: Job) -> Sent:
+        """Ours and raw frames alternately, each side at ``job.rate_hz`` and half a period after the other.
+
+        Both sides then share every moment of the machine's load, so the ratio of
+        their latencies compares like with like. Returns the first side's Sent with
+        the second's in ``other``.
+        """
+        order: tuple[Mode, Mode] = ("ours", "raw") if job.mode == "paired-ours" else ("raw", "ours")
+        half = 0.5 / job.rate_hz
+        total = round(job.seconds * job.rate_hz)
+        counts, slowest = [0, 0], [0.0, 0.0]
+        first, last = [0.0, 0.0], [0.0, 0.0]
+        start = time.monotonic()
+        for i in range(2 * total):
+            side = i % 2
+            wait = start + i * half - time.monotonic()
+            if wait > 0:
+                time.sleep(wait)
+            if counts[side] == 0:
+                first[side] = time.time()
+            put_start = time.perf_counter()
+            self.send_one(order[side], job.seq0 + counts[side])
+            slowest[side] = max(slowest[side], time.perf_counter() - put_start)
+            last[side] = time.time()
+            counts[side] += 1
+        second = Sent(counts[1], first[1], last[1], slowest[1] * 1000.0)
+        return Sent(counts[0], first[0], last[0], slowest[0] * 1000.0, other=second)
 
     def run_mixed(self, job: Job) -> Sent:
         """Frames at ``job.rate_hz`` and joint states at JOINT_RATE_HZ from one loop, as the driver sends them."""
@@ -335,6 +375,18 @@ class Bench:
         sent: Sent = self.conn.recv()
         return self._collect(mode, start, sent, sent.count)
 
+    def run_paired(self, first: Mode, seconds: float, rate_hz: float) -> dict[Mode, Round]:
+        """One round of ours and raw interleaved (``first`` leads); see :meth:`Publisher.run_paired`."""
+        second: Mode = "raw" if first == "ours" else "ours"
+        starts = {first: self.recorder.count(first), second: self.recorder.count(second)}
+        self.conn.send(Job(typing.cast(JobMode, f"paired-{first}"), seconds, rate_hz, self.seq))
+        sent: Sent = self.conn.recv()
+        assert sent.other is not None
+        seq0 = self.seq
+        rounds = {first: self._collect(first, starts[first], sent, sent.count, seq0=seq0),
+                  second: self._collect(second, starts[second], sent.other, sent.other.count, seq0=seq0)}
+        return rounds
+
     def run_mixed(self, seconds: float, rate_hz: float) -> tuple[Round, Round]:
         """(frames, joint states) published together; see :meth:`Publisher.run_mixed`."""
         starts = self.recorder.count("ours"), self.recorder.count("joint")
@@ -343,10 +395,16 @@ class Bench:
         joints = self._collect("joint", starts[1], sent, sent.joint_count)
         return self._collect("ours", starts[0], sent, sent.count), joints
 
-    def _collect(self, mode: Mode, start: int, sent: Sent, count: int) -> Round:
-        expected = set(range(self.seq, self.seq + count)) if mode != "joint" else None
-        if expected is not None:
+    def _collect(self, mode: Mode, start: int, sent: Sent, count: int, seq0: int | None = None) -> Round:
+        """What arrived of ``count`` messages sent from sequence number ``seq0`` (default: the next ones)."""
+        if mode == "joint":
+            expected = None
+        elif seq0 is None:
+            expected = set(range(self.seq, self.seq + count))
             self.seq += count
+        else:  # a paired round: both sides numbered from seq0
+            expected = set(range(seq0, seq0 + count))
+            self.seq = max(self.seq, seq0 + count)
         self._drain(mode, start, count)
         received = self.recorder.since(mode, start)
         if expected is not None and not {r[0] for r in received} <= expected:
@@ -421,17 +479,18 @@ def main(argv: list[str] | None = None) -> int:
         frame_bytes = int(hello["frame_bytes"])
         log(f"frame of {frame_bytes} bytes; congestion control {args.congestion}; warming up")
         bench = Bench(conn, recorder)
-        for mode in ("ours", "raw"):
-            bench.run(mode, 1.0, FRAME_RATE_HZ)
+        bench.run_paired("ours", 1.0, FRAME_RATE_HZ)
         paced: dict[Mode, list[Round]] = {"ours": [], "raw": []}
         for index in range(args.rounds):
-            for mode in (("ours", "raw") if index % 2 == 0 else ("raw", "ours")):
-                r = bench.run(mode, args.seconds, FRAME_RATE_HZ)
+            first: Mode = "ours" if index % 2 == 0 else "raw"
+            rounds = bench.run_paired(first, args.seconds, FRAME_RATE_HZ)
+            for mode in SIDES:
+                r = rounds[mode]
                 paced[mode].append(r)
                 log(f"round {index + 1} {mode}: {len(r.latencies)}/{r.sent} frames, p50 {percentile_ms(r.latencies, 50):.2f} ms, "
                     f"p99 {percentile_ms(r.latencies, 99):.2f} ms, slowest put {r.slowest_put_ms:.1f} ms")
         burst: dict[Mode, Round] = {}
-        for mode in ("ours", "raw"):
+        for mode in SIDES:
             burst[mode] = bench.run(mode, args.max_seconds, 0.0)
             b = burst[mode]
             log(f"max {mode}: {len(b.latencies)}/{b.sent} frames in {b.elapsed:.2f} s ({len(b.latencies) / b.elapsed:.1f} received/s)")

@@ -8,8 +8,8 @@ import uuid
 
 import numpy as np
 import pytest
-
 from conftest import bus_pair
+
 from groundling.bus.codec import MessageError, decode, encode, message
 from groundling.bus.messages import TaskEvent, TaskRequest
 from groundling.bus.session import Bus
@@ -38,6 +38,24 @@ def test_arrays_travel_as_raw_buffers_and_round_trip_exactly():
     assert back.rgb.dtype == np.uint8 and np.array_equal(back.rgb, frame.rgb)
     assert back.depth.dtype == np.float32 and np.array_equal(back.depth, frame.depth)
     assert not back.depth.flags.writeable  # a zero-copy view on the received frame
+
+
+def test_frames_are_the_same_bytes_whatever_the_arrays_memory_order_and_decode_to_views():
+    frame = _frame()
+    data = encode(frame)
+    header_end = len(data) - frame.rgb.nbytes - frame.depth.nbytes
+    assert data[header_end:] == frame.rgb.tobytes() + frame.depth.tobytes()  # each array's bytes, in field order
+    # a Fortran-order copy and a big-endian copy frame to the very same bytes (C order, little endian on the wire)
+    other = dataclasses.replace(frame, rgb=np.asfortranarray(frame.rgb), depth=frame.depth.astype(">f4"))
+    assert not other.rgb.flags.c_contiguous and other.depth.dtype.byteorder == ">"
+    assert encode(other) == data
+    assert encode(dataclasses.replace(frame, rgb=frame.rgb[:, ::-1][:, ::-1])) == data  # a strided view of the same pixels
+    received = bytearray(data)  # as a subscriber holds it
+    back = decode(received, DepthFrame)
+    for array, offset in ((back.rgb, header_end), (back.depth, header_end + frame.rgb.nbytes)):
+        assert np.shares_memory(array, np.frombuffer(received, dtype=np.uint8))  # a view on the frame, not a copy
+        assert array.__array_interface__["data"][0] == np.frombuffer(received, dtype=np.uint8)[offset:].__array_interface__["data"][0]
+    assert np.array_equal(back.rgb, frame.rgb) and np.array_equal(back.depth, frame.depth)
 
 
 def test_task_messages_round_trip():
