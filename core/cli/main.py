@@ -65,6 +65,23 @@ def _load_config(options: argparse.Namespace) -> Config:
     return config
 
 
+class PluginCommands(argparse._SubParsersAction):
+    """Sub-commands whose new parsers take ``common_parents`` first.
+
+    While the plugins add their commands (``groundling_add_commands``), the
+    top-level action and the shared groups carry the common options here, so a
+    plugin's command accepts ``--config``, ``-p no:NAME`` ... as the core's do,
+    without the plugin knowing them.
+    """
+
+    common_parents: tuple[argparse.ArgumentParser, ...] = ()
+
+    def add_parser(self, name: str, **kwargs: typing.Any) -> argparse.ArgumentParser:
+        if self.common_parents:
+            kwargs["parents"] = [*self.common_parents, *kwargs.get("parents", [])]
+        return super().add_parser(name, **kwargs)
+
+
 def build_parser(runtime: Runtime, common: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="groundling", parents=[common],
@@ -72,27 +89,22 @@ def build_parser(runtime: Runtime, common: argparse.ArgumentParser) -> argparse.
         epilog="Exit status: 0 success, 1 task failed, 2 bad input.",
     )
     parser.add_argument("--version", action="version", version=f"groundling {__version__}")
-    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True, action=PluginCommands)
     for module in (plugins, trees, daemon, security):
         module.add(subparsers, common)
     groups = CommandGroups(subparsers, {
-        name: subparsers.add_parser(name, parents=[common], help=text).add_subparsers(dest=f"{name}_command", metavar="WHAT", required=True)
+        name: subparsers.add_parser(name, parents=[common], help=text).add_subparsers(
+            dest=f"{name}_command", metavar="WHAT", required=True, action=PluginCommands)
         for name, text in (("train", "train a model (added by plugins)"), ("eval", "evaluate on a data set (added by plugins)"))
     })
-    actions = [subparsers, *groups.values()]
-    originals = [action.add_parser for action in actions]
-
-    def with_common(add: typing.Callable[..., argparse.ArgumentParser]) -> typing.Callable[..., argparse.ArgumentParser]:
-        def add_plugin_parser(name: str, **kwargs: typing.Any) -> argparse.ArgumentParser:
-            # plugin commands take the same common options as the core's
-            return add(name, **{**kwargs, "parents": [common, *kwargs.get("parents", [])]})
-        return add_plugin_parser
-
-    for action, original in zip(actions, originals):
-        action.add_parser = with_common(original)  # type: ignore[method-assign]
-    runtime.plugins.call("groundling_add_commands", subparsers=subparsers, groups=groups)
-    for action, original in zip(actions, originals):
-        action.add_parser = original  # type: ignore[method-assign]
+    actions = [a for a in (subparsers, *groups.values()) if isinstance(a, PluginCommands)]
+    for action in actions:  # plugin commands take the same common options as the core's
+        action.common_parents = (common,)
+    try:
+        runtime.plugins.call("groundling_add_commands", subparsers=subparsers, groups=groups)
+    finally:
+        for action in actions:
+            action.common_parents = ()
     return parser
 
 
