@@ -17,15 +17,10 @@ import pytest
 
 from groundling.bus.sensors import RGBDFrame
 from groundling.camera import Intrinsics, project
-from groundling.robot.kinematics import (
-    PANDA,
-    IKError,
-    inverse,
-    top_down,
-)
 from groundling.plugins.actuators.chessplay.manipulation import (
     GRAVEYARD_SLOTS,
     PANDA_HAND,
+    ManipulationFailure,
     ManipulationOutcome,
     ManipulationSettings,
     Manipulator,
@@ -43,6 +38,12 @@ from groundling.plugins.perception.chess.heights import (
     DEFAULT_HEIGHT_SQUARES,
     HeightTable,
     measure_heights,
+)
+from groundling.robot.kinematics import (
+    PANDA,
+    IKError,
+    inverse,
+    top_down,
 )
 
 FAMILIES = {"staunton": (1.0, 0.05), "lewis": (1.05, 0.055), "ball": (0.9, 0.045)}  # scale, square of the shipped sets
@@ -271,7 +272,7 @@ def test_a_pawn_and_a_king_are_put_down_on_their_squares_standing():
     spec = chess_sets.load_set("staunton")
     pose = chess_sets.BoardPose()
     position = chess.Board("4k3/8/8/8/8/8/3PPP2/3QKB2 w - - 0 1")  # the pawn and the king among neighbours
-    with SimSession(seed=3) as sim:
+    with SimSession(seed=3, world_timeout=30.0) as sim:  # spawning a set waits on the physics: generous under load
         chess_sets.spawn_set(sim.world, spec, position, pose)
         manipulator = Manipulator(sim.arm, HeightTable.defaults(spec.board.square_m))
         assert manipulator.park()
@@ -328,8 +329,8 @@ def test_a_knight_is_gripped_across_its_narrow_side_or_near_it_never_obliquely()
         for margin in (m.settings.hand_margin_m, m.settings.tight_margin_m):
             try:
                 grasp, _, _ = m.grasps.choose(foot, 0.0, offset + raise_by * (highest - offset), 0.03, chess.KNIGHT, True, None,
-                                        np.asarray(PANDA.rest, float), travel_z, margin_m=margin)
-            except Exception:  # noqa: BLE001 - no room at this height: the manipulator tries the next
+                                              np.asarray(PANDA.rest, float), travel_z, margin_m=margin)
+            except ManipulationFailure:  # no room at this height: the manipulator tries the next
                 continue
             chosen.append(math.degrees(grasp.angle) % 180.0)
     assert chosen, "some grasp of the knight fits"
@@ -356,7 +357,7 @@ def test_a_knight_moved_from_among_the_back_rank_is_set_down_standing_on_its_squ
 
     spec = chess_sets.load_set("staunton")
     pose = chess_sets.BoardPose()
-    with SimSession(seed=0) as sim:
+    with SimSession(seed=0, world_timeout=30.0) as sim:  # spawning a set waits on the physics: generous under load
         chess_sets.spawn_set(sim.world, spec, chess.Board(), pose)
         manipulator = Manipulator(sim.arm, HeightTable.defaults(spec.board.square_m))
         assert manipulator.park()
