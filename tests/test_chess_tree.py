@@ -204,3 +204,16 @@ def test_every_chess_behaviour_declares_its_keys(key):
         behaviour = runtime.behaviours()[key]("node")
     declared = set(behaviour.bb.read) | set(behaviour.bb.write)
     assert declared and all(k.startswith("/beliefs/chess/") or k.startswith("/chess/") for k in declared), declared
+
+
+def test_a_frame_that_comes_too_late_is_a_look_that_saw_nothing_new():
+    from groundling.robot.client import ArmTimeout
+
+    def late(camera: str) -> object:
+        raise ArmTimeout("no shoulder frame within 10s")
+
+    perception = ChessPerception(types.SimpleNamespace(request_frame=late))
+    state = perception.look("shoulder")
+    assert state.status == "cannot_tell" and not state.fresh and "no shoulder frame" in state.reason
+    seen, settled = perception.settled("shoulder", settle_frames=2, timeout_s=0.1)
+    assert not settled and not seen.ok

@@ -22,10 +22,11 @@ one there already (with a referee, say).
 
 from __future__ import annotations
 
+import logging
 import typing
 
 import py_trees
-from py_trees.common import Access
+from py_trees.common import Access, Status
 
 from groundling.plugins.actuators.arm.behaviours import arm_of
 from groundling.plugins.actuators.arm.steps import AbortsArm
@@ -35,6 +36,8 @@ from groundling.plugins.perception.chess import api
 from groundling.trees.threaded import ThreadedStep
 
 __all__ = ["BEHAVIOURS", "GAME_KEY", "game_of"]
+
+log = logging.getLogger("groundling.chess")
 
 GAME_KEY = "chessplay.game"
 
@@ -79,6 +82,12 @@ class _GameBehaviour(AbortsArm, ThreadedStep):
 
     def work(self, game: ChessGame) -> bool:
         raise NotImplementedError
+
+    def update(self) -> Status:
+        status = super().update()
+        if status == Status.FAILURE and self.threaded:
+            log.info("%s failed: %s", self.name, self.feedback_message or "no reason given")
+        return status
 
     def publish(self, game: ChessGame) -> None:
         """Tell perception what the game now expects: the position and the placement to see."""

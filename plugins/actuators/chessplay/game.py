@@ -553,6 +553,8 @@ class ChessGame:
         self.inference, self.astray = inferred, []
         if inferred is None or inferred.position != self.board.fen():
             self.problem = "cannot_tell: no move inferred from this position"
+            log.info("ply %d: no move inferred from the game's position (%s)", len(self.board.move_stack) + 1,
+                     "none" if inferred is None else f"inferred from {inferred.position}")
             return False
         log.info("ply %d: the opponent's move: %s%s", len(self.board.move_stack) + 1, inferred.verdict,
                  f" {inferred.move}" if inferred.move else f" ({inferred.seen})")

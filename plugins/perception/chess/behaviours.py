@@ -17,25 +17,29 @@ frame to frame.
 
 from __future__ import annotations
 
+import logging
 import time
 import typing
 
 import chess
 import numpy as np
 import py_trees
-from py_trees.common import Access
+from py_trees.common import Access, Status
 
 from groundling.plugins.perception.chess import api
+from groundling.plugins.perception.chess.board import CANNOT_TELL
 from groundling.plugins.perception.chess.heights import measure_heights
 from groundling.plugins.perception.chess.moves import infer_opponent_move
 from groundling.plugins.perception.chess.occupancy import BoardState, ChessPerceiver
-from groundling.robot.client import Arm
+from groundling.robot.client import Arm, ArmTimeout
 from groundling.trees.threaded import ThreadedStep
 
 if typing.TYPE_CHECKING:
     from groundling.bus.sensors import RGBDFrame
 
 __all__ = ["BEHAVIOURS", "PERCEPTION_KEY", "ChessPerception", "FindBoard", "Moves", "Occupancy", "Pieces", "belief_of"]
+
+log = logging.getLogger("groundling.chess")
 
 PERCEPTION_KEY = "chess.perception"
 ARM_KEY = "arm.client"  # the runtime's one Arm client; the arm plugin shares it under the same name
@@ -80,8 +84,19 @@ class ChessPerception:
         return api.PiecesBelief.of(heights, float(frame.stamp), self.perceiver.colours.medians_), belief_of(state, settled=True)
 
     def look(self, camera: str) -> BoardState:
-        """One frame through the tracker: the board state now (maybe ``paused``)."""
-        return self.perceiver.update(self.frame(camera))
+        """One frame through the tracker: the board state now (maybe ``paused``).
+
+        A frame that does not come in time (a loaded simulator, a slow link) is
+        a look that saw nothing new: the last state, not fresh, so a wait goes
+        on rather than ends; an aborted arm still raises.
+        """
+        try:
+            frame = self.frame(camera)
+        except ArmTimeout as exc:
+            last = self.perceiver.last
+            squares = last.squares if last is not None else np.zeros(64, np.int8)
+            return BoardState(CANNOT_TELL, squares, np.zeros(64), str(exc), last.stamp if last is not None else 0.0, False)
+        return self.perceiver.update(frame)
 
     def settled(self, camera: str, *, settle_frames: int, timeout_s: float, expected: np.ndarray | None = None,
                 stop: typing.Callable[[], bool] = lambda: False) -> tuple[BoardState, bool]:
@@ -140,6 +155,12 @@ class _PerceptionStep(ThreadedStep):
     def read(self, key: str) -> typing.Any:
         """The value at ``key`` (a registered key), or None when it is not set."""
         return self.bb.get(key) if self.bb.exists(key) else None
+
+    def update(self) -> Status:
+        status = super().update()
+        if status == Status.FAILURE:
+            log.info("%s failed: %s", self.name, self.feedback_message or "no reason given")
+        return status
 
     def on_cancel(self, subject: typing.Any) -> None:
         subject.arm.abort(f"{self.name} was interrupted")
