@@ -100,7 +100,7 @@ def test_a_hold_sends_one_target_at_the_speed_asked_and_none_while_aborted():
             streamer.join(2)
     assert received[2].speed == 0.5 and np.allclose(received[2].position, PANDA.rest + 0.1)  # nothing sent while aborted
     with pytest.raises(ValueError, match="7 joint positions"):
-        Arm.hold(arm, [0.0, 0.0])
+        arm.hold([0.0, 0.0])
 
 
 def test_arm_behaviours_declare_the_key_they_read_and_take_a_position_or_a_belief_from_it():

@@ -339,6 +339,20 @@ def test_a_knight_is_gripped_across_its_narrow_side_or_near_it_never_obliquely()
         assert off_narrow <= 30.0 + 1e-6 or abs(degrees - 90.0) < 1e-6, chosen
 
 
+def test_a_pick_is_planned_at_a_height_that_clears_and_suits_the_place_too():
+    m = Manipulator(_ModelArm(), HeightTable.defaults(0.05))  # type: ignore[arg-type]
+    m.set_board(_estimate())
+    foot, offset = _knight_at_g1_among_the_back_rank(m)
+    q = np.asarray(PANDA.rest, float)
+    grasp, _, height = m.grasps.plan_pick(foot, 0.0, chess.KNIGHT, None, q, None)
+    assert height >= offset - 1e-12 and grasp.clearance >= m.settings.tight_margin_m
+    degrees = math.degrees(grasp.angle) % 180.0
+    assert min(degrees, 180.0 - degrees) <= 30.0 + 1e-6 or abs(degrees - 90.0) < 1e-6  # the knight's rule holds here too
+    dst = m.workspace.foot(m.estimate.square_centre("f3"))  # type: ignore[union-attr]
+    with_place, _, place_height = m.grasps.plan_pick(foot, 0.0, chess.KNIGHT, None, q, dst)
+    assert place_height >= height - 1e-12 and m.grasps.can_release(dst, place_height, with_place, chess.KNIGHT, q)
+
+
 def test_a_knight_is_opened_for_wider_the_further_the_jaws_turn_from_its_narrow_side():
     m = Manipulator(_ModelArm(), HeightTable.defaults(0.05))  # type: ignore[arg-type]
     m.set_board(_estimate())
