@@ -87,7 +87,7 @@ def collect(seeds: typing.Iterable[int], *, sim: typing.Any = None, progress: ty
         sim.world.reset()
         tabletop_scenes.spawn_scene(sim.world, scene)
         _settle(sim, 0.5)
-        frame = sim.arm.request_frame("shoulder")
+        frame = sim.arm.request_frame("shoulder", timeout=60)
         result = segment_frame(frame)
         truth = {o["id"]: np.asarray(o["position"][:2]) for o in sim.world.list()}
         objects = [o for o in scene.objects if o.id in truth]

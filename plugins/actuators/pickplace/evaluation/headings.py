@@ -87,7 +87,7 @@ def run(n_scenes: int, split: str = "test", progress: typing.TextIO | None = sys
             tabletop_scenes.spawn_scene(sim.world, scene)
             if not sim.arm.tuck(timeout=60):
                 raise RuntimeError("the arm did not fold out of the camera's view")
-            frame = sim.arm.request_frame("shoulder")
+            frame = sim.arm.request_frame("shoulder", timeout=60)
             belief, reason = segment_objects(frame)
             if belief is None:
                 raise RuntimeError(f"scene {seed}: {reason}")

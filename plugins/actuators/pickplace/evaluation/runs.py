@@ -139,7 +139,7 @@ def eval_selection(cases_path: str | Path, *, model: str | None = None, nbest: i
             sim.world.reset()
             tabletop_scenes.spawn_scene(sim.world, scene)
             _settle(sim, 0.5)
-            frame = sim.arm.request_frame("shoulder")
+            frame = sim.arm.request_frame("shoulder", timeout=60)
             belief, reason = segment_objects(frame)
             if belief is None:
                 raise RuntimeError(f"{Path(name).name}: {reason}")
