@@ -196,23 +196,24 @@ def test_a_reader_that_keeps_losing_the_race_is_told_so(tmp_path):
         atomic.read_folder(folder, always_raced)
 
 
-def test_the_rcl_parser_model_is_saved_as_one_folder(tmp_path):
-    from test_parser_learning import PAIRS
+def test_the_rcl_parser_model_is_saved_as_one_file_replaced_whole(tmp_path):
+    from test_parser_learning import PAIRS, xy
 
     from groundling.plugins.parsers.rcl.learners import load
     from groundling.plugins.parsers.rcl.segmental import SegmentalParser
 
-    first = SegmentalParser(epochs=2, seed=3).fit(PAIRS[:12])
-    second = SegmentalParser(epochs=3, seed=4).fit(PAIRS[:12])
-    folder = tmp_path / "rcl"
-    first.save(folder)
-    second.save(folder)
-    assert _entries(tmp_path) == ["rcl"] and _entries(folder) == ["model.json", "weights.npz"]
-    assert load(folder).get_params() == second.get_params()
-    (folder / "README").write_text("mine", encoding="utf-8")
-    with pytest.raises(FileExistsError):
+    first = SegmentalParser(epochs=2, seed=3).fit(*xy(PAIRS[:12]))
+    second = SegmentalParser(epochs=3, seed=4).fit(*xy(PAIRS[:12]))
+    model = tmp_path / "rcl.npz"
+    first.save(model)
+    second.save(model)
+    assert _entries(tmp_path) == ["rcl.npz"]  # no temporary file left beside it
+    assert load(model).get_params() == second.get_params()
+    folder = tmp_path / "folder"
+    folder.mkdir()
+    with pytest.raises(IsADirectoryError):  # a model is one file: a folder in its place is never written into
         first.save(folder)
-    assert load(folder).get_params() == second.get_params()
+    assert _entries(folder) == []
 
 
 # -- bounded loads ---------------------------------------------------------------------------
@@ -289,7 +290,7 @@ def test_a_bomb_within_the_size_limit_is_refused_by_its_ratio(tmp_path):
 
 
 def test_the_models_refuse_a_bomb_in_one_line(tmp_path):
-    from test_parser_learning import PAIRS
+    from test_parser_learning import PAIRS, xy
 
     from groundling.plugins.parsers.rcl.learners import load
     from groundling.plugins.parsers.rcl.segmental import SegmentalParser
@@ -299,10 +300,9 @@ def test_the_models_refuse_a_bomb_in_one_line(tmp_path):
     _bomb(tmp_path / "bomb.npz", 2048)
     _refused_cheaply(lambda: AttributeModel.load(tmp_path / "bomb.npz"), "cannot load the attribute model .*a member of")
     _refused_cheaply(lambda: PieceRecognizer.load(tmp_path / "bomb.npz"), "a member of")
-    folder = tmp_path / "rcl"
-    SegmentalParser(epochs=1, seed=0).fit(PAIRS[:6]).save(folder)
-    os.replace(tmp_path / "bomb.npz", folder / "weights.npz")
-    _refused_cheaply(lambda: load(folder), "cannot load RCL parser model .*a member of")
+    SegmentalParser(epochs=1, seed=0).fit(*xy(PAIRS[:6])).save(tmp_path / "rcl.npz")
+    os.replace(tmp_path / "bomb.npz", tmp_path / "rcl.npz")
+    _refused_cheaply(lambda: load(tmp_path / "rcl.npz"), "cannot load RCL parser model .*a member of")
 
 
 def test_a_lying_npy_header_is_refused_without_allocating_it(tmp_path):
@@ -364,8 +364,8 @@ def test_the_shipped_models_are_within_the_limits():
     from groundling.plugins.perception.tabletop.training import load_model
 
     repo = Path(__file__).resolve().parents[1]
-    assert load(repo / "data" / "models" / "rcl").get_params()
-    assert AttributeParser.load(repo / "data" / "models" / "attributes").get_params()
+    assert load(repo / "data" / "models" / "rcl" / "parser.npz").get_params()
+    assert AttributeParser.load(repo / "data" / "models" / "attributes" / "parser.npz").get_params()
     assert load_model().feature_names
 
 
