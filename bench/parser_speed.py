@@ -26,7 +26,7 @@ def main() -> int:
     args = ap.parse_args()
     examples = load_corpus(shipped_data_dir() / "corpus" / "directions.jsonl")
     began = time.perf_counter()
-    parser = learner(args.learner)().fit([(e.text, e.rcl) for e in examples])
+    parser = learner(args.learner)().fit([e.text for e in examples], [e.rcl for e in examples])
     train_seconds = time.perf_counter() - began
     print(f"trained on {len(examples)} pairs in {train_seconds:.1f} s", file=sys.stderr)
     latencies = []

@@ -1,4 +1,4 @@
-"""The parser corpus (data/corpus/directions.jsonl) and the route cases (data/routes/*.jsonl).
+"""The parser corpus (data/corpus/directions.jsonl), its validation split, the route cases (data/routes/*.jsonl), and that each regenerates.
 
 The corpus: well-formed canonical RCL, enough pairs and authors, the variety of non-expert
 directions. The route cases: every stored program replays, through the direct interpreter,
@@ -11,6 +11,7 @@ import collections
 import functools
 import json
 import re
+import typing
 from pathlib import Path
 
 import pytest
@@ -40,7 +41,7 @@ def routes(name: str) -> list[dict]:
 
 
 @functools.cache
-def world(path: str):  # noqa: ANN201 - a Map
+def world(path: str) -> typing.Any:  # a Map
     return load_map((ROUTES / path).resolve())
 
 
@@ -174,3 +175,43 @@ def test_route_cases_cover_the_four_maps_and_all_authors() -> None:
         cases = routes(name)
         assert len({case["map"] for case in cases}) == 4
         assert {a for case in cases for a in case["authors"]} == authors
+
+
+# -- data honesty: every generated corpus regenerates to the shipped file ---------------------
+
+
+def _builder(path: Path) -> typing.Any:  # the builder module
+    """A data/ builder script as a module (data/ is not a package)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(f"_builder_{path.stem}", path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_corpus_and_its_validation_split_regenerate_to_the_shipped_files() -> None:
+    build = _builder(DATA / "corpus" / "build_corpus.py")
+    assert build.build() == corpus()
+    validation = build.build_validation()
+    assert validation == lines(DATA / "corpus" / "validation.jsonl")
+    texts = {" ".join(row["text"].lower().split()) for row in corpus()}
+    assert validation and not any(" ".join(row["text"].lower().split()) in texts for row in validation)
+    assert {row["author"] for row in validation} == {row["author"] for row in corpus()}
+
+
+@pytest.mark.slow
+def test_the_route_cases_regenerate_to_the_shipped_files() -> None:
+    short, long = _builder(ROUTES / "build_routes.py").build()
+    assert short == routes("short") and long == routes("long")
+
+
+def test_the_attribute_descriptions_and_their_validation_split_regenerate_to_the_shipped_files() -> None:
+    from groundling.plugins.parsers.attributes.corpus import generate, validation_pairs
+
+    shipped = lines(DATA / "tabletop" / "descriptions.jsonl")
+    assert generate() == shipped
+    validation = validation_pairs()
+    assert validation == lines(DATA / "corpus" / "attributes_validation.jsonl")
+    assert {row["split"] for row in validation} == {"validation"} and not {row["text"] for row in validation} & {row["text"] for row in shipped}

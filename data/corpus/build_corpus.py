@@ -2,8 +2,13 @@
 
 Run from anywhere with the project's Python::
 
-    python data/corpus/build_corpus.py            # writes directions.jsonl next to this file
-    python data/corpus/build_corpus.py --check    # rebuild in memory and compare with the file
+    python data/corpus/build_corpus.py            # writes directions.jsonl and validation.jsonl next to this file
+    python data/corpus/build_corpus.py --check    # rebuild both in memory and compare with the files
+
+``validation.jsonl`` is the validation split for parser design choices: the
+same authors and phrase banks drawn with another seed (:data:`VALIDATION_SEED`),
+every sentence that is also in ``directions.jsonl`` left out, so a choice made
+on it has not seen a sentence the cross-validated figures test on.
 
 Every sentence is one instruction made of one or more *clauses*; each clause is one of the
 intents below, and its program follows the annotation conventions of shared/DESIGN.md
@@ -35,7 +40,9 @@ from groundling.plugins.parsers.rcl.language import read_program, to_text
 
 HERE = Path(__file__).resolve().parent
 OUT = HERE / "directions.jsonl"
+VALIDATION = HERE / "validation.jsonl"
 SEED = 20120613
+VALIDATION_SEED = 20120614
 
 # -- programs: one per intent, exactly as DESIGN.md's annotation conventions ---------------
 
@@ -615,6 +622,16 @@ def build(seed: int = SEED) -> list[dict[str, object]]:
     return rows
 
 
+def _key(text: object) -> str:
+    return " ".join(str(text).lower().split())
+
+
+def build_validation(seed: int = VALIDATION_SEED, corpus_seed: int = SEED) -> list[dict[str, object]]:
+    """The corpus drawn with ``seed``, without the sentences of the corpus drawn with ``corpus_seed``."""
+    taken = {_key(row["text"]) for row in build(corpus_seed)}
+    return [row for row in build(seed) if _key(row["text"]) not in taken]
+
+
 def write(rows: list[dict[str, object]], path: Path = OUT) -> None:
     with path.open("w", encoding="utf-8") as f:
         for row in rows:
@@ -625,15 +642,18 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seed", type=int, default=SEED)
     ap.add_argument("--out", type=Path, default=OUT)
-    ap.add_argument("--check", action="store_true", help="compare with the file instead of writing it")
+    ap.add_argument("--validation-out", type=Path, default=VALIDATION)
+    ap.add_argument("--check", action="store_true", help="compare with the files instead of writing them")
     args = ap.parse_args(argv)
     rows = build(args.seed)
+    validation = build_validation(corpus_seed=args.seed)
     if args.check:
-        old = [json.loads(line) for line in args.out.read_text(encoding="utf-8").splitlines()]
-        same = old == rows
+        same = all([json.loads(line) for line in path.read_text(encoding="utf-8").splitlines()] == built
+                   for path, built in ((args.out, rows), (args.validation_out, validation)))
         print("up to date" if same else "differs", file=sys.stderr)
         return 0 if same else 1
     write(rows, args.out)
+    write(validation, args.validation_out)
     counts: dict[str, int] = {}
     for row in rows:
         counts[str(row["author"])] = counts.get(str(row["author"]), 0) + 1

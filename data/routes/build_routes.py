@@ -2,7 +2,8 @@
 
 Run with the project's Python (about ten seconds)::
 
-    python data/routes/build_routes.py
+    python data/routes/build_routes.py            # writes short.jsonl and long.jsonl next to this file
+    python data/routes/build_routes.py --check    # rebuild in memory and compare with the files
 
 As in the original route-following experiments, cases are made by recombining corpus
 sentences (data/corpus/directions.jsonl) over random paths on the four shipped maps
@@ -184,18 +185,29 @@ def write(path: Path, rows: list[dict]) -> None:
             f.write(json.dumps(row, ensure_ascii=False) + "\n")
 
 
-def main() -> int:
-    began = time.perf_counter()
+def build() -> tuple[list[dict], list[dict]]:
+    """The short and the long cases, from the shipped corpus and maps and :data:`SEED`."""
+    _RUNS.clear()
     rng = random.Random(SEED)
     corpus = [Sentence(json.loads(line)) for line in CORPUS.read_text(encoding="utf-8").splitlines() if line.strip()]
     maps = {name: load_map(HERE.parent / "maps" / f"{name}.yaml") for name in MAPS}
     short = build_short(rng, maps, corpus)
-    long = build_long(rng, maps, corpus)
+    return short, build_long(rng, maps, corpus)
+
+
+def main(argv: list[str] | None = None) -> int:
+    began = time.perf_counter()
+    short, long = build()
+    if "--check" in (sys.argv[1:] if argv is None else argv):
+        same = all([json.loads(line) for line in (HERE / name).read_text(encoding="utf-8").splitlines()] == built
+                   for name, built in (("short.jsonl", short), ("long.jsonl", long)))
+        print("up to date" if same else "differs", file=sys.stderr)
+        return 0 if same else 1
     write(HERE / "short.jsonl", short)
     write(HERE / "long.jsonl", long)
     used = {s for c in short + long for s in c["sentences"]}
     print(json.dumps({"short": len(short), "long": len(long), "corpus_sentences_used": len(used),
-                      "corpus_sentences": len(corpus), "seconds": round(time.perf_counter() - began, 1)}))
+                      "corpus_sentences": sum(1 for line in CORPUS.read_text(encoding="utf-8").splitlines() if line.strip()), "seconds": round(time.perf_counter() - began, 1)}))
     return 0
 
 

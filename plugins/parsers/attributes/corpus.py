@@ -25,9 +25,15 @@ description (the lead's scene-level corpus uses it); :func:`generate` makes
 the pairs and :func:`write` the JSONL (``{"text", "lf", "split"}`` per line).
 
     python -m groundling.plugins.parsers.attributes.corpus --out data/tabletop/descriptions.jsonl
+    python -m groundling.plugins.parsers.attributes.corpus --validation --out data/corpus/attributes_validation.jsonl
+
+The validation split for design choices (:func:`validation_pairs`) is the
+held-out part of the generator drawn with :data:`VALIDATION_SEED`, every
+sentence of the shipped corpus left out: a choice made on it has seen none of
+the sentences of the ``test`` split.
 
 The module holds :func:`describe`, :func:`random_description`, :func:`generate`,
-:func:`write` and :func:`read_pairs`.
+:func:`validation_pairs`, :func:`write` and :func:`read_pairs`.
 """
 
 from __future__ import annotations
@@ -308,9 +314,19 @@ def generate(n: int = 1500, seed: int = 0, test_share: float = 0.4) -> list[dict
     return out
 
 
-def write(path: str | os.PathLike, n: int = 1500, seed: int = 0) -> int:
-    """Write :func:`generate`'s pairs as JSONL to ``path``; the number written."""
-    pairs = generate(n, seed)
+SEED = 0
+VALIDATION_SEED = 1
+
+
+def validation_pairs(n: int = 1500, seed: int = VALIDATION_SEED, corpus_seed: int = SEED) -> list[dict[str, str]]:
+    """The held-out pairs of :func:`generate` with ``seed``, without any text of the corpus made with ``corpus_seed``; split ``validation``."""
+    taken = {pair["text"] for pair in generate(n, corpus_seed)}
+    return [{**pair, "split": "validation"} for pair in generate(n, seed) if pair["split"] == _TEST and pair["text"] not in taken]
+
+
+def write(path: str | os.PathLike, n: int = 1500, seed: int = SEED, *, validation: bool = False) -> int:
+    """Write :func:`generate`'s pairs (or, with ``validation``, :func:`validation_pairs`) as JSONL to ``path``; the number written."""
+    pairs = validation_pairs(n) if validation else generate(n, seed)
     with atomic.atomic_open(path, "w") as f:
         for pair in pairs:
             f.write(json.dumps(pair) + "\n")
@@ -350,9 +366,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description="write the attribute description corpus")
     parser.add_argument("--out", required=True)
     parser.add_argument("--n", type=int, default=1500)
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seed", type=int, default=SEED)
+    parser.add_argument("--validation", action="store_true", help="write the validation split instead (seed VALIDATION_SEED, none of the corpus's texts)")
     args = parser.parse_args(argv)
-    count = write(args.out, args.n, args.seed)
+    count = write(args.out, args.n, args.seed, validation=args.validation)
     print(f"wrote {count} pairs to {args.out}", file=sys.stderr)
     return 0
 
