@@ -66,6 +66,7 @@ class PickSettings:
     grip_force_n: float = 20.0
     speed: float = 0.6
     timeout_s: float = 30.0
+    gripper_timeout_s: float = 15.0  # the jaws settle in well under a second; a simulator slowed by a loaded machine takes longer
 
     def __post_init__(self) -> None:
         if not 0.0 < self.grasp_fraction < 1.0:
@@ -177,7 +178,7 @@ def put_in_bin(arm: Arm, seen: _Seen, drop_xyz: typing.Sequence[float], settings
         break
     if orientation is None:
         return PickOutcome(False, "unreachable", f"no arm pose reaches the object at {np.round(grasp, 3).tolist()}: {problem}")
-    if not arm.start_gripper("width", opening).wait():
+    if not arm.start_gripper("width", opening, timeout=s.gripper_timeout_s).wait():
         return PickOutcome(False, "arm", "the gripper did not open")
     # joint-space moves are not straight lines: from the folded parking pose (or anywhere low) a direct one
     # sweeps the hand through the toys; the ready pose, then a point high over the object, keep it above them
@@ -191,7 +192,7 @@ def put_in_bin(arm: Arm, seen: _Seen, drop_xyz: typing.Sequence[float], settings
         return PickOutcome(False, "arm", "did not reach the pose above the object")
     if not arm.start_linear(grasp, orientation, timeout=s.timeout_s).wait():
         return PickOutcome(False, "arm", "did not reach the grasp")
-    held = arm.close_gripper(force=s.grip_force_n)
+    held = arm.close_gripper(force=s.grip_force_n, timeout=s.gripper_timeout_s)
     closed_mm = arm.state().gripper_width * 1000
     lift = np.array([grasp[0], grasp[1], s.carry_height_m])
     if not arm.start_linear(lift, orientation, timeout=s.timeout_s).wait():
@@ -199,7 +200,7 @@ def put_in_bin(arm: Arm, seen: _Seen, drop_xyz: typing.Sequence[float], settings
     # the gripper's word after the lift is the one that counts: a close that settled slowly may read "nothing"
     # a moment before the jaws report the grasp, and a grasp can be lost as the object leaves the table
     if not arm.state().holding:
-        arm.open_gripper()
+        arm.open_gripper(timeout=s.gripper_timeout_s)
         what = "closed on nothing" if not held else "lost it on the lift"
         return PickOutcome(False, "grasp", f"the jaws {what} ({closed_mm:.0f} mm apart when closed)")
     # over the bin at carrying height first, then straight down: a joint-space move to the low drop pose
@@ -212,10 +213,10 @@ def put_in_bin(arm: Arm, seen: _Seen, drop_xyz: typing.Sequence[float], settings
     if carried:
         carried = arm.start_linear(bin_above, orientation, timeout=s.timeout_s).wait()
     if not carried:
-        arm.open_gripper()
+        arm.open_gripper(timeout=s.gripper_timeout_s)
         return PickOutcome(False, "arm", "did not reach the bin")
     still = arm.state().holding
-    arm.open_gripper()
+    arm.open_gripper(timeout=s.gripper_timeout_s)
     # straight up out of the bin before going anywhere: a toy that leans on a finger as the jaws open is left
     # behind in the bin, not carried off sideways
     arm.start_linear(over_bin, orientation, timeout=s.timeout_s).wait()

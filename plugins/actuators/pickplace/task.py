@@ -99,7 +99,7 @@ class PickPlaceTask:
     def clear_view(self) -> bool:
         """Open the hand and fold the arm out of the shoulder camera's view."""
         self.problem = ""
-        self.arm.open_gripper()
+        self.arm.open_gripper(timeout=self.settings.pick.gripper_timeout_s)
         if not self.arm.tuck(timeout=60):
             self.problem = "the arm did not get out of the camera's view"
             return False

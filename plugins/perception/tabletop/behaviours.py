@@ -204,7 +204,7 @@ class SegmentTable(_Step):
     """
 
     def __init__(self, name: str, camera: str = "shoulder", objects_key: str = api.OBJECTS, frame_key: str = "",
-                 timeout: float = 10.0) -> None:
+                 timeout: float = 30.0) -> None:
         super().__init__(name)
         self.camera, self.timeout = camera, timeout
         self.objects_key = self._declare(objects_key, Access.READ, Access.WRITE)
