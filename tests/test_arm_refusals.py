@@ -1,6 +1,7 @@
 """The learner's Arm against a stand-in driver (no simulator): what it sends, and what it refuses.
 
-A refused gripper command ends its motion at once, with the driver's reason;
+A refused gripper command ends its motion at once, with the driver's reason, and
+refusals are counted per command key;
 a hold sends one joint target at the speed scale asked for, and none while the
 arm is aborted. The arm behaviours declare the blackboard keys they read.
 """
@@ -55,6 +56,8 @@ def test_a_refused_gripper_command_fails_its_motion_at_once():
             streamer.join(2)
     assert motion.status() == "failed"  # ended by the refusal: its own 30 s timeout is still far off
     assert motion.reason == "the arm refused the command: cmd/gripper: GripperCommand.stamp: 2.0 s late (stale)"
+    assert arm.refused("cmd/gripper") == (1, "cmd/gripper: GripperCommand.stamp: 2.0 s late (stale)", "stale")
+    assert arm.refused("cmd/trajectory").total == 0  # counted per key: a waiter on a trajectory is not misled
 
 
 def _wait_for(predicate, timeout: float = 10.0) -> bool:

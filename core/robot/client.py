@@ -46,6 +46,14 @@ Status = typing.Literal["running", "succeeded", "failed"]
 TUCKED = np.array([-2.6, 0.0, 0.0, -3.0, 0.0, 1.5, 0.785])
 
 
+class Refusals(typing.NamedTuple):
+    """The driver's refusals of one command key: how many, and the detail and kind (``stale``, ``future`` ...) of the last."""
+
+    total: int = 0
+    detail: str = ""
+    kind: str = ""
+
+
 class ArmTimeout(TimeoutError):
     """The arm did not report (or arrive) in time."""
 
@@ -153,6 +161,7 @@ class Arm:
         self._closed = threading.Event()
         self._aborted = ""  # the reason while aborted
         self._send_lock = threading.Lock()  # orders the stream's targets against an abort's hold
+        self._refusals: dict[str, Refusals] = {}  # per command key
         bus.subscribe_messages("sensor/joint_state", JointState, self._on_state)
         bus.subscribe_messages("sensor/camera/*/rgbd", RGBDFrame, self._on_frame)
         bus.subscribe_messages("event/arm", ArmEvent, self._on_event)
@@ -175,7 +184,13 @@ class Arm:
     def _on_event(self, _key: str, event: ArmEvent) -> None:
         """Keep the driver's events; a refused gripper command ends its motion now, not at its timeout."""
         self.events.append(event)
-        if event.kind != "refused" or event.data.get("key") != "cmd/gripper":
+        if event.kind != "refused":
+            return
+        key = str(event.data.get("key", ""))
+        with self._lock:
+            total = self._refusals.get(key, Refusals()).total
+            self._refusals[key] = Refusals(total + 1, event.detail, str(event.data.get("kind", "")))
+        if key != "cmd/gripper":
             return
         with self._lock:
             gripper = self._gripper_motion
@@ -199,6 +214,17 @@ class Arm:
                     raise ArmTimeout(f"no joint state on {self.bus.key('sensor/joint_state')} within {timeout:g}s (is 'groundling arm' running?)")
                 self._lock.wait(remaining)
             return self._state
+
+    def refused(self, key: str) -> Refusals:
+        """How many commands on ``key`` (``cmd/trajectory``, say) the driver has refused, and why it refused the last.
+
+        A caller waiting for an open-loop trajectory compares the count before
+        and after sending: a refused one never moves the arm, so there is
+        nothing to wait for (and one refused as ``stale``, delivered late on a
+        loaded machine, may be sent again with a fresh stamp).
+        """
+        with self._lock:
+            return self._refusals.get(key, Refusals())
 
     def joints(self) -> np.ndarray:
         return self.state().position.copy()
@@ -430,4 +456,4 @@ class Arm:
         self.close()
 
 
-__all__ = ["Arm", "ArmAborted", "ArmTimeout", "IKError", "Motion"]
+__all__ = ["Arm", "ArmAborted", "ArmTimeout", "IKError", "Motion", "Refusals"]

@@ -35,6 +35,16 @@ if typing.TYPE_CHECKING:
 __all__ = ["Executor"]
 
 _TRACE_LENGTH = 200
+_TRAJECTORY, _TARGETS = "cmd/trajectory", "cmd/joint_targets"
+_SEND_TRIES = 3  # a command refused as late is sent again, with a fresh stamp, this often at most
+
+
+class _Refused(ManipulationFailure):
+    """The driver refused the trajectory being waited for; ``kind`` is its reason's kind (``stale`` may be sent again)."""
+
+    def __init__(self, detail: str, kind: str) -> None:
+        super().__init__("arm", detail)
+        self.kind = kind
 
 
 class Executor:
@@ -66,17 +76,40 @@ class Executor:
         return ManipulationOutcome(ok, cause, detail, max(0.0, now - t0), width)
 
     def prime(self) -> None:
-        """Make the driver's speed scale 1 (a streamed move leaves it lower), so timed trajectories run as planned."""
+        """Make the driver's speed scale 1 (a streamed move leaves it lower), so timed trajectories run as planned.
+
+        The scale also bounds a trajectory's speed, so a hold the driver
+        refused would leave the next trajectory lagging behind its timing: a
+        hold refused as late is sent again.
+        """
         state = self.state()
         if self.owns_motion and state.mode == "idle":
             return
-        self.arm.hold(state.position.copy(), speed=1.0)
+        for attempt in range(_SEND_TRIES):
+            before = self.arm.refused(_TARGETS).total
+            self.arm.hold(state.position.copy(), speed=1.0)
+            if self._hold_taken(before, last=attempt == _SEND_TRIES - 1):
+                return
+            state = self.state()
+        raise AssertionError("unreachable: the last try returns or raises")
+
+    def _hold_taken(self, before: int, last: bool) -> bool:
+        """Wait for the driver to stream from the hold; False when it refused it as late and it may be sent again."""
         deadline = time.monotonic() + 2.0
+        seen = 0  # states since the driver was first seen streaming (its dead-man may take over after: the scale stays)
         while time.monotonic() < deadline:
             asked = time.monotonic()
             state = self.state(after=asked)
-            if state.mode == "streaming":
-                return
+            refusal = self.arm.refused(_TARGETS)
+            if refusal.total > before:
+                if refusal.kind == "stale" and not last:
+                    self.note(f"the hold was refused as late ({refusal.detail}): sending it again", state.stamp)
+                    return False
+                raise ManipulationFailure("arm", f"the arm refused the hold before a trajectory: {refusal.detail}")
+            if seen or state.mode == "streaming":
+                seen += 1
+            if seen >= 3:  # a few states on, a refusal would have been heard
+                return True
         raise ManipulationFailure("timeout", "the arm did not take a joint target within 2 s")
 
     def run(self, legs: list[Leg], q0: np.ndarray, watch: typing.Callable[[JointState], None] | None = None,
@@ -86,23 +119,41 @@ class Executor:
         ``settle``: at rest there, within ``tolerance_m`` (default
         ``arrive_tolerance_m``); otherwise done once the trajectory's time is
         up and the hand is within ``tolerance_m`` (a stop nothing is done at).
-        ``watch`` sees every joint state on the way.
+        ``watch`` sees every joint state on the way. A trajectory the driver
+        refuses as late (a loaded machine delivered it after ``max_staleness_s``)
+        never moved the arm, so it is timed again from where the arm is and
+        sent again, at most ``_SEND_TRIES`` times; any other refusal fails at once.
         """
         if not legs:
             return self.state()
-        self.prime()
-        start_state = self.state()
-        p0 = forward(self.arm.model, start_state.position)[:3, 3]
-        times, qs = time_legs(self.arm.model, self.settings, start_state.position, p0, legs)
-        goal_p = forward(self.arm.model, qs[-1])[:3, 3]
         tol = tolerance_m if tolerance_m is not None else self.settings.arrive_tolerance_m
-        self.arm.send_trajectory(times, qs)
-        self.owns_motion = True
-        self.note(f"trajectory of {len(qs)} waypoints, {times[-1]:.2f} s, to {np.round(goal_p, 3).tolist()}", start_state.stamp)
-        return self._arrival(start_state.stamp + float(times[-1]), goal_p, tol, settle, watch, float(times[-1]))
+        for attempt in range(_SEND_TRIES):
+            self.prime()
+            start_state = self.state()
+            p0 = forward(self.arm.model, start_state.position)[:3, 3]
+            times, qs = time_legs(self.arm.model, self.settings, start_state.position, p0, legs)
+            goal_p = forward(self.arm.model, qs[-1])[:3, 3]
+            before = self.arm.refused(_TRAJECTORY).total
+            self.arm.send_trajectory(times, qs)
+            self.owns_motion = True
+            self.note(f"trajectory of {len(qs)} waypoints, {times[-1]:.2f} s, to {np.round(goal_p, 3).tolist()}", start_state.stamp)
+            try:
+                return self._arrival(start_state.stamp + float(times[-1]), goal_p, tol, settle, watch, float(times[-1]), before)
+            except _Refused as refused:
+                if refused.kind != "stale" or attempt == _SEND_TRIES - 1:
+                    raise ManipulationFailure("arm", refused.detail) from None
+                self.owns_motion = False
+                self.note(f"{refused.detail}: sending it again")
+        raise AssertionError("unreachable: the last try returns or raises")
+
+    def _check_refused(self, before: int) -> None:
+        """A trajectory the driver refused never moves the arm: stop waiting for it."""
+        refusal = self.arm.refused(_TRAJECTORY)
+        if refusal.total > before:
+            raise _Refused(f"the arm refused the trajectory: {refusal.detail}", refusal.kind)
 
     def _arrival(self, end: float, goal_p: np.ndarray, tol: float, settle: bool,
-                 watch: typing.Callable[[JointState], None] | None, duration: float) -> JointState:
+                 watch: typing.Callable[[JointState], None] | None, duration: float, refused: int) -> JointState:
         """Wait until the trajectory ending at robot time ``end`` has brought the grasp point to ``goal_p``."""
         deadline_sim = end + self.settings.settle_s
         deadline_wall = time.monotonic() + self.settings.wall_timeout_s + 20 * duration
@@ -111,6 +162,7 @@ class Executor:
             state = self.state(after=asked)
             if watch is not None:
                 watch(state)
+            self._check_refused(refused)
             if state.stamp >= end and state.mode != "trajectory":
                 error = float(np.linalg.norm(forward(self.arm.model, state.position)[:3, 3] - goal_p))
                 speed = float(np.max(np.abs(state.velocity)))
