@@ -4,18 +4,25 @@
 The fast tests need no simulator: heights are measured on a depth frame ray-cast here (a flat board and round
 pieces as cylinders, seen from the shoulder camera's pose), geometry is checked with the learner's own
 kinematics. The shipped chess sets' true piece sizes come from the world side (``chess_meshes``), as ground truth.
+Sending is checked against a stand-in driver on the bus that refuses trajectories as the real one does.
 """
 
 from __future__ import annotations
 
 import itertools
 import math
+import threading
+import uuid
 
 import chess
 import numpy as np
 import pytest
+from conftest import bus_pair
 
-from groundling.bus.sensors import RGBDFrame
+from groundling.bus.codec import decode, encode
+from groundling.bus.commands import ArmEvent, Trajectory
+from groundling.bus.sensors import JointState, RGBDFrame
+from groundling.bus.session import Bus
 from groundling.camera import Intrinsics, project
 from groundling.plugins.actuators.chessplay.manipulation import (
     GRAVEYARD_SLOTS,
@@ -31,6 +38,8 @@ from groundling.plugins.actuators.chessplay.manipulation import (
     hand_clearance,
     spare_in_board,
 )
+from groundling.plugins.actuators.chessplay.manipulation.execution import Executor
+from groundling.plugins.actuators.chessplay.manipulation.paths import Leg
 from groundling.plugins.actuators.chessplay.manipulation.timing import time_legs
 from groundling.plugins.actuators.simarm import chess_meshes, chess_sets, scene
 from groundling.plugins.perception.chess.board import BoardEstimate
@@ -39,9 +48,11 @@ from groundling.plugins.perception.chess.heights import (
     HeightTable,
     measure_heights,
 )
+from groundling.robot.client import Arm
 from groundling.robot.kinematics import (
     PANDA,
     IKError,
+    forward,
     inverse,
     top_down,
 )
@@ -249,8 +260,6 @@ def test_planned_lines_are_straight_and_timed_within_the_limits():
     descent = m.paths.line(end, end - [0, 0, 0.11], 1.2, 1.2, travel.qs[-1], m.settings.approach_speed)
     times, qs = time_legs(PANDA, m.settings, q0, start, [travel, descent])
     assert np.all(np.diff(times) > 0)
-    from groundling.robot.kinematics import forward
-
     points = np.array([forward(PANDA, q)[:3, 3] for q in qs])
     lows = points[len(travel.qs):]
     assert np.allclose(lows[:, :2], end[:2], atol=2e-4)  # the descent is vertical
@@ -390,3 +399,73 @@ def test_a_knight_moved_from_among_the_back_rank_is_set_down_standing_on_its_squ
         qx, qy, _, _ = knight["orientation"]
         assert error < 0.005, error
         assert 1 - 2 * (qx * qx + qy * qy) > math.cos(math.radians(5))  # standing upright
+
+
+# -- sending, against a stand-in driver on the bus ---------------------------------------------------
+
+
+class _StandInDriver:
+    """Joint states on a fast clock; takes holds and trajectories (a trajectory ends at its last waypoint on time).
+
+    The first ``refuse`` trajectories are refused with an ``event/arm`` of kind ``kind``, as the real driver refuses.
+    """
+
+    def __init__(self, bus, refuse: int, kind: str) -> None:
+        self.bus, self.refuse, self.kind = bus, refuse, kind
+        self.position, self.mode, self.clock = PANDA.rest.copy(), "idle", 0.0
+        self.trajectories = 0
+        self.ends: tuple[float, np.ndarray] | None = None
+        self.stop = threading.Event()
+        bus.subscribe("cmd/joint_targets", self._on_target)
+        bus.subscribe("cmd/trajectory", self._on_trajectory)
+        self.thread = threading.Thread(target=self._states, daemon=True)
+        self.thread.start()
+
+    def _on_target(self, _key, payload) -> None:
+        self.mode, self.ends = "streaming", None
+
+    def _on_trajectory(self, _key, payload) -> None:
+        self.trajectories += 1
+        if self.trajectories <= self.refuse:
+            detail = "cmd/trajectory: Trajectory.stamp: 0.4 s late"
+            self.bus.put("event/arm", encode(ArmEvent(0.0, "refused", detail, {"key": "cmd/trajectory", "kind": self.kind})))
+            return
+        message = decode(payload, Trajectory)
+        self.mode, self.ends = "trajectory", (self.clock + float(message.times[-1]), message.positions[-1].copy())
+
+    def _states(self) -> None:
+        zeros = np.zeros(7)
+        while not self.stop.wait(0.005):
+            self.clock += 0.02
+            if self.ends is not None and self.clock >= self.ends[0]:
+                self.position, self.mode, self.ends = self.ends[1], "idle", None
+            self.bus.put("sensor/joint_state", encode(JointState(self.clock, list(PANDA.joint_names), self.position.copy(), zeros, zeros,
+                                                                 0.04, False, self.mode)))
+
+
+@pytest.mark.parametrize(("refuse", "kind", "sent"), [(1, "stale", 2), (1, "malformed", 1), (3, "stale", 3)])
+def test_a_trajectory_refused_as_late_is_sent_again_and_any_other_refusal_fails_at_once(refuse, kind, sent):
+    server, client = bus_pair()
+    robot = f"resend-{uuid.uuid4().hex[:8]}"
+    goal = PANDA.rest + np.array([0.2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    with Bus(server, robot) as driver_bus, Bus(client, robot) as learner:
+        driver = _StandInDriver(driver_bus, refuse, kind)
+        arm = Arm(learner)
+        try:
+            arm.state(timeout=10)
+            executor = Executor(arm, ManipulationSettings(settle_s=0.5))
+            qs = [PANDA.rest + (goal - PANDA.rest) * f for f in (0.5, 1.0)]
+            leg = Leg(qs, [forward(PANDA, q)[:3, 3] for q in qs], [0.5, 0.5], True)
+            if refuse < 3 and kind == "stale":
+                state = executor.run([leg], PANDA.rest.copy(), tolerance_m=0.01)
+                assert np.allclose(state.position, goal)
+                assert any("sending it again" in what for _, what in executor.trace)
+            else:
+                with pytest.raises(ManipulationFailure, match="refused the trajectory") as failure:
+                    executor.run([leg], PANDA.rest.copy(), tolerance_m=0.01)
+                assert failure.value.cause == "arm"
+        finally:
+            driver.stop.set()
+            arm.close()
+            driver.thread.join(2)
+    assert driver.trajectories == sent
