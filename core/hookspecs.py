@@ -102,10 +102,13 @@ def groundling_beliefs() -> list[type[Belief]]:
     """Return the belief classes this plugin's behaviours write to the blackboard.
 
     Each is a frozen dataclass deriving from :class:`groundling.beliefs.Belief`
-    with a unique ``KIND``; the runtime registers them so that a logged,
-    replayed or received belief can be decoded by kind (``groundling.beliefs
-    .from_any_dict``) and shown. Define them in the plugin's public ``api``
-    module, which other plugins may import.
+    with a unique ``KIND``; the plugin manager registers them when the plugin
+    loads, so that a logged, replayed or received belief can be decoded by kind
+    (``groundling.beliefs.from_any_dict``) and ``groundling plugins`` lists
+    them. An answer that is not a list of such classes (or takes a kind another
+    class holds) fails the plugin, as a bad ``groundling_behaviours`` answer
+    does. Define them in the plugin's public ``api`` module, which other
+    plugins may import.
     """
     raise NotImplementedError  # a specification, as above
 
