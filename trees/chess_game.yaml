@@ -17,8 +17,14 @@ root:
   sequence:
     - do: chessplay.setup
       with: {robot_plays: white, engine: auto, skill: 5}
-    - do: chess.find_board
-    - do: chess.pieces
+    - retry:
+        do: chess.find_board
+      times: 3
+      name: find the board (a frame may come late)
+    - retry:
+        do: chess.pieces
+      times: 3
+      name: learn the set from the initial position
     - do: chessplay.start
     - selector:
         - repeat:
