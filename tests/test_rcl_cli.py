@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 
 import pytest
-
 from conftest import run_cli
 
 EAST_TO_THE_END = ("(do-sequentially (take-uniq-exit) (turn-left) "
@@ -83,3 +82,55 @@ def test_follow_directions_without_a_parser_says_so():
     result = run_cli("run", "follow_directions", "--set", "/task/instruction=go left", "-p", "no:rcl", "--rate", "0")
     assert result.returncode == 1
     assert "no parser plugin for RCL is installed" in result.stderr
+
+
+def test_navigator_parse_runs_on_the_worker_and_writes_the_blackboard_only_on_the_tick():
+    import threading
+    import time
+
+    import py_trees
+    from py_trees.common import Access, Status
+
+    from groundling.hookspecs import ParseResult
+    from groundling.plugins.actuators.navigator.plugin import Follow, Parse
+
+    release, asked = threading.Event(), []
+
+    class Runtime:
+        def __init__(self) -> None:
+            self.objects: dict = {}
+
+        def shared(self, key, make):
+            return self.objects.setdefault(key, make())
+
+        def parse(self, text, target, nbest):
+            asked.append((text, target, threading.current_thread().name))
+            release.wait(10)
+            return [ParseResult("(turn-left)", 0.9)]
+
+    runtime = Runtime()
+    writer = py_trees.blackboard.Client(name="test")
+    writer.register_key(key="/test/instruction", access=Access.WRITE)
+    writer.register_key(key="/test/program", access=Access.READ)
+    writer.set("/test/instruction", "turn left")
+    step = Parse("parse", text_key="/test/instruction", program_key="/test/program")
+    assert step.bb.remappings.keys() == {"/test/instruction", "/test/program"}  # both keys declared on its client
+    assert "/test/instruction" in step.bb.read and "/test/program" in step.bb.write
+    step.setup(runtime=runtime)
+    try:
+        step.tick_once()
+        assert step.status == Status.RUNNING and not writer.exists("/test/program")
+        release.set()
+        deadline = time.monotonic() + 10
+        while step.status == Status.RUNNING and time.monotonic() < deadline:
+            time.sleep(0.01)
+            step.tick_once()
+        assert step.status == Status.SUCCESS and writer.get("/test/program") == "(turn-left)"
+        assert asked[0][:2] == ("turn left", "rcl") and asked[0][2] != threading.current_thread().name  # parsed on the worker
+    finally:
+        runtime.objects["groundling.worker"].close()
+        writer.unregister(clear=True)
+        step.bb.unregister(clear=True)
+    follow = Follow("follow", program_key="/test/p", map_key="/test/m", start_key="/test/s", heading_key="/test/h", path_key="/test/path")
+    assert follow.bb.read == {"/test/p", "/test/m", "/test/s", "/test/h"} and follow.bb.write == {"/test/path"}
+    follow.bb.unregister(clear=True)

@@ -117,7 +117,7 @@ class Estimator(BaseEstimator):
             if header.get("format") != cls.FORMAT:
                 raise ModelFileError(f"not a {cls.FORMAT} model (it is {str(header.get('format'))[:60]!r})")
             if header.get("version") != cls.VERSION:
-                raise ModelFileError(f"model version {str(header.get('version'))[:20]!r}, this groundling reads version {cls.VERSION} (retrain it)")
+                raise ModelFileError(f"model version {repr(header.get('version'))[:20]}, this groundling reads version {cls.VERSION} (retrain it)")
             params = header.get("params")
             if not isinstance(params, dict) or set(params) != set(cls._get_param_names()):
                 raise ModelFileError("hyper-parameters do not match this code")

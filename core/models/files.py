@@ -58,5 +58,5 @@ def read_model(path: str | os.PathLike[str], fmt: str | None = None, version: in
     if fmt is not None and header["format"] != fmt:
         raise ModelFileError(f"not a {fmt} model (it is {header['format'][:60]!r})")
     if version is not None and header.get("version") != version:
-        raise ModelFileError(f"model version {str(header.get('version'))[:20]!r}, this groundling reads version {version} (retrain it)")
+        raise ModelFileError(f"model version {repr(header.get('version'))[:20]}, this groundling reads version {version} (retrain it)")
     return header, arrays
