@@ -8,7 +8,6 @@ import subprocess
 import time
 
 import pytest
-
 from conftest import REPO, groundling_cmd, install_fake_plugin, run_cli
 
 SLOW_PLUGIN = """

@@ -247,11 +247,11 @@ def test_header_structure_is_checked(edit):
 
 
 def test_an_array_where_a_value_belongs_and_a_value_where_an_array_belongs():
-    header, buffers = _parts(encode(CameraRequest("palm")))
+    header, _ = _parts(encode(CameraRequest("palm")))
     header["fields"].pop("width")
     header["arrays"] = [{"field": "width", "dtype": "int64", "shape": [1]}]
     assert refused(_frame(header, np.array([640]).tobytes())).field == "width"
-    header, buffers = _parts(encode(_targets()))
+    header, _ = _parts(encode(_targets()))
     header["arrays"], header["fields"]["position"] = [], list(Q)
     assert "expected an array, got list" in str(refused(_frame(header, b"")))
 

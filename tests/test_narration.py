@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import chess
 import pytest
+
 from groundling.plugins.dialogue import narration
 from groundling.plugins.dialogue.narration import (
     describe_move,

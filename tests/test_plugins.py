@@ -10,8 +10,8 @@ import sys
 from pathlib import Path
 
 import pytest
-
 from conftest import REPO, Record, install_fake_plugin, run_cli
+
 from groundling import hookimpl
 from groundling.plugin_manager import PluginManager, disabled_from_env
 

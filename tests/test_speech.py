@@ -6,6 +6,7 @@ import stat
 from pathlib import Path
 
 import pytest
+
 from groundling.plugin_manager import PluginManager
 from groundling.plugins.dialogue import speech
 

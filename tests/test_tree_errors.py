@@ -85,7 +85,7 @@ def test_include_cycle_is_reported_where_it_closes(write):
 
 def test_a_tree_that_includes_itself(write):
     path = write("self.yaml", "name: s\nroot:\n  subtree: self.yaml\n")
-    with pytest.raises(TreeError, match="include cycle: self.yaml -> self.yaml"):
+    with pytest.raises(TreeError, match=r"include cycle: self\.yaml -> self\.yaml"):
         load_tree(path)
 
 
@@ -105,7 +105,7 @@ def test_errors_in_a_subtree_point_into_the_subtree(write):
 
 def test_a_disabled_plugin_is_named_with_its_reason(write):
     path = write("t.yaml", "name: t\nroot:\n  do: arm.pick\n")
-    with pytest.raises(TreeError, match="unknown behaviour 'arm.pick': plugin 'arm' is disabled$"):
+    with pytest.raises(TreeError, match=r"unknown behaviour 'arm\.pick': plugin 'arm' is disabled$"):
         load_tree(path, {}, {"arm": "disabled"})
     with pytest.raises(TreeError, match=r"plugin 'arm' failed to load \(import failed: ImportError: no driver\)"):
         load_tree(path, {}, {"arm": "failed to load (import failed: ImportError: no driver)"})

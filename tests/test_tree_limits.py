@@ -13,8 +13,8 @@ import random
 import time
 
 import pytest
-
 from conftest import run_cli
+
 from groundling.trees.errors import TreeError
 from groundling.trees.loader import MAX_BEHAVIOURS, MAX_INCLUDE_DEPTH, load_tree, load_tree_text
 from groundling.trees.source import MAX_DEPTH, MAX_NODES, MAX_TREE_BYTES

@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import py_trees
+from test_task_safety import served  # noqa: F401 - the daemon-on-a-thread fixture
 
 from groundling.bus.messages import TaskRequest
 from groundling.taskclient import submit
 from groundling.trees.loader import load_tree_text
 from groundling.trees.runner import TreeRunner
-
-from test_task_safety import served  # noqa: F401 - the daemon-on-a-thread fixture
 
 TREE = """\
 name: bb

@@ -38,6 +38,8 @@ def import_message_modules(packages: typing.Iterable[str] = ("groundling",)) -> 
     roots = []
     for package in packages:
         module = importlib.import_module(package)
+        if module.__file__ is None:  # a namespace package: no __init__ to start from
+            raise ValueError(f"{package} is not a regular package")
         roots.append((pathlib.Path(module.__file__).resolve().parent, package))
     imported = []
     for base, package in roots:

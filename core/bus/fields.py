@@ -46,7 +46,7 @@ MAX_KEY = 256                  # longest dict key
 MAX_ANY_ITEMS = 100_000        # most scalars in one typing.Any value
 
 Checker = typing.Callable[[typing.Any], typing.Any]
-Dim = typing.Union[int, None, tuple[int, int]]
+Dim = int | None | tuple[int, int]
 
 
 class HugeInteger:
@@ -464,7 +464,7 @@ class MessageSpec:
     required: frozenset[str]
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def spec_of(cls: type) -> MessageSpec:
     """Compile (once per class) the checks for every field of a dataclass message type.
 

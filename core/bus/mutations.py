@@ -133,7 +133,7 @@ def _m_missing_extra(rng: random.Random, h: dict[str, typing.Any], raws: list[st
 def _m_type(rng: random.Random, h: dict[str, typing.Any], raws: list[str]) -> None:
     if rng.random() < 0.8:
         h["type"] = rng.choice(sorted(registered_types()))  # another type's fields under this name
-        h["schema"] = registered_types()[h["type"]].SCHEMA  # type: ignore[attr-defined]
+        h["schema"] = getattr(registered_types()[h["type"]], "SCHEMA")  # noqa: B009 - set by @message, unknown to the type checker
     else:
         h["type"] = _weird(rng, raws)
 
@@ -334,16 +334,16 @@ def outcome(data: bytes) -> Outcome:
         msg = decode(data)
     except MessageError as exc:
         return Outcome("refused", exc.kind)
-    except Exception as exc:  # noqa: BLE001 - this is what the fuzzer counts
+    except Exception as exc:  # this is what the fuzzer counts
         return Outcome("escape", type(exc).__name__)
     try:
         validate(msg)
     except FieldError as exc:
         return Outcome("escape", f"accepted-invalid {type(msg).__name__}.{exc.field}")
-    except Exception as exc:  # noqa: BLE001
+    except Exception as exc:
         return Outcome("escape", f"validate-{type(exc).__name__}")
     try:
         decode(encode(msg), type(msg))
-    except Exception as exc:  # noqa: BLE001
+    except Exception as exc:
         return Outcome("escape", f"round-trip-{type(exc).__name__}")
     return Outcome("accepted", type(msg).__name__)

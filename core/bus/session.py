@@ -14,6 +14,7 @@ dropped, so no bad peer can stop a process.
 from __future__ import annotations
 
 import collections
+import contextlib
 import json
 import logging
 import re
@@ -155,10 +156,8 @@ class Bus:
     def close(self) -> None:
         """Undeclare everything this bus declared and close the session."""
         for entity in reversed(self._entities):
-            try:
+            with contextlib.suppress(Exception):  # already gone with the session
                 entity.undeclare()
-            except Exception:  # already gone with the session
-                pass
         self._entities.clear()
         if self._session is not None:
             self._session.close()

@@ -65,7 +65,7 @@ def check_parameters(cls: type, params: typing.Mapping[str, typing.Any]) -> None
     except (TypeError, ValueError):
         return  # a constructor we cannot introspect is checked when it is called
     try:
-        hints = typing.get_type_hints(cls.__init__)
+        hints = typing.get_type_hints(getattr(cls, "__init__"))  # noqa: B009 - the class's constructor, not an instance's
     except Exception:
         hints = {}
     parameters = {

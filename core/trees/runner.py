@@ -167,11 +167,11 @@ class TreeRunner:
                     self._pause(pause)
         finally:
             problem = self._close(bt)
-        interruption = status if status in INTERRUPTIONS else ""
+        stopped_by = status if status in INTERRUPTIONS else ""
         if problem and status != "error":
             status, reason = "error", problem
         result = self._result(status, ticks, started, reason)
-        result.interruption = interruption
+        result.interruption = stopped_by
         return result
 
     def _pause(self, seconds: float) -> None:

@@ -80,7 +80,7 @@ class Worker:
                 continue
             try:
                 future.set_result(fn(*args))
-            except BaseException as exc:  # noqa: BLE001 - the step reads it from the future
+            except BaseException as exc:  # the step reads it from the future
                 future.set_exception(exc)
 
     def close(self, timeout: float = 5.0) -> None:
@@ -182,7 +182,7 @@ class ThreadedStep(py_trees.behaviour.Behaviour):
         subject = self.subject()
         try:
             ok = self.future.result()
-        except Exception as exc:  # noqa: BLE001 - a step's fault ends the step, with the reason shown
+        except Exception as exc:  # a step's fault ends the step, with the reason shown
             self.feedback_message = f"{type(exc).__name__}: {exc}"
             if hasattr(subject, "problem"):
                 subject.problem = subject.problem or str(exc)
@@ -204,7 +204,7 @@ class ThreadedStep(py_trees.behaviour.Behaviour):
         subject = self.subject()
         try:
             self.on_cancel(subject)
-        except Exception as exc:  # noqa: BLE001 - stopping goes on: the wait below still bounds it
+        except Exception as exc:  # stopping goes on: the wait below still bounds it
             log.warning("%s: cancelling raised %s: %s", self.name, type(exc).__name__, exc)
         try:
             future.result(timeout=self.cancel_wait_s)
@@ -212,9 +212,9 @@ class ThreadedStep(py_trees.behaviour.Behaviour):
             log.warning("%s: its work did not end within %gs of the cancel; it is left to finish", self.name, self.cancel_wait_s)
             self.feedback_message = f"stopped; its work did not end within {self.cancel_wait_s:g}s"
             return
-        except Exception:  # noqa: BLE001 - the work ended (by failing, as a cancelled move does)
+        except Exception:  # the work ended (by failing, as a cancelled move does)
             pass
         try:
             self.on_resume(subject)
-        except Exception as exc:  # noqa: BLE001
+        except Exception as exc:
             log.warning("%s: resuming raised %s: %s", self.name, type(exc).__name__, exc)

@@ -175,7 +175,7 @@ class Speaker:
             try:
                 if not self._failed:
                     self._speak(job)
-            except Exception as exc:  # noqa: BLE001 - the worker must survive anything a sentence does
+            except Exception as exc:  # the worker must survive anything a sentence does
                 self._fail(f"{ESPEAK} failed ({type(exc).__name__}: {exc})")
             finally:
                 with self._done:
