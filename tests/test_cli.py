@@ -136,7 +136,7 @@ def test_a_signal_stops_the_run_and_terminates_running_behaviours(tmp_path, writ
     import os
     proc = subprocess.Popen(groundling_cmd("run", str(tree), "--json"), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, env={**os.environ, **env}, cwd=REPO)
-    deadline = time.monotonic() + 20
+    deadline = time.monotonic() + 90  # the start-up (importing every plugin) is slow on a loaded machine; ends as soon as started
     while not (tmp_path / "hold.started").exists():
         assert time.monotonic() < deadline and proc.poll() is None, proc.stderr.read() if proc.poll() is not None else "not started"
         time.sleep(0.05)

@@ -293,8 +293,11 @@ def test_nodes_stopped_while_running_are_reported_as_stopped(run):
 
 
 def test_a_behaviour_raising_while_stopped_is_reported_and_the_rest_still_stop(runtime, write, journal):
+    stop = threading.Event()
+
     class Stubborn(py_trees.behaviour.Behaviour):
         def update(self):
+            stop.set()  # stopped while running, after its first tick however slow the machine
             return py_trees.common.Status.RUNNING
 
         def terminate(self, new_status):
@@ -303,9 +306,7 @@ def test_a_behaviour_raising_while_stopped_is_reported_and_the_rest_still_stop(r
 
     registry = {**runtime.behaviours(), "probe.stubborn": Stubborn}
     path = write("t.yaml", "name: t\nroot:\n  parallel:\n    - do: probe.stubborn\n    - do: probe.busy\n")
-    stop = threading.Event()
     runner = TreeRunner(load_tree(path, registry), runtime, rate_hz=100, stop=stop)
-    threading.Timer(0.05, stop.set).start()
     result = runner.run()
     assert result.status == "error" and "OSError while stopping: brake stuck" in result.reason
     assert journal.events == ["busy terminated"]
