@@ -205,3 +205,62 @@ def run_cli(*args: str, env: dict[str, str] | None = None, cwd: Path | None = No
     full_env = {**os.environ, **(env or {})}
     return subprocess.run(groundling_cmd(*args), capture_output=True, text=True, env=full_env,
                           cwd=cwd, input=input, timeout=timeout)
+
+
+# -- running in parallel ------------------------------------------------------------------
+#
+# `make test` runs the suite on two workers (pytest-xdist: `-n 2 --dist loadfile
+# --no-loadscope-reorder`): each test file runs whole on one worker, so a module's
+# fixtures (a simulated arm, a trained recogniser) are built once, and files are handed
+# out in the order below, the longest first, so that the two workers finish together.
+# Only the order changes, never what runs. The seconds are each file's share of one
+# serial run (setup, call and teardown of its tests) on the 2-core development machine
+# while it was shared with other work, so only their order means much; a file not
+# listed (under 10 s) keeps its place after the listed ones.
+
+SERIAL_SECONDS: dict[str, float] = {
+    "tests/test_chess_pieces.py": 189,
+    "tests/test_rcl_cli.py": 166,
+    "tests/test_security.py": 152,
+    "tests/test_tree_limits.py": 148,
+    "tests/test_plugins.py": 143,
+    "tests/test_netns.py": 124,
+    "tests/test_third_party_plugin.py": 120,
+    "tests/test_chess_game.py": 100,
+    "tests/test_cli.py": 91,
+    "tests/test_task_cancel.py": 81,
+    "tests/test_chess_perception.py": 76,
+    "tests/test_chess_manipulation.py": 64,
+    "tests/test_driver_safety.py": 58,
+    "tests/test_chess_world.py": 57,
+    "tests/test_task_safety.py": 55,
+    "tests/test_servoing.py": 43,
+    "tests/test_parse_cli.py": 36,
+    "tests/test_tabletop_segmentation.py": 35,
+    "tests/test_tabletop_scenes.py": 34,
+    "tests/test_daemon.py": 31,
+    "tests/test_arm.py": 30,
+    "tests/test_chess_cli.py": 29,
+    "tests/test_codec_properties.py": 28,
+    "tests/test_parser_learning.py": 24,
+    "tests/test_chess_placement.py": 24,
+    "tests/test_pickplace_task.py": 23,
+    "tests/test_chess_engines.py": 15,
+    "tests/test_attribute_parser.py": 14,
+    "tests/test_deadman.py": 13,
+    "tests/test_segmental_parser.py": 12,
+}
+
+
+def _file_of(item: pytest.Item) -> str:
+    return item.nodeid.split("::", 1)[0]  # tests/test_x.py
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """On an xdist worker, order the files longest first (stable: tests keep their order within a file)."""
+    if not hasattr(config, "workerinput"):
+        return
+    first_seen: dict[str, int] = {}
+    for index, item in enumerate(items):
+        first_seen.setdefault(_file_of(item), index)
+    items.sort(key=lambda item: (-SERIAL_SECONDS.get(_file_of(item), 0.0), first_seen[_file_of(item)]))
