@@ -21,7 +21,7 @@ daemon-demo: install
 	PATH="$(abspath $(BIN)):$$PATH" scripts/daemon_demo.sh
 
 test: install
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile --no-loadscope-reorder
 
 lint: install
 	$(BIN)/ruff check .
