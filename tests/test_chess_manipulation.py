@@ -12,6 +12,7 @@ from __future__ import annotations
 import itertools
 import math
 import threading
+import typing
 import uuid
 
 import chess
@@ -405,16 +406,16 @@ def test_a_knight_moved_from_among_the_back_rank_is_set_down_standing_on_its_squ
 
 
 class _StandInDriver:
-    """Joint states on a fast clock; takes holds and trajectories (a trajectory ends at its last waypoint on time).
-
-    The first ``refuse`` trajectories are refused with an ``event/arm`` of kind ``kind``, as the real driver refuses.
+    """Joint states on a fast clock; takes holds and trajectories, as the real driver does: a trajectory starts when it
+    is received (``delay_s`` of robot time later: a message that arrived late) and ends at its last waypoint on time,
+    with a ``trajectory_done`` event. The first ``refuse`` trajectories are refused with an ``event/arm`` of kind ``kind``.
     """
 
-    def __init__(self, bus, refuse: int, kind: str) -> None:
-        self.bus, self.refuse, self.kind = bus, refuse, kind
+    def __init__(self, bus, refuse: int = 0, kind: str = "stale", delay_s: float = 0.0) -> None:
+        self.bus, self.refuse, self.kind, self.delay_s = bus, refuse, kind, delay_s
         self.position, self.mode, self.clock = PANDA.rest.copy(), "idle", 0.0
         self.trajectories = 0
-        self.ends: tuple[float, np.ndarray] | None = None
+        self.running: tuple[float, float, np.ndarray, str] | None = None  # start, end, last waypoint, id
         self.stop = threading.Event()
         bus.subscribe("cmd/joint_targets", self._on_target)
         bus.subscribe("cmd/trajectory", self._on_trajectory)
@@ -422,7 +423,7 @@ class _StandInDriver:
         self.thread.start()
 
     def _on_target(self, _key, payload) -> None:
-        self.mode, self.ends = "streaming", None
+        self.mode, self.running = "streaming", None
 
     def _on_trajectory(self, _key, payload) -> None:
         self.trajectories += 1
@@ -431,41 +432,62 @@ class _StandInDriver:
             self.bus.put("event/arm", encode(ArmEvent(0.0, "refused", detail, {"key": "cmd/trajectory", "kind": self.kind})))
             return
         message = decode(payload, Trajectory)
-        self.mode, self.ends = "trajectory", (self.clock + float(message.times[-1]), message.positions[-1].copy())
+        start = self.clock + self.delay_s
+        self.running = (start, start + float(message.times[-1]), message.positions[-1].copy(), message.id)
 
     def _states(self) -> None:
         zeros = np.zeros(7)
         while not self.stop.wait(0.005):
             self.clock += 0.02
-            if self.ends is not None and self.clock >= self.ends[0]:
-                self.position, self.mode, self.ends = self.ends[1], "idle", None
+            if self.running is not None and self.clock >= self.running[0]:
+                self.mode = "trajectory"
+                if self.clock >= self.running[1]:
+                    self.position, self.mode = self.running[2], "idle"
+                    self.bus.put("event/arm", encode(ArmEvent(self.clock, "trajectory_done", self.running[3])))
+                    self.running = None
             self.bus.put("sensor/joint_state", encode(JointState(self.clock, list(PANDA.joint_names), self.position.copy(), zeros, zeros,
                                                                  0.04, False, self.mode)))
 
 
-@pytest.mark.parametrize(("refuse", "kind", "sent"), [(1, "stale", 2), (1, "malformed", 1), (3, "stale", 3)])
-def test_a_trajectory_refused_as_late_is_sent_again_and_any_other_refusal_fails_at_once(refuse, kind, sent):
+def _send_one(driver_settings: dict, run: typing.Callable[[Executor, list[Leg]], None]) -> _StandInDriver:
+    """One joint-space leg sent by an Executor through a real Arm client to a stand-in driver on the bus."""
     server, client = bus_pair()
-    robot = f"resend-{uuid.uuid4().hex[:8]}"
+    robot = f"send-{uuid.uuid4().hex[:8]}"
     goal = PANDA.rest + np.array([0.2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
     with Bus(server, robot) as driver_bus, Bus(client, robot) as learner:
-        driver = _StandInDriver(driver_bus, refuse, kind)
+        driver = _StandInDriver(driver_bus, **driver_settings)
         arm = Arm(learner)
         try:
             arm.state(timeout=10)
-            executor = Executor(arm, ManipulationSettings(settle_s=0.5))
             qs = [PANDA.rest + (goal - PANDA.rest) * f for f in (0.5, 1.0)]
-            leg = Leg(qs, [forward(PANDA, q)[:3, 3] for q in qs], [0.5, 0.5], True)
-            if refuse < 3 and kind == "stale":
-                state = executor.run([leg], PANDA.rest.copy(), tolerance_m=0.01)
-                assert np.allclose(state.position, goal)
-                assert any("sending it again" in what for _, what in executor.trace)
-            else:
-                with pytest.raises(ManipulationFailure, match="refused the trajectory") as failure:
-                    executor.run([leg], PANDA.rest.copy(), tolerance_m=0.01)
-                assert failure.value.cause == "arm"
+            run(Executor(arm, ManipulationSettings(settle_s=0.5)), [Leg(qs, [forward(PANDA, q)[:3, 3] for q in qs], [0.5, 0.5], True)])
         finally:
             driver.stop.set()
             arm.close()
             driver.thread.join(2)
-    assert driver.trajectories == sent
+    return driver
+
+
+@pytest.mark.parametrize(("refuse", "kind", "sent"), [(1, "stale", 2), (1, "malformed", 1), (3, "stale", 3)])
+def test_a_trajectory_refused_as_late_is_sent_again_and_any_other_refusal_fails_at_once(refuse, kind, sent):
+    def run(executor: Executor, legs: list[Leg]) -> None:
+        if refuse < 3 and kind == "stale":
+            state = executor.run(legs, PANDA.rest.copy(), tolerance_m=0.01)
+            assert np.allclose(state.position, legs[-1].qs[-1])
+            assert any("sending it again" in what for _, what in executor.trace)
+        else:
+            with pytest.raises(ManipulationFailure, match="refused the trajectory") as failure:
+                executor.run(legs, PANDA.rest.copy(), tolerance_m=0.01)
+            assert failure.value.cause == "arm"
+
+    assert _send_one({"refuse": refuse, "kind": kind}, run).trajectories == sent
+
+
+def test_a_trajectory_that_arrives_late_is_judged_after_it_ran_not_when_its_time_was_up():
+    # the robot's clock runs on while the message is on its way (a loaded machine, an unpaced simulation): judged by
+    # the clock alone, the arm would still stand where it was, and the motion be reported stopped a long way off
+    def run(executor: Executor, legs: list[Leg]) -> None:
+        state = executor.run(legs, PANDA.rest.copy(), tolerance_m=0.01)
+        assert np.allclose(state.position, legs[-1].qs[-1])
+
+    assert _send_one({"delay_s": 4.0}, run).trajectories == 1

@@ -162,6 +162,7 @@ class Arm:
         self._aborted = ""  # the reason while aborted
         self._send_lock = threading.Lock()  # orders the stream's targets against an abort's hold
         self._refusals: dict[str, Refusals] = {}  # per command key
+        self._done: collections.deque[str] = collections.deque(maxlen=64)  # ids of the trajectories the driver finished
         bus.subscribe_messages("sensor/joint_state", JointState, self._on_state)
         bus.subscribe_messages("sensor/camera/*/rgbd", RGBDFrame, self._on_frame)
         bus.subscribe_messages("event/arm", ArmEvent, self._on_event)
@@ -184,6 +185,10 @@ class Arm:
     def _on_event(self, _key: str, event: ArmEvent) -> None:
         """Keep the driver's events; a refused gripper command ends its motion now, not at its timeout."""
         self.events.append(event)
+        if event.kind == "trajectory_done":
+            with self._lock:
+                self._done.append(event.detail)
+            return
         if event.kind != "refused":
             return
         key = str(event.data.get("key", ""))
@@ -225,6 +230,18 @@ class Arm:
         """
         with self._lock:
             return self._refusals.get(key, Refusals())
+
+    def trajectory_done(self, trajectory_id: str) -> bool:
+        """Whether the driver has reported the trajectory sent with ``trajectory_id`` done (its ``trajectory_done`` event).
+
+        The driver starts a trajectory on its own clock when it receives it,
+        so a caller that waits for one needs to know it ran, not only that
+        enough robot time has passed (on a loaded machine, or with a
+        simulation running faster than real time, the message can arrive
+        late). Give each trajectory its own id.
+        """
+        with self._lock:
+            return trajectory_id in self._done
 
     def joints(self) -> np.ndarray:
         return self.state().position.copy()

@@ -15,9 +15,11 @@ latest 200, for logs.
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 import typing
+import uuid
 
 import numpy as np
 
@@ -39,6 +41,18 @@ _TRAJECTORY, _TARGETS = "cmd/trajectory", "cmd/joint_targets"
 _SEND_TRIES = 3  # a command refused as late is sent again, with a fresh stamp, this often at most
 
 
+_DONE_GRACE_S = 2.0  # wall seconds a driver that never reports a trajectory done is waited for past its end
+
+
+class _Sent(typing.NamedTuple):
+    """A trajectory sent: its id, when it should end (robot clock), how long it lasts, and the refusals counted before it."""
+
+    id: str
+    end: float
+    duration: float
+    refused_before: int
+
+
 class _Refused(ManipulationFailure):
     """The driver refused the trajectory being waited for; ``kind`` is its reason's kind (``stale`` may be sent again)."""
 
@@ -55,6 +69,8 @@ class Executor:
         self.settings = settings
         self.trace: list[tuple[float, str]] = []  # (robot clock, what happened): the latest motions, for logs
         self.owns_motion = False  # the last arm command was one of our trajectories (the speed scale is 1)
+        self._ids = f"manipulator-{uuid.uuid4().hex[:8]}"  # trajectory ids: ours, and each its own
+        self._sent = itertools.count(1)
 
     def note(self, what: str, stamp: float | None = None) -> None:
         self.trace.append((self.state().stamp if stamp is None else stamp, what))
@@ -134,11 +150,13 @@ class Executor:
             times, qs = time_legs(self.arm.model, self.settings, start_state.position, p0, legs)
             goal_p = forward(self.arm.model, qs[-1])[:3, 3]
             before = self.arm.refused(_TRAJECTORY).total
-            self.arm.send_trajectory(times, qs)
+            trajectory_id = f"{self._ids}-{next(self._sent)}"
+            self.arm.send_trajectory(times, qs, trajectory_id)
             self.owns_motion = True
             self.note(f"trajectory of {len(qs)} waypoints, {times[-1]:.2f} s, to {np.round(goal_p, 3).tolist()}", start_state.stamp)
             try:
-                return self._arrival(start_state.stamp + float(times[-1]), goal_p, tol, settle, watch, float(times[-1]), before)
+                return self._arrival(_Sent(trajectory_id, start_state.stamp + float(times[-1]), float(times[-1]), before),
+                                     goal_p, tol, settle, watch)
             except _Refused as refused:
                 if refused.kind != "stale" or attempt == _SEND_TRIES - 1:
                     raise ManipulationFailure("arm", refused.detail) from None
@@ -152,18 +170,36 @@ class Executor:
         if refusal.total > before:
             raise _Refused(f"the arm refused the trajectory: {refusal.detail}", refusal.kind)
 
-    def _arrival(self, end: float, goal_p: np.ndarray, tol: float, settle: bool,
-                 watch: typing.Callable[[JointState], None] | None, duration: float, refused: int) -> JointState:
-        """Wait until the trajectory ending at robot time ``end`` has brought the grasp point to ``goal_p``."""
-        deadline_sim = end + self.settings.settle_s
-        deadline_wall = time.monotonic() + self.settings.wall_timeout_s + 20 * duration
+    def _ran(self, sent: _Sent, state: JointState, past_since: float | None) -> bool:
+        """Whether the trajectory has been run: the driver said it is done, or it stays silent past the grace."""
+        if self.arm.trajectory_done(sent.id):
+            return True
+        return past_since is not None and time.monotonic() - past_since > _DONE_GRACE_S
+
+    def _arrival(self, sent: _Sent, goal_p: np.ndarray, tol: float, settle: bool,
+                 watch: typing.Callable[[JointState], None] | None) -> JointState:
+        """Wait until the trajectory ``sent`` has brought the grasp point to ``goal_p``.
+
+        Judged once the robot's clock has passed the trajectory's end and the
+        driver has said it ran it: the driver starts it when the message
+        arrives, and a message that arrives late (a loaded machine, a
+        simulation far faster than real time) would otherwise be judged
+        before it moved the arm. The settle time runs from then.
+        """
+        deadline_sim: float | None = None
+        past_since: float | None = None  # wall time the robot clock was first seen past the end with no trajectory running
+        deadline_wall = time.monotonic() + self.settings.wall_timeout_s + 20 * sent.duration
         while True:
             asked = time.monotonic()
             state = self.state(after=asked)
             if watch is not None:
                 watch(state)
-            self._check_refused(refused)
-            if state.stamp >= end and state.mode != "trajectory":
+            self._check_refused(sent.refused_before)
+            if state.stamp >= sent.end and state.mode != "trajectory":
+                past_since = past_since if past_since is not None else time.monotonic()
+                if deadline_sim is None and self._ran(sent, state, past_since):
+                    deadline_sim = max(sent.end, state.stamp) + self.settings.settle_s
+            if deadline_sim is not None and state.mode != "trajectory":
                 error = float(np.linalg.norm(forward(self.arm.model, state.position)[:3, 3] - goal_p))
                 speed = float(np.max(np.abs(state.velocity)))
                 if error < tol and (not settle or speed < 0.1):
