@@ -3,7 +3,11 @@
 Legs are sent as one open-loop timed trajectory (:meth:`Arm.send_trajectory`;
 the time law is :func:`~.timing.time_legs`), so the timing runs on the
 robot's clock whatever the simulation's speed; arrivals are checked on the
-joint states. Before a trajectory the driver's speed scale is set back to 1
+joint states, once the driver has reported the trajectory (sent with its own
+id) done (:meth:`Arm.trajectory_done`): a message that arrives late starts
+late. A trajectory the driver refuses (:meth:`Arm.refused`) ends the wait at
+once; one refused as late (``stale``) is sent again, at most ``_SEND_TRIES``
+times. Before a trajectory the driver's speed scale is set back to 1
 (:meth:`Arm.hold`): a streamed move (a servo's look) leaves it lower, and the
 trajectory would run slower than planned. The jaws are told what to do with
 :meth:`Arm.start_gripper` and watched on the joint states' clock too. Nothing
