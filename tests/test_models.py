@@ -10,8 +10,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 from sklearn.base import clone
-from test_atomic_files import _bomb, _refused_cheaply
-from test_parser_learning import PAIRS, xy
 
 from groundling.models import Estimator, ModelFileError, cache_path, load_or_train, read_model, write_model
 from groundling.numerics import logaddexp, logsumexp, logsumexp_list
@@ -133,28 +131,7 @@ def test_logsumexp_is_stable_and_treats_no_mass_as_minus_infinity():
     assert logaddexp(0.0, 0.0) == pytest.approx(np.log(2.0)) and logaddexp(-np.inf, 3.0) == 3.0
 
 
-# -- the parser models on the one file format ----------------------------------------------------
-
-
-def test_an_rcl_parser_model_is_one_file_replaced_whole(tmp_path):
-    from groundling.plugins.parsers.rcl.learners import load
-    from groundling.plugins.parsers.rcl.segmental import SegmentalParser
-
-    first = SegmentalParser(epochs=2, seed=3).fit(*xy(PAIRS[:12]))
-    second = SegmentalParser(epochs=3, seed=4).fit(*xy(PAIRS[:12]))
-    path = tmp_path / "rcl.npz"
-    first.save(path)
-    second.save(path)
-    assert os.listdir(tmp_path) == ["rcl.npz"] and load(path).get_params() == second.get_params()
-
-
-def test_the_parser_models_refuse_a_bomb_in_one_line(tmp_path):
-    from groundling.plugins.parsers.attributes.parser import AttributeParser
-    from groundling.plugins.parsers.rcl.learners import load
-
-    _bomb(tmp_path / "bomb.npz", 2048)
-    _refused_cheaply(lambda: load(tmp_path / "bomb.npz"), "cannot load RCL parser model .*a member of")
-    _refused_cheaply(lambda: AttributeParser.load(tmp_path / "bomb.npz"), "cannot load attribute parser model .*a member of")
+# -- the shipped parser models (their file format and limits: tests/test_atomic_files.py) -------------
 
 
 def test_the_shipped_parser_models_load_and_record_their_training_data():
