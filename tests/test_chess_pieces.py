@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-import os
-
 import json
 import math
+import os
 import subprocess
 import sys
 import zipfile
@@ -59,12 +58,12 @@ def draw_piece(image: np.ndarray, letter: str, rng: np.random.Generator, *, offs
     turn = rng.uniform(0, 2 * math.pi)
     kind = letter.lower()
     radius = {"k": 24, "q": 22, "r": 21, "b": 19, "n": 20, "p": 16}[kind]
-    centre = tuple(int(round(v)) for v in c)
+    centre = tuple(round(v) for v in c)
     cv2.circle(out, centre, radius, tuple(int(v) for v in colour), -1, cv2.LINE_AA)
     cv2.circle(out, centre, radius, shade, 2, cv2.LINE_AA)
 
     def at(r: float, a: float) -> tuple[int, int]:
-        return int(round(c[0] + r * math.cos(turn + a))), int(round(c[1] + r * math.sin(turn + a)))
+        return round(c[0] + r * math.cos(turn + a)), round(c[1] + r * math.sin(turn + a))
 
     if kind == "k":  # a cross
         cv2.line(out, at(12, 0), at(12, math.pi), shade, 4, cv2.LINE_AA)
@@ -167,7 +166,7 @@ def test_square_detector_finds_the_square_to_subpixel(dx, dy, angle):
 
 
 def test_square_detector_learns_a_template_and_still_finds_squares_under_pieces():
-    views, labels = synthetic_views(40, seed=5)
+    views, _labels = synthetic_views(40, seed=5)
     detector = P.SquareDetector().fit(views)
     assert detector.template_ is not None and detector.template_.shape == (81, 81, 9)
     rng = np.random.default_rng(9)
@@ -190,13 +189,14 @@ def test_linear_model_matches_scikit_learn():
     rng = np.random.default_rng(0)
     X = rng.normal(size=(90, 5))
     y = np.array(["a", "b", "c"])[np.argmax(X[:, :3], axis=1)]
-    model = P.LinearModel.fit(X, y, C=1.0, standardise=False)
+    model = P.LinearModel(C=1.0, standardise=False).fit(X, y)
     reference = LinearSVC(C=1.0, class_weight="balanced", max_iter=5000).fit(X, y)
-    assert np.allclose(model.decision(X), reference.decision_function(X), atol=1e-4)
-    binary = P.LinearModel.fit(X, y == "a", C=1.0)
-    assert binary.decision(X).shape == (90, 2) and (binary.predict(X) == (y == "a").astype(str)).mean() > 0.8
+    assert np.allclose(model.decision_function(X), reference.decision_function(X), atol=1e-4)
+    assert model.score(X, y) == pytest.approx(reference.score(X, y))
+    binary = P.LinearModel(C=1.0).fit(X, y == "a")
+    assert binary.decision_function(X).shape == (90, 2) and (binary.predict(X) == (y == "a").astype(str)).mean() > 0.8
     with pytest.raises(ValueError, match="two classes"):
-        P.LinearModel.fit(X, ["a"] * 90)
+        P.LinearModel().fit(X, ["a"] * 90)
 
 
 @pytest.mark.parametrize("encoding", ["vlad", "bow"])
@@ -232,7 +232,20 @@ def test_fit_refuses_unusable_training_data():
     with pytest.raises(ValueError, match="not trained"):
         P.PieceRecognizer().predict(views)
     with pytest.raises(ValueError, match="augment"):
-        P.PieceRecognizer(augment="sideways")
+        P.PieceRecognizer(augment="sideways").fit(views, labels)  # parameters are checked in fit, as scikit-learn does
+
+
+def test_the_recogniser_follows_the_scikit_learn_estimator_contract(trained):
+    from sklearn.base import clone
+
+    model, views, labels = trained
+    params = model.get_params()
+    assert params["words"] == 16 and params["augment"] == "mirror" and set(params) == {
+        "words", "levels", "encoding", "type_squares", "C", "occupancy_C", "colour_C", "augment", "detect", "seed"}
+    fresh = clone(model)
+    assert fresh.get_params() == params and repr(fresh).endswith("<untrained>") and not hasattr(fresh, "types_")
+    assert model.score(views, labels) == pytest.approx(np.mean(model.predict(views) == np.array(labels)))
+    assert set(model.classes_) >= {P.EMPTY, "K", "k"} and model.fit_steps(len(views)) == 6
 
 
 # -- model files ----------------------------------------------------------------------------
@@ -246,7 +259,7 @@ def test_save_and_load_give_the_same_answers(trained, tmp_path):
         header = json.loads(data["header"].tobytes())
     assert header["format"] == P.MODEL_FORMAT and header["version"] == P.MODEL_VERSION
     again = P.PieceRecognizer.load(path)
-    assert again.predict(views) == model.predict(views)
+    assert again.predict(views).tolist() == model.predict(views).tolist()
     assert repr(again).endswith("<trained>")
 
 

@@ -26,10 +26,14 @@ answers in a hierarchy, as the original system did:
    turned by quarter turns (from straight above, that is the same piece
    turned, on the same checker), so few views of the rarer pieces suffice.
 
-Learned state is plain arrays (the vocabulary, the template, each SVM's
-weights): :meth:`PieceRecognizer.save` writes them with ``np.savez`` and a
-JSON header, and :meth:`PieceRecognizer.load` refuses anything that is not such
-a file of this version with a one-line ValueError. No pickle.
+:class:`PieceRecognizer`, :class:`LinearModel` and :class:`BagOfWords` are
+scikit-learn estimators (:class:`groundling.models.Estimator`: parameters in
+``__init__``, ``fit(X, y)``, learned state with a trailing underscore,
+``predict`` / ``score``). Learned state is plain arrays (the vocabulary, the
+template, each SVM's weights): :meth:`PieceRecognizer.save` writes one model
+file (:mod:`groundling.models.files`: a JSON header and the arrays) and
+:meth:`PieceRecognizer.load` refuses anything that is not such a file of this
+version with a one-line ValueError. No pickle.
 
 Labels are FEN letters (``"K"`` a white king, ``"n"`` a black knight) and
 :data:`EMPTY` (``""``) for an empty square.
@@ -41,7 +45,7 @@ What it holds:
 * :class:`SquareDetector` and its :class:`Detection`;
 * :class:`LinearModel` (a linear SVM as arrays) and :class:`BagOfWords`;
 * :class:`PieceRecognizer` -- ``fit(views, labels)``, ``predict(views)``,
-  ``recognise(view)``, ``save`` / ``load``;
+  ``score(views, labels)``, ``recognise(view)``, ``save`` / ``load``;
 * evaluation helpers: :func:`confusion_matrix`, :func:`plot_confusion`.
 
 Example::
@@ -61,20 +65,38 @@ import warnings
 
 import cv2
 import numpy as np
+from sklearn.base import ClassifierMixin
 
-from groundling.array_files import read_arrays, write_arrays
+from groundling.models import Estimator, ProgressLike
 from groundling.plugins.perception.chess.palm_views import PalmView
 
-__all__ = ["BagOfWords", "Detection", "EMPTY", "LinearModel", "PIECE_TYPES", "PieceRecognizer", "Recognition", "SquareDetector",
-           "cell_histograms", "colour_features", "confusion_matrix", "dense_descriptors", "grey", "hog", "orientation_channels",
-           "plot_confusion", "recognise_squares", "type_of"]
+__all__ = [
+    "EMPTY",
+    "PIECE_TYPES",
+    "BagOfWords",
+    "Detection",
+    "LinearModel",
+    "PieceRecognizer",
+    "Recognition",
+    "SquareDetector",
+    "cell_histograms",
+    "colour_features",
+    "confusion_matrix",
+    "dense_descriptors",
+    "grey",
+    "hog",
+    "orientation_channels",
+    "plot_confusion",
+    "recognise_squares",
+    "type_of",
+]
 
 EMPTY = ""
 PIECE_TYPES = ("king", "queen", "rook", "bishop", "knight", "pawn")
 LETTERS = ("k", "q", "r", "b", "n", "p")
 _NAMES = dict(zip(LETTERS, PIECE_TYPES))
 MODEL_FORMAT = "groundling.chess.pieces"
-MODEL_VERSION = 1
+MODEL_VERSION = 2
 AUGMENTATIONS = ("none", "mirror", "dihedral")
 
 
@@ -235,7 +257,7 @@ class SquareDetector:
         return np.sqrt(np.maximum(pooled, 0.0))  # a box sum of non-negative values can come out a hair below zero
 
     def _template_size(self, px_per_square: float) -> int:
-        return int(round(self.template_squares * px_per_square)) | 1  # odd, so it has a middle pixel
+        return round(self.template_squares * px_per_square) | 1  # odd, so it has a middle pixel
 
     def _ideal(self, px_per_square: float, cell: int) -> np.ndarray:
         size = self._template_size(px_per_square)
@@ -282,13 +304,13 @@ class SquareDetector:
         cx, cy = around if around is not None else (c, c)
         # the template's top-left corner runs over [corner - reach, corner + reach]: correlate only that part of the map
         ox, oy = cx - (t - 1) / 2.0, cy - (t - 1) / 2.0
-        lo_x, lo_y = max(0, int(math.floor(ox - reach))), max(0, int(math.floor(oy - reach)))
-        hi_x, hi_y = min(size - t, int(math.ceil(ox + reach))), min(size - t, int(math.ceil(oy + reach)))
+        lo_x, lo_y = max(0, math.floor(ox - reach)), max(0, math.floor(oy - reach))
+        hi_x, hi_y = min(size - t, math.ceil(ox + reach)), min(size - t, math.ceil(oy + reach))
         if hi_x < lo_x or hi_y < lo_y:
             return -1.0, c, c
         Tz, t_norm = _zero_mean(template)
         window = self._correlate(np.ascontiguousarray(M[lo_y:hi_y + t, lo_x:hi_x + t]), Tz, t_norm)
-        iy, ix = np.unravel_index(int(np.argmax(window)), window.shape)
+        iy, ix = (int(v) for v in np.unravel_index(int(np.argmax(window)), window.shape))
         value = float(window[iy, ix])
         sx = ix + _parabola(window[iy, max(ix - 1, 0)], value, window[iy, min(ix + 1, window.shape[1] - 1)])
         sy = iy + _parabola(window[max(iy - 1, 0), ix], value, window[min(iy + 1, window.shape[0] - 1), ix])
@@ -355,7 +377,7 @@ def _halved(d: Detection) -> Detection:
 
 def _aligned_grey(image: np.ndarray, px_per_square: float, detection: Detection | None, squares: float | None) -> np.ndarray:
     """``image`` resampled so the detected square sits in the middle, upright and at scale; ``squares`` wide (odd pixels) or as wide as ``image``."""
-    size = image.shape[0] if squares is None else int(round(squares * px_per_square)) | 1
+    size = image.shape[0] if squares is None else round(squares * px_per_square) | 1
     c_in = (image.shape[0] - 1) / 2.0
     c_out = (size - 1) / 2.0
     d = detection or Detection(0.0, 0.0, 0.0, 1.0, 0.0)
@@ -378,56 +400,83 @@ def _parabola(left: float, centre: float, right: float) -> float:
 # -- classifiers as arrays ------------------------------------------------------------------
 
 
-@dataclasses.dataclass
-class LinearModel:
-    """A linear classifier held as arrays: standardise, then ``x @ coef.T + intercept``; learned by scikit-learn's LinearSVC."""
+class LinearModel(ClassifierMixin, Estimator):
+    """A linear classifier held as arrays: standardise, then ``x @ coef_.T + intercept_``; learned by scikit-learn's LinearSVC.
 
-    classes: np.ndarray
-    coef: np.ndarray
-    intercept: np.ndarray
-    mean: np.ndarray
-    scale: np.ndarray
+    Parameters: ``C`` (the SVM's regularisation) and ``standardise`` (scale
+    every feature to unit variance first). Learned: ``classes_``, ``coef_``,
+    ``intercept_`` (one row for two classes, as scikit-learn keeps them),
+    ``mean_``, ``scale_``.
+    """
 
-    @classmethod
-    def fit(cls, X: np.ndarray, y: typing.Sequence[str], *, C: float = 0.1, standardise: bool = True) -> LinearModel:
+    FORMAT = "groundling.chess.linear-model"
+    VERSION = 1
+
+    def __init__(self, C: float = 0.1, standardise: bool = True) -> None:
+        self.C = C
+        self.standardise = standardise
+
+    def fit(self, X: np.ndarray, y: typing.Sequence[str], *, progress: ProgressLike | None = None) -> LinearModel:
         from sklearn.svm import LinearSVC
 
         X = np.asarray(X, dtype=np.float32)
-        y = np.asarray(y)
-        classes = np.unique(y)
+        labels = np.asarray(y)
+        classes = np.unique(labels)
         if len(classes) < 2:
             raise ValueError(f"a classifier needs two classes or more, got only {classes.tolist()}")
-        mean = X.mean(axis=0, dtype=np.float64).astype(np.float32) if standardise else np.zeros(X.shape[1], np.float32)
-        scale = X.std(axis=0, dtype=np.float64).astype(np.float32) + 1e-6 if standardise else np.ones(X.shape[1], np.float32)
+        mean = X.mean(axis=0, dtype=np.float64).astype(np.float32) if self.standardise else np.zeros(X.shape[1], np.float32)
+        scale = X.std(axis=0, dtype=np.float64).astype(np.float32) + 1e-6 if self.standardise else np.ones(X.shape[1], np.float32)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # convergence warnings on separable data: the solution is still usable
-            svm = LinearSVC(C=C, class_weight="balanced", max_iter=5000, dual="auto").fit((X - mean) / scale if standardise else X, y)
-        return cls(svm.classes_.astype(str), svm.coef_.astype(np.float32), svm.intercept_.astype(np.float32), mean.astype(np.float32),
-                   scale.astype(np.float32))
+            svm = LinearSVC(C=self.C, class_weight="balanced", max_iter=5000, dual="auto").fit((X - mean) / scale if self.standardise else X, labels)
+        self.classes_ = svm.classes_.astype(str)
+        self.coef_ = svm.coef_.astype(np.float32)
+        self.intercept_ = svm.intercept_.astype(np.float32)
+        self.mean_, self.scale_ = mean.astype(np.float32), scale.astype(np.float32)
+        self.n_features_in_ = int(X.shape[1])
+        if progress is not None:
+            progress.advance()
+        return self
 
-    def decision(self, X: np.ndarray) -> np.ndarray:
-        scores = ((np.asarray(X, dtype=np.float32) - self.mean) / self.scale) @ self.coef.T + self.intercept
-        if len(self.classes) == 2:  # one weight vector: positive means the second class
+    def decision_function(self, X: np.ndarray) -> np.ndarray:
+        """Scores (n, k), one column per class (two columns for two classes, unlike scikit-learn's one)."""
+        self._require_fitted()
+        scores = ((np.asarray(X, dtype=np.float32) - self.mean_) / self.scale_) @ self.coef_.T + self.intercept_
+        if len(self.classes_) == 2:  # one weight vector: positive means the second class
             scores = np.concatenate([-scores, scores], axis=1)
-        return scores
+        return typing.cast(np.ndarray, scores)
 
     def predict(self, X: np.ndarray) -> np.ndarray:
-        return self.classes[np.argmax(self.decision(X), axis=1)]
+        return typing.cast(np.ndarray, self.classes_[np.argmax(self.decision_function(X), axis=1)])
 
-    def arrays(self, prefix: str) -> dict[str, np.ndarray]:
-        return {f"{prefix}.{k}": getattr(self, k) for k in ("classes", "coef", "intercept", "mean", "scale")}
+    def _arrays(self, prefix: str) -> dict[str, np.ndarray]:
+        return {f"{prefix}{k}": getattr(self, f"{k}_") for k in ("classes", "coef", "intercept", "mean", "scale")}
+
+    def _set_arrays(self, arrays: typing.Mapping[str, np.ndarray], prefix: str) -> None:
+        classes, coef, intercept, mean, scale = (np.asarray(arrays[f"{prefix}{k}"]) for k in ("classes", "coef", "intercept", "mean", "scale"))
+        n = coef.shape[1] if coef.ndim == 2 else -1
+        rows = 1 if len(classes) == 2 else len(classes)
+        if classes.ndim != 1 or coef.shape[0] != rows or intercept.shape != (rows,) or mean.shape != (n,) or scale.shape != (n,):
+            raise ValueError(f"{prefix.rstrip('.') or 'linear model'}: inconsistent array shapes")
+        self.classes_ = classes.astype(str)
+        self.coef_, self.intercept_ = coef.astype(np.float32), intercept.astype(np.float32)
+        self.mean_, self.scale_ = mean.astype(np.float32), scale.astype(np.float32)
+        self.n_features_in_ = int(n)
 
     @classmethod
-    def from_arrays(cls, arrays: typing.Mapping[str, np.ndarray], prefix: str) -> LinearModel:
-        model = cls(*(np.asarray(arrays[f"{prefix}.{k}"]) for k in ("classes", "coef", "intercept", "mean", "scale")))
-        n = model.coef.shape[1]
-        rows = 1 if len(model.classes) == 2 else len(model.classes)
-        if model.coef.shape[0] != rows or model.intercept.shape != (rows,) or model.mean.shape != (n,) or model.scale.shape != (n,):
-            raise ValueError(f"{prefix}: inconsistent array shapes")
+    def from_arrays(cls, arrays: typing.Mapping[str, np.ndarray], prefix: str, **params: typing.Any) -> LinearModel:
+        model = cls(**params)
+        model._set_arrays(arrays, prefix)
         return model
 
+    def _state(self) -> tuple[dict[str, typing.Any], dict[str, np.ndarray]]:
+        return {}, self._arrays("")
 
-class BagOfWords:
+    def _restore(self, state: dict[str, typing.Any], arrays: typing.Mapping[str, np.ndarray]) -> None:
+        self._set_arrays(arrays, "")
+
+
+class BagOfWords(Estimator):
     """A visual vocabulary (k-means centres of local descriptors) and the pooling of a view's descriptors into one vector.
 
     ``encoding`` is ``"vlad"`` (for each word, the sum of the residuals of
@@ -435,33 +484,49 @@ class BagOfWords:
     L2 per region) or ``"bow"`` (word counts, square-rooted, L2 per region).
     ``levels``: the spatial pyramid's grids over the view (1: the whole view,
     2: its quarters, ...), each region encoded apart and the lot concatenated.
+    ``sample``: the most descriptors k-means sees. Learned: ``centres_``.
     """
 
-    def __init__(self, words: int = 32, levels: typing.Sequence[int] = (1, 2), *, encoding: str = "vlad", seed: int = 0) -> None:
-        if encoding not in ("vlad", "bow"):
-            raise ValueError(f"encoding is 'vlad' or 'bow', not {encoding!r}")
+    FORMAT = "groundling.chess.visual-words"
+    VERSION = 1
+
+    def __init__(self, words: int = 32, levels: typing.Sequence[int] = (1, 2), *, encoding: str = "vlad", seed: int = 0,
+                 sample: int = 30000) -> None:
         self.words = words
-        self.levels = tuple(int(level) for level in levels)
+        self.levels = levels
         self.encoding = encoding
         self.seed = seed
-        self.centres_: np.ndarray | None = None
+        self.sample = sample
 
-    def fit(self, descriptors: np.ndarray, *, sample: int = 30000) -> BagOfWords:
+    def fit(self, X: np.ndarray, y: typing.Any = None, *, progress: ProgressLike | None = None) -> BagOfWords:
+        """Learn the vocabulary from local descriptors ``X`` (N, D); ``y`` is ignored (scikit-learn's unsupervised fit)."""
         from sklearn.cluster import MiniBatchKMeans
 
+        if self.encoding not in ("vlad", "bow"):
+            raise ValueError(f"encoding is 'vlad' or 'bow', not {self.encoding!r}")
         rng = np.random.default_rng(self.seed)
-        d = descriptors[np.any(descriptors != 0, axis=1)]
-        if len(d) > sample:
-            d = d[rng.choice(len(d), sample, replace=False)]
+        d = X[np.any(X != 0, axis=1)]
+        if len(d) > self.sample:
+            d = d[rng.choice(len(d), self.sample, replace=False)]
         k = min(self.words, len(d))
         kmeans = MiniBatchKMeans(n_clusters=k, random_state=self.seed, batch_size=4096, n_init=2, max_iter=100).fit(d)
         self.centres_ = kmeans.cluster_centers_.astype(np.float32)
+        if progress is not None:
+            progress.advance()
         return self
+
+    def _state(self) -> tuple[dict[str, typing.Any], dict[str, np.ndarray]]:
+        return {}, {"centres": self.centres_}
+
+    def _restore(self, state: dict[str, typing.Any], arrays: typing.Mapping[str, np.ndarray]) -> None:
+        centres = np.asarray(arrays["centres"], dtype=np.float32)
+        if centres.ndim != 2:
+            raise ValueError("the vocabulary has the wrong shape")
+        self.centres_ = centres
 
     def assign(self, descriptors: np.ndarray) -> np.ndarray:
         """The nearest word of each descriptor; -1 for flat patches (zero descriptors)."""
-        if self.centres_ is None:
-            raise ValueError("fit the vocabulary first")
+        self._require_fitted()
         c = self.centres_
         words = np.argmin((c * c).sum(axis=1)[None, :] - 2 * descriptors @ c.T, axis=1)
         words[~np.any(descriptors != 0, axis=1)] = -1
@@ -469,20 +534,18 @@ class BagOfWords:
 
     @property
     def dimension(self) -> int:
-        if self.centres_ is None:
-            raise ValueError("fit the vocabulary first")
+        self._require_fitted()
         per_region = len(self.centres_) * (self.centres_.shape[1] if self.encoding == "vlad" else 1)
-        return per_region * sum(level * level for level in self.levels)
+        return per_region * sum(int(level) ** 2 for level in self.levels)
 
     def encode(self, descriptors: np.ndarray, centres: np.ndarray, size: float) -> np.ndarray:
         """One vector for a view's descriptors (N, D) found at patch centres (N, 2) in a view ``size`` pixels wide."""
         words = self.assign(descriptors)
-        assert self.centres_ is not None
         k, dim = self.centres_.shape
         keep = words >= 0
         words, centres, descriptors = words[keep], centres[keep], descriptors[keep]
         parts = []
-        for level in self.levels:
+        for level in (int(v) for v in self.levels):
             cell = np.clip((centres / size * level).astype(int), 0, level - 1)
             region = cell[:, 1] * level + cell[:, 0]
             if self.encoding == "vlad":
@@ -530,7 +593,7 @@ def _margin(scores: np.ndarray) -> float:
     return float(ordered[0] - ordered[1]) if len(ordered) > 1 else float(ordered[0])
 
 
-class PieceRecognizer:
+class PieceRecognizer(ClassifierMixin, Estimator):
     """The whole hierarchy: square detector, piece-vs-background SVM, colour SVM and a piece-type SVM per colour.
 
     Parameters (scikit-learn style: set here, learned in :meth:`fit`):
@@ -543,15 +606,26 @@ class PieceRecognizer:
     ``"dihedral"``: mirrors and quarter turns too, for views from straight
     above; ``"none"``); ``detect`` (use the square detector; off, views are
     taken as centred); ``seed``.
+
+    Learned: ``detector_``, ``vocabulary_``, ``occupancy_``, ``colour_``,
+    ``types_`` (colour -> SVM), ``px_per_square_`` (the views' scale) and
+    ``classes_`` (the labels it can answer).
     """
+
+    FORMAT = MODEL_FORMAT
+    VERSION = MODEL_VERSION
+    REFUSAL = "{path}: not a usable piece model ({reason})"
+    detector_: SquareDetector
+    vocabulary_: BagOfWords
+    occupancy_: LinearModel
+    colour_: LinearModel
+    types_: dict[str, LinearModel]
 
     def __init__(self, *, words: int = 32, levels: typing.Sequence[int] = (1, 2), encoding: str = "vlad", type_squares: float = 1.2,
                  C: float = 10.0, occupancy_C: float = 0.05, colour_C: float = 0.1, augment: str = "dihedral", detect: bool = True,
                  seed: int = 0) -> None:
-        if augment not in AUGMENTATIONS:
-            raise ValueError(f"augment is one of {', '.join(AUGMENTATIONS)}, not {augment!r}")
         self.words = words
-        self.levels = tuple(levels)
+        self.levels = levels
         self.encoding = encoding
         self.type_squares = type_squares
         self.C = C
@@ -560,28 +634,19 @@ class PieceRecognizer:
         self.augment = augment
         self.detect = detect
         self.seed = seed
-        self.detector_: SquareDetector | None = None
-        self.vocabulary_: BagOfWords | None = None
-        self.occupancy_: LinearModel | None = None
-        self.colour_: LinearModel | None = None
-        self.types_: dict[str, LinearModel] = {}
-        self.px_per_square_: float = 0.0
 
     def __repr__(self) -> str:
-        state = "trained" if self.types_ else "untrained"
-        return (f"PieceRecognizer(words={self.words}, levels={self.levels}, encoding={self.encoding!r}, type_squares={self.type_squares}, "
-                f"C={self.C}, augment={self.augment!r}, detect={self.detect}) <{state}>")
+        return f"{super().__repr__()} <{'trained' if self.__sklearn_is_fitted__() else 'untrained'}>"
 
     # -- features of one view --
 
     def _aligned(self, view: PalmView) -> tuple[np.ndarray, Detection]:
-        assert self.detector_ is not None
         detection = self.detector_.detect(view) if self.detect else Detection(0.0, 0.0, 0.0, 1.0, 0.0)
         return SquareDetector.align(view, detection), detection
 
     def _crop(self, image: np.ndarray, pps: float, squares: float) -> np.ndarray:
         size = image.shape[0]
-        side = min(size, int(round(squares * pps)))
+        side = min(size, round(squares * pps))
         start = (size - side) // 2
         return image[start:start + side, start:start + side]
 
@@ -604,26 +669,33 @@ class PieceRecognizer:
         return self._encode_type(*self._type_parts(image, pps))
 
     def _encode_type(self, descriptors: np.ndarray, centres: np.ndarray, global_hog: np.ndarray, size: float) -> np.ndarray:
-        assert self.vocabulary_ is not None
         bow = self.vocabulary_.encode(descriptors, centres, size)
         return np.concatenate([bow, global_hog / (np.linalg.norm(global_hog) + 1e-6)])
 
     # -- learning --
 
-    def fit(self, views: typing.Sequence[PalmView], labels: typing.Sequence[str]) -> PieceRecognizer:
-        """Learn every level from labelled views (FEN letters, :data:`EMPTY` for empty squares)."""
-        labels = [_check_label(label) for label in labels]
+    def fit_steps(self, n_samples: int) -> int:
+        return 6  # the square detector, occupancy, colour, the visual words, the two type SVMs
+
+    def fit(self, X: typing.Sequence[PalmView], y: typing.Sequence[str], *, progress: ProgressLike | None = None) -> PieceRecognizer:
+        """Learn every level from labelled views ``X`` (labels ``y``: FEN letters, :data:`EMPTY` for empty squares)."""
+        if self.augment not in AUGMENTATIONS:
+            raise ValueError(f"augment is one of {', '.join(AUGMENTATIONS)}, not {self.augment!r}")
+        views = list(X)
+        labels = [_check_label(label) for label in y]
         if len(views) != len(labels) or not views:
             raise ValueError(f"need as many labels as views (and some of each), got {len(views)} views and {len(labels)} labels")
-        pps = {float(v.px_per_square) for v in views}
-        if len(pps) != 1:
-            raise ValueError(f"all views must have one scale, got {sorted(pps)} px per square")
-        self.px_per_square_ = pps.pop()
+        scales = {float(v.px_per_square) for v in views}
+        if len(scales) != 1:
+            raise ValueError(f"all views must have one scale, got {sorted(scales)} px per square")
+        self.px_per_square_ = scales.pop()
         pieces = [i for i, label in enumerate(labels) if label != EMPTY]
         colours = {label.isupper() for label in labels if label != EMPTY}
         if len(pieces) == len(labels) or not pieces or len(colours) < 2:
             raise ValueError("training needs empty squares and pieces of both colours")
         self.detector_ = SquareDetector().fit(views, seed=self.seed)
+        if progress is not None:
+            progress.advance()
         pps = self.px_per_square_
         base = [self._aligned(v)[0] for v in views]
         # the augmented variants are made as each pass needs them, so only feature vectors are held
@@ -633,108 +705,101 @@ class PieceRecognizer:
             return _augmented(base[i], self.augment)[k]
 
         occupied = ["piece" if labels[i] != EMPTY else "empty" for i, _ in rows]
-        X = np.stack([self._occupancy_features(variant(i, k), pps) for i, k in rows])
-        self.occupancy_ = LinearModel.fit(X, occupied, C=self.occupancy_C)
+        features = np.stack([self._occupancy_features(variant(i, k), pps) for i, k in rows])
+        self.occupancy_ = LinearModel(C=self.occupancy_C).fit(features, occupied, progress=progress)
         piece_rows = [(i, k) for i, k in rows if labels[i] != EMPTY]
-        X = np.stack([self._colour_features(variant(i, k), pps, views[i].light) for i, k in piece_rows])
-        self.colour_ = LinearModel.fit(X, ["white" if labels[i].isupper() else "black" for i, _ in piece_rows], C=self.colour_C)
-        del X
+        features = np.stack([self._colour_features(variant(i, k), pps, views[i].light) for i, k in piece_rows])
+        self.colour_ = LinearModel(C=self.colour_C).fit(features, ["white" if labels[i].isupper() else "black" for i, _ in piece_rows],
+                                                        progress=progress)
+        del features
         rng = np.random.default_rng(self.seed)
         sample = [piece_rows[j] for j in rng.choice(len(piece_rows), min(len(piece_rows), 400), replace=False)]
         descriptors = np.concatenate([self._type_parts(variant(i, k), pps)[0] for i, k in sample])
-        self.vocabulary_ = BagOfWords(self.words, self.levels, encoding=self.encoding, seed=self.seed).fit(descriptors)
+        self.vocabulary_ = BagOfWords(self.words, self.levels, encoding=self.encoding, seed=self.seed).fit(descriptors, progress=progress)
         del descriptors
-        self.types_ = {}
+        types = {}
         for colour, upper in (("white", True), ("black", False)):
             chosen = [(i, k) for i, k in piece_rows if labels[i].isupper() == upper]
-            y = [labels[i].lower() for i, _ in chosen]
-            if len(set(y)) < 2:
-                raise ValueError(f"training needs at least two {colour} piece types, got {sorted(set(y))}")
-            X = np.stack([self._type_features(variant(i, k), pps) for i, k in chosen])
-            self.types_[colour] = LinearModel.fit(X, y, C=self.C, standardise=False)
+            kinds = [labels[i].lower() for i, _ in chosen]
+            if len(set(kinds)) < 2:
+                raise ValueError(f"training needs at least two {colour} piece types, got {sorted(set(kinds))}")
+            type_features = np.stack([self._type_features(variant(i, k), pps) for i, k in chosen])
+            types[colour] = LinearModel(C=self.C, standardise=False).fit(type_features, kinds, progress=progress)
+        self.types_ = types
+        self.classes_ = self._classes()
         return self
+
+    def _classes(self) -> np.ndarray:
+        letters = [str(c).upper() for c in self.types_["white"].classes_] + [str(c) for c in self.types_["black"].classes_]
+        return np.array(sorted([EMPTY, *letters]))
 
     # -- answering --
 
-    def _check_fitted(self) -> None:
-        if self.detector_ is None or self.occupancy_ is None or self.colour_ is None or self.vocabulary_ is None or not self.types_:
+    def _require_fitted(self) -> None:
+        if not self.__sklearn_is_fitted__():
             raise ValueError("the piece recognizer is not trained: fit it or load a model")
+
+    def __sklearn_is_fitted__(self) -> bool:
+        return hasattr(self, "types_")
 
     def recognise(self, view: PalmView) -> Recognition:
         """The hierarchy's answer for one view, with each level's margin."""
-        self._check_fitted()
-        assert self.occupancy_ is not None and self.colour_ is not None
+        self._require_fitted()
         if abs(view.px_per_square - self.px_per_square_) > 1e-6:
             raise ValueError(f"the model was trained on views of {self.px_per_square_:g} px per square, got {view.px_per_square:g}")
         image, detection = self._aligned(view)
         pps = self.px_per_square_
-        occupancy = self.occupancy_.decision(self._occupancy_features(image, pps)[None])[0]
-        if self.occupancy_.classes[int(np.argmax(occupancy))] == "empty":
+        occupancy = self.occupancy_.decision_function(self._occupancy_features(image, pps)[None])[0]
+        if self.occupancy_.classes_[int(np.argmax(occupancy))] == "empty":
             return Recognition(EMPTY, False, "", "", _margin(occupancy), 0.0, 0.0, detection)
-        colour_scores = self.colour_.decision(self._colour_features(image, pps, view.light)[None])[0]
-        colour = str(self.colour_.classes[int(np.argmax(colour_scores))])
+        colour_scores = self.colour_.decision_function(self._colour_features(image, pps, view.light)[None])[0]
+        colour = str(self.colour_.classes_[int(np.argmax(colour_scores))])
         types = self.types_[colour]
-        type_scores = types.decision(self._type_features(image, pps)[None])[0]
-        letter = str(types.classes[int(np.argmax(type_scores))])
+        type_scores = types.decision_function(self._type_features(image, pps)[None])[0]
+        letter = str(types.classes_[int(np.argmax(type_scores))])
         return Recognition(letter.upper() if colour == "white" else letter, True, colour, _NAMES[letter], _margin(occupancy),
                            _margin(colour_scores), _margin(type_scores), detection)
 
-    def predict(self, views: typing.Sequence[PalmView]) -> list[str]:
-        """FEN letters (or :data:`EMPTY`) for the views."""
-        return [self.recognise(v).label for v in views]
+    def predict(self, X: typing.Sequence[PalmView]) -> np.ndarray:
+        """FEN letters (or :data:`EMPTY`) for the views, as an array of strings."""
+        return np.array([self.recognise(v).label for v in X], dtype=str)
 
     # -- files --
 
-    def _header(self) -> dict[str, typing.Any]:
-        return {"format": MODEL_FORMAT, "version": MODEL_VERSION, "words": self.words, "levels": list(self.levels),
-                "encoding": self.encoding, "type_squares": self.type_squares, "C": self.C, "occupancy_C": self.occupancy_C,
-                "colour_C": self.colour_C, "augment": self.augment, "detect": self.detect, "seed": self.seed, "px_per_square": self.px_per_square_,
-                "detector": {"rotations_deg": list(self.detector_.rotations_deg), "scales": list(self.detector_.scales),
-                             "template_squares": self.detector_.template_squares, "search_squares": self.detector_.search_squares,
-                             "cell": self.detector_.cell, "bins": self.detector_.bins} if self.detector_ else None}
-
-    def save(self, path: str | os.PathLike[str]) -> None:
-        """Write the learned arrays and a JSON header to one ``.npz`` (no pickle)."""
-        self._check_fitted()
-        assert self.detector_ is not None and self.vocabulary_ is not None and self.occupancy_ is not None and self.colour_ is not None
-        assert self.detector_.template_ is not None and self.vocabulary_.centres_ is not None
-        arrays: dict[str, np.ndarray] = {"detector.template": self.detector_.template_,
-                                         "detector.coarse_template": self.detector_.coarse_template_,
+    def _state(self) -> tuple[dict[str, typing.Any], dict[str, np.ndarray]]:
+        d = self.detector_
+        if d.template_ is None or d.coarse_template_ is None:
+            raise ValueError("the square detector has no template")
+        state = {"px_per_square": self.px_per_square_,
+                 "detector": {"rotations_deg": list(d.rotations_deg), "scales": list(d.scales), "template_squares": d.template_squares,
+                              "search_squares": d.search_squares, "cell": d.cell, "bins": d.bins}}
+        arrays: dict[str, np.ndarray] = {"detector.template": d.template_, "detector.coarse_template": d.coarse_template_,
                                          "vocabulary.centres": self.vocabulary_.centres_}
-        arrays.update(self.occupancy_.arrays("occupancy"))
-        arrays.update(self.colour_.arrays("colour"))
+        arrays.update(self.occupancy_._arrays("occupancy."))
+        arrays.update(self.colour_._arrays("colour."))
         for colour, model in self.types_.items():
-            arrays.update(model.arrays(f"type.{colour}"))
-        write_arrays(path, self._header(), arrays)
+            arrays.update(model._arrays(f"type.{colour}."))
+        return state, arrays
 
-    @classmethod
-    def load(cls, path: str | os.PathLike[str]) -> PieceRecognizer:
-        """A model written by :meth:`save`; a one-line ValueError for a missing, corrupt or foreign file."""
-        try:
-            header, arrays = read_arrays(path, MODEL_FORMAT, MODEL_VERSION)
-            model = cls(words=header["words"], levels=header["levels"], encoding=header["encoding"], type_squares=header["type_squares"],
-                        C=header["C"], occupancy_C=header["occupancy_C"], colour_C=header["colour_C"], augment=header["augment"],
-                        detect=header["detect"], seed=header["seed"])
-            model.px_per_square_ = float(header["px_per_square"])
-            model.detector_ = SquareDetector(**header["detector"])
-            model.detector_.template_ = np.asarray(arrays["detector.template"], dtype=np.float32)
-            model.detector_.coarse_template_ = np.asarray(arrays["detector.coarse_template"], dtype=np.float32)
-            model.detector_.px_per_square_ = model.px_per_square_
-            bins = model.detector_.bins
-            if (model.detector_.template_.shape != (model.detector_._template_size(model.px_per_square_),) * 2 + (bins,)
-                    or model.detector_.coarse_template_.shape != (model.detector_._template_size(model.px_per_square_ / 2),) * 2 + (bins,)):
-                raise ValueError("the square templates have the wrong shape")
-            model.vocabulary_ = BagOfWords(header["words"], header["levels"], encoding=header["encoding"], seed=header["seed"])
-            model.vocabulary_.centres_ = np.asarray(arrays["vocabulary.centres"], dtype=np.float32)
-            model.occupancy_ = LinearModel.from_arrays(arrays, "occupancy")
-            model.colour_ = LinearModel.from_arrays(arrays, "colour")
-            model.types_ = {c: LinearModel.from_arrays(arrays, f"type.{c}") for c in ("white", "black")}
-            if model.vocabulary_.centres_.ndim != 2 or model.vocabulary_.centres_.shape[1] != 128:
-                raise ValueError("the vocabulary has the wrong shape")
-        except (ValueError, KeyError, TypeError, IndexError, AttributeError, ArithmeticError) as exc:  # a header or arrays of other shapes
-            reason = str(exc).splitlines()[0][:120] if str(exc) else type(exc).__name__
-            raise ValueError(f"{path}: not a usable piece model ({reason})") from None
-        return model
+    def _restore(self, state: dict[str, typing.Any], arrays: typing.Mapping[str, np.ndarray]) -> None:
+        self.px_per_square_ = float(state["px_per_square"])
+        detector = SquareDetector(**state["detector"])
+        detector.template_ = np.asarray(arrays["detector.template"], dtype=np.float32)
+        detector.coarse_template_ = np.asarray(arrays["detector.coarse_template"], dtype=np.float32)
+        detector.px_per_square_ = self.px_per_square_
+        bins = detector.bins
+        if (detector.template_.shape != (detector._template_size(self.px_per_square_),) * 2 + (bins,)
+                or detector.coarse_template_.shape != (detector._template_size(self.px_per_square_ / 2),) * 2 + (bins,)):
+            raise ValueError("the square templates have the wrong shape")
+        vocabulary = BagOfWords(self.words, self.levels, encoding=self.encoding, seed=self.seed)
+        vocabulary._restore({}, {"centres": arrays["vocabulary.centres"]})
+        if vocabulary.centres_.shape[1] != 128:
+            raise ValueError("the vocabulary has the wrong shape")
+        self.detector_, self.vocabulary_ = detector, vocabulary
+        self.occupancy_ = LinearModel.from_arrays(arrays, "occupancy.", C=self.occupancy_C)
+        self.colour_ = LinearModel.from_arrays(arrays, "colour.", C=self.colour_C)
+        self.types_ = {c: LinearModel.from_arrays(arrays, f"type.{c}.", C=self.C, standardise=False) for c in ("white", "black")}
+        self.classes_ = self._classes()
 
 
 # -- evaluation helpers ----------------------------------------------------------------------
@@ -780,7 +845,7 @@ def plot_confusion(matrix: np.ndarray, labels: typing.Sequence[str], path: str |
         # column labels, written upwards
         patch = np.full((th + 8, tw + 4, 3), 255, np.uint8)
         cv2.putText(patch, label, (2, th + 2), font, 0.45, (0, 0, 0), 1, cv2.LINE_AA)
-        patch = cv2.rotate(patch, cv2.ROTATE_90_COUNTERCLOCKWISE)
+        patch = np.asarray(cv2.rotate(patch, cv2.ROTATE_90_COUNTERCLOCKWISE), dtype=np.uint8)
         x0, y1 = left + k * cell + (cell - patch.shape[1]) // 2, top - 6
         y0 = max(0, y1 - patch.shape[0])
         image[y0:y1, x0:x0 + patch.shape[1]] = patch[patch.shape[0] - (y1 - y0):]
