@@ -276,6 +276,7 @@ OBSERVER = textwrap.dedent('''
     lock = threading.Lock()
     commands, modes = [], []
     last_mode = [None]
+    announced = [False]
 
     def on_target(_k, payload):
         msg = decode(payload, JointTargets)
@@ -289,6 +290,9 @@ OBSERVER = textwrap.dedent('''
             if state.mode != last_mode[0] or not modes or time.time() - modes[-1][0] > 0.05:
                 modes.append([time.time(), state.mode, speed])
                 last_mode[0] = state.mode
+            if state.mode == "streaming" and not announced[0]:
+                announced[0] = True
+                print("streaming", flush=True)  # the task's first move has reached the arm
 
     bus = Bus(BusConfig(listen=[], connect=[endpoint], multicast_scouting=False, insecure=True), robot).open()
     bus.subscribe("cmd/joint_targets", on_target)
@@ -376,7 +380,8 @@ def test_a_live_link_cut_mid_task_holds_the_arm_reports_the_outage_and_ends_clea
                                                "--config", str(tmp_path / "client.yaml")),
                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO, env=env)
         helpers.append(submit)
-        time.sleep(3.0)  # the task starts and the arm is well into its first, 10-second move
+        _started(observer, "streaming", timeout=60)  # the task started (late on a loaded machine) and its move reached the arm
+        time.sleep(1.5)  # well into the first, 10-second move
         t_cut = time.time()
         assert _ip("-n", netns.learner, "link", "set", netns.learner_dev, "down").returncode == 0
         time.sleep(2.0)
