@@ -21,7 +21,7 @@ daemon-demo: install
 	PATH="$(abspath $(BIN)):$$PATH" scripts/daemon_demo.sh
 
 test: install
-	$(BIN)/python -m pytest -q -n 2 --dist loadfile --no-loadscope-reorder
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile --no-loadscope-reorder -m 'not serial'; parallel=$$?; $(BIN)/python -m pytest -q -m serial; serial=$$?; test $$parallel -eq 0 && test $$serial -eq 0
 
 lint: install
 	$(BIN)/ruff check .

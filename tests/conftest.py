@@ -210,13 +210,25 @@ def run_cli(*args: str, env: dict[str, str] | None = None, cwd: Path | None = No
 # -- running in parallel ------------------------------------------------------------------
 #
 # `make test` runs the suite on two workers (pytest-xdist: `-n 2 --dist loadfile
-# --no-loadscope-reorder`): each test file runs whole on one worker, so a module's
-# fixtures (a simulated arm, a trained recogniser) are built once, and files are handed
-# out in the order below, the longest first, so that the two workers finish together.
-# Only the order changes, never what runs. The seconds are each file's share of one
-# serial run (setup, call and teardown of its tests) on the 2-core development machine
-# while it was shared with other work, so only their order means much; a file not
-# listed (under 10 s) keeps its place after the listed ones.
+# --no-loadscope-reorder -m "not serial"`): each test file runs whole on one worker, so a
+# module's fixtures (a simulated arm, a trained recogniser) are built once, and files are
+# handed out in the order below, the longest first, so that the two workers finish
+# together. Only the order changes, never what runs. The seconds are each file's share of
+# one serial run (setup, call and teardown of its tests) on the 2-core development machine
+# while it was shared with other work, so only their order means much; a file not listed
+# (under 10 s) keeps its place after the listed ones.
+#
+# The files in REAL_TIME_FILES assert real-time behaviour of a running arm (it holds within
+# 0.5 s of a lost link, joint states keep coming while the renderer restarts) and are marked
+# ``serial``: `make test` runs them afterwards on their own (`-m serial`), with the machine
+# to themselves as a robot's computer would be.
+
+REAL_TIME_FILES = frozenset({
+    "tests/test_netns.py",
+    "tests/test_deadman.py",
+    "tests/test_driver_safety.py",
+    "tests/test_link_monitor.py",
+})
 
 SERIAL_SECONDS: dict[str, float] = {
     "tests/test_chess_pieces.py": 189,
@@ -256,8 +268,15 @@ def _file_of(item: pytest.Item) -> str:
     return item.nodeid.split("::", 1)[0]  # tests/test_x.py
 
 
+@pytest.hookimpl(tryfirst=True)  # before -m deselects by the marks added here
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    """On an xdist worker, order the files longest first (stable: tests keep their order within a file)."""
+    """Mark the real-time files ``serial``; on an xdist worker, order the files longest first.
+
+    The order is stable: tests keep their order within a file.
+    """
+    for item in items:
+        if _file_of(item) in REAL_TIME_FILES:
+            item.add_marker(pytest.mark.serial)
     if not hasattr(config, "workerinput"):
         return
     first_seen: dict[str, int] = {}
