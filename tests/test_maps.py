@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import re
 import textwrap
 import time
@@ -10,8 +11,8 @@ from collections import deque
 from pathlib import Path
 
 import pytest
-
 from conftest import REPO
+
 from groundling.plugins.actuators.navigator.generator import generate_map
 from groundling.plugins.actuators.navigator.maps import (
     HEADINGS,
@@ -164,7 +165,7 @@ def test_round_trip():
 def test_round_trip_quotes_what_yaml_would_misread():
     odd = ["yes", "1a", "a b", "x: y", "null", "#c", "Off"]
     nodes = [MapNode(node_id, "hall", (i, 0)) for i, node_id in enumerate(odd)]
-    m = Map("floor: 2, west", nodes, list(zip(odd, odd[1:])))
+    m = Map("floor: 2, west", nodes, list(itertools.pairwise(odd)))
     again = Map.from_yaml(m.to_yaml())
     assert again == m and list(again.nodes) == odd
 
@@ -477,9 +478,9 @@ def test_generator_arguments_are_checked():
 
 
 def test_generator_builds_ten_thousand_nodes_fast():
-    start = time.perf_counter()
+    start = time.process_time()  # CPU time: a machine busy with other work does not fail it
     m = generate_map(10_000, seed=2024)
-    elapsed = time.perf_counter() - start
+    elapsed = time.process_time() - start
     assert len(m.nodes) == 10_000
     assert elapsed < 1.5, f"{elapsed:.2f} s"
 

@@ -149,7 +149,7 @@ def test_the_table_has_every_design_term() -> None:
         "current-loc", "forward-loc", "left-loc", "right-loc", "exists", "move-to", "turn-left", "turn-right",
         "and", "or", "not", "do-until", "do-n-times", "room", "hall", "junction", "junction3", "junction4",
         "turn-uniq-corner", "take-uniq-exit", "do-sequentially", "verify"}
-    assert CONSTANTS == {"current-loc", "forward-loc", "left-loc", "right-loc"}
+    assert {"current-loc", "forward-loc", "left-loc", "right-loc"} == CONSTANTS
     assert str(TERMS["do-n-times"]) == "(do-n-times n t) : t"
     assert str(TERMS["do-sequentially"]) == "(do-sequentially t+) : t"
     assert str(TERMS["turn-left"]) == "(turn-left) : t"

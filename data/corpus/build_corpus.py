@@ -34,6 +34,7 @@ import argparse
 import json
 import random
 import sys
+import typing
 from pathlib import Path
 
 from groundling.plugins.parsers.rcl.language import read_program, to_text
@@ -108,7 +109,7 @@ def canonical(text: str) -> str:
 # -- clause intents ------------------------------------------------------------------------
 # An intent is (name, params); PROGRAM[name](**params) is its RCL (one or more clauses).
 
-PROGRAM = {
+PROGRAM: dict[str, typing.Callable[..., str]] = {
     "turn": lambda side: turn(side),
     "turn_end": lambda side: seq(turn(side), END),          # go left to the end of the hall
     "end": lambda: END,
@@ -459,7 +460,7 @@ class Generator:
         if (p.get("side") is None) == ("{L}" in template):
             return None
         side = str(p.get("side", ""))
-        k = int(n) if n is not None else 1
+        k = int(str(n)) if n is not None else 1
         return (template.replace("{L}", side)
                 .replace("{Nd}", str(k)).replace("{Od}", ORD_D[k])
                 .replace("{N}", NUM[k]).replace("{O}", ORD[k])

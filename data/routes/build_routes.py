@@ -156,7 +156,8 @@ def build_long(rng: random.Random, maps: dict[str, Map], corpus: list[Sentence])
         while True:
             start = rng.choice(rooms if rng.random() < 0.5 else nodes)
             heading = rng.choice(HEADINGS)
-            node, facing, path, used, total = start, heading, [start], [], 0
+            used: list[Sentence] = []
+            node, facing, path, total = start, heading, [start], 0
             while len(used) < want:
                 candidates = [s for s in rng.sample(pool, len(pool)) if s not in used]
                 for s in candidates[:60]:
