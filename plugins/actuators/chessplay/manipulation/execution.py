@@ -178,7 +178,10 @@ class Executor:
         """Whether the trajectory has been run: the driver said it is done, or it stays silent past the grace."""
         if self.arm.trajectory_done(sent.id):
             return True
-        return past_since is not None and time.monotonic() - past_since > _DONE_GRACE_S
+        if past_since is None or time.monotonic() - past_since <= _DONE_GRACE_S:
+            return False
+        self.note(f"no trajectory_done for {sent.id} within {_DONE_GRACE_S:g} s: judged by the clock", state.stamp)
+        return True
 
     def _arrival(self, sent: _Sent, goal_p: np.ndarray, tol: float, settle: bool,
                  watch: typing.Callable[[JointState], None] | None) -> JointState:
