@@ -136,12 +136,17 @@ def test_a_signal_stops_the_run_and_terminates_running_behaviours(tmp_path, writ
     import os
     proc = subprocess.Popen(groundling_cmd("run", str(tree), "--json"), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, env={**os.environ, **env}, cwd=REPO)
-    deadline = time.monotonic() + 90  # the start-up (importing every plugin) is slow on a loaded machine; ends as soon as started
-    while not (tmp_path / "hold.started").exists():
-        assert time.monotonic() < deadline and proc.poll() is None, proc.stderr.read() if proc.poll() is not None else "not started"
-        time.sleep(0.05)
-    proc.send_signal(sig)
-    out, err = proc.communicate(timeout=20)
+    try:
+        deadline = time.monotonic() + 90  # the start-up (importing every plugin) is slow on a loaded machine; ends as soon as started
+        while not (tmp_path / "hold.started").exists():
+            assert time.monotonic() < deadline and proc.poll() is None, proc.stderr.read() if proc.poll() is not None else "not started"
+            time.sleep(0.05)
+        proc.send_signal(sig)
+        out, err = proc.communicate(timeout=20)
+    finally:
+        if proc.poll() is None:  # a failed wait must not leave the run (and its 60 s wait) behind
+            proc.kill()
+            proc.communicate()
     assert proc.returncode == 1, err
     report = json.loads(out.strip().splitlines()[-1])
     assert report["status"] == "interrupted"
