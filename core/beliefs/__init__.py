@@ -7,6 +7,6 @@ blackboard keys the shipped plugins use.
 """
 
 from groundling.beliefs.base import Belief, BeliefError, from_any_dict, known_kinds, register
-from groundling.beliefs.objects import ObjectHypothesis, ObjectsBelief
+from groundling.beliefs.objects import ContainerHypothesis, ObjectHypothesis, ObjectsBelief
 
-__all__ = ["Belief", "BeliefError", "ObjectHypothesis", "ObjectsBelief", "from_any_dict", "known_kinds", "register"]
+__all__ = ["Belief", "BeliefError", "ContainerHypothesis", "ObjectHypothesis", "ObjectsBelief", "from_any_dict", "known_kinds", "register"]
