@@ -508,7 +508,8 @@ def test_the_perception_behaviours_write_beliefs_from_frames(studio, tmp_path):
     spec = chess_sets.load_set("staunton")
     moved = chess.Board()
     moved.push_uci("e2e4")
-    frames = [studio.chess(spec, chess.STARTING_FEN), studio.chess(spec, chess.STARTING_FEN), studio.chess(spec, moved.board_fen())]
+    start = studio.chess(spec, chess.STARTING_FEN)
+    frames = [start] * 4 + [studio.chess(spec, moved.board_fen())]  # find_board, pieces (colours, 3 for heights), then e4
     path = tmp_path / "perceive.yaml"
     path.write_text(f"""
 name: perceive
@@ -535,3 +536,13 @@ root:
     assert set(pieces.measured) == set(chess.PIECE_NAMES[1:]) and pieces.heights["king"] > pieces.heights["pawn"]
     assert seen.ok and seen.settled and seen.shows(moved)
     assert move.ok and move.move == "e2e4" and move.position == chess.STARTING_FEN
+
+
+def test_heights_are_the_median_over_frames():
+    from groundling.plugins.perception.chess.heights import HeightTable, median_heights
+
+    tables = [HeightTable({chess.PAWN: h, chess.BISHOP: b}, 0.05, (chess.PAWN, chess.BISHOP)) for h, b in ((0.050, 0.072), (0.052, 0.069), (0.051, 0.068))]
+    tables.append(HeightTable({chess.PAWN: 0.060}, 0.05, (chess.PAWN,)))
+    table = median_heights(tables)
+    assert table.height(chess.PAWN) == pytest.approx(0.0515) and table.height(chess.BISHOP) == pytest.approx(0.069)
+    assert set(table.measured) == {chess.PAWN, chess.BISHOP} and table.height(chess.KING) == HeightTable.defaults(0.05).height(chess.KING)

@@ -39,7 +39,7 @@ class ScriptedCamera(ChessPerception):
     def board(self, camera: str) -> api.BoardBelief:
         return self.find_board(camera)
 
-    def learn_set(self, camera: str) -> tuple[api.PiecesBelief, api.OccupancyBelief]:
+    def learn_set(self, camera: str, height_frames: int = 3) -> tuple[api.PiecesBelief, api.OccupancyBelief]:
         state = self.look(camera)
         return (api.PiecesBelief(0.0, 0.05, {"pawn": 0.04}),
                 api.OccupancyBelief("ok", 0.0, state.squares, np.ones(64), settled=True))

@@ -28,7 +28,7 @@ from py_trees.common import Access, Status
 
 from groundling.plugins.perception.chess import api
 from groundling.plugins.perception.chess.board import CANNOT_TELL
-from groundling.plugins.perception.chess.heights import measure_heights
+from groundling.plugins.perception.chess.heights import measure_heights, median_heights
 from groundling.plugins.perception.chess.moves import infer_opponent_move
 from groundling.plugins.perception.chess.occupancy import BoardState, ChessPerceiver
 from groundling.robot.client import Arm, ArmTimeout
@@ -66,8 +66,13 @@ class ChessPerception:
         estimate = self.perceiver.tracker.estimate
         return api.BoardBelief.of(estimate, camera) if estimate is not None else None
 
-    def learn_set(self, camera: str) -> tuple[api.PiecesBelief, api.OccupancyBelief] | None:
-        """The set learned from the initial position in one frame, and the state seen; None (``problem`` says why) when it cannot be."""
+    def learn_set(self, camera: str, height_frames: int = 3) -> tuple[api.PiecesBelief, api.OccupancyBelief] | None:
+        """The set learned from the initial position, and the state seen; None (``problem`` says why) when it cannot be.
+
+        Colours are fitted on one frame; each type's height is the median over
+        ``height_frames`` frames (one frame's depth noise moves it by millimetres,
+        and a grasp among tall neighbours turns on millimetres).
+        """
         frame = self.frame(camera)
         state = self.perceiver.learn_colours(frame)
         if not state.ok:
@@ -80,7 +85,9 @@ class ChessPerception:
             self.problem = f"the board does not show the initial position (squares {', '.join(wrong[:6])} differ)"
             return None
         assert state.estimate is not None
-        heights = measure_heights(frame, state.estimate, initial)
+        tables = [measure_heights(frame, state.estimate, initial)]
+        tables += [measure_heights(self.frame(camera), state.estimate, initial) for _ in range(height_frames - 1)]
+        heights = median_heights(tables)
         return api.PiecesBelief.of(heights, float(frame.stamp), self.perceiver.colours.medians_), belief_of(state, settled=True)
 
     def look(self, camera: str) -> BoardState:
@@ -194,10 +201,13 @@ class Pieces(_PerceptionStep):
     FAILURE when the board was not found or does not show the initial position.
     """
 
-    def __init__(self, name: str, camera: str = "shoulder", board_key: str = api.BOARD, pieces_key: str = api.PIECES,
-                 occupancy_key: str = api.OCCUPANCY) -> None:
+    def __init__(self, name: str, camera: str = "shoulder", height_frames: int = 3, board_key: str = api.BOARD,
+                 pieces_key: str = api.PIECES, occupancy_key: str = api.OCCUPANCY) -> None:
         super().__init__(name)
-        self.camera, self.board_key, self.pieces_key, self.occupancy_key = camera, board_key, pieces_key, occupancy_key
+        if height_frames < 1:
+            raise ValueError("height_frames must be >= 1")
+        self.camera, self.height_frames = camera, height_frames
+        self.board_key, self.pieces_key, self.occupancy_key = board_key, pieces_key, occupancy_key
         self.bb.register_key(key=board_key, access=Access.READ)
         self.bb.register_key(key=pieces_key, access=Access.WRITE)
         self.bb.register_key(key=occupancy_key, access=Access.WRITE)
@@ -213,7 +223,7 @@ class Pieces(_PerceptionStep):
         if self.board is None or not self.board.found:
             subject.problem = "cannot learn the set: the board has not been found"
             return False
-        learned = subject.learn_set(self.camera)
+        learned = subject.learn_set(self.camera, self.height_frames)
         if learned is None:
             return False
         self.learned, self.seen = learned

@@ -47,7 +47,7 @@ import numpy as np
 from groundling.bus.sensors import RGBDFrame
 from groundling.plugins.perception.chess.board import BoardEstimate
 
-__all__ = ["DEFAULT_HEIGHT_SQUARES", "HeightTable", "measure_heights"]
+__all__ = ["DEFAULT_HEIGHT_SQUARES", "HeightTable", "measure_heights", "median_heights"]
 
 # Fallback heights in squares (a tournament set's king is about 1.9 squares tall; these are a little
 # under the Staunton proportions, between the three families the simulator ships).
@@ -184,3 +184,16 @@ def measure_heights(frame: RGBDFrame, estimate: BoardEstimate, board: chess.Base
             tops.setdefault(piece.piece_type, []).append(float(np.percentile(z, percentile)))
     heights = {t: float(np.median(v)) for t, v in tops.items()}
     return HeightTable(heights, s, measured=tuple(heights))
+
+
+def median_heights(tables: typing.Sequence[HeightTable]) -> HeightTable:
+    """Per type, the median of several frames' measured heights (depth noise moves one frame's by millimetres).
+
+    A type measured in none of them keeps the default; all tables must share one square size.
+    """
+    if not tables:
+        raise ValueError("median_heights needs at least one table")
+    square = tables[0].square_m
+    measured = sorted({t for table in tables for t in table.measured})
+    heights = {t: float(np.median([table.heights[t] for table in tables if t in table.measured])) for t in measured}
+    return HeightTable(heights, square, measured=tuple(measured))
