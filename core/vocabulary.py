@@ -1,6 +1,6 @@
 """The attribute words of the tabletop task, in one place: every part (world, perception, language) uses these.
 
-They are the shapes and colours of shared/DESIGN.md's scene format. Order
+They are the shapes and colours of docs/formats.md's scene format. Order
 matters only as the fixed order of classifier outputs and of features.
 """
 

@@ -2,7 +2,7 @@
 
 The corpus: well-formed canonical RCL, enough pairs and authors, the variety of non-expert
 directions. The route cases: every stored program replays, through the direct interpreter,
-to exactly the stored path (see DESIGN.md "Data formats").
+to exactly the stored path (see docs/formats.md "Data formats").
 """
 
 from __future__ import annotations

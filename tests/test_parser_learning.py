@@ -1,6 +1,6 @@
 """The learned RCL parser: ordinals, lexical induction, training, n-best parsing, saving and loading.
 
-A tiny corpus written to DESIGN.md's annotation conventions is learned once per
+A tiny corpus written to docs/formats.md's annotation conventions is learned once per
 module; the held-out sentences use a number never seen in training ("fourth"),
 a misspelling and an unknown filler word.
 """

@@ -26,7 +26,7 @@ from groundling.plugins.parsers.rcl.language import (
     walk,
 )
 
-# DESIGN.md, "Annotation conventions", copied as written. N stands for the number in the sentence.
+# docs/formats.md, "Annotation conventions", copied as written. N stands for the number in the sentence.
 ANNOTATIONS = [
     ("Go left to the end of the hall.",
      "(do-sequentially (turn-left) (do-until (or (not (exists forward-loc)) (room forward-loc)) (move-to forward-loc)))"),

@@ -1,6 +1,6 @@
 """The segmental RCL learner (the default): generalisation, n-best, partial parses, saving and loading.
 
-Learned once per module from the tiny corpus of test_parser_learning (DESIGN.md's
+Learned once per module from the tiny corpus of test_parser_learning (docs/formats.md's
 annotation conventions); the held-out sentences use numbers never seen in
 training ("fourth", "5"), a misspelling, unknown words and an unseen verb.
 """

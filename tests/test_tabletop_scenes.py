@@ -1,6 +1,6 @@
 """Tabletop scenes on the world side: files, the generator, toys and bin, and a scene in a running arm.
 
-The fast tests check the scene JSON (round trip, the DESIGN example, one-line
+The fast tests check the scene JSON (round trip, the example of docs/formats.md, one-line
 errors that never cost the user's file), the generator (seeded, in the work
 area, no overlaps, touching only as often as asked), the toy meshes and the
 bin's place (in reach and in the shoulder camera's view), and that a scene

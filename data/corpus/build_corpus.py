@@ -11,7 +11,7 @@ every sentence that is also in ``directions.jsonl`` left out, so a choice made
 on it has not seen a sentence the cross-validated figures test on.
 
 Every sentence is one instruction made of one or more *clauses*; each clause is one of the
-intents below, and its program follows the annotation conventions of shared/DESIGN.md
+intents below, and its program follows the annotation conventions of docs/formats.md
 ("RCL", "Annotation conventions") exactly. A sentence of several clauses is one
 ``do-sequentially`` of the clauses in order (nested sequences are flattened by printing the
 program canonically with ``to_text(read_program(...))``).
@@ -45,7 +45,7 @@ VALIDATION = HERE / "validation.jsonl"
 SEED = 20120613
 VALIDATION_SEED = 20120614
 
-# -- programs: one per intent, exactly as DESIGN.md's annotation conventions ---------------
+# -- programs: one per intent, exactly as docs/formats.md's annotation conventions ---------------
 
 FWD = "(move-to forward-loc)"
 END = "(do-until (or (not (exists forward-loc)) (room forward-loc)) (move-to forward-loc))"
@@ -291,7 +291,7 @@ TYPOS = {
     "stop": ["sotp"], "four-way": ["for-way", "fourway"], "two": ["tow", "to"],
 }
 
-# intents each style draws, with weights (all reach every convention of DESIGN.md somewhere)
+# intents each style draws, with weights (all reach every convention of docs/formats.md somewhere)
 BASE_WEIGHTS = {
     "turn": 3, "turn_end": 3, "end": 2, "end_turn": 3, "junction": 2, "junction_turn": 3, "past": 2,
     "nth": 3, "room_side": 3, "room_ahead": 1, "end_room": 2, "corner": 1, "steps": 2, "exit": 2,

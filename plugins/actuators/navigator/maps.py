@@ -4,7 +4,7 @@ A map is a set of nodes, each on one grid cell (``at: [x, y]``, +y is north), an
 edges between nodes on neighbouring cells. Headings are ``N``, ``E``, ``S``, ``W``;
 ``step((x, y), "N") == (x, y + 1)`` and ``step((x, y), "E") == (x + 1, y)``.
 
-The YAML format (DESIGN.md, "Maps") is read by :func:`load_map` /
+The YAML format (docs/formats.md, "Maps") is read by :func:`load_map` /
 :meth:`Map.from_yaml` and written by :meth:`Map.to_yaml`, symmetrically::
 
     >>> text = '''
@@ -348,7 +348,7 @@ class Map:
     # -- the YAML format ------------------------------------------------------------
 
     def to_yaml(self) -> str:
-        """The map in the DESIGN.md format; :meth:`from_yaml` reads it back equal."""
+        """The map in the docs/formats.md format; :meth:`from_yaml` reads it back equal."""
         out = [f"name: {_scalar(self._name)}", "nodes:"]
         for node in self._nodes.values():
             out.append(f"  - {{id: {_scalar(node.id)}, type: {node.type}, at: [{node.at[0]}, {node.at[1]}]}}")
@@ -445,7 +445,7 @@ def _shown(value: typing.Any) -> str:
 
 
 def load_map(path: str | Path) -> Map:
-    """Read a map file (DESIGN.md format); any mistake is a :class:`MapError` at ``FILE:LINE``."""
+    """Read a map file (docs/formats.md format); any mistake is a :class:`MapError` at ``FILE:LINE``."""
     path = Path(path)
     if not path.is_file():
         raise MapError(path, 0, "no such map file")

@@ -87,7 +87,7 @@ def groundling_add_commands(subparsers: argparse._SubParsersAction, groups: typi
         return
     tabletop = groups.group("tabletop", help="pick-and-place from language on the simulated table")
     r = tabletop.add_parser("run", help="put the objects a sentence describes in the bin")
-    r.add_argument("--scene", required=True, metavar="F", help="a scene JSON file (DESIGN.md) or a shipped scene's name")
+    r.add_argument("--scene", required=True, metavar="F", help="a scene JSON file (docs/formats.md) or a shipped scene's name")
     r.add_argument("--say", required=True, metavar="TEXT")
     r.add_argument("--model", metavar="F", help="an attribute model from 'groundling train attributes' (default: the shipped one)")
     r.add_argument("--tree", default="pick_and_place", metavar="F",

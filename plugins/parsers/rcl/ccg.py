@@ -8,7 +8,7 @@ lambda. The combinators are
   either side. Which side an item takes its argument from is a learned feature
   (``dir|entry|argument|side``) rather than a slash fixed in the lexicon;
 * sequence: two adjacent closed ``t`` meanings make their ``do-sequentially``
-  (the clause combination of DESIGN.md), with a feature on the two head terms;
+  (the clause combination of docs/formats.md), with a feature on the two head terms;
 * skipping: a word may be left out of the derivation (Zettlemoyer & Collins
   2007), with a learned per-word feature; a word is absorbed by the item to its
   right, and trailing words by the item ending before them, so each skip

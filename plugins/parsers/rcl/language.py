@@ -19,7 +19,7 @@ Types. Every expression has one of three types:
     success / truth. Actions (``(move-to L)``, ``(turn-left)`` ...) and tests
     (``(exists L)``, ``(room L)`` ...) are both of type ``t``: an action
     succeeds or fails, a test is true or false, and the executor treats the
-    two alike. DESIGN.md's ``e`` ("an action expression") is therefore not a
+    two alike. docs/formats.md's ``e`` ("an action expression") is therefore not a
     type of its own: wherever the term table writes ``E`` (the body of
     ``do-until``, ``do-n-times``, ``do-sequentially``) any expression of type
     ``t`` may stand, and :data:`TERMS` lists that argument as ``t``.
@@ -175,7 +175,7 @@ TERMS: dict[str, Term] = _table(
     Term("do-sequentially", (T,), T, "each in turn; fails at the first failure", repeats=True),
     Term("verify", (T,), T, "fail if T is false"),
 )
-"""Every term of DESIGN.md's RCL table by name. Integer literals (type ``n``) are not
+"""Every term of docs/formats.md's RCL table by name. Integer literals (type ``n``) are not
 terms and are not listed; they are :class:`Expr` nodes with ``op`` :data:`INT`."""
 
 CONSTANTS: frozenset[str] = frozenset(name for name, term in TERMS.items() if term.constant)

@@ -35,7 +35,7 @@ MATCH_RADIUS_M = 0.025
 
 
 def read_cases(path: str | Path) -> list[dict[str, typing.Any]]:
-    """Selection cases (DESIGN.md JSONL), scene paths made absolute; a one-line ValueError for a bad line."""
+    """Selection cases (docs/formats.md JSONL), scene paths made absolute; a one-line ValueError for a bad line."""
     path = Path(path)
     cases = []
     with path.open(encoding="utf-8") as f:

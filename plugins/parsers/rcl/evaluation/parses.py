@@ -1,7 +1,7 @@
 """Measuring a parser: exact-match precision, recall and F1, cross-validated or split by author.
 
 A parse is correct when its best program equals the gold program (canonical
-trees equal, DESIGN.md). Precision counts over the sentences that got a parse,
+trees equal, docs/formats.md). Precision counts over the sentences that got a parse,
 recall over all of them: a parser that says "no parse" loses recall, not
 precision. Folds are seeded; a split by author keeps every author's sentences
 on one side, so the test sentences come from people the learner never read.
