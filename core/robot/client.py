@@ -473,4 +473,17 @@ class Arm:
         self.close()
 
 
-__all__ = ["Arm", "ArmAborted", "ArmTimeout", "IKError", "Motion", "Refusals"]
+SHARED_KEY = "arm.client"
+
+
+def shared_arm(runtime: typing.Any) -> Arm:
+    """The runtime's one Arm client, made on first use.
+
+    Every plugin that reads the cameras or moves the arm goes through this one
+    client, so an abort from any behaviour stops every motion in progress and
+    the driver sees one learner, not one per plugin.
+    """
+    return typing.cast(Arm, runtime.shared(SHARED_KEY, lambda: Arm(runtime.bus)))
+
+
+__all__ = ["SHARED_KEY", "Arm", "ArmAborted", "ArmTimeout", "IKError", "Motion", "Refusals", "shared_arm"]

@@ -29,14 +29,13 @@ from py_trees.common import Access
 
 from groundling.plugins.actuators.arm.link import LinkMonitor
 from groundling.plugins.actuators.arm.steps import AbortsArm
-from groundling.robot.client import Arm, ArmTimeout, Motion
+from groundling.robot.client import SHARED_KEY, Arm, ArmTimeout, Motion, shared_arm
 from groundling.robot.kinematics import IKError, top_down
 from groundling.robot.transforms import matrix_to_quaternion
 from groundling.trees.threaded import ThreadedStep
 
 __all__ = ["BEHAVIOURS", "LINK_KEY", "SHARED_KEY", "Approach", "ArmStep", "Grip", "Home", "MoveTo", "Release", "Retreat", "arm_of"]
 
-SHARED_KEY = "arm.client"
 LINK_KEY = "arm.link"
 
 
@@ -45,7 +44,7 @@ def arm_of(runtime: typing.Any) -> Arm:
     if runtime is None:
         raise RuntimeError("arm behaviours need the groundling runtime (run them with groundling run or the daemon)")
     runtime.shared(LINK_KEY, lambda: LinkMonitor(runtime.bus))
-    return runtime.shared(SHARED_KEY, lambda: Arm(runtime.bus))
+    return shared_arm(runtime)
 
 
 @dataclasses.dataclass

@@ -48,7 +48,6 @@ if typing.TYPE_CHECKING:
 __all__ = ["BEHAVIOURS", "MODEL_FILE", "Attributes", "SegmentTable", "TopView", "arm_client", "default_model_path",
            "load_attribute_model", "segment_objects", "top_view_of", "with_attributes"]
 
-ARM_KEY = "arm.client"  # the runtime's one Arm client, the key the arm plugin shares it under
 PERCEPTION_KEY = "tabletop.perception"
 WORKER_KEY = "tabletop.worker"
 MODEL_FILE = "models/tabletop/attributes.npz"
@@ -56,9 +55,9 @@ MODEL_FILE = "models/tabletop/attributes.npz"
 
 def arm_client(runtime: typing.Any) -> Arm:
     """The runtime's one Arm client (made on first use): how a perception behaviour asks for a frame."""
-    from groundling.robot.client import Arm
+    from groundling.robot.client import shared_arm
 
-    return runtime.shared(ARM_KEY, lambda: Arm(runtime.bus))
+    return shared_arm(runtime)
 
 
 def default_model_path() -> str:
