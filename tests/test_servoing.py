@@ -186,8 +186,8 @@ def test_the_gripper_closes_across_an_elongated_piece_and_is_free_for_a_round_on
 
 
 def test_the_view_pose_puts_the_camera_above_the_place_for_any_tool_yaw():
-    from groundling.plugins.perception.chess.palm_views import _quaternion_matrix
     from groundling.robot.kinematics import top_down
+    from groundling.robot.transforms import quaternion_to_matrix
 
     servo, board = _servo()
     xy = board.square_centre("c3")[:2]
@@ -201,9 +201,9 @@ def test_the_view_pose_puts_the_camera_above_the_place_for_any_tool_yaw():
     assert servo.view_pose(xy, yaw_files) == pytest.approx(position, abs=1e-9)
     for yaw in (0.3, 1.9, -2.4):
         grasp = servo.view_pose(xy, yaw)
-        camera = grasp + _quaternion_matrix(top_down(yaw)) @ mount[:3, 3]
+        camera = grasp + quaternion_to_matrix(top_down(yaw)) @ mount[:3, 3]
         assert camera[:2] == pytest.approx(xy, abs=1e-9)
-        assert camera[2] == pytest.approx(position[2] + _quaternion_matrix(top_down(yaw_files))[2] @ mount[:3, 3], abs=1e-9)
+        assert camera[2] == pytest.approx(position[2] + quaternion_to_matrix(top_down(yaw_files))[2] @ mount[:3, 3], abs=1e-9)
 
 
 # -- the harness's pure parts --------------------------------------------------------------------------

@@ -70,6 +70,9 @@ def register(cls: type[Belief]) -> type[Belief]:
     """Make ``cls`` decodable by :func:`from_any_dict` (usable as a class decorator)."""
     if not (isinstance(cls, type) and issubclass(cls, Belief) and cls.KIND):
         raise TypeError(f"{cls!r} is not a Belief subclass with a KIND")
+    taken = {f.name for f in dataclasses.fields(cls)} & {"kind", "version"}
+    if taken:
+        raise TypeError(f"{cls.__qualname__}: a field may not be named {sorted(taken)[0]!r} (to_dict writes the envelope there)")
     known = _REGISTRY.get(cls.KIND)
     if known is not None and known is not cls and known.__qualname__ != cls.__qualname__:
         raise TypeError(f"belief kind {cls.KIND!r} is already taken by {known.__module__}.{known.__qualname__}")

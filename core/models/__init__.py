@@ -15,8 +15,22 @@ The package holds :mod:`.files`, :mod:`.estimator` and :mod:`.cache`.
 
 from __future__ import annotations
 
+import typing
+
 from groundling.models.cache import cache_path, file_digest, load_or_train
-from groundling.models.estimator import Estimator, ProgressLike
 from groundling.models.files import ModelFileError, read_model, write_model
+
+if typing.TYPE_CHECKING:
+    from groundling.models.estimator import Estimator, ProgressLike
+
+
+def __getattr__(name: str) -> typing.Any:
+    """``Estimator`` and ``ProgressLike`` on first use: they bring scikit-learn (about a second to import),
+    which a command that only reads a model file or lists plugins should not pay."""
+    if name in ("Estimator", "ProgressLike"):
+        from groundling.models import estimator
+
+        return getattr(estimator, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 __all__ = ["Estimator", "ModelFileError", "ProgressLike", "cache_path", "file_digest", "load_or_train", "read_model", "write_model"]

@@ -20,7 +20,10 @@ import importlib
 import os
 import typing
 
-from groundling.models import Estimator, ModelFileError, read_model
+from groundling.models import ModelFileError, read_model
+
+if typing.TYPE_CHECKING:
+    from groundling.models import Estimator
 
 __all__ = ["DEFAULT", "LEARNERS", "learner", "load"]
 
@@ -36,7 +39,7 @@ def learner(name: str = DEFAULT) -> type[Estimator]:
     if name not in LEARNERS:
         raise ValueError(f"unknown learner {name!r} (choose from {', '.join(sorted(LEARNERS))})")
     module, cls = LEARNERS[name]
-    return typing.cast(type[Estimator], getattr(importlib.import_module(module), cls))
+    return typing.cast("type[Estimator]", getattr(importlib.import_module(module), cls))
 
 
 def load(path: str | os.PathLike[str]) -> typing.Any:

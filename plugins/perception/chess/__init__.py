@@ -4,6 +4,8 @@
 * :mod:`.occupancy` — occupancy, hand detection and piece colour (:class:`~.occupancy.BoardState`).
 * :mod:`.pieces` and :mod:`.palm_views` — piece-type recognition from palm-camera views.
 * :mod:`.moves` — the opponent's move from the states before and after (:func:`~.moves.infer_move`).
-* :mod:`.occupancy_eval`, :mod:`.move_eval`, :mod:`.piece_eval` — evaluations that set scenes up in simulation.
-* :mod:`.plugin` — the ``groundling chess`` commands.
+* :mod:`.api` — the belief types (board, pieces, occupancy, move) and their blackboard keys.
+* :mod:`.behaviours` — ``chess.find_board``, ``chess.pieces``, ``chess.occupancy``, ``chess.moves``.
+* :mod:`.evaluation` — evaluations that set scenes up in simulation (off the runtime path).
+* :mod:`.plugin` — the hooks and the ``groundling chess`` commands.
 """

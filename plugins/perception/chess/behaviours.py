@@ -31,7 +31,7 @@ from groundling.plugins.perception.chess.board import CANNOT_TELL
 from groundling.plugins.perception.chess.heights import measure_heights, median_heights
 from groundling.plugins.perception.chess.moves import infer_opponent_move
 from groundling.plugins.perception.chess.occupancy import BoardState, ChessPerceiver
-from groundling.robot.client import Arm, ArmTimeout
+from groundling.robot.client import Arm, ArmTimeout, shared_arm
 from groundling.trees.threaded import ThreadedStep
 
 if typing.TYPE_CHECKING:
@@ -42,7 +42,6 @@ __all__ = ["BEHAVIOURS", "PERCEPTION_KEY", "ChessPerception", "FindBoard", "Move
 log = logging.getLogger("groundling.chess")
 
 PERCEPTION_KEY = "chess.perception"
-ARM_KEY = "arm.client"  # the runtime's one Arm client; the arm plugin shares it under the same name
 WAITS = ("settled", "expected", "change")
 
 
@@ -138,7 +137,7 @@ def perception_of(runtime: typing.Any) -> ChessPerception:
     """The runtime's chess perception, made on first use around the shared arm client."""
     if runtime is None:
         raise RuntimeError("chess perception behaviours need the groundling runtime (run them with groundling run or the daemon)")
-    arm = runtime.shared(ARM_KEY, lambda: Arm(runtime.bus))
+    arm = shared_arm(runtime)
     return runtime.shared(PERCEPTION_KEY, lambda: ChessPerception(arm))
 
 

@@ -221,7 +221,6 @@ def _top_down_quaternion(yaw: float) -> np.ndarray:
     return np.array([math.cos(yaw / 2.0), math.sin(yaw / 2.0), 0.0, 0.0])
 
 
-_quaternion_matrix = quaternion_to_matrix  # kept for chessplay/servoing.py until it imports groundling.robot.transforms
 
 
 class PalmCamera:

@@ -36,11 +36,13 @@ from py_trees.common import Access
 from groundling.beliefs.objects import ContainerHypothesis, ObjectHypothesis, ObjectsBelief
 from groundling.bus.sensors import RGBDFrame
 from groundling.plugins.perception.tabletop import api
-from groundling.plugins.perception.tabletop.attributes import AttributeModel
 from groundling.plugins.perception.tabletop.features import FEATURE_NAMES, feature_vector, top_pixels
 from groundling.plugins.perception.tabletop.segmentation import BinEstimate, Segment, measure_pixels, segment_frame
 from groundling.plugins.perception.tabletop.top_view import footprint_from_above, object_lab, outline_height
 from groundling.trees.threaded import ThreadedStep
+
+if typing.TYPE_CHECKING:
+    from groundling.plugins.perception.tabletop.attributes import AttributeModel  # scikit-learn: loaded with the model, not with the plugin
 
 if typing.TYPE_CHECKING:
     from groundling.robot.client import Arm
@@ -70,6 +72,8 @@ def default_model_path() -> str:
 @functools.lru_cache(maxsize=4)
 def load_attribute_model(path: str | None = None) -> AttributeModel:
     """The attribute model at ``path``, or the shipped one; a one-line ValueError when it cannot be read."""
+    from groundling.plugins.perception.tabletop.attributes import AttributeModel
+
     return AttributeModel.load(path or default_model_path(), feature_names=FEATURE_NAMES)
 
 
