@@ -98,8 +98,8 @@ JOINT_RATE_HZ = 200.0
 SEED = 20240611
 RATIO_TARGET = 1.2
 FPS_TARGET = 30.0
-DRAIN_SECONDS = 3.0   # at most, waiting for the last frames of a round
-QUIET_SECONDS = 0.3   # a round is drained when nothing arrived for this long
+DRAIN_SECONDS = 3.0  # at most, waiting for the last frames of a round
+QUIET_SECONDS = 0.3  # a round is drained when nothing arrived for this long
 
 Mode = typing.Literal["ours", "raw", "joint"]
 SIDES: tuple[Mode, Mode] = ("ours", "raw")
@@ -131,13 +131,11 @@ def make_frame(seed: int) -> RGBDFrame:
     rgb = np.clip(table * shade + rng.normal(0.0, 6.0, (HEIGHT, WIDTH, 3)), 0, 255).astype(np.uint8)
     fx = (WIDTH / 2) / np.tan(np.radians(58.0) / 2)
     pose = [0.0, -0.91, 0.41, -0.10, -1.0, 0.0, 0.0, 0.0, 0.0, -0.41, -0.91, 1.35, 0.0, 0.0, 0.0, 1.0]
-    return RGBDFrame(0.0, "shoulder", WIDTH, HEIGHT, float(fx), float(fx), WIDTH / 2 - 0.5, HEIGHT / 2 - 0.5,
-                     pose, rgb, depth, 0, "shoulder_optical")
+    return RGBDFrame(0.0, "shoulder", WIDTH, HEIGHT, float(fx), float(fx), WIDTH / 2 - 0.5, HEIGHT / 2 - 0.5, pose, rgb, depth, 0, "shoulder_optical")
 
 
 def make_joint_state(rng: np.random.Generator) -> JointState:
-    return JointState(0.0, list(JOINT_NAMES), rng.uniform(-2.0, 2.0, 7), rng.normal(0.0, 0.1, 7),
-                      rng.normal(0.0, 5.0, 7), 0.08, False, "streaming")
+    return JointState(0.0, list(JOINT_NAMES), rng.uniform(-2.0, 2.0, 7), rng.normal(0.0, 0.1, 7), rng.normal(0.0, 5.0, 7), 0.08, False, "streaming")
 
 
 # -- configuration -------------------------------------------------------------------
@@ -146,8 +144,7 @@ def make_joint_state(rng: np.random.Generator) -> JointState:
 def bus_configs(port: int) -> tuple[BusConfig, BusConfig]:
     """(subscriber, publisher): the subscriber listens on the port, the publisher connects to it."""
     endpoint = f"tcp/127.0.0.1:{port}"
-    return (BusConfig(listen=[endpoint], connect=[], multicast_scouting=False),
-            BusConfig(listen=[], connect=[endpoint], multicast_scouting=False))
+    return (BusConfig(listen=[endpoint], connect=[], multicast_scouting=False), BusConfig(listen=[], connect=[endpoint], multicast_scouting=False))
 
 
 def congestion(name: str) -> zenoh.CongestionControl:
@@ -161,16 +158,16 @@ def congestion(name: str) -> zenoh.CongestionControl:
 class Job:
     """One publishing run: ``rate_hz`` 0 publishes as fast as possible."""
 
-    mode: JobMode       # "paired-ours" / "paired-raw": both sides interleaved, the named one first
+    mode: JobMode  # "paired-ours" / "paired-raw": both sides interleaved, the named one first
     seconds: float
-    rate_hz: float      # of the frames in "mixed", whose joint states go at JOINT_RATE_HZ; of each side in "paired-*"
+    rate_hz: float  # of the frames in "mixed", whose joint states go at JOINT_RATE_HZ; of each side in "paired-*"
     seq0: int
 
 
 @dataclasses.dataclass
 class Sent:
     count: int
-    first_send: float   # time.time()
+    first_send: float  # time.time()
     last_send: float
     slowest_put_ms: float
     joint_count: int = 0  # joint states sent alongside, in "mixed"
@@ -300,8 +297,7 @@ class Publisher:
         self.raw.close()
 
 
-def publisher_main(conn: multiprocessing.connection.Connection, robot: str, ours: BusConfig, raw: BusConfig,
-                   congestion_control: str) -> None:
+def publisher_main(conn: multiprocessing.connection.Connection, robot: str, ours: BusConfig, raw: BusConfig, congestion_control: str) -> None:
     """The child process: publish each job the parent sends until it sends None."""
     publisher = Publisher(robot, ours, raw, congestion_control)
     try:
@@ -347,8 +343,11 @@ def subscribe(bus: Bus, raw: zenoh.Session, recorder: Recorder) -> list[typing.A
         stamp, seq = RAW_HEADER.unpack_from(sample.payload.to_bytes())
         recorder.add("raw", seq, stamp)
 
-    return [bus.subscribe_messages(FRAME_KEY, RGBDFrame, on_frame), bus.subscribe_messages(JOINT_KEY, JointState, on_joint),
-            raw.declare_subscriber(RAW_KEY, on_raw)]
+    return [
+        bus.subscribe_messages(FRAME_KEY, RGBDFrame, on_frame),
+        bus.subscribe_messages(JOINT_KEY, JointState, on_joint),
+        raw.declare_subscriber(RAW_KEY, on_raw),
+    ]
 
 
 @dataclasses.dataclass
@@ -357,7 +356,7 @@ class Round:
     sent: int
     latencies: list[float]
     lost: int
-    elapsed: float       # first send to last reception, seconds
+    elapsed: float  # first send to last reception, seconds
     slowest_put_ms: float
 
 
@@ -383,8 +382,10 @@ class Bench:
         sent: Sent = self.conn.recv()
         assert sent.other is not None
         seq0 = self.seq
-        rounds = {first: self._collect(first, starts[first], sent, sent.count, seq0=seq0),
-                  second: self._collect(second, starts[second], sent.other, sent.other.count, seq0=seq0)}
+        rounds = {
+            first: self._collect(first, starts[first], sent, sent.count, seq0=seq0),
+            second: self._collect(second, starts[second], sent.other, sent.other.count, seq0=seq0),
+        }
         return rounds
 
     def run_mixed(self, seconds: float, rate_hz: float) -> tuple[Round, Round]:
@@ -452,8 +453,12 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--seconds", type=float, default=3.0, help="seconds of 30 Hz publishing per side per round (default 3)")
     p.add_argument("--max-seconds", type=float, default=3.0, help="seconds of as-fast-as-possible publishing per side (default 3)")
     p.add_argument("--joint-seconds", type=float, default=3.0, help="seconds of 200 Hz joint states (default 3)")
-    p.add_argument("--congestion", choices=("drop", "block"), default="drop",
-                   help="congestion control of the frame publishers: drop (zenoh's default, what Bus.publisher uses) or block")
+    p.add_argument(
+        "--congestion",
+        choices=("drop", "block"),
+        default="drop",
+        help="congestion control of the frame publishers: drop (zenoh's default, what Bus.publisher uses) or block",
+    )
     return p.parse_args(argv)
 
 
@@ -468,8 +473,7 @@ def main(argv: list[str] | None = None) -> int:
     subscribers = subscribe(bus, raw, recorder)
     context = multiprocessing.get_context("spawn")
     conn, child_conn = context.Pipe()
-    child = context.Process(target=publisher_main, args=(child_conn, robot, ours_pub, raw_pub, args.congestion),
-                            name="bus-frames-publisher", daemon=True)
+    child = context.Process(target=publisher_main, args=(child_conn, robot, ours_pub, raw_pub, args.congestion), name="bus-frames-publisher", daemon=True)
     child.start()
     child_conn.close()
     try:
@@ -487,8 +491,10 @@ def main(argv: list[str] | None = None) -> int:
             for mode in SIDES:
                 r = rounds[mode]
                 paced[mode].append(r)
-                log(f"round {index + 1} {mode}: {len(r.latencies)}/{r.sent} frames, p50 {percentile_ms(r.latencies, 50):.2f} ms, "
-                    f"p99 {percentile_ms(r.latencies, 99):.2f} ms, slowest put {r.slowest_put_ms:.1f} ms")
+                log(
+                    f"round {index + 1} {mode}: {len(r.latencies)}/{r.sent} frames, p50 {percentile_ms(r.latencies, 50):.2f} ms, "
+                    f"p99 {percentile_ms(r.latencies, 99):.2f} ms, slowest put {r.slowest_put_ms:.1f} ms"
+                )
         burst: dict[Mode, Round] = {}
         for mode in SIDES:
             burst[mode] = bench.run(mode, args.max_seconds, 0.0)
@@ -497,9 +503,11 @@ def main(argv: list[str] | None = None) -> int:
         joint = bench.run("joint", args.joint_seconds, JOINT_RATE_HZ)
         log(f"joint states: {len(joint.latencies)}/{joint.sent}, p50 {percentile_ms(joint.latencies, 50):.3f} ms")
         mixed_frames, mixed_joint = bench.run_mixed(args.joint_seconds, FRAME_RATE_HZ)
-        log(f"joint states with 30 Hz frames: {len(mixed_joint.latencies)}/{mixed_joint.sent}, "
+        log(
+            f"joint states with 30 Hz frames: {len(mixed_joint.latencies)}/{mixed_joint.sent}, "
             f"p50 {percentile_ms(mixed_joint.latencies, 50):.3f} ms, p99 {percentile_ms(mixed_joint.latencies, 99):.3f} ms; "
-            f"frames {len(mixed_frames.latencies)}/{mixed_frames.sent}")
+            f"frames {len(mixed_frames.latencies)}/{mixed_frames.sent}"
+        )
         conn.send(None)
         child.join(10)
     finally:

@@ -53,8 +53,10 @@ def main(argv: list[str] | None = None) -> int:
     modules = import_message_modules(["groundling", "groundling.plugins"])
     by_type, missing = examples()
     frames = [encode(m) for msgs in by_type.values() for m in msgs]
-    print(f"fuzzing {len(by_type)} message types ({len(frames)} examples) from {len(modules)} modules; "
-          f"no example for: {', '.join(missing) or 'none'}", file=sys.stderr)
+    print(
+        f"fuzzing {len(by_type)} message types ({len(frames)} examples) from {len(modules)} modules; no example for: {', '.join(missing) or 'none'}",
+        file=sys.stderr,
+    )
     rng = random.Random(args.seed)
     escapes: collections.Counter[str] = collections.Counter()
     refused: collections.Counter[str] = collections.Counter()
@@ -86,10 +88,16 @@ def main(argv: list[str] | None = None) -> int:
     if escapes.get("internal"):
         del escapes["internal"]  # named by exception type above
     report = {
-        "cases": args.cases, "escapes": dict(sorted(escapes.items())), "refused": sum(refused.values()),
-        "accepted": sum(accepted.values()), "seconds": round(seconds, 2), "seed": args.seed,
-        "types": len(by_type), "types_without_example": missing,
-        "refused_by_kind": dict(sorted(refused.items())), "accepted_by_type": dict(sorted(accepted.items())),
+        "cases": args.cases,
+        "escapes": dict(sorted(escapes.items())),
+        "refused": sum(refused.values()),
+        "accepted": sum(accepted.values()),
+        "seconds": round(seconds, 2),
+        "seed": args.seed,
+        "types": len(by_type),
+        "types_without_example": missing,
+        "refused_by_kind": dict(sorted(refused.items())),
+        "accepted_by_type": dict(sorted(accepted.items())),
     }
     print(json.dumps(report))
     return 1 if escapes else 0

@@ -153,8 +153,7 @@ def load(path: Path) -> list[Shot]:
     out = []
     for k in range(int(data["count"])):
         rgb, depth, camera = data[f"rgb_{k}"], data[f"depth_{k}"], data[f"camera_{k}"]
-        frame = RGBDFrame(float(k), "shoulder", rgb.shape[1], rgb.shape[0], *map(float, camera[:4]), [float(v) for v in camera[4:]],
-                          rgb, depth, seq=k)
+        frame = RGBDFrame(float(k), "shoulder", rgb.shape[1], rgb.shape[0], *map(float, camera[:4]), [float(v) for v in camera[4:]], rgb, depth, seq=k)
         out.append(Shot(frame, str(data[f"fen_{k}"]), bool(data[f"hand_{k}"]), str(data[f"set_{k}"]), data[f"truth_{k}"]))
     return out
 
@@ -178,8 +177,7 @@ def baseline_pass(frame: RGBDFrame) -> float:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--set", default="staunton",
-                        help="comma-separated shipped set names or variant-<seed> (default staunton)")
+    parser.add_argument("--set", default="staunton", help="comma-separated shipped set names or variant-<seed> (default staunton)")
     parser.add_argument("--positions", type=int, default=4, help="random positions per set besides the initial one (default 4)")
     parser.add_argument("--repeats", type=int, default=20, help="timed passes over the frames (default 20)")
     parser.add_argument("--seed", type=int, default=7)
@@ -217,11 +215,15 @@ def main() -> int:
                 accuracies.append(state.compare(shot.fen))
                 errors.append(pose_error(state.estimate.T_base_board, shot.truth) if state.ok else (np.inf, np.inf, np.inf))
         worst = np.max(np.array(errors), axis=0)
-        per_set[name] = {"occupancy_accuracy": float(np.mean([a["occupancy_accuracy"] for a in accuracies])),
-                         "color_accuracy": float(np.mean([a["color_accuracy"] for a in accuracies])),
-                         "positions": len(accuracies), "paused": paused,
-                         "pose_error_mm": round(float(worst[0]) * 1000, 2), "yaw_error_deg": round(float(worst[1]), 3),
-                         "tilt_deg": round(float(worst[2]), 3)}
+        per_set[name] = {
+            "occupancy_accuracy": float(np.mean([a["occupancy_accuracy"] for a in accuracies])),
+            "color_accuracy": float(np.mean([a["color_accuracy"] for a in accuracies])),
+            "positions": len(accuracies),
+            "paused": paused,
+            "pose_error_mm": round(float(worst[0]) * 1000, 2),
+            "yaw_error_deg": round(float(worst[1]), 3),
+            "tilt_deg": round(float(worst[2]), 3),
+        }
         log(f"{name}: {per_set[name]}")
         perceiver.update(frames[0])
 
@@ -251,6 +253,7 @@ def main() -> int:
     if not update_times:
         print(json.dumps({"error": "no set was perceived", "per_set": per_set}))
         return 1
+
     def ms(values: list[float]) -> float:
         return round(1000.0 * float(np.mean(values)), 2)
 
@@ -278,11 +281,14 @@ def main() -> int:
         "yaw_error_deg": yaw_deg,
         "per_set": per_set,
     }
-    result["targets_met"] = bool(result["hz"] >= HZ_TARGET and occupancy == 1.0 and colour == 1.0 and paused
-                                 and pose_mm <= POSE_TARGET_MM and yaw_deg <= YAW_TARGET_DEG)
-    log(f"{result['hz']} Hz per update ({update_ms} ms: locate {result['locator_ms']} ms tracking, "
+    result["targets_met"] = bool(
+        result["hz"] >= HZ_TARGET and occupancy == 1.0 and colour == 1.0 and paused and pose_mm <= POSE_TARGET_MM and yaw_deg <= YAW_TARGET_DEG
+    )
+    log(
+        f"{result['hz']} Hz per update ({update_ms} ms: locate {result['locator_ms']} ms tracking, "
         f"{result['search_ms']} ms searching; occupancy + colours {result['occupancy_ms']} ms); "
-        f"plain cv2 pass {result['baseline_ms']} ms")
+        f"plain cv2 pass {result['baseline_ms']} ms"
+    )
     print(json.dumps(result))
     return 0
 

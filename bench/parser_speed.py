@@ -36,14 +36,18 @@ def main() -> int:
         latencies.append((time.perf_counter() - began) * 1000)
     latencies.sort()
     p99 = latencies[min(len(latencies) - 1, int(0.99 * len(latencies)))]
-    print(json.dumps({
-        "train_seconds": round(train_seconds, 2),
-        "parse_p50_ms": round(statistics.median(latencies), 2),
-        "parse_p99_ms": round(p99, 2),
-        "pairs": len(examples),
-        "learner": args.learner,
-        "targets_met": train_seconds < 120 and statistics.median(latencies) < 50,
-    }))
+    print(
+        json.dumps(
+            {
+                "train_seconds": round(train_seconds, 2),
+                "parse_p50_ms": round(statistics.median(latencies), 2),
+                "parse_p99_ms": round(p99, 2),
+                "pairs": len(examples),
+                "learner": args.learner,
+                "targets_met": train_seconds < 120 and statistics.median(latencies) < 50,
+            }
+        )
+    )
     return 0
 
 

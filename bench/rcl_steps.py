@@ -26,8 +26,7 @@ from groundling.plugins.actuators.navigator.robot import Robot
 from groundling.plugins.parsers.rcl.language import read_program
 
 NODES = 10_000
-WANDER = ("(do-n-times {n} (or (move-to left-loc) (or (move-to forward-loc) "
-          "(or (move-to right-loc) (take-uniq-exit)))))")
+WANDER = "(do-n-times {n} (or (move-to left-loc) (or (move-to forward-loc) (or (move-to right-loc) (take-uniq-exit)))))"
 TARGET_STEPS = 200_000
 PER_RUN = 20_000
 
@@ -62,15 +61,19 @@ def main() -> int:
     print(f"tree: {tree_steps} steps in {tree_s:.2f} s over {tree_runs} runs", file=sys.stderr)
     direct_rate = direct_steps / direct_s
     tree_rate = tree_steps / tree_s
-    print(json.dumps({
-        "steps_per_second": round(direct_rate),
-        "tree_steps_per_second": round(tree_rate),
-        "tree_ratio": round(tree_rate / direct_rate, 3),
-        "steps": direct_steps,
-        "tree_steps": tree_steps,
-        "nodes": NODES,
-        "target_met": direct_rate >= 20_000,
-    }))
+    print(
+        json.dumps(
+            {
+                "steps_per_second": round(direct_rate),
+                "tree_steps_per_second": round(tree_rate),
+                "tree_ratio": round(tree_rate / direct_rate, 3),
+                "steps": direct_steps,
+                "tree_steps": tree_steps,
+                "nodes": NODES,
+                "target_met": direct_rate >= 20_000,
+            }
+        )
+    )
     return 0
 
 

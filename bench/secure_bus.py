@@ -126,15 +126,18 @@ def main(argv: list[str] | None = None) -> int:
                 for name in order:
                     frames[name] += pairs[name].run(FRAME_BYTES, "sensor/camera/shoulder/rgbd", args.frames)
                     small[name] += pairs[name].run(SMALL_BYTES, "sensor/joint_state", args.small)
-                print(f"round {index + 1}: frames p50 plain {_ms(frames['plain'])} ms, secure {_ms(frames['secure'])} ms",
-                      file=sys.stderr, flush=True)
+                print(f"round {index + 1}: frames p50 plain {_ms(frames['plain'])} ms, secure {_ms(frames['secure'])} ms", file=sys.stderr, flush=True)
             result = {
-                "frame_p50_ms": _ms(frames["plain"]), "frame_p50_ms_secure": _ms(frames["secure"]),
+                "frame_p50_ms": _ms(frames["plain"]),
+                "frame_p50_ms_secure": _ms(frames["secure"]),
                 "ratio_p50": round(statistics.median(frames["secure"]) / statistics.median(frames["plain"]), 3),
                 "fps_secure": round(1.0 / statistics.mean(frames["secure"]), 1),
-                "small_p50_ms": _ms(small["plain"]), "small_p50_ms_secure": _ms(small["secure"]),
-                "connect_s": round(pairs["plain"].connect_s, 3), "connect_s_secure": round(pairs["secure"].connect_s, 3),
-                "frames": len(frames["plain"]), "small": len(small["plain"]),
+                "small_p50_ms": _ms(small["plain"]),
+                "small_p50_ms_secure": _ms(small["secure"]),
+                "connect_s": round(pairs["plain"].connect_s, 3),
+                "connect_s_secure": round(pairs["secure"].connect_s, 3),
+                "frames": len(frames["plain"]),
+                "small": len(small["plain"]),
             }
         finally:
             for pair in pairs.values():

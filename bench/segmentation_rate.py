@@ -53,8 +53,16 @@ from groundling.plugins.perception.tabletop.segmentation import segment_frame
 
 HZ_TARGET = 30.0
 CACHE = Path(tempfile.gettempdir()) / "groundling-segmentation-rate"
-COLOURS = {"red": (0.80, 0.10, 0.10), "green": (0.15, 0.60, 0.20), "blue": (0.10, 0.20, 0.80), "yellow": (0.90, 0.80, 0.10),
-           "orange": (0.95, 0.50, 0.10), "brown": (0.45, 0.28, 0.12), "purple": (0.50, 0.15, 0.60), "white": (0.92, 0.92, 0.90)}
+COLOURS = {
+    "red": (0.80, 0.10, 0.10),
+    "green": (0.15, 0.60, 0.20),
+    "blue": (0.10, 0.20, 0.80),
+    "yellow": (0.90, 0.80, 0.10),
+    "orange": (0.95, 0.50, 0.10),
+    "brown": (0.45, 0.28, 0.12),
+    "purple": (0.50, 0.15, 0.60),
+    "white": (0.92, 0.92, 0.90),
+}
 BIN_INNER = (0.18, 0.14)
 BIN_WALL = (0.01, 0.05)  # thickness, height
 
@@ -86,8 +94,9 @@ def layout(seed: int):
             size, z = [s / 2, s], s / 2
         else:
             size, z = [s / 2], s / 2
-        objects.append((f"o{k}", "sphere" if kind == "sphere" else ("cylinder" if kind == "cylinder" else "box"),
-                        size, colour, [float(xy[0]), float(xy[1]), z], yaw))
+        objects.append(
+            (f"o{k}", "sphere" if kind == "sphere" else ("cylinder" if kind == "cylinder" else "box"), size, colour, [float(xy[0]), float(xy[1]), z], yaw)
+        )
     return objects, bin_xy
 
 
@@ -108,19 +117,22 @@ def record(n: int, seed: int, path: Path) -> None:
             grey = [0.35, 0.35, 0.38, 1.0]
             (iw, il), (t, hgt) = BIN_INNER, BIN_WALL
             bx, by = float(bin_xy[0]), float(bin_xy[1])
-            walls = [ObjectSpec("bin_floor", "box", [iw + 2 * t, il + 2 * t, 0.004], grey, 0.0, [bx, by, 0.002]),
-                     ObjectSpec("bin_n", "box", [iw + 2 * t, t, hgt], grey, 0.0, [bx, by + (il + t) / 2, hgt / 2]),
-                     ObjectSpec("bin_s", "box", [iw + 2 * t, t, hgt], grey, 0.0, [bx, by - (il + t) / 2, hgt / 2]),
-                     ObjectSpec("bin_e", "box", [t, il, hgt], grey, 0.0, [bx + (iw + t) / 2, by, hgt / 2]),
-                     ObjectSpec("bin_w", "box", [t, il, hgt], grey, 0.0, [bx - (iw + t) / 2, by, hgt / 2])]
-            specs = [ObjectSpec(i, shape, size, [*rgb, 1.0], 0.05, xyz, [0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)])
-                     for i, shape, size, rgb, xyz, yaw in objects]
+            walls = [
+                ObjectSpec("bin_floor", "box", [iw + 2 * t, il + 2 * t, 0.004], grey, 0.0, [bx, by, 0.002]),
+                ObjectSpec("bin_n", "box", [iw + 2 * t, t, hgt], grey, 0.0, [bx, by + (il + t) / 2, hgt / 2]),
+                ObjectSpec("bin_s", "box", [iw + 2 * t, t, hgt], grey, 0.0, [bx, by - (il + t) / 2, hgt / 2]),
+                ObjectSpec("bin_e", "box", [t, il, hgt], grey, 0.0, [bx + (iw + t) / 2, by, hgt / 2]),
+                ObjectSpec("bin_w", "box", [t, il, hgt], grey, 0.0, [bx - (iw + t) / 2, by, hgt / 2]),
+            ]
+            specs = [
+                ObjectSpec(i, shape, size, [*rgb, 1.0], 0.05, xyz, [0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)])
+                for i, shape, size, rgb, xyz, yaw in objects
+            ]
             sim.world.spawn(*walls, *specs)
             time.sleep(0.5)  # let them settle
             frame = sim.arm.request_frame("shoulder", timeout=30)
             truth = {o["id"]: o for o in sim.world.list()}
-            xy = np.array([truth[i]["position"][:2] if "position" in truth.get(i, {}) else xyz[:2]
-                           for i, _, _, _, xyz, _ in objects])
+            xy = np.array([truth[i]["position"][:2] if "position" in truth.get(i, {}) else xyz[:2] for i, _, _, _, xyz, _ in objects])
             arrays[f"rgb_{k}"], arrays[f"depth_{k}"] = frame.rgb, frame.depth
             arrays[f"camera_{k}"] = np.array([frame.fx, frame.fy, frame.cx, frame.cy, *frame.pose])
             arrays[f"truth_{k}"] = xy
@@ -135,8 +147,7 @@ def load(path: Path):
     out = []
     for k in range(int(data["count"])):
         rgb, depth, camera = data[f"rgb_{k}"], data[f"depth_{k}"], data[f"camera_{k}"]
-        frame = RGBDFrame(float(k), "shoulder", rgb.shape[1], rgb.shape[0], *map(float, camera[:4]),
-                          [float(v) for v in camera[4:]], rgb, depth, seq=k)
+        frame = RGBDFrame(float(k), "shoulder", rgb.shape[1], rgb.shape[0], *map(float, camera[:4]), [float(v) for v in camera[4:]], rgb, depth, seq=k)
         out.append((frame, data[f"truth_{k}"], data[f"bin_{k}"]))
     return out
 
@@ -182,8 +193,10 @@ def main() -> int:
         errors.extend(distance.min(axis=1)[near.any(axis=1)].tolist() if distance.shape[1] else [])
         if result.bin is not None:
             bin_errors.append(float(np.linalg.norm(result.bin.centre[:2] - bin_xy)))
-        log(f"frame {frame.seq}: {len(result.segments)} segments for {len(truth)} objects, bin "
-            f"{'found' if result.bin is not None else 'missed'}, excluded {result.excluded}")
+        log(
+            f"frame {frame.seq}: {len(result.segments)} segments for {len(truth)} objects, bin "
+            f"{'found' if result.bin is not None else 'missed'}, excluded {result.excluded}"
+        )
 
     segment_times, tracked_times, feature_times, baseline_times = [], [], [], []
     for _ in range(args.repeats):
@@ -202,6 +215,7 @@ def main() -> int:
             tracked_times.append(t2 - t1)
             feature_times.append(t3 - t2)
             baseline_times.append(t4 - t3)
+
     def ms(values: list[float]) -> float:
         return round(1000.0 * float(np.mean(values)), 2)
 
@@ -217,14 +231,18 @@ def main() -> int:
         "objects": total,
         "found": found,
         "spurious": spurious,
-        "centroid_error_mm": {"mean": round(1000 * float(np.mean(errors)), 2) if errors else None,
-                              "max": round(1000 * float(np.max(errors)), 2) if errors else None},
+        "centroid_error_mm": {
+            "mean": round(1000 * float(np.mean(errors)), 2) if errors else None,
+            "max": round(1000 * float(np.max(errors)), 2) if errors else None,
+        },
         "bin_found": len(bin_errors),
         "bin_error_mm": round(1000 * max(bin_errors), 1) if bin_errors else None,
     }
     out["targets_met"] = bool(out["hz"] >= HZ_TARGET and found == total and spurious == 0)
-    log(f"{out['hz']} Hz segmenting ({out['segment_ms']} ms, {out['tracked_ms']} ms with the plane tracked, "
-        f"features {out['features_ms']} ms/frame); plain cv2 pass {out['baseline_ms']} ms")
+    log(
+        f"{out['hz']} Hz segmenting ({out['segment_ms']} ms, {out['tracked_ms']} ms with the plane tracked, "
+        f"features {out['features_ms']} ms/frame); plain cv2 pass {out['baseline_ms']} ms"
+    )
     print(json.dumps(out))
     return 0
 

@@ -91,14 +91,14 @@ def bare_rtf(seconds: float, physics_hz: float) -> float:
         pybullet.setTimeStep(1.0 / physics_hz, physicsClientId=client)
         scene.build_static(client)
         robot = scene.build_robot(client)
-        names = {pybullet.getJointInfo(robot, j, physicsClientId=client)[1].decode(): j
-                 for j in range(pybullet.getNumJoints(robot, physicsClientId=client))}
+        names = {pybullet.getJointInfo(robot, j, physicsClientId=client)[1].decode(): j for j in range(pybullet.getNumJoints(robot, physicsClientId=client))}
         arm = [names[n] for n in ARM_JOINTS]
         forces = [pybullet.getJointInfo(robot, j, physicsClientId=client)[10] for j in arm]
         for j, q in zip(arm, HOME):
             pybullet.resetJointState(robot, j, q, physicsClientId=client)
-        pybullet.setJointMotorControlArray(robot, arm, pybullet.POSITION_CONTROL, targetPositions=HOME.tolist(),
-                                           forces=forces, positionGains=[0.3] * len(arm), physicsClientId=client)
+        pybullet.setJointMotorControlArray(
+            robot, arm, pybullet.POSITION_CONTROL, targetPositions=HOME.tolist(), forces=forces, positionGains=[0.3] * len(arm), physicsClientId=client
+        )
         steps, start = 0, time.perf_counter()
         while (elapsed := time.perf_counter() - start) < seconds:
             for _ in range(100):
@@ -117,8 +117,7 @@ def write_config(folder: Path, robot: str, endpoint: str, shoulder_hz: float | N
     simarm: dict[str, typing.Any] = {"realtime": False, "gui": False, "seed": SEED}
     if shoulder_hz is not None:
         simarm["shoulder"] = {"rate_hz": shoulder_hz}
-    config = {"robot": robot, "bus": {"mode": "peer", "listen": [endpoint], "connect": [], "multicast_scouting": False},
-              "plugins": {"simarm": simarm}}
+    config = {"robot": robot, "bus": {"mode": "peer", "listen": [endpoint], "connect": [], "multicast_scouting": False}, "plugins": {"simarm": simarm}}
     path = folder / f"arm-{robot}.yaml"
     path.write_text(json.dumps(config), encoding="utf-8")
     return path
@@ -190,8 +189,9 @@ def run_driver(folder: Path, seconds: float, shoulder_hz: float | None) -> Drive
     config = write_config(folder, robot, endpoint, shoulder_hz)
     errors = (folder / f"{robot}.stderr").open("w+", encoding="utf-8")
     started = time.monotonic()
-    process = subprocess.Popen([sys.executable, "-m", "groundling.cli.main", "arm", "--config", str(config)],
-                               stdout=subprocess.DEVNULL, stderr=errors, cwd=REPO, env=dict(os.environ))
+    process = subprocess.Popen(
+        [sys.executable, "-m", "groundling.cli.main", "arm", "--config", str(config)], stdout=subprocess.DEVNULL, stderr=errors, cwd=REPO, env=dict(os.environ)
+    )
     bus = Bus(BusConfig(listen=[], connect=[endpoint], multicast_scouting=False), robot).open()
     arrivals = Arrivals()
     frames: list[int] = [0]
@@ -247,8 +247,10 @@ def main(argv: list[str] | None = None) -> int:
         folder = Path(tmp)
         rendering = run_driver(folder, args.seconds, None)
         r = rendering.summary()
-        log(f"driver, shoulder camera on: RTF {r['real_time_factor']:.2f}, {r['shoulder_fps']:.1f} frames/s, "
-            f"render {r['render_seconds'] * 1000:.0f} ms, joint states {r['joint_state_hz']:.0f} Hz")
+        log(
+            f"driver, shoulder camera on: RTF {r['real_time_factor']:.2f}, {r['shoulder_fps']:.1f} frames/s, "
+            f"render {r['render_seconds'] * 1000:.0f} ms, joint states {r['joint_state_hz']:.0f} Hz"
+        )
         quiet = run_driver(folder, args.seconds, 0.0)
         q = quiet.summary("_no_render")
         log(f"driver, no rendering: RTF {q['real_time_factor_no_render']:.2f}, joint states {q['joint_state_hz_no_render']:.0f} Hz")

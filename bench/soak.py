@@ -59,11 +59,13 @@ REST = [0.0, -0.7853981633974483, 0.0, -2.356194490192345, 0.0, 1.57079632679489
 SOAK_TREE = {
     "name": "soak_moves",
     "description": "one soak task: out and back with the real arm behaviours",
-    "root": {"sequence": [
-        {"do": "arm.move_to", "with": {"joints": [0.6, *REST[1:]], "speed": 0.5, "timeout": 30}},
-        {"do": "arm.move_to", "with": {"joints": REST, "speed": 0.5, "timeout": 30}},
-        {"say": "soak task done"},
-    ]},
+    "root": {
+        "sequence": [
+            {"do": "arm.move_to", "with": {"joints": [0.6, *REST[1:]], "speed": 0.5, "timeout": 30}},
+            {"do": "arm.move_to", "with": {"joints": REST, "speed": 0.5, "timeout": 30}},
+            {"say": "soak task done"},
+        ]
+    },
 }
 
 
@@ -123,17 +125,28 @@ def main() -> int:
     folder = Path(tempfile.mkdtemp(prefix="groundling-soak-"))
     (folder / "trees").mkdir()
     (folder / "trees" / "soak_moves.yaml").write_text(json.dumps(SOAK_TREE))
-    (folder / "arm.yaml").write_text(json.dumps({
-        "robot": robot, "bus": {"listen": [arm_endpoint], "multicast_scouting": False},
-        "plugins": {"simarm": {"realtime": True, "shoulder": {"rate_hz": args.frame_hz}}}}))
-    (folder / "learner.yaml").write_text(json.dumps({
-        "robot": robot, "trees_path": [str(folder / "trees")],
-        "bus": {"listen": [daemon_endpoint], "connect": [arm_endpoint], "multicast_scouting": False}}))
+    (folder / "arm.yaml").write_text(
+        json.dumps(
+            {
+                "robot": robot,
+                "bus": {"listen": [arm_endpoint], "multicast_scouting": False},
+                "plugins": {"simarm": {"realtime": True, "shoulder": {"rate_hz": args.frame_hz}}},
+            }
+        )
+    )
+    (folder / "learner.yaml").write_text(
+        json.dumps(
+            {
+                "robot": robot,
+                "trees_path": [str(folder / "trees")],
+                "bus": {"listen": [daemon_endpoint], "connect": [arm_endpoint], "multicast_scouting": False},
+            }
+        )
+    )
     cli = [sys.executable, "-m", "groundling.cli.main"]
     logs = {name: (folder / f"{name}.log").open("wb") for name in ("arm", "daemon")}
     arm = subprocess.Popen([*cli, "arm", "--config", str(folder / "arm.yaml"), "--quiet"], stdout=logs["arm"], stderr=subprocess.STDOUT)
-    daemon = subprocess.Popen([*cli, "daemon", "--config", str(folder / "learner.yaml"), "--quiet"], stdout=logs["daemon"],
-                              stderr=subprocess.STDOUT)
+    daemon = subprocess.Popen([*cli, "daemon", "--config", str(folder / "learner.yaml"), "--quiet"], stdout=logs["daemon"], stderr=subprocess.STDOUT)
     frame_seqs: list[int] = []  # every shoulder frame's sequence number, in arrival order
     lock = threading.Lock()
 
@@ -181,9 +194,12 @@ def main() -> int:
                 if len(reasons) < 5:
                     reasons.append(reason if event is None else f"{event.state}: {event.reason}")
             elapsed = time.monotonic() - started
-            print(f"soak: {elapsed / 60:5.1f} min, {tasks} tasks ({failed} failed), {len(frame_seqs)} frames, "
-                  f"arm {memory['arm'][-1] if memory['arm'] else 0:.0f} MB, daemon {memory['daemon'][-1] if memory['daemon'] else 0:.0f} MB",
-                  file=sys.stderr, flush=True)
+            print(
+                f"soak: {elapsed / 60:5.1f} min, {tasks} tasks ({failed} failed), {len(frame_seqs)} frames, "
+                f"arm {memory['arm'][-1] if memory['arm'] else 0:.0f} MB, daemon {memory['daemon'][-1] if memory['daemon'] else 0:.0f} MB",
+                file=sys.stderr,
+                flush=True,
+            )
         stop.set()
         end_status = _status(bus)
         time.sleep(1.0)  # drain frames in flight

@@ -78,13 +78,17 @@ def measure(name: str, data: bytes, folder: Path, repeat: int) -> dict[str, obje
             message = str(exc)
         times.append(time.perf_counter() - started)
     started = time.perf_counter()
-    result = subprocess.run([sys.executable, "-m", "groundling.cli.main", "validate", path.name], cwd=folder,
-                            capture_output=True, text=True, timeout=120)
+    result = subprocess.run([sys.executable, "-m", "groundling.cli.main", "validate", path.name], cwd=folder, capture_output=True, text=True, timeout=120)
     cli_seconds = time.perf_counter() - started
     lines = result.stderr.strip().splitlines()
-    return {"load_median_seconds": round(statistics.median(times), 4), "load_max_seconds": round(max(times), 4),
-            "validate_exit": result.returncode, "validate_stderr_lines": len(lines), "validate_seconds": round(cli_seconds, 3),
-            "message": message.split(": ", 1)[1] if ": " in message else message}
+    return {
+        "load_median_seconds": round(statistics.median(times), 4),
+        "load_max_seconds": round(max(times), 4),
+        "validate_exit": result.returncode,
+        "validate_stderr_lines": len(lines),
+        "validate_seconds": round(cli_seconds, 3),
+        "message": message.split(": ", 1)[1] if ": " in message else message,
+    }
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -85,7 +85,7 @@ def _end_record(f: typing.BinaryIO, size: int) -> tuple[int, int]:
     at = tail.rfind(_EOCD)
     if at < 0 or len(tail) - at < _EOCD_SIZE:
         raise ArchiveError("not a zip archive")
-    _disk, _cd_disk, _here, entries, cd_size, _cd_offset, _comment = struct.unpack("<HHHHIIH", tail[at + 4:at + _EOCD_SIZE])
+    _disk, _cd_disk, _here, entries, cd_size, _cd_offset, _comment = struct.unpack("<HHHHIIH", tail[at + 4 : at + _EOCD_SIZE])
     if entries == 0xFFFF or cd_size == 0xFFFFFFFF:
         raise ArchiveError("a zip64 archive (larger than any model)")
     return entries, cd_size
@@ -136,8 +136,9 @@ def _read_member(archive: zipfile.ZipFile, info: zipfile.ZipInfo) -> np.ndarray:
     return array.reshape(shape, order="F" if fortran else "C")
 
 
-def read_npz(path: str | os.PathLike[str], limits: ArchiveLimits = DEFAULT_LIMITS, *,
-             member_bytes: typing.Mapping[str, int] | None = None) -> dict[str, np.ndarray]:
+def read_npz(
+    path: str | os.PathLike[str], limits: ArchiveLimits = DEFAULT_LIMITS, *, member_bytes: typing.Mapping[str, int] | None = None
+) -> dict[str, np.ndarray]:
     """The arrays of an ``.npz`` (names without ``.npy``), every limit checked before any member is unpacked.
 
     ``member_bytes`` caps single members by array name (e.g. a JSON header).
@@ -219,8 +220,9 @@ def write_npz(file: str | os.PathLike[str], arrays: typing.Mapping[str, np.ndarr
             np.savez(f, **arrays)  # type: ignore[arg-type]  # the same stub
 
 
-def write_arrays(path: str | os.PathLike[str], header: typing.Mapping[str, typing.Any], arrays: typing.Mapping[str, np.ndarray], *,
-                 compressed: bool = False) -> None:
+def write_arrays(
+    path: str | os.PathLike[str], header: typing.Mapping[str, typing.Any], arrays: typing.Mapping[str, np.ndarray], *, compressed: bool = False
+) -> None:
     """Write ``header`` (JSON-able, with ``format`` and ``version``) and ``arrays`` to one ``.npz``, atomically."""
     entries = {"header": np.frombuffer(json.dumps(dict(header)).encode("utf-8"), dtype=np.uint8), **arrays}
     write_npz(path, entries, compressed=compressed)
@@ -243,7 +245,9 @@ def read_header_and_arrays(path: str | os.PathLike[str], limits: ArchiveLimits =
     return _parse_json(raw.tobytes()), arrays
 
 
-def read_arrays(path: str | os.PathLike[str], fmt: str, version: int, limits: ArchiveLimits = DEFAULT_LIMITS) -> tuple[dict[str, typing.Any], dict[str, np.ndarray]]:
+def read_arrays(
+    path: str | os.PathLike[str], fmt: str, version: int, limits: ArchiveLimits = DEFAULT_LIMITS
+) -> tuple[dict[str, typing.Any], dict[str, np.ndarray]]:
     """The header and arrays of a file :func:`write_arrays` wrote; a one-line ValueError saying why not.
 
     The archive is checked against ``limits`` before anything is unpacked.

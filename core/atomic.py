@@ -86,8 +86,9 @@ def _parent(path: Path) -> Path:
 
 
 @contextlib.contextmanager
-def atomic_open(path: str | os.PathLike[str], mode: str = "wb", *, encoding: str | None = None,
-                permissions: int | None = None) -> typing.Iterator[typing.IO[typing.Any]]:
+def atomic_open(
+    path: str | os.PathLike[str], mode: str = "wb", *, encoding: str | None = None, permissions: int | None = None
+) -> typing.Iterator[typing.IO[typing.Any]]:
     """A file object to write ``path``'s new content to; it replaces ``path`` only when the block ends without error.
 
     ``mode`` is ``"wb"`` or ``"w"`` (text, UTF-8 unless ``encoding`` says otherwise);

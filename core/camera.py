@@ -86,7 +86,7 @@ def back_project(depth: np.ndarray, intr: Intrinsics, T_base_camera: np.ndarray,
         raise ValueError(f"depth image is {z.shape}, intrinsics say {(intr.height, intr.width)}")
     if stride < 1:
         raise ValueError(f"stride must be at least 1, got {stride}")
-    v, u = np.mgrid[0:intr.height:stride, 0:intr.width:stride]
+    v, u = np.mgrid[0 : intr.height : stride, 0 : intr.width : stride]
     z = z[::stride, ::stride]
     valid = np.isfinite(z) & (z > 0.0)
     u, v, z = u[valid], v[valid], z[valid]

@@ -184,8 +184,7 @@ class BusConfig:
 
     def resolved(self, base: Path) -> BusConfig:
         """File paths made absolute from ``base`` (the config file's folder), each checked to exist."""
-        return dataclasses.replace(self, tls=self.tls.resolved(base) if self.tls else None,
-                                   auth=self.auth.resolved(base) if self.auth else None)
+        return dataclasses.replace(self, tls=self.tls.resolved(base) if self.tls else None, auth=self.auth.resolved(base) if self.auth else None)
 
 
 @dataclasses.dataclass
@@ -221,8 +220,7 @@ def _build(cls: type, data: typing.Any, where: str) -> typing.Any:
     unknown = sorted(set(data) - set(fields))
     if unknown:
         raise ConfigError(f"{where}: unknown setting {unknown[0]!r}; expected one of: {', '.join(sorted(fields))}")
-    required = [name for name, f in fields.items()
-                if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING and name not in data]
+    required = [name for name, f in fields.items() if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING and name not in data]
     if required:
         raise ConfigError(f"{where}: missing setting {required[0]!r}")
     values = dict(data)

@@ -74,8 +74,8 @@ def _label(request: TaskRequest, tree: LoadedTree | None = None) -> str:
     return clip(f"<inline {tree.name}>", 80) if tree is not None else "<inline>"
 
 
-MAX_EVENT_NODES = 2000      # a task event lists at most this many node statuses ...
-MAX_NODE_TEXT = 120         # ... each name and source clipped, so an event stays far below the codec's 1 MiB header
+MAX_EVENT_NODES = 2000  # a task event lists at most this many node statuses ...
+MAX_NODE_TEXT = 120  # ... each name and source clipped, so an event stays far below the codec's 1 MiB header
 
 
 def _event_nodes(result: RunResult) -> list[dict[str, typing.Any]]:
@@ -274,8 +274,9 @@ class Daemon:
         self._publish(TaskEvent(request.id, "running", task.label))
         py_trees.blackboard.Blackboard.storage.clear()  # each task starts from its own blackboard
         try:
-            runner = TreeRunner(task.tree, self.runtime, rate_hz=self.runtime.config.tick_rate_hz, stop=self.stop,
-                                cancel=task.cancel, timeout_s=request.timeout_s)
+            runner = TreeRunner(
+                task.tree, self.runtime, rate_hz=self.runtime.config.tick_rate_hz, stop=self.stop, cancel=task.cancel, timeout_s=request.timeout_s
+            )
             result = runner.run(request.blackboard)
         except Exception as exc:  # the runner guards behaviours; this guards the runner
             self._publish(TaskEvent(request.id, "failed", task.label, f"internal error: {type(exc).__name__}: {exc}"))

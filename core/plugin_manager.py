@@ -130,9 +130,7 @@ class PluginManager:
     def _admit(self, record: PluginRecord, load: typing.Callable[[], object]) -> None:
         if record.name in self.records:
             other = self.records[record.name]
-            record.status, record.reason = "failed", (
-                f"name already taken by the {other.kind} plugin from {other.distribution or other.target}"
-            )
+            record.status, record.reason = "failed", (f"name already taken by the {other.kind} plugin from {other.distribution or other.target}")
             log.warning("plugin %r skipped: %s", record.name, record.reason)
             self.records[f"{record.name} ({record.target})"] = record
             return
@@ -150,11 +148,7 @@ class PluginManager:
         except (Exception, pluggy.PluginValidationError) as exc:
             self._fail(record, f"invalid hooks: {_reason(exc)}")
             return
-        unknown = [
-            caller.name
-            for caller in self._pm.get_hookcallers(plugin) or []
-            if caller.name.startswith("groundling_") and caller.spec is None
-        ]
+        unknown = [caller.name for caller in self._pm.get_hookcallers(plugin) or [] if caller.name.startswith("groundling_") and caller.spec is None]
         if unknown:
             self._pm.unregister(plugin)
             self._fail(record, f"implements unknown hook(s) {', '.join(sorted(unknown))}")
@@ -204,12 +198,7 @@ class PluginManager:
 
     def behaviours(self) -> dict[str, type[py_trees.behaviour.Behaviour]]:
         """Every usable behaviour, keyed ``"<plugin>.<key>"`` as trees name them."""
-        return {
-            f"{record.name}.{key}": cls
-            for record in self.records.values()
-            if record.status in USABLE
-            for key, cls in record.behaviours.items()
-        }
+        return {f"{record.name}.{key}": cls for record in self.records.values() if record.status in USABLE for key, cls in record.behaviours.items()}
 
     def beliefs(self) -> dict[str, type[belief_base.Belief]]:
         """Every belief class the usable plugins announce, keyed by its ``KIND``."""

@@ -72,8 +72,9 @@ def cancel(
         bus.subscribe_messages(f"{keys.TASK_EVENTS}/{task_id}", TaskEvent, lambda _k, e: events.put(e))
     replies = bus.query(TASK_CANCEL_KEY, encode(request), timeout=2.0, wait_for_answer=connect_timeout)
     if not replies:
-        raise NoDaemon(f"no daemon answered on {bus.key(TASK_CANCEL_KEY)} within {connect_timeout:g}s "
-                       f"(is 'groundling daemon' running for robot {bus.robot!r}?)")
+        raise NoDaemon(
+            f"no daemon answered on {bus.key(TASK_CANCEL_KEY)} within {connect_timeout:g}s (is 'groundling daemon' running for robot {bus.robot!r}?)"
+        )
     try:
         first = decode(replies[0][1], TaskEvent)
     except MessageError as exc:

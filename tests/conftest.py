@@ -199,12 +199,12 @@ def groundling_cmd(*args: str) -> list[str]:
     return [sys.executable, "-m", "groundling.cli.main", *args]
 
 
-def run_cli(*args: str, env: dict[str, str] | None = None, cwd: Path | None = None, input: str | None = None,
-            timeout: float = 60) -> subprocess.CompletedProcess[str]:
+def run_cli(
+    *args: str, env: dict[str, str] | None = None, cwd: Path | None = None, input: str | None = None, timeout: float = 60
+) -> subprocess.CompletedProcess[str]:
     """Run the groundling command line in a subprocess, as a user would."""
     full_env = {**os.environ, **(env or {})}
-    return subprocess.run(groundling_cmd(*args), capture_output=True, text=True, env=full_env,
-                          cwd=cwd, input=input, timeout=timeout)
+    return subprocess.run(groundling_cmd(*args), capture_output=True, text=True, env=full_env, cwd=cwd, input=input, timeout=timeout)
 
 
 # -- running in parallel ------------------------------------------------------------------
@@ -223,12 +223,14 @@ def run_cli(*args: str, env: dict[str, str] | None = None, cwd: Path | None = No
 # ``serial``: `make test` runs them afterwards on their own (`-m serial`), with the machine
 # to themselves as a robot's computer would be.
 
-REAL_TIME_FILES = frozenset({
-    "tests/test_netns.py",
-    "tests/test_deadman.py",
-    "tests/test_driver_safety.py",
-    "tests/test_link_monitor.py",
-})
+REAL_TIME_FILES = frozenset(
+    {
+        "tests/test_netns.py",
+        "tests/test_deadman.py",
+        "tests/test_driver_safety.py",
+        "tests/test_link_monitor.py",
+    }
+)
 
 SERIAL_SECONDS: dict[str, float] = {
     "tests/test_chess_pieces.py": 189,

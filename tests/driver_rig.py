@@ -91,8 +91,7 @@ class DriverRig:
                 raise AssertionError(f"no {what} within {timeout:g} s")
             time.sleep(0.01)
 
-    def event(self, predicate: typing.Callable[[ArmEvent], bool], timeout: float = 10.0, what: str = "event",
-              since: int = 0) -> ArmEvent:
+    def event(self, predicate: typing.Callable[[ArmEvent], bool], timeout: float = 10.0, what: str = "event", since: int = 0) -> ArmEvent:
         """The first event from the ``since``-th received on (already here or still to come) that satisfies ``predicate``."""
         found: list[ArmEvent] = []
 

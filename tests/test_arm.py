@@ -29,7 +29,6 @@ from groundling.trees.runner import TreeRunner
 pytestmark = pytest.mark.slow
 
 
-
 class Rig(typing.NamedTuple):
     arm: Arm
     world: WorldClient
@@ -49,8 +48,9 @@ def rig(tmp_path_factory) -> typing.Iterator[Rig]:
     robot = f"arm-{uuid.uuid4().hex[:8]}"
     config = {"robot": robot, "bus": vars(server), "plugins": {"simarm": {"shoulder": {"rate_hz": 0}, "seed": 3, "realtime": True}}}
     (folder / "arm.yaml").write_text(json.dumps(config))
-    process = subprocess.Popen(groundling_cmd("arm", "--config", str(folder / "arm.yaml")), stdout=subprocess.PIPE,
-                               stderr=subprocess.PIPE, text=True, cwd=REPO, env=dict(os.environ))
+    process = subprocess.Popen(
+        groundling_cmd("arm", "--config", str(folder / "arm.yaml")), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO, env=dict(os.environ)
+    )
     bus = Bus(client, robot).open()
     arm = Arm(bus)
     try:
@@ -94,8 +94,8 @@ def test_dead_man_holds_position_when_the_stream_stops(rig):
     assert held.mode == "holding"
     time.sleep(0.5)
     later = rig.arm.state(newer_than=time.monotonic())
-    assert np.max(np.abs(later.position - held.position)) < 1e-3   # not drifting on toward the old target
-    assert abs(later.position[0] - far[0]) > 0.3                     # it stopped short of it
+    assert np.max(np.abs(later.position - held.position)) < 1e-3  # not drifting on toward the old target
+    assert abs(later.position[0] - far[0]) > 0.3  # it stopped short of it
     assert any(e.kind == "deadman" for e in rig.arm.events)
 
 
@@ -103,7 +103,7 @@ def test_malformed_commands_are_counted_and_ignored(rig):
     before = rig.status().dropped
     rig.bus.put("cmd/joint_targets", b"\x00garbage")
     rig.bus.put("cmd/joint_targets", encode(JointTargets(time.time(), np.zeros(3))))  # wrong number of joints
-    rig.bus.put("cmd/gripper", encode(JointTargets(time.time(), np.zeros(7))))      # wrong message type
+    rig.bus.put("cmd/gripper", encode(JointTargets(time.time(), np.zeros(7))))  # wrong message type
     time.sleep(0.3)
     after = rig.status().dropped
     assert after.get("malformed", 0) == before.get("malformed", 0) + 1

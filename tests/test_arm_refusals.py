@@ -31,16 +31,18 @@ def test_a_refused_gripper_command_fails_its_motion_at_once():
     robot = f"refuse-{uuid.uuid4().hex[:8]}"
     stop = threading.Event()
     with Bus(server, robot) as driver, Bus(client, robot) as learner:
+
         def refuse(_key: str, _payload: bytes) -> None:  # a driver that refuses every gripper command
             detail = "cmd/gripper: GripperCommand.stamp: 2.0 s late (stale)"
-            driver.put("event/arm", encode(ArmEvent(0.0, "refused", detail, {"key": "cmd/gripper", "field": "GripperCommand.stamp",
-                                                                                "reason": "stale", "kind": "stale"})))
+            driver.put(
+                "event/arm",
+                encode(ArmEvent(0.0, "refused", detail, {"key": "cmd/gripper", "field": "GripperCommand.stamp", "reason": "stale", "kind": "stale"})),
+            )
 
         def states() -> None:
             zeros = np.zeros(7)
             while not stop.wait(0.01):
-                driver.put("sensor/joint_state", encode(JointState(time.time(), [f"j{i}" for i in range(7)], PANDA.rest.copy(),
-                                                                   zeros, zeros, 0.08, False)))
+                driver.put("sensor/joint_state", encode(JointState(time.time(), [f"j{i}" for i in range(7)], PANDA.rest.copy(), zeros, zeros, 0.08, False)))
 
         driver.subscribe("cmd/gripper", refuse)
         streamer = threading.Thread(target=states, daemon=True)
@@ -75,11 +77,11 @@ def test_a_hold_sends_one_target_at_the_speed_asked_and_none_while_aborted():
     stop = threading.Event()
     received: list[JointTargets] = []
     with Bus(server, robot) as driver, Bus(client, robot) as learner:
+
         def states() -> None:
             zeros = np.zeros(7)
             while not stop.wait(0.01):
-                driver.put("sensor/joint_state", encode(JointState(time.time(), [f"j{i}" for i in range(7)], PANDA.rest.copy(),
-                                                                   zeros, zeros, 0.08, False)))
+                driver.put("sensor/joint_state", encode(JointState(time.time(), [f"j{i}" for i in range(7)], PANDA.rest.copy(), zeros, zeros, 0.08, False)))
 
         driver.subscribe("cmd/joint_targets", lambda _key, payload: received.append(decode(payload, JointTargets)))
         streamer = threading.Thread(target=states, daemon=True)

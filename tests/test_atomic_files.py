@@ -78,9 +78,7 @@ def test_a_failed_write_leaves_the_old_file_and_no_temporary(tmp_path):
 def test_a_writer_killed_mid_write_leaves_the_old_file(tmp_path):
     target = tmp_path / "scene.json"
     target.write_text("old", encoding="utf-8")
-    code = ("import os, sys; from groundling import atomic\n"
-            "with atomic.atomic_open(sys.argv[1], 'w') as f:\n"
-            "    f.write('new' * 1000); f.flush(); os._exit(9)\n")
+    code = "import os, sys; from groundling import atomic\nwith atomic.atomic_open(sys.argv[1], 'w') as f:\n    f.write('new' * 1000); f.flush(); os._exit(9)\n"
     done = subprocess.run([sys.executable, "-c", code, str(target)], timeout=60)
     assert done.returncode == 9
     assert target.read_text(encoding="utf-8") == "old"
@@ -104,9 +102,15 @@ def test_write_npz_writes_exactly_the_path_given(tmp_path):
 
 def test_arrays_round_trip_exactly(tmp_path):
     rng = np.random.default_rng(0)
-    arrays: dict[str, np.ndarray] = {"f64": rng.normal(size=(3, 4)), "fortran": np.asfortranarray(rng.normal(size=(5, 2))), "u8": np.arange(7, dtype=np.uint8),
-              "text": np.array(["red", "blue"]), "scalar": np.array(3.5), "empty": np.zeros((0, 4), dtype=np.float32),
-              "bools": np.array([True, False])}
+    arrays: dict[str, np.ndarray] = {
+        "f64": rng.normal(size=(3, 4)),
+        "fortran": np.asfortranarray(rng.normal(size=(5, 2))),
+        "u8": np.arange(7, dtype=np.uint8),
+        "text": np.array(["red", "blue"]),
+        "scalar": np.array(3.5),
+        "empty": np.zeros((0, 4), dtype=np.float32),
+        "bools": np.array([True, False]),
+    }
     write_npz(tmp_path / "a.npz", arrays)
     again = read_npz(tmp_path / "a.npz")
     assert set(again) == set(arrays)
@@ -233,8 +237,7 @@ def _zip(path: Path, members: list[tuple[str, bytes, int, int, int]]) -> None:
         raw = name.encode()
         offset = len(out)
         out += struct.pack("<4sHHHHHIIIHH", b"PK\x03\x04", 20, 0, method, 0, 0x21, crc, len(data), size, len(raw), 0) + raw + data
-        central += struct.pack("<4sHHHHHHIIIHHHHHII", b"PK\x01\x02", 20, 20, 0, method, 0, 0x21, crc, len(data), size, len(raw),
-                               0, 0, 0, 0, 0, offset) + raw
+        central += struct.pack("<4sHHHHHHIIIHHHHHII", b"PK\x01\x02", 20, 20, 0, method, 0, 0x21, crc, len(data), size, len(raw), 0, 0, 0, 0, 0, offset) + raw
     out += central + struct.pack("<4sHHHHIIH", b"PK\x05\x06", 0, 0, len(members), len(members), len(central), len(out), 0)
     path.write_bytes(bytes(out))
 
@@ -256,8 +259,13 @@ def _bomb(path: Path, mebibytes: int) -> int:
     """
     header = _npy_header((mebibytes * MiB // 8,))
     data = _zeros_deflated(header, mebibytes)
-    _zip(path, [("header.npy", _npy_header((2,), "|u1") + b"{}", 0, len(_npy_header((2,), "|u1")) + 2, zlib.crc32(_npy_header((2,), "|u1") + b"{}")),
-                ("weights.npy", data, 8, len(header) + mebibytes * MiB, 0)])
+    _zip(
+        path,
+        [
+            ("header.npy", _npy_header((2,), "|u1") + b"{}", 0, len(_npy_header((2,), "|u1")) + 2, zlib.crc32(_npy_header((2,), "|u1") + b"{}")),
+            ("weights.npy", data, 8, len(header) + mebibytes * MiB, 0),
+        ],
+    )
     return len(data)
 
 
@@ -371,10 +379,8 @@ def test_the_shipped_models_are_within_the_limits():
 
 def test_mutated_archives_load_or_give_one_valueerror(tmp_path):
     """Seeded byte edits of real archives (stored and deflated): read_arrays returns or raises one ValueError line, nothing else."""
-    write_arrays(tmp_path / "stored.npz", {"format": "f", "version": 1, "x": [1, 2]},
-                 {"w": np.arange(50.0).reshape(5, 10), "t": np.array(["a", "bb"])})
-    write_npz(tmp_path / "deflated.npz", {"header": np.frombuffer(b'{"format": "f", "version": 1}', dtype=np.uint8), "w": np.zeros(1000)},
-              compressed=True)
+    write_arrays(tmp_path / "stored.npz", {"format": "f", "version": 1, "x": [1, 2]}, {"w": np.arange(50.0).reshape(5, 10), "t": np.array(["a", "bb"])})
+    write_npz(tmp_path / "deflated.npz", {"header": np.frombuffer(b'{"format": "f", "version": 1}', dtype=np.uint8), "w": np.zeros(1000)}, compressed=True)
     originals = [(tmp_path / name).read_bytes() for name in ("stored.npz", "deflated.npz")]
     rng = np.random.default_rng(14)
     path = tmp_path / "m.npz"
@@ -387,7 +393,7 @@ def test_mutated_archives_load_or_give_one_valueerror(tmp_path):
             if kind < 0.6:
                 data[at] = int(rng.integers(256))
             elif kind < 0.8:
-                del data[at:at + int(rng.integers(1, 21))]
+                del data[at : at + int(rng.integers(1, 21))]
             else:
                 data[at:at] = rng.integers(0, 256, int(rng.integers(1, 9)), dtype=np.uint8).tobytes()
         path.write_bytes(bytes(data))
@@ -408,16 +414,33 @@ def test_classifier_models_with_foreign_headers_or_shapes_are_one_line(tmp_path)
     from groundling.plugins.perception.tabletop.attributes import AttributeModel
 
     scalar = np.array(1.0)
-    attribute_cases: list[tuple[dict[str, typing.Any], dict[str, np.ndarray]]] = [({"attributes": ["color"], "features": ["a"]}, {f"color.{k}": scalar for k in ("classes", "coef", "intercept", "mean", "scale")}),
-                       ({"attributes": 7, "features": ["a"]}, {}),
-                       ({"attributes": ["color"], "features": None}, {})]
+    attribute_cases: list[tuple[dict[str, typing.Any], dict[str, np.ndarray]]] = [
+        ({"attributes": ["color"], "features": ["a"]}, {f"color.{k}": scalar for k in ("classes", "coef", "intercept", "mean", "scale")}),
+        ({"attributes": 7, "features": ["a"]}, {}),
+        ({"attributes": ["color"], "features": None}, {}),
+    ]
     for extra, arrays in attribute_cases:
         write_arrays(tmp_path / "a.npz", {"format": ATTRIBUTES, "version": ATTRIBUTES_VERSION, **extra}, arrays)
         with pytest.raises(ValueError, match="cannot load the attribute model") as caught:
             AttributeModel.load(tmp_path / "a.npz")
         assert "\n" not in str(caught.value)
-    for header in ({"words": "x"}, {"words": 8, "levels": 1, "encoding": "vlad", "type_squares": 1, "C": 1, "occupancy_C": 1, "colour_C": 1,
-                                    "augment": 0, "detect": True, "seed": 0, "px_per_square": "wide", "detector": []}):
+    for header in (
+        {"words": "x"},
+        {
+            "words": 8,
+            "levels": 1,
+            "encoding": "vlad",
+            "type_squares": 1,
+            "C": 1,
+            "occupancy_C": 1,
+            "colour_C": 1,
+            "augment": 0,
+            "detect": True,
+            "seed": 0,
+            "px_per_square": "wide",
+            "detector": [],
+        },
+    ):
         write_arrays(tmp_path / "p.npz", {"format": PIECES, "version": PIECES_VERSION, **header}, {"detector.template": scalar})
         with pytest.raises(ValueError, match="not a usable piece model") as caught:
             PieceRecognizer.load(tmp_path / "p.npz")

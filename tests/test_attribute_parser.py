@@ -18,14 +18,18 @@ GREEN = Group.of(color="green")
 
 # -- logical forms -------------------------------------------------------------------
 
-@pytest.mark.parametrize("text", [
-    "lambda x. color(x, red) & shape(x, cube)",
-    "lambda x. shape(x, ball)",
-    "(lambda x. color(x, red) & shape(x, cube)) | (lambda x. color(x, blue) & shape(x, ball))",
-    "all - (lambda x. color(x, green))",
-    "all - ((lambda x. color(x, green)) | (lambda x. shape(x, ball)))",
-    "all",
-])
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        "lambda x. color(x, red) & shape(x, cube)",
+        "lambda x. shape(x, ball)",
+        "(lambda x. color(x, red) & shape(x, cube)) | (lambda x. color(x, blue) & shape(x, ball))",
+        "all - (lambda x. color(x, green))",
+        "all - ((lambda x. color(x, green)) | (lambda x. shape(x, ball)))",
+        "all",
+    ],
+)
 def test_logical_forms_read_and_print_back(text: str) -> None:
     assert lf_text(read_lf(text)) == text
     assert read_lf(lf_text(read_lf(text))) == read_lf(text)
@@ -40,11 +44,19 @@ def test_equal_meanings_are_equal_descriptions() -> None:
     assert read_lf("all - (lambda x. color(x, green))") != Description((GREEN,))
 
 
-@pytest.mark.parametrize("text", [
-    "", "lambda x. color(x, mauve)", "lambda x. size(x, big)", "lambda x. color(x, red) & color(x, blue)",
-    "lambda x. color(x, red) extra", "(lambda x. color(x, red)", "all - (lambda x. color(x, red)) | (lambda x. shape(x, ball))",
-    "all -",
-])
+@pytest.mark.parametrize(
+    "text",
+    [
+        "",
+        "lambda x. color(x, mauve)",
+        "lambda x. size(x, big)",
+        "lambda x. color(x, red) & color(x, blue)",
+        "lambda x. color(x, red) extra",
+        "(lambda x. color(x, red)",
+        "all - (lambda x. color(x, red)) | (lambda x. shape(x, ball))",
+        "all -",
+    ],
+)
 def test_bad_logical_forms_are_one_line_value_errors(text: str) -> None:
     with pytest.raises(ValueError) as error:
         read_lf(text)
@@ -59,6 +71,7 @@ def test_statement_orders_read_back_to_the_description() -> None:
 
 
 # -- the corpus ----------------------------------------------------------------------
+
 
 def test_the_corpus_is_seeded_sized_and_holds_out_phrasings_and_combinations() -> None:
     pairs = generate(600, seed=4)
@@ -97,6 +110,7 @@ def test_describe_phrases_any_target() -> None:
 
 # -- the learned parser --------------------------------------------------------------
 
+
 @pytest.fixture(scope="module")
 def trained() -> tuple[AttributeParser, list[dict[str, str]]]:
     pairs = generate(700, seed=11)
@@ -121,8 +135,8 @@ def test_unions_exclusions_plurals_and_unknown_words(trained) -> None:
     assert parser.parse("all but the green ones")[0][0] == Description((GREEN,), exclude=True)
     assert parser.parse("pick up the red cubes")[0][0] == parser.parse("pick up the red cube")[0][0] == Description((RED_CUBE,))
     assert parser.parse("the purple one")[0][0] == Description((Group.of(color="purple"),))
-    assert parser.parse("the mauve one") == []          # no attribute invented for an unknown word
-    assert parser.parse("zorp quux") == []                # ("blick" would be read as a typo of "brick")
+    assert parser.parse("the mauve one") == []  # no attribute invented for an unknown word
+    assert parser.parse("zorp quux") == []  # ("blick" would be read as a typo of "brick")
     assert parser.parse("") == []
 
 
@@ -157,6 +171,7 @@ def test_the_plugin_answers_for_attributes_only() -> None:
 
 # -- colour coordination, "all of the ...", doubled quantifiers ------------------------
 
+
 def _shipped_best(text: str) -> Description:
     from groundling.plugins.parsers.attributes.plugin import load_model
 
@@ -183,8 +198,11 @@ def test_colour_coordination_is_written_with_share_and_reads_back() -> None:
     assert _shipped_best("the red cube and the blue ball") == Description((RED_CUBE, BLUE_BALL))
 
 
-@pytest.mark.xfail(strict=True, reason="known gap: the corpus's universe phrasings ('take all the toys', 'all the toys "
-                   "except ...') teach 'all the toys' to evoke (all-but); see the attribute parser's notes")
+@pytest.mark.xfail(
+    strict=True,
+    reason="known gap: the corpus's universe phrasings ('take all the toys', 'all the toys "
+    "except ...') teach 'all the toys' to evoke (all-but); see the attribute parser's notes",
+)
 def test_all_of_the_toys_that_are_a_colour_is_no_exclusion() -> None:
     assert _shipped_best("all of the toys which are orange") == Description((Group.of(color="orange"),))
 
@@ -199,8 +217,7 @@ def test_the_corpus_coordinates_colours_and_never_doubles_a_quantifier() -> None
     pairs = generate(1500, seed=0)
     assert not [p["text"] for p in pairs if "both both" in p["text"]]
     coordinated = [p for p in pairs if " and blue " in p["text"] or " red and " in p["text"]]
-    shared = [p for p in coordinated if len(read_lf(p["lf"]).groups) > 1
-              and len({g.get("shape") for g in read_lf(p["lf"]).groups}) == 1]
+    shared = [p for p in coordinated if len(read_lf(p["lf"]).groups) > 1 and len({g.get("shape") for g in read_lf(p["lf"]).groups}) == 1]
     assert {p["split"] for p in shared} == {"train", "test"}
     rng = random.Random(0)
     two = Description((RED_CUBE, BLUE_BALL))

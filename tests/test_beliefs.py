@@ -12,8 +12,14 @@ from groundling.beliefs import Belief, BeliefError, ObjectHypothesis, ObjectsBel
 
 
 def _belief() -> ObjectsBelief:
-    cube = ObjectHypothesis("obj0", np.array([0.4, 0.1, 0.02]), 0.3, np.array([0.04, 0.04, 0.04]),
-                            np.array([[0.38, 0.08], [0.42, 0.08], [0.42, 0.12]]), {"colour": {"red": 0.9, "blue": 0.1}})
+    cube = ObjectHypothesis(
+        "obj0",
+        np.array([0.4, 0.1, 0.02]),
+        0.3,
+        np.array([0.04, 0.04, 0.04]),
+        np.array([[0.38, 0.08], [0.42, 0.08], [0.42, 0.12]]),
+        {"colour": {"red": 0.9, "blue": 0.1}},
+    )
     return ObjectsBelief(stamp=2.5, camera="shoulder", objects=(cube,), plane=np.array([0.0, 0.0, 1.0, 0.0]))
 
 
@@ -26,12 +32,15 @@ def test_a_belief_survives_json_and_back_equal():
     np.testing.assert_array_equal(again.objects[0].footprint, belief.objects[0].footprint)
 
 
-@pytest.mark.parametrize("change, field", [
-    ({"version": 99}, "version"),
-    ({"kind": "chess.board"}, "expected"),
-    ({"stamp": "soon"}, "stamp"),
-    ({"surprise": 1}, "surprise"),
-])
+@pytest.mark.parametrize(
+    "change, field",
+    [
+        ({"version": 99}, "version"),
+        ({"kind": "chess.board"}, "expected"),
+        ({"stamp": "soon"}, "stamp"),
+        ({"surprise": 1}, "surprise"),
+    ],
+)
 def test_a_bad_dict_is_one_refusal_naming_what_is_wrong(change, field):
     data = {**_belief().to_dict(), **change}
     with pytest.raises(BeliefError, match=field) as caught:

@@ -65,16 +65,19 @@ def test_task_messages_round_trip():
     assert decode(encode(event)) == event
 
 
-@pytest.mark.parametrize("mutate, kind", [
-    (lambda d: b"XXXX" + d[4:], "malformed"),
-    (lambda d: d[:-5], "malformed"),
-    (lambda d: d + b"\0", "malformed"),
-    (lambda d: d[:10], "malformed"),
-    (lambda d: d.replace(b'"schema":2', b'"schema":3'), "wrong-version"),
-    (lambda d: d.replace(b"test_depth_frame", b"test_depth_fraMe"), "unknown-type"),
-    (lambda d: _reframe(d, b'"float32"', b'"object"'), "malformed"),
-    (lambda d: _reframe(d, b'"shape":[48,64]', b'"shape":[4800,6400]'), "malformed"),
-])
+@pytest.mark.parametrize(
+    "mutate, kind",
+    [
+        (lambda d: b"XXXX" + d[4:], "malformed"),
+        (lambda d: d[:-5], "malformed"),
+        (lambda d: d + b"\0", "malformed"),
+        (lambda d: d[:10], "malformed"),
+        (lambda d: d.replace(b'"schema":2', b'"schema":3'), "wrong-version"),
+        (lambda d: d.replace(b"test_depth_frame", b"test_depth_fraMe"), "unknown-type"),
+        (lambda d: _reframe(d, b'"float32"', b'"object"'), "malformed"),
+        (lambda d: _reframe(d, b'"shape":[48,64]', b'"shape":[4800,6400]'), "malformed"),
+    ],
+)
 def test_bad_frames_are_refused_with_a_kind(mutate, kind):
     with pytest.raises(MessageError) as caught:
         decode(mutate(encode(_frame())))
@@ -91,8 +94,8 @@ def test_oversized_and_wrong_type_frames_are_refused():
 def _reframe(data: bytes, old: bytes, new: bytes) -> bytes:
     """Edit a frame's JSON header and fix its length, as a buggy or hostile sender might."""
     length = int.from_bytes(data[4:8], "little")
-    header = data[8:8 + length].replace(old, new)
-    return data[:4] + len(header).to_bytes(4, "little") + header + data[8 + length:]
+    header = data[8 : 8 + length].replace(old, new)
+    return data[:4] + len(header).to_bytes(4, "little") + header + data[8 + length :]
 
 
 def test_invalid_field_values_are_refused():

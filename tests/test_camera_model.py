@@ -125,8 +125,8 @@ OFF_CENTRE = Intrinsics(160, 120, fx=150.0, fy=146.0, cx=66.3, cy=68.8)
 def _render(client: int, intr: Intrinsics, T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """True z-depth in metres and the body id of every pixel (-1 where nothing was hit)."""
     _, _, _, depth_buffer, seg = pybullet.getCameraImage(
-        intr.width, intr.height, opengl_view(T), opengl_projection(intr, NEAR, FAR),
-        renderer=pybullet.ER_TINY_RENDERER, physicsClientId=client)
+        intr.width, intr.height, opengl_view(T), opengl_projection(intr, NEAR, FAR), renderer=pybullet.ER_TINY_RENDERER, physicsClientId=client
+    )
     shape = (intr.height, intr.width)
     return linear_depth(np.reshape(depth_buffer, shape), NEAR, FAR), np.reshape(seg, shape)
 
@@ -166,7 +166,7 @@ def test_projection_and_back_projection_invert_each_other():
     rng = np.random.default_rng(3)
     depth = rng.uniform(0.6, 3.0, size=(OFF_CENTRE.height, OFF_CENTRE.width))
     points = back_project(depth, OFF_CENTRE, POSE_OBLIQUE)
-    v, u = np.mgrid[0:OFF_CENTRE.height, 0:OFF_CENTRE.width]
+    v, u = np.mgrid[0 : OFF_CENTRE.height, 0 : OFF_CENTRE.width]
     np.testing.assert_allclose(project(points, OFF_CENTRE, POSE_OBLIQUE), np.stack([u.ravel(), v.ravel()], axis=1), atol=1e-9)
     assert len(back_project(depth, OFF_CENTRE, POSE_OBLIQUE, stride=4)) == (120 // 4) * (160 // 4)
     assert np.isnan(project(POSE_DOWN[:3, 3] + [0.0, 0.0, 0.5], CENTRED, POSE_DOWN)).all()  # behind the camera
@@ -201,7 +201,7 @@ def test_back_projected_pixels_lie_on_the_surfaces_they_show(scene, intr, pose):
 def test_box_tops_appear_where_project_puts_them(scene, intr, pose):
     client, bodies = scene
     depth, seg = _render(client, intr, pose)
-    v, u = np.mgrid[0:intr.height, 0:intr.width]
+    v, u = np.mgrid[0 : intr.height, 0 : intr.width]
     points = back_project(depth, intr, pose).reshape(intr.height, intr.width, 3)
     for body, box in bodies.items():
         if box is GROUND or box.kind != "box":
@@ -293,13 +293,13 @@ def test_the_projector_casts_a_shadow_left_of_a_foreground_object():
     width = MODEL.focal_px(VGA) * MODEL.baseline_m * (1.0 / 1.0 - 1.0 / 2.0)
     assert width == pytest.approx(21.6, abs=0.1)
     shadow = np.isnan(measured[:, :200]).all(axis=0)
-    assert shadow[200 - int(width) + 1:].all() and not shadow[:200 - int(width) - 2].any()
+    assert shadow[200 - int(width) + 1 :].all() and not shadow[: 200 - int(width) - 2].any()
     no_shadow = PrimeSenseModel(projector_shadow=False).apply(depth, VGA, np.random.default_rng(11))
     assert np.isfinite(no_shadow[:, :195]).all()
 
 
 def test_a_smooth_slope_is_not_an_edge():
-    v, u = np.mgrid[0:VGA.height, 0:VGA.width]
+    v, u = np.mgrid[0 : VGA.height, 0 : VGA.width]
     slope = 1.0 + 0.004 * u + 0.002 * v  # 1.0 m to 3.5 m across the image, seen at about 70 deg
     assert np.isfinite(MODEL.apply(slope, VGA, np.random.default_rng(5))).all()
 

@@ -19,10 +19,13 @@ def test_perceive_a_position_from_the_shoulder_camera():
     assert report["fen"] == "pppppppp/pppp1ppp/8/4p3/4P3/5P2/PPPP1PPP/PPPPPP1P"  # colours only: types need the palm camera
 
 
-@pytest.mark.parametrize("args, reason", [
-    (["--set", "staunton", "--fen", "not a fen"], "--fen: not a FEN position"),
-    (["--set", "no-such-set", "--fen", OPENING], "no-such-set"),
-])
+@pytest.mark.parametrize(
+    "args, reason",
+    [
+        (["--set", "staunton", "--fen", "not a fen"], "--fen: not a FEN position"),
+        (["--set", "no-such-set", "--fen", OPENING], "no-such-set"),
+    ],
+)
 def test_bad_input_is_one_line_exit_2(args, reason):
     result = run_cli("chess", "perceive", *args)
     assert result.returncode == 2 and reason in result.stderr and len(result.stderr.strip().splitlines()) == 1

@@ -118,13 +118,16 @@ def test_open_builtin() -> None:
         assert engine.play(chess.Board()) in chess.Board().legal_moves
 
 
-@pytest.mark.parametrize("kwargs, message", [
-    ({"name": "fish"}, "unknown engine 'fish'"),
-    ({"skill": 21}, "skill must be an integer from 0 to 20"),
-    ({"skill": -1}, "skill"),
-    ({"movetime_s": 0}, "movetime_s must be a positive"),
-    ({"depth": 0}, "depth must be a positive integer"),
-])
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"name": "fish"}, "unknown engine 'fish'"),
+        ({"skill": 21}, "skill must be an integer from 0 to 20"),
+        ({"skill": -1}, "skill"),
+        ({"movetime_s": 0}, "movetime_s must be a positive"),
+        ({"depth": 0}, "depth must be a positive integer"),
+    ],
+)
 def test_bad_settings_are_one_line_value_errors(kwargs: dict, message: str) -> None:
     with pytest.raises(ValueError, match=message) as info:
         EngineSettings(**kwargs)

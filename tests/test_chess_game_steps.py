@@ -28,8 +28,15 @@ def seen(squares: np.ndarray, status: str = "ok") -> OccupancyBelief:
 def inferred(board: chess.Board, squares: np.ndarray) -> MoveBelief:
     """What chess.moves writes for ``squares`` seen on ``board``."""
     inference, astray = infer_opponent_move(board, squares)
-    return MoveBelief(inference.kind, board.fen(), 1.0, inference.move.uci() if inference.move else "",
-                      tuple(m.uci() for m in inference.candidates), inference.seen, tuple(astray))
+    return MoveBelief(
+        inference.kind,
+        board.fen(),
+        1.0,
+        inference.move.uci() if inference.move else "",
+        tuple(m.uci() for m in inference.candidates),
+        inference.seen,
+        tuple(astray),
+    )
 
 
 def test_the_robot_takes_the_opponents_move_then_asks_for_its_fallen_knight():
@@ -89,8 +96,7 @@ class Hand:
     def transfer(self, source: np.ndarray, target: np.ndarray, piece_type: int) -> types.SimpleNamespace:
         self.transfers += 1
         answer = self.answers.pop(0)
-        return types.SimpleNamespace(ok=answer == "ok", cause="" if answer == "ok" else answer, detail="closed on nothing",
-                                     sim_seconds=5.0)
+        return types.SimpleNamespace(ok=answer == "ok", cause="" if answer == "ok" else answer, detail="closed on nothing", sim_seconds=5.0)
 
     def park(self) -> bool:
         self.parks += 1

@@ -92,8 +92,8 @@ def test_grasp_heights_suit_the_hand_for_every_family(family):
     table = HeightTable(heights, square)
     for piece_type, h in heights.items():
         g = table.grasp_height(piece_type)
-        assert g - PANDA_HAND.fingertip_below_m >= 0.0065                # the fingertips stay off the board
-        assert g <= h - table.top_margin_m + 1e-9                         # the pads close on the body, below its top
+        assert g - PANDA_HAND.fingertip_below_m >= 0.0065  # the fingertips stay off the board
+        assert g <= h - table.top_margin_m + 1e-9  # the pads close on the body, below its top
         assert g + PANDA_HAND.palm_above_m >= h + table.palm_margin_m - 1e-9  # the palm passes over the piece's top
         assert g >= min(table.grasp_fraction * h, h - table.top_margin_m) - 1e-9
 
@@ -102,14 +102,19 @@ def _cast_frame(pieces: dict[int, tuple[float, float]], pose: chess_sets.BoardPo
     """A shoulder depth frame of a flat board with upright cylinders (radius, height) on the given squares."""
     intr = Intrinsics.from_fov(320, 240, scene.SHOULDER_HFOV_DEG)
     T = scene.shoulder_pose()
-    v, u = np.mgrid[0:intr.height, 0:intr.width]
+    v, u = np.mgrid[0 : intr.height, 0 : intr.width]
     rays = np.stack([(u - intr.cx) / intr.fx, (v - intr.cy) / intr.fy, np.ones_like(u, dtype=float)], axis=-1) @ T[:3, :3].T
     eye = T[:3, 3]
     board_z = chess_sets.BOARD_TOP_Z
     t = (board_z - eye[2]) / rays[..., 2]  # the board's plane (the table around it sits lower: ignored here)
     for sq, (radius, height) in pieces.items():
-        c = chess_sets.square_centre(chess_sets.ChessSetSpec("t", chess_sets.BoardStyle(square, (230, 230, 230), (60, 60, 60), 0.02),
-                                                             chess_sets.PieceStyle("staunton", (250, 250, 250), (0, 0, 0), 1.0)), pose, sq)
+        c = chess_sets.square_centre(
+            chess_sets.ChessSetSpec(
+                "t", chess_sets.BoardStyle(square, (230, 230, 230), (60, 60, 60), 0.02), chess_sets.PieceStyle("staunton", (250, 250, 250), (0, 0, 0), 1.0)
+            ),
+            pose,
+            sq,
+        )
         d = rays[..., :2]
         o = eye[:2] - c[:2]
         a = (d * d).sum(-1)
@@ -125,8 +130,19 @@ def _cast_frame(pieces: dict[int, tuple[float, float]], pose: chess_sets.BoardPo
         t = np.where(on_top, top, t)
     depth = (t * np.linalg.norm(rays, axis=-1) * (rays @ T[:3, 2]) / np.linalg.norm(rays, axis=-1)).astype(np.float32)
     depth += np.random.default_rng(seed).normal(0.0, 0.0015, depth.shape).astype(np.float32)
-    return RGBDFrame(0.0, "shoulder", intr.width, intr.height, intr.fx, intr.fy, intr.cx, intr.cy, T.ravel().tolist(),
-                     np.zeros((intr.height, intr.width, 3), np.uint8), depth)
+    return RGBDFrame(
+        0.0,
+        "shoulder",
+        intr.width,
+        intr.height,
+        intr.fx,
+        intr.fy,
+        intr.cx,
+        intr.cy,
+        T.ravel().tolist(),
+        np.zeros((intr.height, intr.width, 3), np.uint8),
+        depth,
+    )
 
 
 def test_measure_heights_takes_the_top_of_each_piece_type_from_depth():
@@ -190,8 +206,7 @@ def test_outcomes_and_settings_refuse_nonsense():
 def test_slots_stand_off_the_board_apart_from_each_other_on_their_sides():
     s = 0.05
     grave = np.array([graveyard_in_board(i, s) for i in range(GRAVEYARD_SLOTS)])
-    spares = np.array([spare_in_board(c, t, s) for c in (chess.WHITE, chess.BLACK)
-                       for t in (chess.QUEEN, chess.ROOK, chess.BISHOP, chess.KNIGHT)])
+    spares = np.array([spare_in_board(c, t, s) for c in (chess.WHITE, chess.BLACK) for t in (chess.QUEEN, chess.ROOK, chess.BISHOP, chess.KNIGHT)])
     assert GRAVEYARD_SLOTS == 30
     assert np.all(grave[:, 0] >= 5.3 * s - 1e-9) and np.all(spares[:, 0] <= -5.3 * s + 1e-9)  # right / left of the board
     every = np.vstack([grave, spares])
@@ -204,7 +219,7 @@ def test_slots_stand_off_the_board_apart_from_each_other_on_their_sides():
     slots = OffBoardSlots(_estimate())
     g0 = slots.graveyard(0)
     assert g0[1] < -0.2 and g0[2] == pytest.approx(chess_sets.BOARD_TOP_Z - 0.014)  # on the robot's right, on the table
-    assert slots.spare(chess.WHITE, chess.QUEEN)[1] > 0.2                             # on its left
+    assert slots.spare(chess.WHITE, chess.QUEEN)[1] > 0.2  # on its left
 
 
 def _reachable(point: np.ndarray) -> bool:
@@ -226,8 +241,9 @@ def test_first_slots_are_reachable_and_seen_for_moved_and_turned_boards():
     poses = [chess_sets.BoardPose(0.5 + dx, dy, math.radians(a)) for dx, dy, a in itertools.product((-0.08, 0.08), (-0.08, 0.08), (-25, 25))]
     for pose in poses + [chess_sets.BoardPose()]:
         slots = OffBoardSlots(_estimate(pose, 0.055))
-        points = [slots.graveyard(i) for i in range(8)] + [slots.spare(c, t) for c in (chess.WHITE, chess.BLACK)
-                                                           for t in (chess.QUEEN, chess.ROOK, chess.BISHOP, chess.KNIGHT)]
+        points = [slots.graveyard(i) for i in range(8)] + [
+            slots.spare(c, t) for c in (chess.WHITE, chess.BLACK) for t in (chess.QUEEN, chess.ROOK, chess.BISHOP, chess.KNIGHT)
+        ]
         for point in points:
             uv = project(point[None], intr, scene.shoulder_pose())[0]
             assert np.all(np.isfinite(uv)) and 0 < uv[0] < intr.width and 0 < uv[1] < intr.height, (pose, point)
@@ -243,8 +259,7 @@ class _ModelArm:
     model = PANDA
 
     def solve(self, position, orientation=None, seed=None):
-        return inverse(PANDA, np.asarray(position, float), top_down(0.0) if orientation is None else orientation,
-                       PANDA.rest if seed is None else seed)
+        return inverse(PANDA, np.asarray(position, float), top_down(0.0) if orientation is None else orientation, PANDA.rest if seed is None else seed)
 
     def state(self, timeout: float = 0.0, newer_than: float | None = None):
         import types
@@ -262,13 +277,13 @@ def test_planned_lines_are_straight_and_timed_within_the_limits():
     times, qs = time_legs(PANDA, m.settings, q0, start, [travel, descent])
     assert np.all(np.diff(times) > 0)
     points = np.array([forward(PANDA, q)[:3, 3] for q in qs])
-    lows = points[len(travel.qs):]
+    lows = points[len(travel.qs) :]
     assert np.allclose(lows[:, :2], end[:2], atol=2e-4)  # the descent is vertical
     dt = np.diff(np.concatenate([[0.0], times]))
     joint_speed = np.abs(np.diff(np.vstack([q0, qs]), axis=0)) / dt[:, None]
     assert np.all(joint_speed <= 0.95 * PANDA.max_velocity + 1e-6)
     tool_speed = np.linalg.norm(np.diff(np.vstack([start, points]), axis=0), axis=1) / dt
-    assert tool_speed[len(travel.qs):].max() <= m.settings.approach_speed + 1e-6
+    assert tool_speed[len(travel.qs) :].max() <= m.settings.approach_speed + 1e-6
 
 
 # -- the simulated arm (slow) ----------------------------------------------------------------------
@@ -315,8 +330,15 @@ def _knight_at_g1_among_the_back_rank(m: Manipulator) -> tuple[np.ndarray, float
         return (chess.square_file(sq) - 3.5) * s, (chess.square_rank(sq) - 3.5) * s
 
     obstacles = ObstacleMap(m.estimate)  # type: ignore[arg-type]
-    for square, radius, height in (("e1", 0.018, 0.094), ("f1", 0.016, 0.070), ("h1", 0.016, 0.058),
-                                   ("e2", 0.013, 0.050), ("f2", 0.013, 0.050), ("g2", 0.013, 0.050), ("h2", 0.013, 0.050)):
+    for square, radius, height in (
+        ("e1", 0.018, 0.094),
+        ("f1", 0.016, 0.070),
+        ("h1", 0.016, 0.058),
+        ("e2", 0.013, 0.050),
+        ("f2", 0.013, 0.050),
+        ("g2", 0.013, 0.050),
+        ("h2", 0.013, 0.050),
+    ):
         obstacles.add(_cylinder(*at(square), radius, height))
     knight = _cylinder(*at("g1"), 0.018, 0.061)
     knight.elongation, knight.minor_angle = 2.2, 0.0
@@ -338,8 +360,9 @@ def test_a_knight_is_gripped_across_its_narrow_side_or_near_it_never_obliquely()
     for raise_by in (0.0, 0.25, 0.5, 0.75, 1.0):
         for margin in (m.settings.hand_margin_m, m.settings.tight_margin_m):
             try:
-                grasp, _, _ = m.grasps.choose(foot, 0.0, offset + raise_by * (highest - offset), 0.03, chess.KNIGHT, True, None,
-                                              np.asarray(PANDA.rest, float), travel_z, margin_m=margin)
+                grasp, _, _ = m.grasps.choose(
+                    foot, 0.0, offset + raise_by * (highest - offset), 0.03, chess.KNIGHT, True, None, np.asarray(PANDA.rest, float), travel_z, margin_m=margin
+                )
             except ManipulationFailure:  # no room at this height: the manipulator tries the next
                 continue
             chosen.append(math.degrees(grasp.angle) % 180.0)
@@ -445,8 +468,9 @@ class _StandInDriver:
                     self.position, self.mode = self.running[2], "idle"
                     self.bus.put("event/arm", encode(ArmEvent(self.clock, "trajectory_done", self.running[3])))
                     self.running = None
-            self.bus.put("sensor/joint_state", encode(JointState(self.clock, list(PANDA.joint_names), self.position.copy(), zeros, zeros,
-                                                                 0.04, False, self.mode)))
+            self.bus.put(
+                "sensor/joint_state", encode(JointState(self.clock, list(PANDA.joint_names), self.position.copy(), zeros, zeros, 0.04, False, self.mode))
+            )
 
 
 def _send_one(driver_settings: dict, run: typing.Callable[[Executor, list[Leg]], None]) -> _StandInDriver:

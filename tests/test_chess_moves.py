@@ -17,13 +17,16 @@ def after(board: chess.Board, uci: str) -> np.ndarray:
     return occupancy_of(b)
 
 
-@pytest.mark.parametrize("fen, uci", [
-    (chess.STARTING_FEN, "e2e4"),                                                    # normal
-    ("rnbqkbnr/ppp1pppp/8/3p4/4P3/8/PPPP1PPP/RNBQKBNR w KQkq - 0 2", "e4d5"),       # capture
-    ("r3k2r/8/8/8/8/8/8/R3K2R w KQkq - 0 1", "e1g1"),                               # castling short
-    ("r3k2r/8/8/8/8/8/8/R3K2R b KQkq - 0 1", "e8c8"),                               # castling long
-    ("rnbqkbnr/ppp1p1pp/8/3pPp2/8/8/PPPP1PPP/RNBQKBNR w KQkq f6 0 3", "e5f6"),      # en passant
-])
+@pytest.mark.parametrize(
+    "fen, uci",
+    [
+        (chess.STARTING_FEN, "e2e4"),  # normal
+        ("rnbqkbnr/ppp1pppp/8/3p4/4P3/8/PPPP1PPP/RNBQKBNR w KQkq - 0 2", "e4d5"),  # capture
+        ("r3k2r/8/8/8/8/8/8/R3K2R w KQkq - 0 1", "e1g1"),  # castling short
+        ("r3k2r/8/8/8/8/8/8/R3K2R b KQkq - 0 1", "e8c8"),  # castling long
+        ("rnbqkbnr/ppp1p1pp/8/3pPp2/8/8/PPPP1PPP/RNBQKBNR w KQkq f6 0 3", "e5f6"),  # en passant
+    ],
+)
 def test_each_kind_of_move_is_inferred(fen, uci):
     board = chess.Board(fen)
     found = infer_move(board, after(board, uci))
@@ -44,11 +47,11 @@ def test_no_change_illegal_and_cannot_tell():
     board = chess.Board()
     assert infer_move(board, occupancy_of(board)).kind == "none"
     illegal = occupancy_of(board)
-    illegal[chess.E2], illegal[chess.E5] = EMPTY, WHITE            # a pawn three squares on
+    illegal[chess.E2], illegal[chess.E5] = EMPTY, WHITE  # a pawn three squares on
     found = infer_move(board, illegal)
     assert found.kind == "illegal" and "e2 white -> empty" in found.seen and "e5 empty -> white" in found.seen
     wrong_side = occupancy_of(board)
-    wrong_side[chess.E7], wrong_side[chess.E5] = EMPTY, BLACK        # black moves when white is to move
+    wrong_side[chess.E7], wrong_side[chess.E5] = EMPTY, BLACK  # black moves when white is to move
     assert infer_move(board, wrong_side).kind == "cannot_tell"
     chaos = occupancy_of(board)
     chaos[[chess.A1, chess.B1, chess.H8]] = EMPTY

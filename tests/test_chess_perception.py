@@ -77,15 +77,19 @@ class Studio:
         self.client = scene.connect()
         scene.build_static(self.client)
         robot = scene.build_robot(self.client)
-        revolute = [j for j in range(pybullet.getNumJoints(robot, physicsClientId=self.client))
-                    if pybullet.getJointInfo(robot, j, physicsClientId=self.client)[2] == pybullet.JOINT_REVOLUTE]
+        revolute = [
+            j
+            for j in range(pybullet.getNumJoints(robot, physicsClientId=self.client))
+            if pybullet.getJointInfo(robot, j, physicsClientId=self.client)[2] == pybullet.JOINT_REVOLUTE
+        ]
         for joint, angle in zip(revolute, TUCKED):
             pybullet.resetJointState(robot, joint, angle, physicsClientId=self.client)
         self.bodies: list[int] = []
         self.cache: dict[str, RGBDFrame] = {}
 
-    def frame(self, objects: typing.Sequence[scene.ObjectSpec], key: str, eye: typing.Sequence[float] | None = None,
-              target: typing.Sequence[float] | None = None) -> RGBDFrame:
+    def frame(
+        self, objects: typing.Sequence[scene.ObjectSpec], key: str, eye: typing.Sequence[float] | None = None, target: typing.Sequence[float] | None = None
+    ) -> RGBDFrame:
         if key in self.cache:
             return self.cache[key]
         name = hashlib.sha1(f"{self.digest}|{key}|{eye}|{target}".encode()).hexdigest()[:20]
@@ -102,14 +106,20 @@ class Studio:
         T = scene.shoulder_pose() if eye is None else scene.look_at(eye, target)
         intr = Intrinsics.from_fov(640, 480, scene.SHOULDER_HFOV_DEG)
         _, _, rgba, buffer, _ = pybullet.getCameraImage(
-            intr.width, intr.height, viewMatrix=opengl_view(T), projectionMatrix=opengl_projection(intr, 0.05, 8.0),
-            renderer=pybullet.ER_TINY_RENDERER, shadow=0, lightDirection=[0.4, 0.2, 1.0], physicsClientId=self.client)
+            intr.width,
+            intr.height,
+            viewMatrix=opengl_view(T),
+            projectionMatrix=opengl_projection(intr, 0.05, 8.0),
+            renderer=pybullet.ER_TINY_RENDERER,
+            shadow=0,
+            lightDirection=[0.4, 0.2, 1.0],
+            physicsClientId=self.client,
+        )
         rgb = np.asarray(rgba, np.uint8).reshape(intr.height, intr.width, 4)[:, :, :3].copy()
         true_depth = linear_depth(np.asarray(buffer, np.float32).reshape(intr.height, intr.width), 0.05, 8.0)
         rng = np.random.default_rng(int(hashlib.sha1(key.encode()).hexdigest()[:8], 16))
         depth = PrimeSenseModel().apply(true_depth, intr, rng)
-        frame = RGBDFrame(0.0, "shoulder", intr.width, intr.height, intr.fx, intr.fy, intr.cx, intr.cy,
-                          [float(v) for v in T.reshape(16)], rgb, depth)
+        frame = RGBDFrame(0.0, "shoulder", intr.width, intr.height, intr.fx, intr.fy, intr.cx, intr.cy, [float(v) for v in T.reshape(16)], rgb, depth)
         self.cache[key] = frame
         if path is not None:
             partial = path.with_suffix(".partial.npz")
@@ -117,9 +127,17 @@ class Studio:
             partial.replace(path)
         return frame
 
-    def chess(self, spec: ChessSetSpec, fen: str, pose: BoardPose = DEFAULT_POSE, *, hand: tuple[str, float] | None = None,
-              forearm: bool = True, eye: typing.Sequence[float] | None = None,
-              target: typing.Sequence[float] | None = None) -> RGBDFrame:
+    def chess(
+        self,
+        spec: ChessSetSpec,
+        fen: str,
+        pose: BoardPose = DEFAULT_POSE,
+        *,
+        hand: tuple[str, float] | None = None,
+        forearm: bool = True,
+        eye: typing.Sequence[float] | None = None,
+        target: typing.Sequence[float] | None = None,
+    ) -> RGBDFrame:
         objects = chess_sets.board_objects(spec, pose) + chess_sets.piece_objects(spec, pose, fen)
         if hand is not None:
             objects += [o for o in chess_sets.hand_objects(spec, pose, *hand) if forearm or o.id != "hand_forearm"]
@@ -199,7 +217,7 @@ def test_corners_blotted_out_of_the_image_do_not_lose_the_board(studio):
     # a grey band across the middle ranks hides almost half the corners
     lo, hi = np.percentile(corners[:, 1], [30, 70])
     rgb = frame.rgb.copy()
-    rgb[int(lo):int(hi)] = grey
+    rgb[int(lo) : int(hi)] = grey
     banded = locate(RGBDFrame(**{**vars(frame), "rgb": rgb}))
     assert banded.found and banded.corners <= 35, banded
     centre, yaw, tilt = pose_error(banded, pose)
@@ -214,15 +232,25 @@ def test_corners_blotted_out_of_the_image_do_not_lose_the_board(studio):
 def test_no_board_is_not_found_and_never_raises(studio):
     empty = studio.frame([], "empty table")
     assert locate(empty).status == NOT_FOUND
-    blocks = [scene.ObjectSpec(f"b{i}", "box", [0.04, 0.04, 0.04], rgba=[0.9 * (i % 2), 0.3, 0.8 * (i % 3 == 0), 1.0], mass=0.0,
-                               position=[0.35 + 0.08 * (i % 4), -0.15 + 0.1 * (i // 4), 0.02]) for i in range(12)]
+    blocks = [
+        scene.ObjectSpec(
+            f"b{i}",
+            "box",
+            [0.04, 0.04, 0.04],
+            rgba=[0.9 * (i % 2), 0.3, 0.8 * (i % 3 == 0), 1.0],
+            mass=0.0,
+            position=[0.35 + 0.08 * (i % 4), -0.15 + 0.1 * (i // 4), 0.02],
+        )
+        for i in range(12)
+    ]
     estimate = locate(studio.frame(blocks, "blocks"))
     assert estimate.status == NOT_FOUND and estimate.reason and not estimate.found
     with pytest.raises(ValueError):
         estimate.square_centre("e4")
     rng = np.random.default_rng(0)
-    noise = RGBDFrame(**{**vars(empty), "rgb": rng.integers(0, 256, (480, 640, 3), dtype=np.uint8),
-                         "depth": rng.uniform(0.5, 3.0, (480, 640)).astype(np.float32)})
+    noise = RGBDFrame(
+        **{**vars(empty), "rgb": rng.integers(0, 256, (480, 640, 3), dtype=np.uint8), "depth": rng.uniform(0.5, 3.0, (480, 640)).astype(np.float32)}
+    )
     assert locate(noise).status in (NOT_FOUND, CANNOT_TELL)
     no_depth = RGBDFrame(**{**vars(empty), "depth": None})
     assert locate(no_depth).status == CANNOT_TELL
@@ -241,8 +269,7 @@ def test_a_board_seen_at_a_grazing_angle_cannot_be_told(studio):
 def test_the_tracker_follows_a_slid_board_and_searches_again_after_a_jump(studio):
     spec = chess_sets.load_set("ball")
     tracker = BoardTracker()
-    for step, (pose, tracked) in enumerate([(BoardPose(), False), (BoardPose(0.51, 0.01, 0.05), True),
-                                            (BoardPose(0.46, -0.06, -0.35), False)]):
+    for step, (pose, tracked) in enumerate([(BoardPose(), False), (BoardPose(0.51, 0.01, 0.05), True), (BoardPose(0.46, -0.06, -0.35), False)]):
         estimate = tracker.update(studio.chess(spec, chess.STARTING_FEN, pose))
         assert estimate.found and estimate.tracked == tracked, (step, estimate)
         centre, yaw, _ = pose_error(estimate, pose)
@@ -377,9 +404,11 @@ def test_board_state_reads_and_prints_symmetrically():
 
 
 def test_perception_does_not_import_the_simulator():
-    code = ("import sys; import groundling.plugins.perception.chess.occupancy, groundling.plugins.perception.chess.board; "
-            "bad = [m for m in sys.modules if m.startswith('pybullet') or m.startswith('groundling.plugins.actuators.simarm')]; "
-            "print(bad); sys.exit(1 if bad else 0)")
+    code = (
+        "import sys; import groundling.plugins.perception.chess.occupancy, groundling.plugins.perception.chess.board; "
+        "bad = [m for m in sys.modules if m.startswith('pybullet') or m.startswith('groundling.plugins.actuators.simarm')]; "
+        "print(bad); sys.exit(1 if bad else 0)"
+    )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert result.returncode == 0, result.stdout + result.stderr
 
@@ -429,13 +458,15 @@ def _beliefs() -> list:
     T = np.eye(4)
     T[:3, 3] = [0.5, 0.0, 0.02]
     squares = api.occupancy_of(chess.Board())
-    return [api.BoardBelief("found", 12.5, T, 0.05, camera="shoulder"),
-            api.BoardBelief("not_found", 1.0, reason="no grid"),
-            api.PiecesBelief(3.0, 0.05, {"pawn": 0.045, "king": 0.09}, ("pawn",), np.array([[200.0, 128, 128], [40, 130, 126]])),
-            api.OccupancyBelief("ok", 4.0, squares, np.full(64, 0.9), settled=True),
-            api.OccupancyBelief("paused", 4.5, squares, np.zeros(64), "a hand", fresh=False),
-            api.MoveBelief("move", chess.STARTING_FEN, 5.0, "e2e4", ("e2e4",), "e2 white -> empty, e4 empty -> white"),
-            api.MoveBelief("illegal", chess.STARTING_FEN, 5.0, seen="e2 white -> empty", astray=(21,))]
+    return [
+        api.BoardBelief("found", 12.5, T, 0.05, camera="shoulder"),
+        api.BoardBelief("not_found", 1.0, reason="no grid"),
+        api.PiecesBelief(3.0, 0.05, {"pawn": 0.045, "king": 0.09}, ("pawn",), np.array([[200.0, 128, 128], [40, 130, 126]])),
+        api.OccupancyBelief("ok", 4.0, squares, np.full(64, 0.9), settled=True),
+        api.OccupancyBelief("paused", 4.5, squares, np.zeros(64), "a hand", fresh=False),
+        api.MoveBelief("move", chess.STARTING_FEN, 5.0, "e2e4", ("e2e4",), "e2 white -> empty, e4 empty -> white"),
+        api.MoveBelief("illegal", chess.STARTING_FEN, 5.0, seen="e2 white -> empty", astray=(21,)),
+    ]
 
 
 @pytest.mark.parametrize("index", range(7))

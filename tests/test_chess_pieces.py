@@ -28,8 +28,9 @@ WHITE, BLACK = (236, 226, 205), (40, 32, 28)
 # -- synthetic views ------------------------------------------------------------------------
 
 
-def checker(size: int = SIZE, pps: float = PPS, *, dx: float = 0.0, dy: float = 0.0, angle_deg: float = 0.0, light_centre: bool = False,
-            light=LIGHT, dark=DARK) -> np.ndarray:
+def checker(
+    size: int = SIZE, pps: float = PPS, *, dx: float = 0.0, dy: float = 0.0, angle_deg: float = 0.0, light_centre: bool = False, light=LIGHT, dark=DARK
+) -> np.ndarray:
     """An RGB board around a square whose centre is (dx, dy) px off the middle, turned anticlockwise on screen by angle_deg (anti-aliased)."""
     ss = 4
     c = (size - 1) / 2.0
@@ -240,8 +241,11 @@ def test_the_recogniser_follows_the_scikit_learn_estimator_contract(trained):
 
     model, views, labels = trained
     params = model.get_params()
-    assert params["words"] == 16 and params["augment"] == "mirror" and set(params) == {
-        "words", "levels", "encoding", "type_squares", "C", "occupancy_C", "colour_C", "augment", "detect", "seed"}
+    assert (
+        params["words"] == 16
+        and params["augment"] == "mirror"
+        and set(params) == {"words", "levels", "encoding", "type_squares", "C", "occupancy_C", "colour_C", "augment", "detect", "seed"}
+    )
     fresh = clone(model)
     assert fresh.get_params() == params and repr(fresh).endswith("<untrained>") and not hasattr(fresh, "types_")
     assert model.score(views, labels) == pytest.approx(np.mean(model.predict(views) == np.array(labels)))
@@ -295,8 +299,16 @@ def test_load_refuses_bad_files_with_one_line(trained, tmp_path):
     np.savez(foreign, weights=np.zeros(3))
     pickled = tmp_path / "pickled.npz"
     np.savez(pickled, header=np.array([{"format": P.MODEL_FORMAT}], dtype=object))
-    for path, words in [(truncated, "not a usable"), (garbage, "not a usable"), (newer, "version"), (missing_array, "colour.coef"),
-                        (bad_shape, "shapes"), (foreign, "header"), (pickled, "not a usable"), (tmp_path / "absent.npz", "no such")]:
+    for path, words in [
+        (truncated, "not a usable"),
+        (garbage, "not a usable"),
+        (newer, "version"),
+        (missing_array, "colour.coef"),
+        (bad_shape, "shapes"),
+        (foreign, "header"),
+        (pickled, "not a usable"),
+        (tmp_path / "absent.npz", "no such"),
+    ]:
         with pytest.raises(ValueError) as info:
             P.PieceRecognizer.load(path)
         message = str(info.value)
@@ -362,8 +374,8 @@ def test_square_window_is_board_aligned_and_centred(yaw):
         return (int(px[0]) - 10) // 30, (int(px[1]) - 10) // 30
 
     assert colour_at(0, 0) == (file_, rank)
-    assert colour_at(0.8, 0) == (file_ + 1, rank)   # right: towards the h file
-    assert colour_at(0, 0.8) == (file_, rank + 1)   # up: towards rank 8
+    assert colour_at(0.8, 0) == (file_ + 1, rank)  # right: towards the h file
+    assert colour_at(0, 0.8) == (file_, rank + 1)  # up: towards rank 8
     assert colour_at(-0.8, -0.8) == (file_ - 1, rank - 1)
     # the square's own edges sit half a square from the middle
     row = view.image[SIZE // 2, :, 0].astype(int)
@@ -441,8 +453,10 @@ def test_views_round_trip_through_a_file(tmp_path):
 
 
 def test_perception_modules_never_import_the_simulator():
-    code = ("import sys; import groundling.plugins.perception.chess.pieces, groundling.plugins.perception.chess.palm_views; "
-            "bad = [m for m in sys.modules if m == 'pybullet' or m.startswith('groundling.plugins.actuators.simarm')]; print(bad)")
+    code = (
+        "import sys; import groundling.plugins.perception.chess.pieces, groundling.plugins.perception.chess.palm_views; "
+        "bad = [m for m in sys.modules if m == 'pybullet' or m.startswith('groundling.plugins.actuators.simarm')]; print(bad)"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "[]"
@@ -470,13 +484,13 @@ def test_scenes_are_reproducible_legal_and_held_out():
 
 @pytest.mark.slow
 @pytest.mark.timeout(1500)
-@pytest.mark.skipif(not os.environ.get("GROUNDLING_LONG_TESTS"),
-                    reason="collects and learns from the robot's own views for about 5 minutes; set GROUNDLING_LONG_TESTS=1")
+@pytest.mark.skipif(
+    not os.environ.get("GROUNDLING_LONG_TESTS"), reason="collects and learns from the robot's own views for about 5 minutes; set GROUNDLING_LONG_TESTS=1"
+)
 def test_recognition_on_held_out_views_of_a_staunton_set(tmp_path):
     from groundling.plugins.perception.chess.evaluation.pieces import evaluate_recognition
 
-    result = evaluate_recognition("staunton", seed=3, train_scenes=6, test_scenes=3, plot=tmp_path / "confusion.png",
-                                  model_out=tmp_path / "staunton.npz")
+    result = evaluate_recognition("staunton", seed=3, train_scenes=6, test_scenes=3, plot=tmp_path / "confusion.png", model_out=tmp_path / "staunton.npz")
     assert result["n"] >= 60
     assert result["accuracy"] >= 0.97, result
     assert result["colour_accuracy"] == 1.0, result

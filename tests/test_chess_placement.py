@@ -92,8 +92,7 @@ def test_in_simulation_a_queen_leaning_into_the_next_square_is_seen_from_depth()
         while sim.arm.state().stamp < rest:
             sim.arm.state(newer_than=time.monotonic())
         assert manipulator.observe(sim.arm.request_frame("shoulder"))
-        problems = check_placements(manipulator.obstacles, estimate, {chess.C3: chess.QUEEN, chess.G3: chess.KNIGHT},
-                                    manipulator.heights.height)
+        problems = check_placements(manipulator.obstacles, estimate, {chess.C3: chess.QUEEN, chess.G3: chess.KNIGHT}, manipulator.heights.height)
         assert [(chess.square_name(p.square), p.kind) for p in problems] == [("c3", "off_centre")]
         assert problems[0].offset_m == pytest.approx(0.026, abs=0.004)
         truth = np.asarray(next(o for o in sim.world.list() if o["id"] == queen.id)["position"][:2])

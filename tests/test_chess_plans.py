@@ -75,10 +75,12 @@ def test_the_simulated_persons_illegal_moves_never_look_legal_from_colours():
 
 
 def test_tally_counts_by_result_and_cause():
-    records = [ManipulationRecord(1, "e2e4", "P e2 -> e4", "success"),
-               ManipulationRecord(2, "e7e5", "p e7 -> e5", "intervention", "manipulation", retried=True),
-               ManipulationRecord(3, "g1f3", "N g1 -> f3", "silent_failure", "manipulation"),
-               ManipulationRecord(4, "b8c6", "n b8 -> c6", "success", retried=True)]
+    records = [
+        ManipulationRecord(1, "e2e4", "P e2 -> e4", "success"),
+        ManipulationRecord(2, "e7e5", "p e7 -> e5", "intervention", "manipulation", retried=True),
+        ManipulationRecord(3, "g1f3", "N g1 -> f3", "silent_failure", "manipulation"),
+        ManipulationRecord(4, "b8c6", "n b8 -> c6", "success", retried=True),
+    ]
     t = tally(records)
     assert (t["manipulations"], t["successes"], t["interventions"], t["silent_failures"]) == (4, 2, 1, 1)
     assert t["interventions_by_cause"] == {"manipulation": 1, "perception": 0, "other": 0}

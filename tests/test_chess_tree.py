@@ -41,8 +41,7 @@ class ScriptedCamera(ChessPerception):
 
     def learn_set(self, camera: str, height_frames: int = 3) -> tuple[api.PiecesBelief, api.OccupancyBelief]:
         state = self.look(camera)
-        return (api.PiecesBelief(0.0, 0.05, {"pawn": 0.04}),
-                api.OccupancyBelief("ok", 0.0, state.squares, np.ones(64), settled=True))
+        return (api.PiecesBelief(0.0, 0.05, {"pawn": 0.04}), api.OccupancyBelief("ok", 0.0, state.squares, np.ones(64), settled=True))
 
     def look(self, camera: str) -> BoardState:
         self.looks += 1
@@ -77,13 +76,26 @@ class ScriptedGame:
     def believe(self, board: api.BoardBelief | None) -> None:
         assert board is not None and board.found
 
-    def setup(self) -> None: self._log("setup")
-    def over(self) -> bool: return len(self.board.move_stack) >= self.limit
-    def robot_to_move(self) -> bool: return self.board.turn == chess.WHITE
-    def grasp_failed(self) -> bool: return False
-    def own_pieces_in_place(self) -> bool: return True
-    def finish(self) -> None: self._log("finish")
-    def close(self) -> None: pass
+    def setup(self) -> None:
+        self._log("setup")
+
+    def over(self) -> bool:
+        return len(self.board.move_stack) >= self.limit
+
+    def robot_to_move(self) -> bool:
+        return self.board.turn == chess.WHITE
+
+    def grasp_failed(self) -> bool:
+        return False
+
+    def own_pieces_in_place(self) -> bool:
+        return True
+
+    def finish(self) -> None:
+        self._log("finish")
+
+    def close(self) -> None:
+        pass
 
     def start(self, board: api.BoardBelief, pieces: api.PiecesBelief, seen: api.OccupancyBelief) -> None:
         assert board.found and pieces.heights and seen.shows(self.board)
@@ -174,8 +186,7 @@ def test_moves_alternate_through_perception_and_the_game_ends_with_finish():
     game = ScriptedGame(ScriptedCamera())
     status, keys = play(game)
     assert status == "success"
-    assert game.calls == ["setup", "start", "choose", "execute", "verify", "commit", "take", "choose", "execute", "verify",
-                          "commit", "finish"]
+    assert game.calls == ["setup", "start", "choose", "execute", "verify", "commit", "take", "choose", "execute", "verify", "commit", "finish"]
     assert keys[api.POSITION] == game.board.fen()
     move = keys[api.MOVE]
     assert isinstance(move, api.MoveBelief) and move.ok and chess.Move.from_uci(move.move) == game.board.move_stack[1]

@@ -63,8 +63,11 @@ def test_shipped_sets_differ_in_board_colours():
     assert set(chess_sets.shipped_sets()) >= set(SHIPPED)
 
 
-GOOD = {"name": "t", "board": {"square_m": 0.05, "light_rgb": [230, 210, 170], "dark_rgb": [140, 90, 60], "border_m": 0.02},
-        "pieces": {"style": "staunton", "white_rgb": [235, 220, 190], "black_rgb": [40, 30, 25], "scale": 1.0}}
+GOOD = {
+    "name": "t",
+    "board": {"square_m": 0.05, "light_rgb": [230, 210, 170], "dark_rgb": [140, 90, 60], "border_m": 0.02},
+    "pieces": {"style": "staunton", "white_rgb": [235, 220, 190], "black_rgb": [40, 30, 25], "scale": 1.0},
+}
 
 
 def _with(path: str, value: typing.Any) -> dict:
@@ -80,21 +83,24 @@ def _with(path: str, value: typing.Any) -> dict:
     return data
 
 
-@pytest.mark.parametrize("path, value, words", [
-    ("board.square_m", KeyError, "board.square_m is missing"),
-    ("board.square_m", 0.5, "board.square_m"),
-    ("board.square_m", "big", "board.square_m"),
-    ("board.light_rgb", [300, 0, 0], "board.light_rgb"),
-    ("board.dark_rgb", [1, 2], "board.dark_rgb"),
-    ("board.dark_rgb", [225, 205, 170], "lighter"),
-    ("board.colour", "red", "board.colour is not a field"),
-    ("pieces.style", "wooden", "pieces.style"),
-    ("pieces.scale", 5, "pieces.scale"),
-    ("pieces.scale", 1.4, "too large"),
-    ("pieces.black_rgb", True, "pieces.black_rgb"),
-    ("pieces", [1, 2], "pieces must be a mapping"),
-    ("name", "", "name"),
-])
+@pytest.mark.parametrize(
+    "path, value, words",
+    [
+        ("board.square_m", KeyError, "board.square_m is missing"),
+        ("board.square_m", 0.5, "board.square_m"),
+        ("board.square_m", "big", "board.square_m"),
+        ("board.light_rgb", [300, 0, 0], "board.light_rgb"),
+        ("board.dark_rgb", [1, 2], "board.dark_rgb"),
+        ("board.dark_rgb", [225, 205, 170], "lighter"),
+        ("board.colour", "red", "board.colour is not a field"),
+        ("pieces.style", "wooden", "pieces.style"),
+        ("pieces.scale", 5, "pieces.scale"),
+        ("pieces.scale", 1.4, "too large"),
+        ("pieces.black_rgb", True, "pieces.black_rgb"),
+        ("pieces", [1, 2], "pieces must be a mapping"),
+        ("name", "", "name"),
+    ],
+)
 def test_bad_specs_fail_with_one_line_naming_the_field(path, value, words):
     with pytest.raises(ValueError) as info:
         ChessSetSpec.from_mapping(_with(path, value))
@@ -201,7 +207,7 @@ BANDS = np.arange(0.0, 0.1001, 0.0025)
 def test_every_type_has_its_own_silhouette(family):
     profiles = {p: chess_meshes.radius_profile(obj_mesh(family, p), BANDS) for p in chess_meshes.PIECE_TYPES}
     for i, a in enumerate(chess_meshes.PIECE_TYPES):
-        for b in chess_meshes.PIECE_TYPES[i + 1:]:
+        for b in chess_meshes.PIECE_TYPES[i + 1 :]:
             difference = np.mean(np.abs(profiles[a] - profiles[b]))
             assert difference > 1.0 * MM, f"{family}: {a} and {b} have nearly the same silhouette ({difference * 1000:.2f} mm)"
 
@@ -231,9 +237,11 @@ def test_object_spec_takes_meshes_and_refuses_bad_ones():
     spec = ObjectSpec("p", "mesh", [1.0], mesh="staunton/king")
     assert ObjectSpec.from_dict(spec.as_dict()) == spec
     assert ObjectSpec.from_dict({"id": "b", "shape": "box", "size": [0.1, 0.1, 0.1]}).mesh == ""
-    cases: list[tuple[dict[str, typing.Any], str]] = [({"size": [1.0], "mesh": "staunton/emperor"}, "mesh must be"),
-                          ({"size": [1.0, 2.0], "mesh": "ball/pawn"}, "1 size value"),
-                          ({"size": [1.0]}, "mesh must be")]
+    cases: list[tuple[dict[str, typing.Any], str]] = [
+        ({"size": [1.0], "mesh": "staunton/emperor"}, "mesh must be"),
+        ({"size": [1.0, 2.0], "mesh": "ball/pawn"}, "1 size value"),
+        ({"size": [1.0]}, "mesh must be"),
+    ]
     for kwargs, words in cases:
         with pytest.raises(ValueError, match=words):
             ObjectSpec("p", "mesh", **kwargs)
@@ -340,8 +348,11 @@ def test_a_set_stands_in_an_in_process_world(name):
     try:
         scene.build_static(client)
         world = World(client)
-        reply = world.handle(WorldRequest("spawn", objects=[o.as_dict() for o in
-                                                             chess_sets.board_objects(spec, pose) + chess_sets.piece_objects(spec, pose, chess.STARTING_FEN)]))
+        reply = world.handle(
+            WorldRequest(
+                "spawn", objects=[o.as_dict() for o in chess_sets.board_objects(spec, pose) + chess_sets.piece_objects(spec, pose, chess.STARTING_FEN)]
+            )
+        )
         assert reply.ok, reply.error
         for _ in range(240):
             pybullet.stepSimulation(physicsClientId=client)
@@ -387,8 +398,9 @@ def rig(tmp_path_factory) -> typing.Iterator[Rig]:
     config = {"robot": robot, "bus": vars(server), "plugins": {"simarm": {"shoulder": {"rate_hz": 0}, "seed": 5, "realtime": True}}}
     (folder / "arm.yaml").write_text(json.dumps(config))
     env = {**os.environ, "XDG_CACHE_HOME": str(tmp_path_factory.getbasetemp() / "xdg-cache")}
-    process = subprocess.Popen(groundling_cmd("arm", "--config", str(folder / "arm.yaml")), stdout=subprocess.PIPE,
-                               stderr=subprocess.PIPE, text=True, cwd=REPO, env=env)
+    process = subprocess.Popen(
+        groundling_cmd("arm", "--config", str(folder / "arm.yaml")), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO, env=env
+    )
     bus = Bus(client, robot).open()
     arm = Arm(bus)
     try:
@@ -425,7 +437,7 @@ def test_the_shoulder_camera_sees_the_board(rig):
 
     def colour_at(point: np.ndarray) -> np.ndarray:
         u, v = np.round(project(point, intr, T)[0]).astype(int)
-        return frame.rgb[v - 1:v + 2, u - 1:u + 2].reshape(-1, 3).mean(axis=0)
+        return frame.rgb[v - 1 : v + 2, u - 1 : u + 2].reshape(-1, 3).mean(axis=0)
 
     table = colour_at(np.array([0.15, 0.45, 0.0]))
     assert np.abs(table / 255 - scene.TABLE_RGBA[:3]).max() < 0.2  # that is the table, lit

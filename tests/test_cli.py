@@ -65,11 +65,14 @@ def test_set_values_are_read_as_yaml(write):
     assert run_cli("run", str(tree), "--set", "task/n=three", "--set", "/task/text=x").returncode == 1
 
 
-@pytest.mark.parametrize("args, reason", [
-    (("run", "nowhere.yaml"), "groundling: error: nowhere.yaml: no such tree file or shipped tree"),
-    (("run", "demo", "--set", "novalue"), "groundling: error: --set expects KEY=VALUE, got 'novalue'"),
-    (("run", "demo", "--rate", "-1"), "groundling: error: --rate must be >= 0, got -1"),
-])
+@pytest.mark.parametrize(
+    "args, reason",
+    [
+        (("run", "nowhere.yaml"), "groundling: error: nowhere.yaml: no such tree file or shipped tree"),
+        (("run", "demo", "--set", "novalue"), "groundling: error: --set expects KEY=VALUE, got 'novalue'"),
+        (("run", "demo", "--rate", "-1"), "groundling: error: --rate must be >= 0, got -1"),
+    ],
+)
 def test_bad_input_exits_2_with_one_line(args, reason):
     result = run_cli(*args)
     assert result.returncode == 2
@@ -107,18 +110,24 @@ def test_bad_config_is_bad_input(write):
     config = write("c.yaml", "robot: gambit\nbus:\n  mode: peer\n  lisen: []\n")
     result = run_cli("plugins", "--config", str(config))
     assert result.returncode == 2
-    assert result.stderr.strip() == f"groundling: error: {config}: bus: unknown setting 'lisen'; expected one of: acl, auth, connect, insecure, listen, mode, multicast_interface, multicast_scouting, tls, zenoh"
+    assert (
+        result.stderr.strip()
+        == f"groundling: error: {config}: bus: unknown setting 'lisen'; expected one of: acl, auth, connect, insecure, listen, mode, multicast_interface, multicast_scouting, tls, zenoh"
+    )
 
 
 def test_console_ask_reads_the_answer_from_standard_input(write):
-    tree = write("ask.yaml", """
+    tree = write(
+        "ask.yaml",
+        """
         name: ask
         root:
           sequence:
             - do: console.ask
               with: {prompt: "Which colour?", key: /task/colour}
             - say: "You said {/task/colour}."
-    """)
+    """,
+    )
     result = run_cli("run", str(tree), input="blue\n")
     assert result.returncode == 0, result.stderr
     assert result.stdout.splitlines() == ["robot asks: Which colour?", "robot: You said blue."]
@@ -134,8 +143,10 @@ def test_a_signal_stops_the_run_and_terminates_running_behaviours(tmp_path, writ
     tree = write("hold.yaml", f"name: hold\nroot:\n  parallel:\n    - do: holder.hold\n      with: {{marker: {str(marker)!r}}}\n    - wait: 60\n")
     env = {"PYTHONPATH": str(site)}
     import os
-    proc = subprocess.Popen(groundling_cmd("run", str(tree), "--json"), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, env={**os.environ, **env}, cwd=REPO)
+
+    proc = subprocess.Popen(
+        groundling_cmd("run", str(tree), "--json"), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env={**os.environ, **env}, cwd=REPO
+    )
     try:
         deadline = time.monotonic() + 90  # the start-up (importing every plugin) is slow on a loaded machine; ends as soon as started
         while not (tmp_path / "hold.started").exists():

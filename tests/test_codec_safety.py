@@ -26,7 +26,7 @@ Q = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
 
 def _parts(frame: bytes) -> tuple[dict[str, typing.Any], bytes]:
     length = int.from_bytes(frame[4:8], "little")
-    return json.loads(frame[8:8 + length]), frame[8 + length:]
+    return json.loads(frame[8 : 8 + length]), frame[8 + length :]
 
 
 def _frame(header: dict[str, typing.Any] | bytes, buffers: bytes) -> bytes:
@@ -54,7 +54,7 @@ def with_array(msg: object, name: str, value: np.ndarray) -> bytes:
     out, offset = b"", 0
     for spec in header["arrays"]:
         size = int(np.prod(spec["shape"])) * np.dtype(spec["dtype"]).itemsize
-        data = buffers[offset:offset + size]
+        data = buffers[offset : offset + size]
         if spec["field"] == name:
             spec["dtype"], spec["shape"], data = value.dtype.name, list(value.shape), value.tobytes()
         out, offset = out + data, offset + size
@@ -79,8 +79,19 @@ def _trajectory() -> Trajectory:
 
 def _frame_msg(width: int = 6, height: int = 4) -> RGBDFrame:
     rng = np.random.default_rng(3)
-    return RGBDFrame(1.0, "shoulder", width, height, 5.0, 5.0, 2.5, 1.5, [0.0] * 15 + [1.0],
-                     rng.integers(0, 256, (height, width, 3), dtype=np.uint8), rng.random((height, width), dtype=np.float32))
+    return RGBDFrame(
+        1.0,
+        "shoulder",
+        width,
+        height,
+        5.0,
+        5.0,
+        2.5,
+        1.5,
+        [0.0] * 15 + [1.0],
+        rng.integers(0, 256, (height, width, 3), dtype=np.uint8),
+        rng.random((height, width), dtype=np.float32),
+    )
 
 
 def _state() -> JointState:
@@ -173,8 +184,15 @@ def test_sensor_and_event_fields_are_bounded(case, make, field, why):
 
 
 def test_good_messages_still_round_trip():
-    for msg in (_targets(), _trajectory(), GripperCommand(1.0, "width", 0.05, 20.0), CameraRequest("palm", 0.0, 320, 240),
-                ArmEvent(1.0, "deadman", "holding", {"since_last_s": 0.5, "q": [1, 2.5, None]}), _frame_msg(), _state()):
+    for msg in (
+        _targets(),
+        _trajectory(),
+        GripperCommand(1.0, "width", 0.05, 20.0),
+        CameraRequest("palm", 0.0, 320, 240),
+        ArmEvent(1.0, "deadman", "holding", {"since_last_s": 0.5, "q": [1, 2.5, None]}),
+        _frame_msg(),
+        _state(),
+    ):
         data = encode(msg)
         again = decode(data, type(msg))
         assert encode(again) == data
@@ -229,17 +247,20 @@ def test_array_shapes_are_bounded_and_overflow_safe(shape):
     assert refused(_frame(header, buffers), "malformed").field is None
 
 
-@pytest.mark.parametrize("edit", [
-    lambda h: h["arrays"][0].update(dtype="object"),
-    lambda h: h["arrays"][0].update(dtype=">f8"),
-    lambda h: h["arrays"][0].update(field="speed"),   # an array for a number ...
-    lambda h: h["arrays"].append(dict(h["arrays"][0])),  # ... or the same array twice
-    lambda h: h["arrays"][0].update(extra=1),
-    lambda h: h.update(schema=True),
-    lambda h: h.update(extra=1),
-    lambda h: h.update(fields=[]),
-    lambda h: h["fields"].update({"a\nb": 1}),  # an unknown field, quoted on one line
-])
+@pytest.mark.parametrize(
+    "edit",
+    [
+        lambda h: h["arrays"][0].update(dtype="object"),
+        lambda h: h["arrays"][0].update(dtype=">f8"),
+        lambda h: h["arrays"][0].update(field="speed"),  # an array for a number ...
+        lambda h: h["arrays"].append(dict(h["arrays"][0])),  # ... or the same array twice
+        lambda h: h["arrays"][0].update(extra=1),
+        lambda h: h.update(schema=True),
+        lambda h: h.update(extra=1),
+        lambda h: h.update(fields=[]),
+        lambda h: h["fields"].update({"a\nb": 1}),  # an unknown field, quoted on one line
+    ],
+)
 def test_header_structure_is_checked(edit):
     header, buffers = _parts(encode(_targets()))
     edit(header)
@@ -257,8 +278,14 @@ def test_an_array_where_a_value_belongs_and_a_value_where_an_array_belongs():
 
 
 def test_any_bytes_give_a_message_error_and_messages_are_short():
-    for data in (b"", b"GLNG", b"GLNG\xff\xff\xff\xff", b"GLNG\x02\x00\x00\x00{}", b"GLNG\x04\x00\x00\x00\xff\xfe\xfd\xfc",
-                 _frame({"type": "t" * 70_000, "schema": 1, "fields": {}, "arrays": []}, b"")):
+    for data in (
+        b"",
+        b"GLNG",
+        b"GLNG\xff\xff\xff\xff",
+        b"GLNG\x02\x00\x00\x00{}",
+        b"GLNG\x04\x00\x00\x00\xff\xfe\xfd\xfc",
+        _frame({"type": "t" * 70_000, "schema": 1, "fields": {}, "arrays": []}, b""),
+    ):
         with pytest.raises(MessageError) as caught:
             decode(data)
         assert caught.value.field is None and len(str(caught.value)) < 300
@@ -312,6 +339,7 @@ def test_an_unexpected_exception_is_still_a_message_error_and_is_counted():
 
 def test_an_annotation_the_checker_cannot_read_is_refused_at_registration():
     with pytest.raises(TypeError, match="unsupported field annotation"):
+
         @message("test_codec_safety_tuple", schema=1)
         @dataclasses.dataclass
         class Pair:

@@ -6,8 +6,7 @@ import numpy as np
 
 from groundling.plugins.actuators.simarm.controller import ControllerLimits, JointController, Mode
 
-LIMITS = ControllerLimits(lower=np.array([-1.0, -2.0]), upper=np.array([1.0, 2.0]),
-                          velocity=np.array([0.5, 1.0]), acceleration=np.array([2.0, 4.0]))
+LIMITS = ControllerLimits(lower=np.array([-1.0, -2.0]), upper=np.array([1.0, 2.0]), velocity=np.array([0.5, 1.0]), acceleration=np.array([2.0, 4.0]))
 DT = 1.0 / 240
 
 
@@ -59,6 +58,6 @@ def test_trajectory_is_interpolated_on_the_simulated_clock():
     assert c.mode is Mode.TRAJECTORY
     path = np.array(_run(c, 5.0, t0=10.0))
     halfway = path[int(1.0 / DT)]
-    assert 0.1 < halfway[0] < 0.3          # on the way to the first waypoint
+    assert 0.1 < halfway[0] < 0.3  # on the way to the first waypoint
     assert c.mode is Mode.IDLE and not c.trajectory_running
     assert np.allclose(path[-1], [0.4, 1.0], atol=1e-6)

@@ -93,17 +93,28 @@ def test_numbers_one_to_five_appear() -> None:
     programs = " ".join(row["rcl"] for row in corpus())
     texts = " ".join(row["text"].lower() for row in corpus())
     for n, (word, ordinal, short) in enumerate(
-            [("one", "first", "1st"), ("two", "second", "2nd"), ("three", "third", "3rd"),
-             ("four", "fourth", "4th"), ("five", "fifth", "5th")], start=1):
+        [("one", "first", "1st"), ("two", "second", "2nd"), ("three", "third", "3rd"), ("four", "fourth", "4th"), ("five", "fifth", "5th")], start=1
+    ):
         assert f"(do-n-times {n} " in programs
         assert re.search(rf"\b{word}\b", texts) and re.search(rf"\b{ordinal}\b", texts), n
         assert short in texts and re.search(rf"\b{n}\b", texts), n
 
 
-@pytest.mark.parametrize("words", [
-    ["until"], ["past"], ["end of the hall"], ["left"], ["right"], ["room"],
-    ["junction", "intersection"], ["corner"], ["leave", "exit"], ["and then"],
-])
+@pytest.mark.parametrize(
+    "words",
+    [
+        ["until"],
+        ["past"],
+        ["end of the hall"],
+        ["left"],
+        ["right"],
+        ["room"],
+        ["junction", "intersection"],
+        ["corner"],
+        ["leave", "exit"],
+        ["and then"],
+    ],
+)
 def test_variety_keywords_appear(words: list[str]) -> None:
     texts = [row["text"].lower() for row in corpus()]
     assert sum(any(w in t for w in words) for t in texts) >= 10, words
@@ -111,9 +122,23 @@ def test_variety_keywords_appear(words: list[str]) -> None:
 
 def test_every_term_of_the_conventions_is_used() -> None:
     programs = " ".join(row["rcl"] for row in corpus())
-    for term in ["turn-left", "turn-right", "take-uniq-exit", "turn-uniq-corner", "do-until", "do-n-times",
-                 "junction4 current-loc", "junction3 current-loc", "room right-loc", "room left-loc",
-                 "hall left-loc", "hall right-loc", "room forward-loc", "exists left-loc", "exists right-loc"]:
+    for term in [
+        "turn-left",
+        "turn-right",
+        "take-uniq-exit",
+        "turn-uniq-corner",
+        "do-until",
+        "do-n-times",
+        "junction4 current-loc",
+        "junction3 current-loc",
+        "room right-loc",
+        "room left-loc",
+        "hall left-loc",
+        "hall right-loc",
+        "room forward-loc",
+        "exists left-loc",
+        "exists right-loc",
+    ]:
         assert term in programs, term
 
 

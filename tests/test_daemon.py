@@ -55,8 +55,7 @@ def _submit(served: Served, tree: str, wait: bool = True, blackboard: dict[str, 
 def test_a_task_round_trip_with_blackboard_values(served, write):
     write("count.yaml", "name: count\nroot:\n  check: /task/n\n  equals: 5\n")
     seen: list[str] = []
-    event = submit(served.client, TaskRequest(tree="count", blackboard={"/task/n": 5}), wait=True, timeout=20,
-                   on_event=lambda e: seen.append(e.state))
+    event = submit(served.client, TaskRequest(tree="count", blackboard={"/task/n": 5}), wait=True, timeout=20, on_event=lambda e: seen.append(e.state))
     assert event.state == "succeeded" and event.tree == "count"
     assert seen == ["queued", "running", "succeeded"]
     assert event.nodes[0]["status"] == "success"
@@ -146,8 +145,14 @@ def test_daemon_and_task_submit_processes(tmp_path):
     robot = f"proc-{uuid.uuid4().hex[:8]}"
     (tmp_path / "server.yaml").write_text(json.dumps({"robot": robot, "tick_rate_hz": 100, "bus": vars(server)}))
     (tmp_path / "client.yaml").write_text(json.dumps({"robot": robot, "bus": vars(client)}))
-    daemon = subprocess.Popen(groundling_cmd("daemon", "--config", str(tmp_path / "server.yaml")),
-                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO, env=dict(os.environ))
+    daemon = subprocess.Popen(
+        groundling_cmd("daemon", "--config", str(tmp_path / "server.yaml")),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=REPO,
+        env=dict(os.environ),
+    )
     try:
         ok = run_cli("task", "submit", "demo", "--wait", "--json", "--config", str(tmp_path / "client.yaml"), "--connect-timeout", "15")
         assert ok.returncode == 0, ok.stderr

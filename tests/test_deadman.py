@@ -74,9 +74,11 @@ def test_the_dead_man_holds_within_deadman_s_of_the_last_target_and_the_arm_come
         seen_at, holding = next((t, s) for t, s in arrived if s.mode == "holding" and s.stamp > streaming[-1].stamp)
         since = float(event.data["since_last_s"])
         bound = settings.deadman_s + STEPS_MARGIN / settings.physics_hz
-        print(f"dead-man: held {since * 1000:.1f} ms after the last target's receipt (driver's figure; deadman_s "
-              f"{settings.deadman_s * 1000:.0f} ms, bound {bound * 1000:.1f} ms); the learner saw 'holding' "
-              f"{(seen_at - last_sent) * 1000:.1f} ms after its last send")
+        print(
+            f"dead-man: held {since * 1000:.1f} ms after the last target's receipt (driver's figure; deadman_s "
+            f"{settings.deadman_s * 1000:.0f} ms, bound {bound * 1000:.1f} ms); the learner saw 'holding' "
+            f"{(seen_at - last_sent) * 1000:.1f} ms after its last send"
+        )
         assert settings.deadman_s < since <= bound
         assert seen_at - last_sent < 1.0  # a generous bound on the learner's view: transport and scheduling included
         # states stamped half a second (sim time) after the hold: under load the simulation runs

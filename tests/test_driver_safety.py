@@ -51,9 +51,11 @@ BAD_INPUTS = {
     "force null": ("cmd/gripper", lambda: _gripper(force=None), "GripperCommand.force"),
     "force a list": ("cmd/gripper", lambda: _gripper(force=[1, 2]), "GripperCommand.force"),
     "open with width a string": ("cmd/gripper", lambda: _gripper("open", width="x"), "GripperCommand.width"),
-    "trajectory times with NaN": ("cmd/trajectory", lambda: _with(
-        Trajectory(time.time(), np.array([0.5, 1.0]), np.vstack([PANDA.rest, PANDA.rest]), "nan"),
-        times=np.array([0.5, np.nan])), "Trajectory.times"),
+    "trajectory times with NaN": (
+        "cmd/trajectory",
+        lambda: _with(Trajectory(time.time(), np.array([0.5, 1.0]), np.vstack([PANDA.rest, PANDA.rest]), "nan"), times=np.array([0.5, np.nan])),
+        "Trajectory.times",
+    ),
     "camera width 640.5": ("cmd/camera", lambda: _with(CameraRequest("shoulder"), width=640.5), "CameraRequest.width"),
 }
 
@@ -84,11 +86,10 @@ class TestBadCommands:
         assert event.data["field"] == field, event.detail
         assert event.detail.startswith(f"{key}: {field}: ") and "\n" not in event.detail
         print(f"{case}: {event.detail}")
-        after = rig.more_states(20)                       # still publishing joint states ...
-        assert rig.alive and rig.status().errors == {}    # ... and nothing got past admission into the loop
+        after = rig.more_states(20)  # still publishing joint states ...
+        assert rig.alive and rig.status().errors == {}  # ... and nothing got past admission into the loop
         if key == "cmd/joint_targets":
-            assert after[-1].mode == mode_before           # a refused target never reached the controller
-
+            assert after[-1].mode == mode_before  # a refused target never reached the controller
 
     def test_garbage_bytes_are_refused_as_malformed(self, rig):
         seen = len(rig.snapshot()[0])
@@ -96,7 +97,6 @@ class TestBadCommands:
         event = _refusal(rig, "cmd/gripper", seen)
         assert event.data["kind"] == "malformed" and event.data["field"] == ""
         assert rig.more_states(10) and rig.alive
-
 
     def test_a_stale_command_is_refused(self, rig):
         for _ in range(5):  # a fresh stream first: the sender's clock offset is learnt from it
@@ -108,7 +108,6 @@ class TestBadCommands:
         assert event.data["kind"] == "stale" and event.data["field"] == "JointTargets.stamp", event.detail
         assert rig.more_states(10) and rig.alive
 
-
     def test_a_replayed_command_is_refused_and_applied_once(self, rig):
         payload = encode(GripperCommand(time.time(), "width", 0.05))
         refused_before = rig.status().refused.get("replayed", 0)
@@ -117,8 +116,7 @@ class TestBadCommands:
         rig.send("cmd/gripper", payload)
         event = _refusal(rig, "cmd/gripper", seen)
         assert event.data["kind"] == "replayed", event.detail
-        assert rig.status().refused["replayed"] == refused_before + 1   # the first copy was accepted
-
+        assert rig.status().refused["replayed"] == refused_before + 1  # the first copy was accepted
 
     def test_a_flood_of_bad_commands_is_counted_not_echoed(self, rig):
         before = rig.status()
@@ -128,6 +126,7 @@ class TestBadCommands:
         rig.wait_for(lambda: sum(rig.status().refused.values()) >= sum(before.refused.values()) + 200, 20, "200 refusals")
         after = rig.status()
         sent = 200 - (after.refusals_suppressed - before.refusals_suppressed)  # the events the driver published
+
         def refusals() -> list:
             return [e for e in rig.snapshot()[0][seen:] if e.kind == "refused"]
 
@@ -136,7 +135,6 @@ class TestBadCommands:
         assert after.refusals_suppressed > before.refusals_suppressed
         assert len(events) < 200 and len(events) + after.refusals_suppressed - before.refusals_suppressed == 200
         assert rig.more_states(10) and rig.alive and after.errors == {}
-
 
     def test_good_commands_still_move_the_arm_after_all_that(self, rig):
         target = PANDA.rest + np.array([0.2, 0, 0, 0, 0, 0, 0])
@@ -157,9 +155,9 @@ def test_freshness_learns_the_senders_clock_offset_and_refuses_stale_future_and_
         sent = 50.0 + 0.05 * k
         assert fresh.check("JointTargets", sent - offset, sent + 0.002) is None
     assert fresh.offset == pytest.approx(offset + 0.002)
-    assert fresh.check("JointTargets", 50.5 - offset, 50.5 + 0.1) is None           # a little late: fine
-    assert fresh.check("JointTargets", 50.6 - offset, 50.6 + 0.4)[0] == "stale"    # waited 0.4 s somewhere
-    assert fresh.check("JointTargets", 51.0 - offset, 50.6)[0] == "future"         # ahead of the sender's own clock
+    assert fresh.check("JointTargets", 50.5 - offset, 50.5 + 0.1) is None  # a little late: fine
+    assert fresh.check("JointTargets", 50.6 - offset, 50.6 + 0.4)[0] == "stale"  # waited 0.4 s somewhere
+    assert fresh.check("JointTargets", 51.0 - offset, 50.6)[0] == "future"  # ahead of the sender's own clock
     assert fresh.check("JointTargets", 50.5 - offset, 51.0 - 0.25)[0] == "stale"  # after the future sample moved the floor
     assert fresh.check("GripperCommand", 50.0 - offset, 50.01)[0] == "stale"
 
@@ -188,19 +186,20 @@ def test_a_refusal_is_one_line_naming_key_and_field():
         check_gripper(msg)
     refusal = Refusal.from_error("cmd/gripper", caught.value)
     assert refusal.detail == "cmd/gripper: GripperCommand.force: expected a number, got str"
-    assert refusal.data == {"key": "cmd/gripper", "field": "GripperCommand.force", "reason": "expected a number, got str",
-                            "kind": "invalid"}
+    assert refusal.data == {"key": "cmd/gripper", "field": "GripperCommand.force", "reason": "expected a number, got str", "kind": "invalid"}
 
 
 def test_the_controller_refuses_what_is_not_finite_and_keeps_its_state():
     limits = ControllerLimits(np.array([-1.0, -1.0]), np.array([1.0, 1.0]), np.array([0.5, 0.5]), np.array([2.0, 2.0]))
     c = JointController(limits, np.zeros(2), deadman_s=0.5)
     c.stream_target(np.array([0.5, 0.5]), now=0.0)
-    for bad in (lambda: c.stream_target(np.array([np.nan, 0.0]), now=0.1),
-                lambda: c.stream_target(np.array([0.1, 0.1, 0.1]), now=0.1),
-                lambda: c.stream_target(np.array([0.1, 0.1]), now=0.1, speed=float("nan")),
-                lambda: c.start_trajectory(np.array([0.5, np.nan]), np.zeros((2, 2)), sim_now=0.0),
-                lambda: c.start_trajectory(np.array([1.0, 0.5]), np.zeros((2, 2)), sim_now=0.0)):
+    for bad in (
+        lambda: c.stream_target(np.array([np.nan, 0.0]), now=0.1),
+        lambda: c.stream_target(np.array([0.1, 0.1, 0.1]), now=0.1),
+        lambda: c.stream_target(np.array([0.1, 0.1]), now=0.1, speed=float("nan")),
+        lambda: c.start_trajectory(np.array([0.5, np.nan]), np.zeros((2, 2)), sim_now=0.0),
+        lambda: c.start_trajectory(np.array([1.0, 0.5]), np.zeros((2, 2)), sim_now=0.0),
+    ):
         with pytest.raises(ValueError):
             bad()
     assert c.mode is Mode.STREAMING and np.allclose(c.target, [0.5, 0.5]) and c.last_target_at == 0.0
@@ -208,8 +207,7 @@ def test_the_controller_refuses_what_is_not_finite_and_keeps_its_state():
     assert c.mode is Mode.HOLDING and np.allclose(c.setpoint, [0.2, 0.1]) and c.deadman_at is None
 
 
-@pytest.mark.parametrize("setting", [{"max_staleness_s": 0}, {"clock_samples": 0}, {"clock_samples": 1.5},
-                                     {"refusals_per_s": -1}])
+@pytest.mark.parametrize("setting", [{"max_staleness_s": 0}, {"clock_samples": 0}, {"clock_samples": 1.5}, {"refusals_per_s": -1}])
 def test_admission_settings_are_checked(setting):
     with pytest.raises(ValueError):
         ArmSettings.from_mapping(setting)
@@ -295,15 +293,17 @@ def test_a_killed_renderer_is_restarted_and_joint_states_never_stop():
         after = status()
         restarted = next(e for e in sim.arm.events if e.kind == "renderer_restarted")
         period = 1.0 / 200.0  # joint_state_hz
-        jitter = float(np.max(np.diff(stamps[before:killed + 1])))
+        jitter = float(np.max(np.diff(stamps[before : killed + 1])))
         gap = float(np.max(np.diff(stamps[killed:])))
-        print(f"renderer killed: the loop spent {restarted.data['down_s'] * 1000:.1f} ms replacing it "
-              f"(starting the process {restarted.data['start_s'] * 1000:.1f} ms); frames again "
-              f"{after.renderer_recovery_s:.2f} s after; largest joint-state gap {gap * 1000:.1f} ms after the kill over "
-              f"{len(stamps) - killed} states, {jitter * 1000:.1f} ms in the 2 s before it")
+        print(
+            f"renderer killed: the loop spent {restarted.data['down_s'] * 1000:.1f} ms replacing it "
+            f"(starting the process {restarted.data['start_s'] * 1000:.1f} ms); frames again "
+            f"{after.renderer_recovery_s:.2f} s after; largest joint-state gap {gap * 1000:.1f} ms after the kill over "
+            f"{len(stamps) - killed} states, {jitter * 1000:.1f} ms in the 2 s before it"
+        )
         assert after.renderer_pid not in (0, pid) and after.renderer_restarts == 1 and restarted.data["restarts"] == 1
-        assert restarted.data["down_s"] <= 10 * period       # the driver's own figure: the loop was never held up
-        assert gap <= max(10 * period, 2 * jitter)            # the stream: no worse than the machine's own jitter
+        assert restarted.data["down_s"] <= 10 * period  # the driver's own figure: the loop was never held up
+        assert gap <= max(10 * period, 2 * jitter)  # the stream: no worse than the machine's own jitter
         assert after.errors == {} and sim.process.poll() is None
 
 

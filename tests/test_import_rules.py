@@ -56,8 +56,7 @@ MODULES = _modules()
 
 def _type_checking(node: ast.If) -> bool:
     test = node.test
-    return (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING") or (
-        isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING")
+    return (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING") or (isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING")
 
 
 def _imports(module: str, path: pathlib.Path) -> list[Import]:
@@ -101,7 +100,7 @@ IMPORTS = [i for m, p in MODULES.items() for i in _imports(m, p)]
 def _unit(module: str) -> str:
     """The plugin a module belongs to (``perception.chess``), or ``core``."""
     if module.startswith(PLUGINS):
-        return ".".join(module[len(PLUGINS):].split(".")[:2])
+        return ".".join(module[len(PLUGINS) :].split(".")[:2])
     return "core"
 
 
@@ -119,8 +118,7 @@ def _off_path(module: str) -> bool:
 
 def _entry_modules() -> set[str]:
     project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
-    return {value.split(":")[0] for group, points in project["entry-points"].items()
-            if group.startswith("groundling.") for value in points.values()}
+    return {value.split(":")[0] for group, points in project["entry-points"].items() if group.startswith("groundling.") for value in points.values()}
 
 
 ENTRY = _entry_modules()
@@ -168,14 +166,12 @@ def test_the_runtime_path_does_not_reach_the_world_side_or_evaluation_code():
 
 
 def test_runtime_modules_reach_evaluation_code_only_from_a_command_in_an_entry_module():
-    bad = [_fmt(i) for i in IMPORTS if i.source in RUNTIME and (
-        _world(i.target) or (_off_path(i.target) and not (i.lazy and i.source in ENTRY)))]
+    bad = [_fmt(i) for i in IMPORTS if i.source in RUNTIME and (_world(i.target) or (_off_path(i.target) and not (i.lazy and i.source in ENTRY)))]
     assert not bad, "\n".join(bad)
 
 
 def test_dependencies_on_the_runtime_path_point_down_the_layers():
-    bad = [_fmt(i) for i in IMPORTS if i.source in RUNTIME and _unit(i.source) != _unit(i.target)
-           and _layer(i.target) > _layer(i.source)]
+    bad = [_fmt(i) for i in IMPORTS if i.source in RUNTIME and _unit(i.source) != _unit(i.target) and _layer(i.target) > _layer(i.source)]
     assert not bad, "core <- parsers, perception, dialogue <- actuators:\n" + "\n".join(bad)
 
 
@@ -189,7 +185,7 @@ def _cycle(graph: dict[str, set[str]]) -> list[str]:
         stack.append(node)
         for nxt in sorted(graph.get(node, ())):
             if state.get(nxt) == 1:
-                return stack[stack.index(nxt):] + [nxt]
+                return stack[stack.index(nxt) :] + [nxt]
             if nxt not in state and (found := visit(nxt)):
                 return found
         state[node] = 2
@@ -219,13 +215,11 @@ def test_no_module_level_import_cycle():
 
 
 def test_no_module_imports_another_packages_private_names():
-    bad = [_fmt(i) for i in IMPORTS if _unit(i.source) != _unit(i.target)
-           and any(n.startswith("_") and not n.startswith("__") for n in i.names)]
+    bad = [_fmt(i) for i in IMPORTS if _unit(i.source) != _unit(i.target) and any(n.startswith("_") and not n.startswith("__") for n in i.names)]
     assert not bad, "\n".join(bad)
 
 
 @pytest.mark.parametrize("rule", [_world, _off_path])
 def test_the_rules_recognise_what_they_guard(rule):
-    examples = {_world: "groundling.plugins.actuators.simarm.chess_sets",
-                _off_path: "groundling.plugins.perception.chess.evaluation.pieces"}
+    examples = {_world: "groundling.plugins.actuators.simarm.chess_sets", _off_path: "groundling.plugins.perception.chess.evaluation.pieces"}
     assert rule(examples[rule]) and not rule("groundling.plugins.perception.chess.board")

@@ -48,17 +48,16 @@ class Sim:
     def __init__(self) -> None:
         self.client = pybullet.connect(pybullet.DIRECT)
         self.robot = pybullet.loadURDF(str(URDF), useFixedBase=True, physicsClientId=self.client)
-        infos = [pybullet.getJointInfo(self.robot, i, physicsClientId=self.client) for i in range(
-            pybullet.getNumJoints(self.robot, physicsClientId=self.client))]
+        infos = [
+            pybullet.getJointInfo(self.robot, i, physicsClientId=self.client) for i in range(pybullet.getNumJoints(self.robot, physicsClientId=self.client))
+        ]
         self.joint = {info[1].decode(): info[0] for info in infos}
         self.link = {info[12].decode(): info[0] for info in infos}
 
     def pose(self, q: np.ndarray, link: str = "panda_grasptarget") -> np.ndarray:
         for name, value in zip(PANDA.joint_names, q):
             pybullet.resetJointState(self.robot, self.joint[name], float(value), physicsClientId=self.client)
-        state = pybullet.getLinkState(
-            self.robot, self.link[link], computeForwardKinematics=True, physicsClientId=self.client
-        )
+        state = pybullet.getLinkState(self.robot, self.link[link], computeForwardKinematics=True, physicsClientId=self.client)
         return transforms.homogeneous(quaternion_to_matrix(state[5]), state[4])  # the URDF link frame, not the COM
 
 
@@ -209,12 +208,15 @@ def test_an_unreachable_target_inside_the_reach_sphere_fails_cleanly():
     assert "\n" not in str(caught.value)
 
 
-@pytest.mark.parametrize("kwargs", [
-    dict(position=[0.5, 0.0]),
-    dict(position=[0.5, 0.0, np.nan]),
-    dict(position=[0.5, 0.0, 0.2], orientation=[0, 0, 0, 0]),
-    dict(position=[0.5, 0.0, 0.2], q_seed=[0.0] * 6),
-])
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        dict(position=[0.5, 0.0]),
+        dict(position=[0.5, 0.0, np.nan]),
+        dict(position=[0.5, 0.0, 0.2], orientation=[0, 0, 0, 0]),
+        dict(position=[0.5, 0.0, 0.2], q_seed=[0.0] * 6),
+    ],
+)
 def test_malformed_arguments_are_value_errors_not_ik_failures(kwargs):
     with pytest.raises(ValueError) as caught:
         inverse(PANDA, **kwargs)

@@ -217,20 +217,14 @@ def test_the_base_file_loads(tmp_path):
         ("name: m\nnodes: []\n", 2, "a map needs at least one node"),
         ("name: m\nnodes: {a: 1}\n", 2, "nodes must be a list, not LineMap"),
         ("name: m\nnodes:\n  - [a, hall]\n", 3, "a node is a mapping {id, type, at}, not ['a', 'hall']"),
-        ("name: m\nnodes:\n  - {id: a, type: hall, at: [0, 0], kind: x}\n", 3,
-         "unknown key 'kind' in node (expected id, type, at)"),
+        ("name: m\nnodes:\n  - {id: a, type: hall, at: [0, 0], kind: x}\n", 3, "unknown key 'kind' in node (expected id, type, at)"),
         ("name: m\nnodes:\n  - {id: a, at: [0, 0]}\n", 3, "node is missing 'type' (a node has id, type and at)"),
-        ("name: m\nnodes:\n  - id: 101\n    type: room\n    at: [0, 0]\n", 3,
-         "node id must be a non-empty string, not 101 (quote it: '101')"),
-        ("name: m\nnodes:\n  - {id: a, type: corridor, at: [0, 0]}\n", 3,
-         "node a: unknown type 'corridor' (expected room, hall or junction)"),
-        ("name: m\nnodes:\n  - {id: a, type: hal, at: [0, 0]}\n", 3,
-         "node a: unknown type 'hal' (expected room, hall or junction) (did you mean hall?)"),
-        ("name: m\nnodes:\n  - {id: a, type: hall, at: [0.5, 1]}\n", 3,
-         "node a: at must be two integers [x, y], not [0.5, 1]"),
+        ("name: m\nnodes:\n  - id: 101\n    type: room\n    at: [0, 0]\n", 3, "node id must be a non-empty string, not 101 (quote it: '101')"),
+        ("name: m\nnodes:\n  - {id: a, type: corridor, at: [0, 0]}\n", 3, "node a: unknown type 'corridor' (expected room, hall or junction)"),
+        ("name: m\nnodes:\n  - {id: a, type: hal, at: [0, 0]}\n", 3, "node a: unknown type 'hal' (expected room, hall or junction) (did you mean hall?)"),
+        ("name: m\nnodes:\n  - {id: a, type: hall, at: [0.5, 1]}\n", 3, "node a: at must be two integers [x, y], not [0.5, 1]"),
         ("name: m\nnodes:\n  - {id: a, type: hall, at: [1]}\n", 3, "node a: at must be two integers [x, y], not [1]"),
-        ("name: m\nnodes:\n  - {id: a, type: hall, at: [true, 0]}\n", 3,
-         "node a: at must be two integers [x, y], not [True, 0]"),
+        ("name: m\nnodes:\n  - {id: a, type: hall, at: [true, 0]}\n", 3, "node a: at must be two integers [x, y], not [True, 0]"),
         ("name: m\nnodes:\n  - id: a\n    type: hall\n    at: 3\n", 5, "node a: at must be two integers [x, y], not 3"),
     ],
 )
@@ -242,26 +236,35 @@ def test_format_errors(tmp_path, text, line, reason):
     ("nodes", "edges", "line", "reason"),
     [
         # ids unique, positions unique
-        ("  - {id: a, type: hall, at: [0, 0]}\n  - {id: a, type: hall, at: [1, 0]}\n", "", 4,
-         "duplicate node id 'a' (first on line 3)"),
-        ("  - {id: a, type: hall, at: [0, 0]}\n  - {id: b, type: hall, at: [0, 0]}\n", "", 4,
-         "node b is at (0, 0), where a already is (line 3)"),
+        ("  - {id: a, type: hall, at: [0, 0]}\n  - {id: a, type: hall, at: [1, 0]}\n", "", 4, "duplicate node id 'a' (first on line 3)"),
+        ("  - {id: a, type: hall, at: [0, 0]}\n  - {id: b, type: hall, at: [0, 0]}\n", "", 4, "node b is at (0, 0), where a already is (line 3)"),
         # edges between existing grid neighbours, once, never a node to itself
         (None, "  - [a, c]\n", 6, "edge [a, c] names unknown node 'c'"),
         (None, "  - [a, bb]\n", 6, "edge [a, bb] names unknown node 'bb' (did you mean b?)"),
-        ("  - {id: a, type: hall, at: [0, 0]}\n  - {id: b, type: hall, at: [1, 1]}\n", "  - [a, b]\n", 6,
-         "edge [a, b] joins (0, 0) and (1, 1), which are not grid neighbours"),
-        ("  - {id: a, type: hall, at: [0, 0]}\n  - {id: b, type: hall, at: [2, 0]}\n", "  - [a, b]\n", 6,
-         "edge [a, b] joins (0, 0) and (2, 0), which are not grid neighbours"),
+        (
+            "  - {id: a, type: hall, at: [0, 0]}\n  - {id: b, type: hall, at: [1, 1]}\n",
+            "  - [a, b]\n",
+            6,
+            "edge [a, b] joins (0, 0) and (1, 1), which are not grid neighbours",
+        ),
+        (
+            "  - {id: a, type: hall, at: [0, 0]}\n  - {id: b, type: hall, at: [2, 0]}\n",
+            "  - [a, b]\n",
+            6,
+            "edge [a, b] joins (0, 0) and (2, 0), which are not grid neighbours",
+        ),
         (None, "  - [a, b]\n  - [b, a]\n", 7, "duplicate edge [b, a] (first on line 6)"),
         (None, "  - [a, b]\n  - [a, a]\n", 7, "edge [a, a] joins a to itself"),
         (None, "  - [a]\n", 6, "an edge is a list of two node ids, not ['a']"),
         (None, "  - a-b\n", 6, "an edge is a list of two node ids, not 'a-b'"),
         # consistency: junctions join 3 or more, halls at most 2 corridors, connected
-        ("  - {id: a, type: junction, at: [0, 0]}\n  - {id: b, type: hall, at: [1, 0]}\n", "  - [a, b]\n", 3,
-         "junction a has 1 neighbour; a junction joins at least 3"),
-        ("  - {id: a, type: hall, at: [0, 0]}\n  - {id: b, type: hall, at: [1, 0]}\n", "", 4,
-         "node b cannot be reached from a; a map must be connected"),
+        (
+            "  - {id: a, type: junction, at: [0, 0]}\n  - {id: b, type: hall, at: [1, 0]}\n",
+            "  - [a, b]\n",
+            3,
+            "junction a has 1 neighbour; a junction joins at least 3",
+        ),
+        ("  - {id: a, type: hall, at: [0, 0]}\n  - {id: b, type: hall, at: [1, 0]}\n", "", 4, "node b cannot be reached from a; a map must be connected"),
     ],
 )
 def test_content_errors(tmp_path, nodes, edges, line, reason):
@@ -281,10 +284,11 @@ def test_a_hall_where_three_corridors_meet_is_refused(tmp_path):
       - {id: r1, type: room, at: [1, 1]}
     edges: [[h1, h2], [h2, h3], [h2, h4], [h2, r1]]
     """
-    expect_error(tmp_path, text, 4,
-                 "hall h2 joins 3 halls or junctions (h1, h3, h4); where three ways meet, type the node junction")
+    expect_error(tmp_path, text, 4, "hall h2 joins 3 halls or junctions (h1, h3, h4); where three ways meet, type the node junction")
     # rooms off a hall do not count: doors on both sides keep it a hall
-    m = load_text(tmp_path, """\
+    m = load_text(
+        tmp_path,
+        """\
     name: t
     nodes:
       - {id: h1, type: hall, at: [0, 0]}
@@ -293,7 +297,8 @@ def test_a_hall_where_three_corridors_meet_is_refused(tmp_path):
       - {id: r1, type: room, at: [1, 1]}
       - {id: r2, type: room, at: [1, -1]}
     edges: [[h1, h2], [h2, h3], [h2, r1], [h2, r2]]
-    """)
+    """,
+    )
     assert m.nodes["h2"].type == "hall" and m.degree("h2") == 4
 
 
@@ -374,8 +379,7 @@ def test_robot_view():
     assert view.right == Seen("h3", "hall", 2)
     assert view.back == Seen("h1", "hall", 1)
     assert view.current == view.relative("current") == Seen("j1", "junction", 4)
-    assert [view.relative(r) for r in ("forward", "left", "right", "back")] == [
-        view.forward, view.left, view.right, view.back]
+    assert [view.relative(r) for r in ("forward", "left", "right", "back")] == [view.forward, view.left, view.right, view.back]
     with pytest.raises(ValueError, match="current, forward, left, right and back"):
         view.relative("ahead")
 

@@ -84,13 +84,16 @@ def test_an_estimator_follows_scikit_learn_and_saves_through_the_model_file(tmp_
     assert header["estimator"].endswith("test_models.Mean") and header["state"] == {"n": 2}
 
 
-@pytest.mark.parametrize("damage, reason", [
-    (lambda h, a: ({**h, "format": "other"}, a), "not a test-mean model"),
-    (lambda h, a: ({**h, "version": 2}, a), "model version 2, this groundling reads version 3"),
-    (lambda h, a: ({**h, "params": {"shift": 1.0}}, a), "hyper-parameters do not match"),
-    (lambda h, a: ({**h, "state": {"n": 5}}, a), "the mean has the wrong shape"),
-    (lambda h, a: (h, {}), "'mean'"),
-])
+@pytest.mark.parametrize(
+    "damage, reason",
+    [
+        (lambda h, a: ({**h, "format": "other"}, a), "not a test-mean model"),
+        (lambda h, a: ({**h, "version": 2}, a), "model version 2, this groundling reads version 3"),
+        (lambda h, a: ({**h, "params": {"shift": 1.0}}, a), "hyper-parameters do not match"),
+        (lambda h, a: ({**h, "state": {"n": 5}}, a), "the mean has the wrong shape"),
+        (lambda h, a: (h, {}), "'mean'"),
+    ],
+)
 def test_a_model_file_that_does_not_fit_the_code_is_refused_in_one_line(tmp_path, damage, reason):
     path = tmp_path / "m.npz"
     Mean().fit([[1.0, 2.0]]).save(path)

@@ -62,8 +62,7 @@ def test_promotion_with_and_without_capture() -> None:
     assert say("7k/1P6/8/8/8/8/8/4K3 w - - 0 1", "b7b8q") == "I'll promote my pawn on b8 to a queen. Check!"
     assert say(fen, "b7a8n") == "I'll take your rook on a8 and promote my pawn to a knight."
     assert say(fen, "b7a8n", "opponent") == "You took my rook on a8 and promoted your pawn to a knight."
-    assert say("4k3/8/8/8/8/8/6p1/4K3 b - - 0 1", "g2g1r", "opponent") \
-        == "You promoted your pawn on g1 to a rook. Check!"
+    assert say("4k3/8/8/8/8/8/6p1/4K3 b - - 0 1", "g2g1r", "opponent") == "You promoted your pawn on g1 to a rook. Check!"
 
 
 def test_check_and_checkmate() -> None:
@@ -82,8 +81,14 @@ def test_wording_varies_with_the_ply_but_is_repeatable() -> None:
 
 
 def test_every_phrasing_fills_its_fields() -> None:
-    positions = [(ITALIAN, "b5c6"), (ITALIAN, "e1g1"), (ITALIAN, "d2d3"), (EN_PASSANT_BLACK, "e4d3"),
-                 ("r3k3/1P6/8/8/8/8/8/4K3 w - - 0 1", "b7a8q"), ("7k/1P6/8/8/8/8/8/4K3 w - - 0 1", "b7b8q")]
+    positions = [
+        (ITALIAN, "b5c6"),
+        (ITALIAN, "e1g1"),
+        (ITALIAN, "d2d3"),
+        (EN_PASSANT_BLACK, "e4d3"),
+        ("r3k3/1P6/8/8/8/8/8/4K3 w - - 0 1", "b7a8q"),
+        ("7k/1P6/8/8/8/8/8/4K3 w - - 0 1", "b7b8q"),
+    ]
     for fen, uci in positions:
         board = chess.Board(fen)
         for ply in range(board.ply() % 2, 12, 2):
@@ -124,8 +129,7 @@ def test_game_over_reasons() -> None:
 
 def test_the_other_sentences() -> None:
     assert your_move() == "Your move."
-    assert illegal_move("the knight moved from g1 to g3.") \
-        == "That move isn't legal: the knight moved from g1 to g3. Please put the pieces back."
+    assert illegal_move("the knight moved from g1 to g3.") == "That move isn't legal: the knight moved from g1 to g3. Please put the pieces back."
     assert intervention("the pawn on e4 fell over") == "Could you help me? The pawn on e4 fell over."
     assert "I'll move first" in greeting(chess.WHITE)
     assert "you move first" in greeting(chess.BLACK)

@@ -31,9 +31,9 @@ PORT = 7447
 
 
 class Namespaces(typing.NamedTuple):
-    arm: str          # namespace names
+    arm: str  # namespace names
     learner: str
-    arm_dev: str      # the veth end inside each namespace
+    arm_dev: str  # the veth end inside each namespace
     learner_dev: str
     arm_ip: str
     learner_ip: str
@@ -73,8 +73,14 @@ def netns() -> typing.Iterator[Namespaces]:
         pytest.skip("the 'ip' command (iproute2) is not installed")
     tag = uuid.uuid4().hex[:6]
     subnet = random.randint(0, 255)
-    ns = Namespaces(arm=f"gl-arm-{tag}", learner=f"gl-learn-{tag}", arm_dev=f"glA{tag}", learner_dev=f"glL{tag}",
-                    arm_ip=f"10.231.{subnet}.1", learner_ip=f"10.231.{subnet}.2")
+    ns = Namespaces(
+        arm=f"gl-arm-{tag}",
+        learner=f"gl-learn-{tag}",
+        arm_dev=f"glA{tag}",
+        learner_dev=f"glL{tag}",
+        arm_ip=f"10.231.{subnet}.1",
+        learner_ip=f"10.231.{subnet}.2",
+    )
     steps = [
         ("netns", "add", ns.arm),
         ("netns", "add", ns.learner),
@@ -87,7 +93,7 @@ def netns() -> typing.Iterator[Namespaces]:
         ("-n", ns.learner, "link", "set", ns.learner_dev, "up"),
         ("-n", ns.arm, "link", "set", "lo", "up"),
         ("-n", ns.learner, "link", "set", "lo", "up"),
-        ("netns", "exec", ns.arm, "true"),      # exec needs more than add (it remounts /sys)
+        ("netns", "exec", ns.arm, "true"),  # exec needs more than add (it remounts /sys)
         ("netns", "exec", ns.learner, "true"),
     ]
     try:
@@ -114,8 +120,12 @@ def driver(netns: Namespaces, tmp_path_factory: pytest.TempPathFactory) -> typin
     robot = f"netns-{uuid.uuid4().hex[:8]}"
     config = {
         "robot": robot,
-        "bus": {"listen": [netns.endpoint], "connect": [], "multicast_scouting": False,
-                "insecure": True},  # plain tcp on a private veth between namespaces (docs/security.md)
+        "bus": {
+            "listen": [netns.endpoint],
+            "connect": [],
+            "multicast_scouting": False,
+            "insecure": True,
+        },  # plain tcp on a private veth between namespaces (docs/security.md)
         "plugins": {"simarm": {"shoulder": {"rate_hz": 0}, "seed": 3, "realtime": True}},
     }
     (folder / "arm.yaml").write_text(json.dumps(config))  # JSON is YAML
@@ -123,7 +133,11 @@ def driver(netns: Namespaces, tmp_path_factory: pytest.TempPathFactory) -> typin
     with log.open("wb") as sink:  # a file, not a pipe nobody reads, so the driver can never block on its log
         process = subprocess.Popen(
             in_namespace(netns.arm, sys.executable, "-m", "groundling.cli.main", "arm", "--config", str(folder / "arm.yaml")),
-            stdout=sink, stderr=subprocess.STDOUT, cwd=REPO, env=dict(os.environ))
+            stdout=sink,
+            stderr=subprocess.STDOUT,
+            cwd=REPO,
+            env=dict(os.environ),
+        )
     try:
         yield Driver(process, robot, log)
     finally:
@@ -200,14 +214,20 @@ CLIENT = textwrap.dedent('''
 ''')
 
 
-def run_learner(netns: Namespaces, driver: Driver, folder: Path, mode: str, wait: float, timeout: float = 40,
-                endpoint: str | None = None, config: str = "") -> dict[str, typing.Any]:
+def run_learner(
+    netns: Namespaces, driver: Driver, folder: Path, mode: str, wait: float, timeout: float = 40, endpoint: str | None = None, config: str = ""
+) -> dict[str, typing.Any]:
     script = folder / "client.py"
     script.write_text(CLIENT)
     try:
-        done = subprocess.run(in_namespace(netns.learner, sys.executable, str(script), endpoint or netns.endpoint, driver.robot,
-                                           mode, str(wait), config),
-                              capture_output=True, text=True, cwd=REPO, env=dict(os.environ), timeout=timeout)
+        done = subprocess.run(
+            in_namespace(netns.learner, sys.executable, str(script), endpoint or netns.endpoint, driver.robot, mode, str(wait), config),
+            capture_output=True,
+            text=True,
+            cwd=REPO,
+            env=dict(os.environ),
+            timeout=timeout,
+        )
     except subprocess.TimeoutExpired as exc:
         stderr = exc.stderr.decode(errors="replace") if isinstance(exc.stderr, bytes) else exc.stderr
         pytest.fail(f"the learner did not finish within {timeout:g}s\n--- learner stderr:\n{stderr}\n--- arm log:\n{arm_log(driver)}")
@@ -257,10 +277,12 @@ REST = [0.0, -0.7853981633974483, 0.0, -2.356194490192345, 0.0, 1.57079632679489
 SWEEP_TREE = {
     "name": "netns_sweep",
     "description": "two slow joint moves, long enough to cut the link in the middle of one",
-    "root": {"sequence": [
-        {"do": "arm.move_to", "with": {"joints": [1.2, *REST[1:]], "speed": 0.12, "timeout": 40}},
-        {"do": "arm.move_to", "with": {"joints": REST, "speed": 0.12, "timeout": 40}},
-    ]},
+    "root": {
+        "sequence": [
+            {"do": "arm.move_to", "with": {"joints": [1.2, *REST[1:]], "speed": 0.12, "timeout": 40}},
+            {"do": "arm.move_to", "with": {"joints": REST, "speed": 0.12, "timeout": 40}},
+        ]
+    },
 }
 
 OBSERVER = textwrap.dedent('''
@@ -350,9 +372,11 @@ def test_a_live_link_cut_mid_task_holds_the_arm_reports_the_outage_and_ends_clea
     trees.mkdir()
     (trees / "netns_sweep.yaml").write_text(json.dumps(SWEEP_TREE))
     local = f"tcp/127.0.0.1:{PORT + 1}"  # the daemon's own listener, for clients inside the learner's namespace
-    learner_config = {"robot": driver.robot, "trees_path": [str(trees)],
-                      "bus": {"listen": [local], "connect": [netns.endpoint], "multicast_scouting": False,
-                              "insecure": True}}
+    learner_config = {
+        "robot": driver.robot,
+        "trees_path": [str(trees)],
+        "bus": {"listen": [local], "connect": [netns.endpoint], "multicast_scouting": False, "insecure": True},
+    }
     client_config = {"robot": driver.robot, "bus": {"listen": [], "connect": [local], "multicast_scouting": False}}
     (tmp_path / "learner.yaml").write_text(json.dumps(learner_config))
     (tmp_path / "client.yaml").write_text(json.dumps(client_config))
@@ -360,25 +384,59 @@ def test_a_live_link_cut_mid_task_holds_the_arm_reports_the_outage_and_ends_clea
     (tmp_path / "watcher.py").write_text(WATCHER)
     env = dict(os.environ)
     log = (tmp_path / "daemon.log").open("wb")
-    daemon = subprocess.Popen(in_namespace(netns.learner, sys.executable, "-m", "groundling.cli.main", "daemon",
-                                           "--config", str(tmp_path / "learner.yaml")),
-                              stdout=log, stderr=subprocess.STDOUT, cwd=REPO, env=env)
+    daemon = subprocess.Popen(
+        in_namespace(netns.learner, sys.executable, "-m", "groundling.cli.main", "daemon", "--config", str(tmp_path / "learner.yaml")),
+        stdout=log,
+        stderr=subprocess.STDOUT,
+        cwd=REPO,
+        env=env,
+    )
     helpers: list[subprocess.Popen[str]] = []
     try:
-        observer = subprocess.Popen(in_namespace(netns.arm, sys.executable, str(tmp_path / "observer.py"), netns.endpoint,
-                                                 driver.robot, str(tmp_path / "arm_side.json"), "40"),
-                                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO, env=env)
+        observer = subprocess.Popen(
+            in_namespace(netns.arm, sys.executable, str(tmp_path / "observer.py"), netns.endpoint, driver.robot, str(tmp_path / "arm_side.json"), "40"),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            cwd=REPO,
+            env=env,
+        )
         helpers.append(observer)
-        watcher = subprocess.Popen(in_namespace(netns.learner, sys.executable, str(tmp_path / "watcher.py"), local,
-                                                driver.robot, str(tmp_path / "learner_side.json"), "40"),
-                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO, env=env)
+        watcher = subprocess.Popen(
+            in_namespace(netns.learner, sys.executable, str(tmp_path / "watcher.py"), local, driver.robot, str(tmp_path / "learner_side.json"), "40"),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            cwd=REPO,
+            env=env,
+        )
         helpers.append(watcher)
         _started(observer, "observing")
         _started(watcher, "watching")
-        submit = subprocess.Popen(in_namespace(netns.learner, sys.executable, "-m", "groundling.cli.main", "task", "submit",
-                                               "netns_sweep", "--wait", "--json", "--connect-timeout", "20", "--timeout", "90",
-                                               "--config", str(tmp_path / "client.yaml")),
-                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO, env=env)
+        submit = subprocess.Popen(
+            in_namespace(
+                netns.learner,
+                sys.executable,
+                "-m",
+                "groundling.cli.main",
+                "task",
+                "submit",
+                "netns_sweep",
+                "--wait",
+                "--json",
+                "--connect-timeout",
+                "20",
+                "--timeout",
+                "90",
+                "--config",
+                str(tmp_path / "client.yaml"),
+            ),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            cwd=REPO,
+            env=env,
+        )
         helpers.append(submit)
         _started(observer, "streaming", timeout=60)  # the task started (late on a loaded machine) and its move reached the arm
         time.sleep(1.5)  # well into the first, 10-second move
@@ -420,8 +478,10 @@ def test_a_live_link_cut_mid_task_holds_the_arm_reports_the_outage_and_ends_clea
     hold_after_cut = held[0] - t_cut
     hold_after_last_command = held[0] - last_command
     still = _first_after(modes, held[0] + 0.5, lambda m: True)
-    print(f"link cut: holding {hold_after_cut:.3f} s after the cut, {hold_after_last_command:.3f} s after the last "
-          f"command received; joint speed 0.5 s later {still[2] if still else float('nan'):.4f} rad/s; task {final['state']}")
+    print(
+        f"link cut: holding {hold_after_cut:.3f} s after the cut, {hold_after_last_command:.3f} s after the last "
+        f"command received; joint speed 0.5 s later {still[2] if still else float('nan'):.4f} rad/s; task {final['state']}"
+    )
     assert hold_after_cut <= 0.5 + 0.02, f"held {hold_after_cut:.3f} s after the cut"  # one joint-state period and a little
     assert still is not None and still[1] == "holding" and still[2] < 0.05, still
     stamps = [c[1] for c in commands]
@@ -438,10 +498,12 @@ def test_a_live_link_cut_mid_task_holds_the_arm_reports_the_outage_and_ends_clea
 
 SECURE_MOVE = {
     "name": "netns_secure_move",
-    "root": {"sequence": [
-        {"do": "arm.move_to", "with": {"joints": [0.4, *REST[1:]], "speed": 0.5, "timeout": 30}},
-        {"do": "arm.home"},
-    ]},
+    "root": {
+        "sequence": [
+            {"do": "arm.move_to", "with": {"joints": [0.4, *REST[1:]], "speed": 0.5, "timeout": 30}},
+            {"do": "arm.home"},
+        ]
+    },
 }
 
 
@@ -453,9 +515,30 @@ def test_the_secure_deployment_runs_a_task_across_the_link_and_keeps_strangers_o
 
     secure = tmp_path / "secure"
     robot = f"netns-tls-{uuid.uuid4().hex[:6]}"
-    init = subprocess.run([sys.executable, "-m", "groundling.cli.main", "security", "init", str(secure), "--robot", robot,
-                           "--arm-host", netns.arm_ip, "--learner-host", netns.learner_ip, "--arm-port", "7460",
-                           "--learner-port", "7461"], capture_output=True, text=True, cwd=REPO, timeout=60)
+    init = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "groundling.cli.main",
+            "security",
+            "init",
+            str(secure),
+            "--robot",
+            robot,
+            "--arm-host",
+            netns.arm_ip,
+            "--learner-host",
+            netns.learner_ip,
+            "--arm-port",
+            "7460",
+            "--learner-port",
+            "7461",
+        ],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        timeout=60,
+    )
     assert init.returncode == 0, init.stderr
     arm_config = yaml.safe_load((secure / "arm.yaml").read_text())
     arm_config["plugins"] = {"simarm": {"shoulder": {"rate_hz": 0}, "realtime": True}}
@@ -469,22 +552,52 @@ def test_the_secure_deployment_runs_a_task_across_the_link_and_keeps_strangers_o
     env = dict(os.environ)
     cli = [sys.executable, "-m", "groundling.cli.main"]
     logs = {name: (tmp_path / f"{name}.log").open("wb") for name in ("arm", "daemon")}
-    arm = subprocess.Popen(in_namespace(netns.arm, *cli, "arm", "--config", str(secure / "arm-run.yaml")),
-                           stdout=logs["arm"], stderr=subprocess.STDOUT, cwd=REPO, env=env)
-    daemon = subprocess.Popen(in_namespace(netns.learner, *cli, "daemon", "--config", str(secure / "learner-run.yaml")),
-                              stdout=logs["daemon"], stderr=subprocess.STDOUT, cwd=REPO, env=env)
+    arm = subprocess.Popen(
+        in_namespace(netns.arm, *cli, "arm", "--config", str(secure / "arm-run.yaml")), stdout=logs["arm"], stderr=subprocess.STDOUT, cwd=REPO, env=env
+    )
+    daemon = subprocess.Popen(
+        in_namespace(netns.learner, *cli, "daemon", "--config", str(secure / "learner-run.yaml")),
+        stdout=logs["daemon"],
+        stderr=subprocess.STDOUT,
+        cwd=REPO,
+        env=env,
+    )
     try:
-        submit = subprocess.run(in_namespace(netns.learner, *cli, "task", "submit", "netns_secure_move", "--wait", "--json",
-                                             "--connect-timeout", "30", "--timeout", "90", "--config", str(secure / "operator.yaml")),
-                                capture_output=True, text=True, cwd=REPO, env=env, timeout=150)
+        submit = subprocess.run(
+            in_namespace(
+                netns.learner,
+                *cli,
+                "task",
+                "submit",
+                "netns_secure_move",
+                "--wait",
+                "--json",
+                "--connect-timeout",
+                "30",
+                "--timeout",
+                "90",
+                "--config",
+                str(secure / "operator.yaml"),
+            ),
+            capture_output=True,
+            text=True,
+            cwd=REPO,
+            env=env,
+            timeout=150,
+        )
         # a stranger on the learner's side: plain tcp to the arm's TLS port, then TLS with its own CA
         stranger = tmp_path / "stranger"
-        assert subprocess.run([*cli, "security", "init", str(stranger), "--robot", robot, "--arm-host", netns.arm_ip,
-                               "--learner-host", netns.learner_ip], capture_output=True, cwd=REPO, timeout=60).returncode == 0
-        plain = run_learner(netns, Driver(arm, robot, tmp_path / "arm.log"), tmp_path, "probe", wait=4,
-                            endpoint=f"tcp/{netns.arm_ip}:7460")
-        forged = run_learner(netns, Driver(arm, robot, tmp_path / "arm.log"), tmp_path, "probe", wait=4,
-                             config=str(stranger / "learner.yaml"))
+        assert (
+            subprocess.run(
+                [*cli, "security", "init", str(stranger), "--robot", robot, "--arm-host", netns.arm_ip, "--learner-host", netns.learner_ip],
+                capture_output=True,
+                cwd=REPO,
+                timeout=60,
+            ).returncode
+            == 0
+        )
+        plain = run_learner(netns, Driver(arm, robot, tmp_path / "arm.log"), tmp_path, "probe", wait=4, endpoint=f"tcp/{netns.arm_ip}:7460")
+        forged = run_learner(netns, Driver(arm, robot, tmp_path / "arm.log"), tmp_path, "probe", wait=4, config=str(stranger / "learner.yaml"))
     finally:
         for process in (daemon, arm):
             process.send_signal(signal.SIGTERM)

@@ -8,10 +8,15 @@ import pytest
 from conftest import run_cli
 
 TINY = [
-    ("turn left", "(turn-left)"), ("turn right", "(turn-right)"), ("take a left", "(turn-left)"),
-    ("take a right", "(turn-right)"), ("go forward two steps", "(do-n-times 2 (move-to forward-loc))"),
-    ("go forward three steps", "(do-n-times 3 (move-to forward-loc))"), ("leave the room", "(take-uniq-exit)"),
-    ("exit the room", "(take-uniq-exit)"), ("turn left and leave the room", "(do-sequentially (turn-left) (take-uniq-exit))"),
+    ("turn left", "(turn-left)"),
+    ("turn right", "(turn-right)"),
+    ("take a left", "(turn-left)"),
+    ("take a right", "(turn-right)"),
+    ("go forward two steps", "(do-n-times 2 (move-to forward-loc))"),
+    ("go forward three steps", "(do-n-times 3 (move-to forward-loc))"),
+    ("leave the room", "(take-uniq-exit)"),
+    ("exit the room", "(take-uniq-exit)"),
+    ("turn left and leave the room", "(do-sequentially (turn-left) (take-uniq-exit))"),
     ("leave the room and turn right", "(do-sequentially (take-uniq-exit) (turn-right))"),
 ]
 
@@ -40,8 +45,7 @@ def test_no_parse_is_exit_1_and_never_a_crash():
             partial = report.pop("partial")
             assert report == {"rcl": None, "probability": 0.0, "nbest": []}
             assert partial is None or set(partial) == {"rcl", "probability"}
-            assert "no parse" in result.stderr and ("closest partial parse" in result.stderr
-                                                    or "nothing in it was understood" in result.stderr)
+            assert "no parse" in result.stderr and ("closest partial parse" in result.stderr or "nothing in it was understood" in result.stderr)
 
 
 def test_train_then_parse_and_evaluate_with_that_model(tmp_path):

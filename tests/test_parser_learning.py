@@ -33,13 +33,11 @@ def seq(*clauses: str) -> str:
 
 
 def junction(n: int) -> str:
-    return (f"(do-n-times {n} (do-sequentially (move-to forward-loc) "
-            "(do-until (junction current-loc) (move-to forward-loc))))")
+    return f"(do-n-times {n} (do-sequentially (move-to forward-loc) (do-until (junction current-loc) (move-to forward-loc))))"
 
 
 def nth(n: int, side: str) -> str:
-    return seq(f"(do-n-times {n} (do-sequentially (move-to forward-loc) "
-               f"(do-until (exists {side}-loc) (move-to forward-loc))))", TL if side == "left" else TR)
+    return seq(f"(do-n-times {n} (do-sequentially (move-to forward-loc) (do-until (exists {side}-loc) (move-to forward-loc))))", TL if side == "left" else TR)
 
 
 def steps(n: int) -> str:
@@ -51,20 +49,31 @@ def room(side: str) -> str:
 
 
 PAIRS = [
-    ("turn left", TL), ("turn right", TR), ("take a left", TL), ("take a right", TR),
-    ("go left", TL), ("go right", TR),
-    ("go to the end of the hall", END), ("walk to the end of the hall", END),
+    ("turn left", TL),
+    ("turn right", TR),
+    ("take a left", TL),
+    ("take a right", TR),
+    ("go left", TL),
+    ("go right", TR),
+    ("go to the end of the hall", END),
+    ("walk to the end of the hall", END),
     ("go left to the end of the hall", seq(TL, END)),
     ("turn right and go to the end of the hall", seq(TR, END)),
-    ("take the second left", nth(2, "left")), ("take the third right", nth(3, "right")),
-    ("take the second right", nth(2, "right")), ("take the third left", nth(3, "left")),
+    ("take the second left", nth(2, "left")),
+    ("take the third right", nth(3, "right")),
+    ("take the second right", nth(2, "right")),
+    ("take the third left", nth(3, "left")),
     ("go to the second junction", junction(2)),
     ("go to the third junction and take a right", seq(junction(3), TR)),
     ("go to the second junction and turn left", seq(junction(2), TL)),
-    ("leave the room", EXIT), ("exit the room", EXIT), ("exit the room and turn left", seq(EXIT, TL)),
+    ("leave the room", EXIT),
+    ("exit the room", EXIT),
+    ("exit the room and turn left", seq(EXIT, TL)),
     ("leave the room then take the second right", seq(EXIT, nth(2, "right"))),
-    ("go forward two steps", steps(2)), ("go forward three steps", steps(3)),
-    ("go into the room on your right", room("right")), ("go into the room on your left", room("left")),
+    ("go forward two steps", steps(2)),
+    ("go forward three steps", steps(3)),
+    ("go into the room on your right", room("right")),
+    ("go into the room on your left", room("left")),
     ("follow the hall around the corner", CORNER),
     ("follow the hallway around the corner and turn right", seq(CORNER, TR)),
     ("stop at the four-way intersection", STOP4),
@@ -97,8 +106,9 @@ def best(parser: RclParser, text: str) -> Expr | None:
 # -- tokenisation ---------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("word, value", [("3", 3), ("3rd", 3), ("third", 3), ("three", 3), ("thrice", 3),
-                                         ("fourth", 4), ("4th", 4), ("second", 2), ("2nd", 2), ("once", 1)])
+@pytest.mark.parametrize(
+    "word, value", [("3", 3), ("3rd", 3), ("third", 3), ("three", 3), ("thrice", 3), ("fourth", 4), ("4th", 4), ("second", 2), ("2nd", 2), ("once", 1)]
+)
 def test_numbers_and_ordinals_become_one_placeholder_with_their_value(word, value):
     assert tokenize(f"Take the {word} left.") == (["take", "the", PLACEHOLDER, "left"], [None, None, value, None])
 
@@ -143,14 +153,17 @@ def test_the_training_sentences_are_learned(parser):
     assert len(wrong) <= 3, wrong
 
 
-@pytest.mark.parametrize("text, rcl", [
-    ("take the fourth left", nth(4, "left")),          # an ordinal never seen in training
-    ("take the 4th right", nth(4, "right")),
-    ("go forward five steps", steps(5)),
-    ("go to the fourth junction and turn right", seq(junction(4), TR)),
-    ("tunr left", TL),                                  # a misspelling: substituted by spelling
-    ("take the fourth left please", nth(4, "left")),   # an unknown word: skipped
-])
+@pytest.mark.parametrize(
+    "text, rcl",
+    [
+        ("take the fourth left", nth(4, "left")),  # an ordinal never seen in training
+        ("take the 4th right", nth(4, "right")),
+        ("go forward five steps", steps(5)),
+        ("go to the fourth junction and turn right", seq(junction(4), TR)),
+        ("tunr left", TL),  # a misspelling: substituted by spelling
+        ("take the fourth left please", nth(4, "left")),  # an unknown word: skipped
+    ],
+)
 def test_held_out_sentences_parse_to_the_right_program(parser, text, rcl):
     assert equal(best(parser, text), read_program(rcl))
 
@@ -215,8 +228,7 @@ def test_bad_training_rcl_is_refused():
 # -- saving and loading ---------------------------------------------------------------
 
 
-SENTENCES = ["take the fourth left", "exit the room and go to the end of the hall", "tunr left",
-             "go forward five steps", "le chat est noir"]
+SENTENCES = ["take the fourth left", "exit the room and go to the end of the hall", "tunr left", "go forward five steps", "le chat est noir"]
 
 
 def test_save_and_load_give_identical_parses(parser, tmp_path):

@@ -64,12 +64,14 @@ def test_the_factorised_sum_equals_the_sum_over_every_world():
     rng = random.Random(4)
     colours, shapes = ("red", "green", "blue"), ("cube", "ball")  # a small world: 6 combinations per object
     objects = [random_beliefs(rng, colours, shapes) for _ in range(3)]
-    parses = [(said({"color": "red"}), 0.6), (said({"color": "red", "shape": "cube"}, {"shape": "ball", "color": "blue"}), 0.3),
-              (said({"color": "green"}, exclude=True), 0.1)]
+    parses = [
+        (said({"color": "red"}), 0.6),
+        (said({"color": "red", "shape": "cube"}, {"shape": "ball", "color": "blue"}), 0.3),
+        (said({"color": "green"}, exclude=True), 0.1),
+    ]
     for k in range(4):
         for selected in itertools.combinations(range(3), k):
-            assert set_probability(parses, objects, selected) == pytest.approx(
-                brute_force(parses, objects, set(selected), colours, shapes), abs=1e-12)
+            assert set_probability(parses, objects, selected) == pytest.approx(brute_force(parses, objects, set(selected), colours, shapes), abs=1e-12)
 
 
 def test_the_best_set_is_the_red_cubes():

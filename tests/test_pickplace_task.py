@@ -28,8 +28,14 @@ def believed(color: str, shape: str, xy: tuple[float, float], object_id: str = "
     def peaked(names, value):
         return {n: 0.93 if n == value else 0.07 / (len(names) - 1) for n in names}
 
-    return ObjectHypothesis(object_id or f"{color}-{shape}-{xy}", np.array([xy[0], xy[1], 0.02]), 0.0, np.array([0.04, 0.04, 0.04]),
-                            np.zeros((4, 2)), {"color": peaked(COLORS, color), "shape": peaked(SHAPES, shape)})
+    return ObjectHypothesis(
+        object_id or f"{color}-{shape}-{xy}",
+        np.array([xy[0], xy[1], 0.02]),
+        0.0,
+        np.array([0.04, 0.04, 0.04]),
+        np.zeros((4, 2)),
+        {"color": peaked(COLORS, color), "shape": peaked(SHAPES, shape)},
+    )
 
 
 def table(*objects: ObjectHypothesis) -> ObjectsBelief:
@@ -44,8 +50,7 @@ def task_reading(readings: dict[str, str]) -> tuple[PickPlaceTask, list[str]]:
 
 def test_the_red_cubes_are_chosen_and_said():
     task, said = task_reading({"put the red cubes in the bin": "lambda x. color(x, red) & shape(x, cube)"})
-    belief = table(believed("red", "cube", (0.4, 0.0), "a"), believed("blue", "cube", (0.5, 0.0), "b"),
-                   believed("red", "cube", (0.45, 0.1), "c"))
+    belief = table(believed("red", "cube", (0.4, 0.0), "a"), believed("blue", "cube", (0.5, 0.0), "b"), believed("red", "cube", (0.45, 0.1), "c"))
     assert task.understand("put the red cubes in the bin", belief)
     assert task.selected == ("a", "c") and said == ["I'll put the red cube and red cube in the bin."]
     assert task.next_id(task.selected) == "a"
@@ -82,8 +87,7 @@ def test_check_names_what_is_left_gone_or_new():
     ok, said = checked(before, "the red cube", "lambda x. color(x, red) & shape(x, cube)", after)
     assert not ok
     # the orange ball knocked 34 cm away is still the orange ball; nothing green was there before
-    assert said == ["I see a green ball on the table that was not there before and the red cube still on the table and "
-                    "the blue cube gone from the table."]
+    assert said == ["I see a green ball on the table that was not there before and the red cube still on the table and the blue cube gone from the table."]
 
 
 class _Runtime:
@@ -107,8 +111,10 @@ def test_select_reads_beliefs_declares_its_keys_and_writes_only_on_the_tick():
     for key in ("/task/text", "/beliefs/objects"):
         writer.register_key(key=key, access=py_trees.common.Access.WRITE)
     writer.set("/task/text", "the red ones")
-    writer.set("/beliefs/objects", table(believed("red", "cube", (0.4, 0.0), "a"), believed("blue", "ball", (0.5, 0.0), "b"),
-                                         believed("red", "ball", (0.45, 0.1), "c")))
+    writer.set(
+        "/beliefs/objects",
+        table(believed("red", "cube", (0.4, 0.0), "a"), believed("blue", "ball", (0.5, 0.0), "b"), believed("red", "ball", (0.45, 0.1), "c")),
+    )
     step.setup(runtime=_Runtime(**{"pickplace.task": task, "pickplace.worker": _Inline()}))
     step.initialise()
     assert not py_trees.blackboard.Blackboard.exists("/task/selected")  # the work ran; the tick has not published yet
@@ -132,8 +138,7 @@ class _Inline:
 
 
 def test_targets_follow_the_words_of_the_scene():
-    scene = Scene([SceneObject("o1", "cube", "red", (0.0, 0.0)), SceneObject("o2", "ball", "red", (0.1, 0.0)),
-                   SceneObject("o3", "cube", "blue", (0.0, 0.1))])
+    scene = Scene([SceneObject("o1", "cube", "red", (0.0, 0.0)), SceneObject("o2", "ball", "red", (0.1, 0.0)), SceneObject("o3", "cube", "blue", (0.0, 0.1))])
     assert target_of(read_lf("lambda x. color(x, red)"), scene.objects) == ["o1", "o2"]
     assert target_of(read_lf("all - (lambda x. shape(x, cube))"), scene.objects) == ["o2"]
     assert target_of(read_lf("(lambda x. color(x, blue)) | (lambda x. shape(x, ball))"), scene.objects) == ["o2", "o3"]
@@ -164,13 +169,12 @@ def test_every_shipped_selection_sentence_is_held_out_from_the_parsers_training(
             words = set(case["text"].replace(",", " ").split())
             # when the phrasing is not new, the sentence names a held-out pair's colour and one of its shape's nouns
             assert held_out.phrasing(case["text"]) or any(
-                colour in words and words & {w for forms in SHAPE_NOUNS[shape] for w in forms}
-                for colour, shape in held_out.combinations), case
+                colour in words and words & {w for forms in SHAPE_NOUNS[shape] for w in forms} for colour, shape in held_out.combinations
+            ), case
 
 
 def test_validation_and_test_splits_are_on_different_scenes():
-    scenes = {file: {json.loads(line)["scene"] for line in (REPO / "data" / "tabletop" / "selection" / file).read_text().splitlines()}
-              for file in SPLITS}
+    scenes = {file: {json.loads(line)["scene"] for line in (REPO / "data" / "tabletop" / "selection" / file).read_text().splitlines()} for file in SPLITS}
     assert len(scenes) == 2 and not set.intersection(*scenes.values())
 
 
@@ -193,8 +197,14 @@ def test_tabletop_run_puts_the_named_objects_in_the_bin_and_nothing_else(tmp_pat
     from groundling.plugins.actuators.pickplace.evaluation.runs import run_tabletop
     from groundling.plugins.actuators.simarm.tabletop_scenes import save_scene
 
-    scene = Scene([SceneObject("o1", "cube", "red", (0.02, 0.05)), SceneObject("o2", "cylinder", "blue", (0.10, -0.05)),
-                   SceneObject("o3", "cube", "red", (-0.06, 0.12)), SceneObject("o4", "ball", "green", (0.08, 0.15))])
+    scene = Scene(
+        [
+            SceneObject("o1", "cube", "red", (0.02, 0.05)),
+            SceneObject("o2", "cylinder", "blue", (0.10, -0.05)),
+            SceneObject("o3", "cube", "red", (-0.06, 0.12)),
+            SceneObject("o4", "ball", "green", (0.08, 0.15)),
+        ]
+    )
     save_scene(scene, tmp_path / "red_cubes.json")
     report = run_tabletop(tmp_path / "red_cubes.json", "put the red cubes in the bin")
     assert sorted(report["selected"]) == ["o1", "o3"]

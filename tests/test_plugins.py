@@ -207,7 +207,11 @@ def _plugins_json(site: Path, *args: str, env: dict[str, str] | None = None) -> 
 def test_plugins_command_lists_kind_distribution_behaviours_and_failures(site):
     plugins = _plugins_json(site)
     assert (plugins["lamp"]["kind"], plugins["lamp"]["distribution"], plugins["lamp"]["status"], plugins["lamp"]["behaviours"]) == (
-        "actuators", "lamp-plugin", "ok", ["blink"])
+        "actuators",
+        "lamp-plugin",
+        "ok",
+        ["blink"],
+    )
     assert plugins["broken"]["status"] == "failed"
     assert plugins["broken"]["reason"] == "import failed: ImportError: camera driver missing"
     assert plugins["console"]["distribution"] == "groundling" and plugins["console"]["behaviours"] == ["ask"]
@@ -238,7 +242,13 @@ def test_the_core_imports_no_plugin_by_name():
 def test_plugins_share_the_train_and_eval_command_groups(tmp_path):
     site = tmp_path / "site"
     for name in ("alpha", "beta"):
-        install_fake_plugin(site, f"{name}-plugin", "groundling.parsers", name, f"{name}_cmd_plugin", f"""
+        install_fake_plugin(
+            site,
+            f"{name}-plugin",
+            "groundling.parsers",
+            name,
+            f"{name}_cmd_plugin",
+            f"""
 from groundling import hookimpl
 
 @hookimpl
@@ -246,7 +256,8 @@ def groundling_add_commands(subparsers, groups):
     p = groups["eval"].add_parser("{name}", help="evaluate {name}")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=lambda args, runtime: print('{{"{name}": 1}}') or 0)
-""")
+""",
+        )
     env = {"PYTHONPATH": str(site)}
     for name in ("alpha", "beta"):
         result = run_cli("eval", name, "--json", "--robot", "r2", env=env)

@@ -7,14 +7,12 @@ import json
 import pytest
 from conftest import run_cli
 
-EAST_TO_THE_END = ("(do-sequentially (take-uniq-exit) (turn-left) "
-                   "(do-until (or (not (exists forward-loc)) (room forward-loc)) (move-to forward-loc)))")
+EAST_TO_THE_END = "(do-sequentially (take-uniq-exit) (turn-left) (do-until (or (not (exists forward-loc)) (room forward-loc)) (move-to forward-loc)))"
 
 
 def test_rcl_run_json(tmp_path):
     png = tmp_path / "path.png"
-    result = run_cli("rcl", "run", "--map", "cs_building", "--start", "r201", "--heading", "S",
-                     "--program", EAST_TO_THE_END, "--json", "--show", str(png))
+    result = run_cli("rcl", "run", "--map", "cs_building", "--start", "r201", "--heading", "S", "--program", EAST_TO_THE_END, "--json", "--show", str(png))
     assert result.returncode == 0, result.stderr
     report = json.loads(result.stdout.splitlines()[-1])
     assert report["status"] == "success" and report["heading"] == "E"
@@ -27,16 +25,18 @@ def test_rcl_run_from_a_file_and_a_failing_program(tmp_path):
     program.write_text("(move-to forward-loc)\n")  # h1 is the west end of the hall
     result = run_cli("rcl", "run", "--map", "cs_building", "--start", "h1", "--heading", "W", "--file", str(program), "--json")
     assert result.returncode == 1
-    assert json.loads(result.stdout.splitlines()[-1]) == {"status": "failure", "path": ["h1"], "heading": "W", "steps": 0,
-                                                          "reason": "the program failed"}
+    assert json.loads(result.stdout.splitlines()[-1]) == {"status": "failure", "path": ["h1"], "heading": "W", "steps": 0, "reason": "the program failed"}
 
 
-@pytest.mark.parametrize("args, reason", [
-    (("--program", "(turn-left"), "--program: position 10: expected ')' to close '(' at position 0"),
-    (("--program", "(turn-lft)"), "--program: position 0: unknown term 'turn-lft'; did you mean 'turn-left'?"),
-    (("--program", "(move-to (turn-left))"), "--program: position 9: move-to expects a loc, got t (turn-left)"),
-    (("--program", "(do-until (turn-left))"), "--program: position 0: do-until takes 2 arguments, got 1"),
-])
+@pytest.mark.parametrize(
+    "args, reason",
+    [
+        (("--program", "(turn-left"), "--program: position 10: expected ')' to close '(' at position 0"),
+        (("--program", "(turn-lft)"), "--program: position 0: unknown term 'turn-lft'; did you mean 'turn-left'?"),
+        (("--program", "(move-to (turn-left))"), "--program: position 9: move-to expects a loc, got t (turn-left)"),
+        (("--program", "(do-until (turn-left))"), "--program: position 0: do-until takes 2 arguments, got 1"),
+    ],
+)
 def test_bad_programs_are_bad_input(args, reason):
     result = run_cli("rcl", "run", "--map", "cs_building", "--start", "h1", "--heading", "E", *args)
     assert result.returncode == 2

@@ -159,7 +159,7 @@ def test_take_uniq_exit(run):
     out = run(T_AND_CROSS, "r1", "S", "(take-uniq-exit)")  # the door is behind: it turns round and leaves
     assert (out.status, out.path, out.heading, out.steps) == ("success", ["r1", "h1"], "N", 1)
     assert run(THREE_JUNCTIONS, "d2", "N", "(take-uniq-exit)").status == "failure"  # a room with two doors
-    assert run(T_AND_CROSS, "h1", "N", "(take-uniq-exit)").status == "failure"      # not a room
+    assert run(T_AND_CROSS, "h1", "N", "(take-uniq-exit)").status == "failure"  # not a room
 
 
 def test_turn_uniq_corner(run):
@@ -182,12 +182,12 @@ def test_do_n_times(run):
 
 
 def test_design_examples(run):
-    end_of_hall = ("(do-sequentially (turn-left) (do-until (or (not (exists forward-loc)) (room forward-loc)) "
-                   "(move-to forward-loc)))")
+    end_of_hall = "(do-sequentially (turn-left) (do-until (or (not (exists forward-loc)) (room forward-loc)) (move-to forward-loc)))"
     result = run(T_AND_CROSS, "r1", "N", end_of_hall)
     assert (result.status, result.path, result.heading) == ("success", ["r1", "h1", "h2", "j1", "h4"], "W")
-    third_right = ("(do-sequentially (do-n-times 3 (do-sequentially (move-to forward-loc) "
-                   "(do-until (junction current-loc) (move-to forward-loc)))) (turn-right))")
+    third_right = (
+        "(do-sequentially (do-n-times 3 (do-sequentially (move-to forward-loc) (do-until (junction current-loc) (move-to forward-loc)))) (turn-right))"
+    )
     result = run(THREE_JUNCTIONS, "h0", "N", third_right)
     assert (result.status, result.path, result.heading) == ("success", ["h0", "j1", "h1", "j2", "h2", "j3"], "E")
     room_right = "(do-sequentially (do-until (room right-loc) (move-to forward-loc)) (move-to right-loc))"
@@ -224,10 +224,15 @@ def test_the_tree_moves_at_most_one_node_or_turn_per_tick():
 
 def _random_program(rng: random.Random, depth: int = 0) -> str:
     loc = lambda: rng.choice(["current-loc", "forward-loc", "left-loc", "right-loc"])  # noqa: E731
-    conditions = [lambda: f"(exists {loc()})", lambda: f"(room {loc()})", lambda: f"(hall {loc()})",
-                  lambda: f"(junction {loc()})", lambda: f"(junction3 {loc()})", lambda: f"(junction4 {loc()})"]
-    actions = [lambda: f"(move-to {loc()})", lambda: "(turn-left)", lambda: "(turn-right)",
-               lambda: "(turn-uniq-corner)", lambda: "(take-uniq-exit)"]
+    conditions = [
+        lambda: f"(exists {loc()})",
+        lambda: f"(room {loc()})",
+        lambda: f"(hall {loc()})",
+        lambda: f"(junction {loc()})",
+        lambda: f"(junction3 {loc()})",
+        lambda: f"(junction4 {loc()})",
+    ]
+    actions = [lambda: f"(move-to {loc()})", lambda: "(turn-left)", lambda: "(turn-right)", lambda: "(turn-uniq-corner)", lambda: "(take-uniq-exit)"]
     if depth > 2:
         return rng.choice(actions + conditions)()
     kind = rng.randrange(9)

@@ -28,30 +28,33 @@ from groundling.plugins.parsers.rcl.language import (
 
 # docs/formats.md, "Annotation conventions", copied as written. N stands for the number in the sentence.
 ANNOTATIONS = [
-    ("Go left to the end of the hall.",
-     "(do-sequentially (turn-left) (do-until (or (not (exists forward-loc)) (room forward-loc)) (move-to forward-loc)))"),
-    ("Go to the third junction and take a right.",
-     "(do-sequentially (do-n-times 3 (do-sequentially (move-to forward-loc) (do-until (junction current-loc) "
-     "(move-to forward-loc)))) (turn-right))"),
-    ("Go straight down the hallway past a bunch of rooms until you reach an intersection with a hallway on your left.",
-     "(do-sequentially (do-until (and (exists left-loc) (hall left-loc)) (move-to forward-loc)) (turn-left))"),
+    ("Go left to the end of the hall.", "(do-sequentially (turn-left) (do-until (or (not (exists forward-loc)) (room forward-loc)) (move-to forward-loc)))"),
+    (
+        "Go to the third junction and take a right.",
+        "(do-sequentially (do-n-times 3 (do-sequentially (move-to forward-loc) (do-until (junction current-loc) (move-to forward-loc)))) (turn-right))",
+    ),
+    (
+        "Go straight down the hallway past a bunch of rooms until you reach an intersection with a hallway on your left.",
+        "(do-sequentially (do-until (and (exists left-loc) (hall left-loc)) (move-to forward-loc)) (turn-left))",
+    ),
     ("turn / go / take a left", "(turn-left)"),
     ("leave / exit the room", "(take-uniq-exit)"),
     ("to the end of the hall", "(do-until (or (not (exists forward-loc)) (room forward-loc)) (move-to forward-loc))"),
-    ("take the Nth left",
-     "(do-sequentially (do-n-times N (do-sequentially (move-to forward-loc) (do-until (exists left-loc) "
-     "(move-to forward-loc)))) (turn-left))"),
-    ("go into the room on your right",
-     "(do-sequentially (do-until (room right-loc) (move-to forward-loc)) (move-to right-loc))"),
-    ("go into the room ahead / at the end",
-     "(do-sequentially (do-until (room forward-loc) (move-to forward-loc)) (move-to forward-loc))"),
+    (
+        "take the Nth left",
+        "(do-sequentially (do-n-times N (do-sequentially (move-to forward-loc) (do-until (exists left-loc) (move-to forward-loc)))) (turn-left))",
+    ),
+    ("go into the room on your right", "(do-sequentially (do-until (room right-loc) (move-to forward-loc)) (move-to right-loc))"),
+    ("go into the room ahead / at the end", "(do-sequentially (do-until (room forward-loc) (move-to forward-loc)) (move-to forward-loc))"),
     ("follow the hall around the corner", "(turn-uniq-corner)"),
     ("go forward N steps / nodes", "(do-n-times N (move-to forward-loc))"),
     ("stop at the four-way intersection", "(do-until (junction4 current-loc) (move-to forward-loc))"),
     # "go through / past N intersections": go to the Nth junction as above, then (move-to forward-loc).
-    ("go through / past N intersections",
-     "(do-sequentially (do-n-times N (do-sequentially (move-to forward-loc) (do-until (junction current-loc) "
-     "(move-to forward-loc)))) (move-to forward-loc))"),
+    (
+        "go through / past N intersections",
+        "(do-sequentially (do-n-times N (do-sequentially (move-to forward-loc) (do-until (junction current-loc) "
+        "(move-to forward-loc)))) (move-to forward-loc))",
+    ),
 ]
 
 PROGRAMS = [rcl.replace(" N ", f" {n} ") for _, rcl in ANNOTATIONS for n in ((0, 1, 3) if " N " in rcl else (None,))]
@@ -74,7 +77,7 @@ def test_annotation_programs_read_check_and_print_back(text: str) -> None:
     assert read_program(text) == expr  # the conventions are already canonical
     assert (expr.start, expr.end) == (0, len(text))
     for node in walk(expr):
-        assert text[node.start:node.end] == to_text(node)
+        assert text[node.start : node.end] == to_text(node)
 
 
 def test_a_number_placeholder_left_in_is_a_bare_word() -> None:
@@ -87,7 +90,7 @@ def test_reading_ignores_layout() -> None:
     expr = parse(text)
     assert to_text(expr) == "(do-sequentially (turn-left) (move-to forward-loc))"
     assert (expr.start, expr.end) == (1, len(text.rstrip()))
-    assert text[expr.args[1].start:expr.args[1].end] == "(move-to   forward-loc)"
+    assert text[expr.args[1].start : expr.args[1].end] == "(move-to   forward-loc)"
 
 
 # -- the value type ----------------------------------------------------------------
@@ -107,14 +110,17 @@ def test_expr_repr_str_and_equality_ignore_positions() -> None:
         parsed.op = "turn-left"  # type: ignore[misc]
 
 
-@pytest.mark.parametrize(("kwargs", "words"), [
-    ({"op": "move to"}, "op must be a word"),
-    ({"op": ""}, "op must be a word"),
-    ({"op": INT}, "needs an int value"),
-    ({"op": INT, "value": True}, "needs an int value"),
-    ({"op": INT, "value": 3, "args": (Expr("turn-left"),)}, "takes no arguments"),
-    ({"op": "turn-left", "value": 3}, "only an integer Expr has a value"),
-])
+@pytest.mark.parametrize(
+    ("kwargs", "words"),
+    [
+        ({"op": "move to"}, "op must be a word"),
+        ({"op": ""}, "op must be a word"),
+        ({"op": INT}, "needs an int value"),
+        ({"op": INT, "value": True}, "needs an int value"),
+        ({"op": INT, "value": 3, "args": (Expr("turn-left"),)}, "takes no arguments"),
+        ({"op": "turn-left", "value": 3}, "only an integer Expr has a value"),
+    ],
+)
 def test_expr_refuses_what_no_text_could_produce(kwargs: dict[str, object], words: str) -> None:
     with pytest.raises(ValueError, match=words):
         Expr(**kwargs)  # type: ignore[arg-type]
@@ -146,9 +152,29 @@ def test_errors_are_value_errors_with_position_and_message() -> None:
 
 def test_the_table_has_every_design_term() -> None:
     assert set(TERMS) == {
-        "current-loc", "forward-loc", "left-loc", "right-loc", "exists", "move-to", "turn-left", "turn-right",
-        "and", "or", "not", "do-until", "do-n-times", "room", "hall", "junction", "junction3", "junction4",
-        "turn-uniq-corner", "take-uniq-exit", "do-sequentially", "verify"}
+        "current-loc",
+        "forward-loc",
+        "left-loc",
+        "right-loc",
+        "exists",
+        "move-to",
+        "turn-left",
+        "turn-right",
+        "and",
+        "or",
+        "not",
+        "do-until",
+        "do-n-times",
+        "room",
+        "hall",
+        "junction",
+        "junction3",
+        "junction4",
+        "turn-uniq-corner",
+        "take-uniq-exit",
+        "do-sequentially",
+        "verify",
+    }
     assert {"current-loc", "forward-loc", "left-loc", "right-loc"} == CONSTANTS
     assert str(TERMS["do-n-times"]) == "(do-n-times n t) : t"
     assert str(TERMS["do-sequentially"]) == "(do-sequentially t+) : t"
@@ -205,7 +231,11 @@ def test_every_term_refuses_the_wrong_argument_types(name: str) -> None:
 
 def test_arity_words() -> None:
     assert [TERMS[name].arity() for name in ("turn-left", "verify", "do-until", "do-sequentially")] == [
-        "no arguments", "1 argument", "2 arguments", "1 or more arguments"]
+        "no arguments",
+        "1 argument",
+        "2 arguments",
+        "1 or more arguments",
+    ]
 
 
 def test_zero_is_a_count_and_integers_are_typed_n() -> None:
@@ -240,8 +270,10 @@ TYPE_ERRORS = [
     ("forward-loc", "position 0: a program must be of type t (an action or a test), got loc forward-loc"),
     ("  7", "position 2: a program must be of type t (an action or a test), got n 7"),
     # long arguments are cut to 60 characters in the message
-    ("(do-until (exists forward-loc) (move-to (do-sequentially (turn-left) (turn-left) (turn-left) (turn-left))))",
-     "position 40: move-to expects a loc, got t (do-sequentially (turn-left) (turn-left) (turn-left) (tur..."),
+    (
+        "(do-until (exists forward-loc) (move-to (do-sequentially (turn-left) (turn-left) (turn-left) (turn-left))))",
+        "position 40: move-to expects a loc, got t (do-sequentially (turn-left) (turn-left) (turn-left) (tur...",
+    ),
     # the first problem in reading order: a term's own name and arity before its arguments
     ("(and (fly) (junction 3))", "position 5: unknown term 'fly'"),
     ("(and (junction 3 4) (fly))", "position 5: junction takes 1 argument, got 2"),
@@ -273,23 +305,19 @@ SYNTAX_ERRORS = [
     ("(int)", "position 0: unknown term 'int'; write an integer as digits, such as 3"),
     (")", "position 0: expected a program, got ')'"),
     ("(turn-left))", "position 11: expected the end of the program, got ')' with no '(' open"),
-    ("(turn-left) (turn-right)",
-     "position 12: expected the end of the program, got '('; write several steps as one (do-sequentially ...)"),
-    ("(turn-left) left-loc",
-     "position 12: expected the end of the program, got 'left-loc'; write several steps as one (do-sequentially ...)"),
+    ("(turn-left) (turn-right)", "position 12: expected the end of the program, got '('; write several steps as one (do-sequentially ...)"),
+    ("(turn-left) left-loc", "position 12: expected the end of the program, got 'left-loc'; write several steps as one (do-sequentially ...)"),
     ("(current-loc)", "position 0: current-loc is a constant; write it without parentheses"),
     ("(move-to (forward-loc))", "position 9: forward-loc is a constant; write it without parentheses"),
     ("turn-left", "position 0: expected a term, got the bare word 'turn-left'; write (turn-left)"),
-    ("(do-sequentially take-uniq-exit)",
-     "position 17: expected a term, got the bare word 'take-uniq-exit'; write (take-uniq-exit)"),
+    ("(do-sequentially take-uniq-exit)", "position 17: expected a term, got the bare word 'take-uniq-exit'; write (take-uniq-exit)"),
     ("(move-to move-to)", "position 9: expected a term, got the bare word 'move-to'; write (move-to ...)"),
     ("(move-to forwrd-loc)", "position 9: expected a term, got the bare word 'forwrd-loc'; did you mean 'forward-loc'?"),
     ("(move-to Left_Loc)", "position 9: expected a term, got the bare word 'Left_Loc'; did you mean 'left-loc'?"),
-    ("(do-sequentially turn-lft)",
-     "position 17: expected a term, got the bare word 'turn-lft'; did you mean '(turn-left)'?"),
+    ("(do-sequentially turn-lft)", "position 17: expected a term, got the bare word 'turn-lft'; did you mean '(turn-left)'?"),
     ("(move-to there)", "position 9: expected a term, got the bare word 'there'"),
     ("(move-to forward-loc]", "position 20: unexpected character ']'"),
-    ("(move-to \"forward-loc\")", "position 9: unexpected character '\"'"),
+    ('(move-to "forward-loc")', "position 9: unexpected character '\"'"),
     ("(turn-left) ; comment", "position 12: unexpected character ';'"),
     ("(move-to forward-lôc)", "position 18: unexpected character 'ô'"),
     ("(do-n-times 3x (turn-left))", "position 12: expected a term or an integer, got '3x'"),
@@ -308,8 +336,7 @@ def test_syntax_errors_say_where_and_what_was_expected(text: str, message: str) 
 
 def test_the_first_problem_in_the_text_is_reported() -> None:
     assert str(error(RCLSyntaxError, parse, "(turn-left]) )")) == "position 10: unexpected character ']'"
-    assert str(error(RCLSyntaxError, parse, "(turn-left)) ]")) == (
-        "position 11: expected the end of the program, got ')' with no '(' open")
+    assert str(error(RCLSyntaxError, parse, "(turn-left)) ]")) == ("position 11: expected the end of the program, got ')' with no '(' open")
 
 
 def test_nesting_is_limited() -> None:
@@ -363,7 +390,7 @@ def test_canonical_keeps_source_spans() -> None:
     text = seq(L, seq(R, F))
     flat = canonical(parse(text))
     assert [(a.start, a.end) for a in flat.args] == [(17, 28), (46, 58), (59, 80)]
-    assert all(text[a.start:a.end] == to_text(a) for a in flat.args)
+    assert all(text[a.start : a.end] == to_text(a) for a in flat.args)
     assert (flat.start, flat.end) == (0, len(text))
 
 
@@ -398,7 +425,7 @@ def test_random_programs_round_trip_and_canonical_is_idempotent() -> None:
         assert check(parsed) == "t"
         assert parse(to_text(expr)) == expr
         for node in walk(parsed):
-            assert parse(text[node.start:node.end]) == node
+            assert parse(text[node.start : node.end]) == node
         flat = canonical(expr)
         assert canonical(flat) == flat
         assert equal(expr, flat) and read_program(text) == flat

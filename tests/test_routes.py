@@ -94,7 +94,8 @@ def test_the_command_refuses_mixing_cases_with_and_without_authors(tmp_path):
 
     with_authors = {**_case("leave the room.", "(take-uniq-exit)"), "authors": ["terse"]}
     path = _case_file(tmp_path, [with_authors, _case("leave the room.", "(take-uniq-exit)")])
-    result = subprocess.run([sys.executable, "-m", "groundling.cli.main", "eval", "routes", "--data", str(path), "--json"],
-                            capture_output=True, text=True, timeout=120)
+    result = subprocess.run(
+        [sys.executable, "-m", "groundling.cli.main", "eval", "routes", "--data", str(path), "--json"], capture_output=True, text=True, timeout=120
+    )
     assert result.returncode == 2 and "1 of the 2 route cases name no authors" in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1

@@ -119,14 +119,21 @@ def _attackers(folder: Path, rogue: Path, endpoint: str) -> dict[str, typing.Cal
     dial = {"listen": [], "connect": [endpoint]}
     ca = str(folder / "ca.pem")
     return {
-        "no certificate": lambda: RawPeer({"connect/endpoints": [endpoint],
-                                           "transport/link/tls": {"root_ca_certificate": ca, "verify_name_on_connect": False},
-                                           "transport/auth/usrpwd": {"user": "learner", "password": learner.auth.password()}}),
+        "no certificate": lambda: RawPeer(
+            {
+                "connect/endpoints": [endpoint],
+                "transport/link/tls": {"root_ca_certificate": ca, "verify_name_on_connect": False},
+                "transport/auth/usrpwd": {"user": "learner", "password": learner.auth.password()},
+            }
+        ),
         "plain tcp": lambda: RawPeer({"connect/endpoints": [endpoint.replace("tls/", "tcp/")]}),
         "wrong password": lambda: Bus(dataclasses.replace(learner, auth=dataclasses.replace(learner.auth, password_file=str(wrong)), **dial)).open(),
         "no password": lambda: Bus(dataclasses.replace(learner, auth=None, **dial)).open(),
-        "other CA": lambda: Bus(dataclasses.replace(load_config(rogue / "learner.yaml").bus, tls=dataclasses.replace(
-            load_config(rogue / "learner.yaml").bus.tls, verify_name=False), **dial)).open(),
+        "other CA": lambda: Bus(
+            dataclasses.replace(
+                load_config(rogue / "learner.yaml").bus, tls=dataclasses.replace(load_config(rogue / "learner.yaml").bus.tls, verify_name=False), **dial
+            )
+        ).open(),
         "operator": lambda: Bus(_bus(folder, "operator", acl=None, **dial)).open(),
         "arm": lambda: Bus(_bus(folder, "arm", acl=None, **dial)).open(),
     }
@@ -137,8 +144,7 @@ def _attackers(folder: Path, rogue: Path, endpoint: str) -> dict[str, typing.Cal
 
 def test_security_init_writes_verifiable_certificates_private_keys_and_loadable_configs(tmp_path):
     folder = tmp_path / "site"
-    done = run_cli("security", "init", str(folder), "--robot", "rook", "--arm-host", "10.1.2.3",
-                   "--learner-host", "learner.lan", "--json")
+    done = run_cli("security", "init", str(folder), "--robot", "rook", "--arm-host", "10.1.2.3", "--learner-host", "learner.lan", "--json")
     assert done.returncode == 0, done.stderr
     answer = json.loads(done.stdout.splitlines()[-1])
     assert set(answer["configs"]) == set(ROLES) and "ca.key" in answer["files"]
@@ -179,11 +185,14 @@ def test_security_init_refuses_to_overwrite_without_force(tmp_path):
     assert forced.returncode == 0 and (folder / "ca.pem").read_bytes() != before
 
 
-@pytest.mark.parametrize("args, message", [
-    (["--arm-host", "0.0.0.0"], "--arm-host must be the host name or address peers dial"),
-    (["--learner-port", "70000"], "--learner-port must be a port 1-65535"),
-    (["--arm-port", "7448"], "cannot listen on the same host and port"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--arm-host", "0.0.0.0"], "--arm-host must be the host name or address peers dial"),
+        (["--learner-port", "70000"], "--learner-port must be a port 1-65535"),
+        (["--arm-port", "7448"], "cannot listen on the same host and port"),
+    ],
+)
 def test_security_init_refuses_bad_settings(tmp_path, args, message):
     done = run_cli("security", "init", str(tmp_path / "x"), *args)
     assert done.returncode == 2 and message in done.stderr and len(done.stderr.strip().splitlines()) == 1
@@ -241,8 +250,7 @@ def test_only_learner_and_operator_can_submit_tasks(deployment, rogue):
     operator = Bus(_bus(folder, "operator"), site.robot).open()
     other_learner = Bus(_bus(folder, "learner", listen=[], connect=[endpoint]), site.robot).open()
     arm = Bus(_bus(folder, "arm", listen=[], connect=[endpoint], acl=None), site.robot).open()  # stolen arm files
-    intruders = {name: opener() for name, opener in _attackers(folder, rogue, endpoint).items()
-                 if name not in ("operator", "arm")}
+    intruders = {name: opener() for name, opener in _attackers(folder, rogue, endpoint).items() if name not in ("operator", "arm")}
     try:
         assert _wait(lambda: _peers(learner) >= 3), "operator, second learner and arm did not all connect"
         time.sleep(0.5)
@@ -293,22 +301,36 @@ def test_only_the_arm_publishes_sensor_data_and_its_events(deployment):
 # -- refusal of exposed plain endpoints ---------------------------------------------------
 
 
-@pytest.mark.parametrize("endpoint, local", [
-    ("tcp/127.0.0.1:7447", True), ("tcp/127.9.9.9:1", True), ("tcp/[::1]:7447", True), ("tcp/localhost:7447", True),
-    ("unixsock-stream//tmp/zenoh.sock", True), ("tcp/127.0.0.1:7447#iface=lo", True),
-    ("tcp/0.0.0.0:7447", False), ("tcp/[::]:7447", False), ("tcp/192.168.1.20:7447", False),
-    ("udp/10.0.0.1:7447", False), ("tls/arm.lan:7447", False), ("tcp/[fe80::1%eth0]:7447", False),
-])
+@pytest.mark.parametrize(
+    "endpoint, local",
+    [
+        ("tcp/127.0.0.1:7447", True),
+        ("tcp/127.9.9.9:1", True),
+        ("tcp/[::1]:7447", True),
+        ("tcp/localhost:7447", True),
+        ("unixsock-stream//tmp/zenoh.sock", True),
+        ("tcp/127.0.0.1:7447#iface=lo", True),
+        ("tcp/0.0.0.0:7447", False),
+        ("tcp/[::]:7447", False),
+        ("tcp/192.168.1.20:7447", False),
+        ("udp/10.0.0.1:7447", False),
+        ("tls/arm.lan:7447", False),
+        ("tcp/[fe80::1%eth0]:7447", False),
+    ],
+)
 def test_loopback_endpoints_are_told_from_network_ones(endpoint, local):
     assert is_local_endpoint(endpoint) is local
 
 
-@pytest.mark.parametrize("changes, what", [
-    ({"listen": ["tcp/0.0.0.0:7447"]}, "to listen on tcp/0.0.0.0:7447"),
-    ({"listen": [], "connect": ["tcp/192.168.1.20:7447"]}, "to connect to tcp/192.168.1.20:7447"),
-    ({"multicast_interface": "auto"}, "multicast scouting on every interface"),
-    ({"listen": [], "zenoh": {"listen/endpoints": ["tcp/[::]:0"]}}, "to listen on tcp/[::]:0"),  # raw settings are judged too
-])
+@pytest.mark.parametrize(
+    "changes, what",
+    [
+        ({"listen": ["tcp/0.0.0.0:7447"]}, "to listen on tcp/0.0.0.0:7447"),
+        ({"listen": [], "connect": ["tcp/192.168.1.20:7447"]}, "to connect to tcp/192.168.1.20:7447"),
+        ({"multicast_interface": "auto"}, "multicast scouting on every interface"),
+        ({"listen": [], "zenoh": {"listen/endpoints": ["tcp/[::]:0"]}}, "to listen on tcp/[::]:0"),  # raw settings are judged too
+    ],
+)
 def test_a_bus_reaching_the_network_in_plain_text_is_refused(changes, what):
     bus = Bus(BusConfig(**changes), "gambit")
     with pytest.raises(InsecureBus) as caught:
@@ -358,8 +380,7 @@ def test_with_insecure_the_plain_listener_starts_and_stops_on_sigterm(tmp_path, 
     bus = {"listen": [f"tcp/0.0.0.0:{free_port()}"], "multicast_scouting": False, **({"insecure": True} if how == "config" else {})}
     config = _write_config(tmp_path / "open.yaml", bus)
     args = ["daemon", "--config", str(config), *(["--insecure"] if how == "flag" else [])]
-    process = subprocess.Popen(groundling_cmd(*args), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                               cwd=REPO, env=dict(os.environ))
+    process = subprocess.Popen(groundling_cmd(*args), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, cwd=REPO, env=dict(os.environ))
     lines: list[str] = []
     try:
         lines = _read_until(process, "serving on")
@@ -377,17 +398,20 @@ def test_with_insecure_the_plain_listener_starts_and_stops_on_sigterm(tmp_path, 
 # -- the secure config itself -----------------------------------------------------------
 
 
-@pytest.mark.parametrize("bus, message", [
-    ({"tls": {"ca": "ca.pem", "cert": "c.pem"}}, "bus.tls: missing setting 'key'"),
-    ({"tls": {"ca": "nowhere.pem", "cert": "c.pem", "key": "c.key"}}, "nowhere.pem: no such file"),
-    ({"tls": {"ca": "ca.pem", "cert": "c.pem", "key": "c.key", "verfy_name": True}}, "unknown setting 'verfy_name'"),
-    ({"listen": ["tls/127.0.0.1:1"]}, "needs bus.tls"),
-    ({"acl": {"arm": ["arm"], "learner": ["learner"]}}, "bus.acl names peers by their certificates, so it needs bus.tls"),
-    ({"tls": {"ca": "ca.pem", "cert": "c.pem", "key": "c.key"}, "acl": {"arm": ["a"], "learner": ["l"], "boss": ["b"]}}, "unknown role 'boss'"),
-    ({"tls": {"ca": "ca.pem", "cert": "c.pem", "key": "c.key"}, "acl": {"arm": [], "learner": ["l"]}}, "at least one arm and one learner"),
-    ({"auth": {"user": "a:b", "password_file": "p"}}, "bus.auth.user must be"),
-    ({"insecure": "yes"}, "bus.insecure must be true or false"),
-])
+@pytest.mark.parametrize(
+    "bus, message",
+    [
+        ({"tls": {"ca": "ca.pem", "cert": "c.pem"}}, "bus.tls: missing setting 'key'"),
+        ({"tls": {"ca": "nowhere.pem", "cert": "c.pem", "key": "c.key"}}, "nowhere.pem: no such file"),
+        ({"tls": {"ca": "ca.pem", "cert": "c.pem", "key": "c.key", "verfy_name": True}}, "unknown setting 'verfy_name'"),
+        ({"listen": ["tls/127.0.0.1:1"]}, "needs bus.tls"),
+        ({"acl": {"arm": ["arm"], "learner": ["learner"]}}, "bus.acl names peers by their certificates, so it needs bus.tls"),
+        ({"tls": {"ca": "ca.pem", "cert": "c.pem", "key": "c.key"}, "acl": {"arm": ["a"], "learner": ["l"], "boss": ["b"]}}, "unknown role 'boss'"),
+        ({"tls": {"ca": "ca.pem", "cert": "c.pem", "key": "c.key"}, "acl": {"arm": [], "learner": ["l"]}}, "at least one arm and one learner"),
+        ({"auth": {"user": "a:b", "password_file": "p"}}, "bus.auth.user must be"),
+        ({"insecure": "yes"}, "bus.insecure must be true or false"),
+    ],
+)
 def test_bad_security_settings_are_one_line_config_errors(tmp_path, bus, message):
     for name in ("ca.pem", "c.pem", "c.key", "p"):
         (tmp_path / name).write_text("x")
@@ -415,8 +439,14 @@ def test_the_documented_rules_are_the_generated_ones():
 def test_the_generated_configs_just_work_through_the_commands(deployment, rogue):
     """`groundling daemon --config learner.yaml` takes a task from `task submit --config operator.yaml`; another CA's operator is not heard."""
     folder, site = deployment
-    daemon = subprocess.Popen(groundling_cmd("daemon", "--config", str(folder / "learner.yaml")), stdout=subprocess.DEVNULL,
-                              stderr=subprocess.PIPE, text=True, cwd=REPO, env=dict(os.environ))
+    daemon = subprocess.Popen(
+        groundling_cmd("daemon", "--config", str(folder / "learner.yaml")),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=REPO,
+        env=dict(os.environ),
+    )
     try:
         assert any("serving on" in line for line in _read_until(daemon, "serving on")), "the secure daemon did not start"
         done = run_cli("task", "submit", "demo", "--wait", "--json", "--config", str(folder / "operator.yaml"), timeout=60)
@@ -424,10 +454,20 @@ def test_the_generated_configs_just_work_through_the_commands(deployment, rogue)
         assert json.loads(done.stdout.splitlines()[-1])["state"] == "succeeded"
         impostor = folder.parent / "impostor.yaml"  # another deployment's operator files, dialling our learner
         other = load_config(rogue / "operator.yaml").bus
-        impostor.write_text(json.dumps({"robot": site.robot, "bus": {
-            "listen": [], "connect": [site.endpoint("learner")], "multicast_scouting": False,
-            "tls": {"ca": other.tls.ca, "cert": other.tls.cert, "key": other.tls.key, "verify_name": False},
-            "auth": {"user": "operator", "password_file": other.auth.password_file}}}))
+        impostor.write_text(
+            json.dumps(
+                {
+                    "robot": site.robot,
+                    "bus": {
+                        "listen": [],
+                        "connect": [site.endpoint("learner")],
+                        "multicast_scouting": False,
+                        "tls": {"ca": other.tls.ca, "cert": other.tls.cert, "key": other.tls.key, "verify_name": False},
+                        "auth": {"user": "operator", "password_file": other.auth.password_file},
+                    },
+                }
+            )
+        )
         refused = run_cli("task", "submit", "demo", "--connect-timeout", "2", "--config", str(impostor), timeout=60)
         assert refused.returncode == 1 and "no daemon answered" in refused.stderr, refused.stderr
     finally:
@@ -439,12 +479,15 @@ def test_the_generated_configs_just_work_through_the_commands(deployment, rogue)
             daemon.communicate()
 
 
-@pytest.mark.parametrize("damage, message", [
-    (lambda f, r: (f / "ca.pem").write_text("junk\n"), "ca.pem: not a PEM certificate"),
-    (lambda f, r: (f / "learner.key").write_bytes((f / "arm.key").read_bytes()), "learner.key: not the private key of"),
-    (lambda f, r: (f / "learner.key").write_text("junk\n"), "learner.key: not an unencrypted PEM private key"),
-    (lambda f, r: (f / "learner.pem").write_bytes((r / "learner.pem").read_bytes()), "learner.pem: 'learner' is not signed by CA"),
-])
+@pytest.mark.parametrize(
+    "damage, message",
+    [
+        (lambda f, r: (f / "ca.pem").write_text("junk\n"), "ca.pem: not a PEM certificate"),
+        (lambda f, r: (f / "learner.key").write_bytes((f / "arm.key").read_bytes()), "learner.key: not the private key of"),
+        (lambda f, r: (f / "learner.key").write_text("junk\n"), "learner.key: not an unencrypted PEM private key"),
+        (lambda f, r: (f / "learner.pem").write_bytes((r / "learner.pem").read_bytes()), "learner.pem: 'learner' is not signed by CA"),
+    ],
+)
 def test_damaged_or_mixed_up_tls_files_are_one_line_config_errors(deployment, rogue, damage, message):
     folder, _ = deployment
     damage(folder, rogue)

@@ -45,16 +45,19 @@ def test_the_training_sentences_are_learned(parser):
     assert wrong == []
 
 
-@pytest.mark.parametrize("text, rcl", [
-    ("take the fourth left", nth(4, "left")),                  # an ordinal never seen in training
-    ("take the 4th right", nth(4, "right")),
-    ("go forward 5 steps", steps(5)),
-    ("go to the fourth junction and turn right", seq(junction(4), TR)),
-    ("tunr left", TL),                                         # a misspelling: substituted by spelling
-    ("please take the fourth left", nth(4, "left")),           # an unknown word: skipped
-    ("stroll to the end of the hall", END),                    # an unseen verb
-    ("exit the room, go into the room on your left", seq("(take-uniq-exit)", room("left"))),  # a new combination
-])
+@pytest.mark.parametrize(
+    "text, rcl",
+    [
+        ("take the fourth left", nth(4, "left")),  # an ordinal never seen in training
+        ("take the 4th right", nth(4, "right")),
+        ("go forward 5 steps", steps(5)),
+        ("go to the fourth junction and turn right", seq(junction(4), TR)),
+        ("tunr left", TL),  # a misspelling: substituted by spelling
+        ("please take the fourth left", nth(4, "left")),  # an unknown word: skipped
+        ("stroll to the end of the hall", END),  # an unseen verb
+        ("exit the room, go into the room on your left", seq("(take-uniq-exit)", room("left"))),  # a new combination
+    ],
+)
 def test_held_out_sentences_parse_to_the_right_program(parser, text, rcl):
     assert equal(best(parser, text), read_program(rcl))
 
@@ -92,8 +95,7 @@ def test_training_is_deterministic_and_unfitted_use_is_refused():
         SegmentalParser().fit(["turn left", "turn right"], ["(turn-left)"])
 
 
-SENTENCES = ["take the fourth left", "exit the room and go to the end of the hall", "tunr left",
-             "go forward five steps", "le chat est noir"]
+SENTENCES = ["take the fourth left", "exit the room and go to the end of the hall", "tunr left", "go forward five steps", "le chat est noir"]
 
 
 def test_save_and_load_give_identical_parses(parser, tmp_path):

@@ -45,7 +45,7 @@ def test_an_off_centre_disc_is_found_where_it_is():
     assert isinstance(blob, PieceBlob)
     assert blob.centroid_px == pytest.approx((40.0, 26.0), abs=0.5)
     assert blob.elongation < 1.1
-    assert math.pi * 14 ** 2 * 0.9 < blob.area_px < math.pi * 14 ** 2 * 1.35
+    assert math.pi * 14**2 * 0.9 < blob.area_px < math.pi * 14**2 * 1.35
     assert blob.mask.shape == image.shape[:2] and blob.mask[26, 40] and not blob.mask[5, 5]
 
 
@@ -84,7 +84,7 @@ def test_a_neighbour_reaching_into_the_border_is_not_chosen():
     blob = segment_piece(image)
     assert blob is not None
     assert blob.centroid_px == pytest.approx((33.0, 30.0), abs=0.6)
-    assert blob.area_px < math.pi * 13 ** 2 * 1.35
+    assert blob.area_px < math.pi * 13**2 * 1.35
     assert not blob.mask[32, 60] and not blob.mask[2, 2]
 
 
@@ -106,7 +106,7 @@ def test_a_white_piece_on_a_light_square_is_found_by_its_shading():
         blob = segment_piece(noisy(image, sigma))
         assert blob is not None
         assert blob.centroid_px == pytest.approx((36.0, 38.0), abs=0.6)
-        assert math.pi * 16 ** 2 * 0.9 < blob.area_px < math.pi * 16 ** 2 * 1.35
+        assert math.pi * 16**2 * 0.9 < blob.area_px < math.pi * 16**2 * 1.35
 
 
 def test_the_middle_can_follow_an_earlier_estimate():
@@ -264,8 +264,7 @@ def test_servo_onto_an_off_centre_pawn_and_pick_it_up():
         sim.world.spawn(pawn, chess_sets.piece_spec(spec, pose, "d4", "P"), chess_sets.piece_spec(spec, pose, "e3", "p"))
         # the robot's board estimate, 2 mm and half a degree off
         board = BoardGeometry.from_xy_yaw(pose.x + 0.0015, pose.y - 0.0013, pose.yaw + math.radians(0.5), s, chess_sets.BOARD_TOP_Z)
-        servo = VisualServo(sim.arm, PalmCamera(sim.arm, width=320, height=240), board=board,
-                            height_of=lambda t: table[chess_sets.piece_type_name(t)].height_m)
+        servo = VisualServo(sim.arm, PalmCamera(sim.arm, width=320, height=240), board=board, height_of=lambda t: table[chess_sets.piece_type_name(t)].height_m)
         assert sim.arm.open_gripper()
         nominal = board.square_centre("e4")
         found = servo(sim.arm, nominal[:2], "pawn")

@@ -98,17 +98,14 @@ def test_environment_switches_speech_on(tmp_path: Path, monkeypatch: pytest.Monk
 
 
 def test_environment_audio_dir_and_explicit_off() -> None:
-    assert speech.SpeechConfig.from_env({speech.ENV_AUDIO_DIR: "/tmp/x"}) \
-        == speech.SpeechConfig(enabled=True, audio_dir=Path("/tmp/x"))
+    assert speech.SpeechConfig.from_env({speech.ENV_AUDIO_DIR: "/tmp/x"}) == speech.SpeechConfig(enabled=True, audio_dir=Path("/tmp/x"))
     assert not speech.SpeechConfig.from_env({speech.ENV_AUDIO_DIR: "/tmp/x", speech.ENV_SWITCH: "0"}).enabled
     assert not speech.SpeechConfig.from_env({}).enabled
 
 
-def test_no_sound_device_gives_one_notice_and_silence(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
-                                                       capsys: pytest.CaptureFixture[str]) -> None:
+def test_no_sound_device_gives_one_notice_and_silence(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
     # espeak-ng on a headless machine: ALSA complaints and "error:" on stderr, yet exit status 0.
-    body = "echo 'ALSA lib pcm.c:2666:(snd_pcm_open_noupdate) Unknown PCM default' >&2\n" \
-           "echo 'error: No such file or directory' >&2\nexit 0"
+    body = "echo 'ALSA lib pcm.c:2666:(snd_pcm_open_noupdate) Unknown PCM default' >&2\necho 'error: No such file or directory' >&2\nexit 0"
     monkeypatch.setattr(speech, "find_espeak", lambda: fake_espeak(tmp_path, body))
     speech.configure()
     for text in ("One.", "Two.", "Three."):
@@ -121,8 +118,7 @@ def test_no_sound_device_gives_one_notice_and_silence(tmp_path: Path, monkeypatc
     assert len(calls(tmp_path)) == 1
 
 
-def test_a_failing_espeak_never_raises(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
-                                       capsys: pytest.CaptureFixture[str]) -> None:
+def test_a_failing_espeak_never_raises(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
     monkeypatch.setattr(speech, "find_espeak", lambda: fake_espeak(tmp_path, "echo 'no voice' >&2; exit 1"))
     speech.configure(audio_dir=tmp_path / "out")
     speech.groundling_say("Hello.")

@@ -70,8 +70,17 @@ def test_a_model_of_the_previous_file_layout_still_loads(tmp_path):
     arrays = {}
     for attribute, classifier in model.classifiers_.items():
         arrays.update({f"{attribute}.{k}": getattr(classifier, f"{k}_") for k in ("classes", "coef", "intercept", "mean", "scale")})
-    write_arrays(tmp_path / "v1.npz", {"format": "groundling-tabletop-attributes", "version": 1, "attributes": ["color", "shape"],
-                                       "features": list(NAMES), "info": {"n": 400, "C": 1.0, "seed": 0}}, arrays)
+    write_arrays(
+        tmp_path / "v1.npz",
+        {
+            "format": "groundling-tabletop-attributes",
+            "version": 1,
+            "attributes": ["color", "shape"],
+            "features": list(NAMES),
+            "info": {"n": 400, "C": 1.0, "seed": 0},
+        },
+        arrays,
+    )
     old = AttributeModel.load(tmp_path / "v1.npz", feature_names=NAMES)
     assert old.distributions(X[:3]) == model.distributions(X[:3]) and old.info_["n"] == 400
 

@@ -86,23 +86,26 @@ def _object(**changes: typing.Any) -> dict:
     return {"id": "o1", "shape": "cube", "color": "red", "xy": [0.0, 0.0], "yaw": 0.0, **changes}
 
 
-@pytest.mark.parametrize("data, words", [
-    ({"objects": [_object(shape="star")]}, "shape must be one of"),
-    ({"objects": [_object(color="teal")]}, "color must be one of"),
-    ({"objects": [{"shape": "cube", "color": "red", "xy": [0, 0]}]}, "missing id"),
-    ({"objects": [_object(id="")]}, "non-empty string id"),
-    ({"objects": [_object(), _object(xy=[0.1, 0.1])]}, "duplicate object id"),
-    ({"objects": [_object(xy=[0.49, 0.0])]}, "off the table"),
-    ({"objects": [_object(xy=list(BIN_XY))]}, "inside the bin"),
-    ({"objects": [_object(xy=[-0.05, -0.22])]}, "inside the bin"),  # the footprint reaches over a wall
-    ({"objects": [_object(xy=[-0.40, 0.0])]}, "robot's base"),
-    ({"objects": [_object(size=0.2)]}, "size must be"),
-    ({"objects": [_object(xy=[0.1])]}, "xy must be"),
-    ({"objects": [_object(weight=3)]}, "unknown field"),
-    ({"objects": [_object(), _object(id="o2", xy=[0.02, 0.0])]}, "overlap"),
-    ({"objects": [_object()], "bin": [0.48, 0.0]}, "bin"),
-    ({"things": []}, '"objects"'),
-])
+@pytest.mark.parametrize(
+    "data, words",
+    [
+        ({"objects": [_object(shape="star")]}, "shape must be one of"),
+        ({"objects": [_object(color="teal")]}, "color must be one of"),
+        ({"objects": [{"shape": "cube", "color": "red", "xy": [0, 0]}]}, "missing id"),
+        ({"objects": [_object(id="")]}, "non-empty string id"),
+        ({"objects": [_object(), _object(xy=[0.1, 0.1])]}, "duplicate object id"),
+        ({"objects": [_object(xy=[0.49, 0.0])]}, "off the table"),
+        ({"objects": [_object(xy=list(BIN_XY))]}, "inside the bin"),
+        ({"objects": [_object(xy=[-0.05, -0.22])]}, "inside the bin"),  # the footprint reaches over a wall
+        ({"objects": [_object(xy=[-0.40, 0.0])]}, "robot's base"),
+        ({"objects": [_object(size=0.2)]}, "size must be"),
+        ({"objects": [_object(xy=[0.1])]}, "xy must be"),
+        ({"objects": [_object(weight=3)]}, "unknown field"),
+        ({"objects": [_object(), _object(id="o2", xy=[0.02, 0.0])]}, "overlap"),
+        ({"objects": [_object()], "bin": [0.48, 0.0]}, "bin"),
+        ({"things": []}, '"objects"'),
+    ],
+)
 def test_bad_scenes_are_refused_in_one_line_and_the_file_is_kept(tmp_path, data, words):
     path = tmp_path / "bad.json"
     text = json.dumps(data)
@@ -170,7 +173,7 @@ def test_generated_footprints_never_overlap():
     for seed in SEEDS:
         objects = generate_scene(seed).objects
         for i, a in enumerate(objects):
-            for b in objects[i + 1:]:
+            for b in objects[i + 1 :]:
                 assert footprint_gap(a.footprint(), b.footprint()) >= tabletop_scenes.MIN_GAP_M - 1e-4, (seed, a.id, b.id)
 
 
@@ -271,8 +274,11 @@ def test_the_referee_counts_what_lies_inside_the_walls():
 
     class FakeWorld:
         def list(self) -> list[dict]:
-            return [{"id": "o1", "position": list(centre + [0, 0, 0.02])}, {"id": "o2", "position": list(to_base(s.objects[1].xy))},
-                    {"id": "bin_floor", "position": list(centre)}]
+            return [
+                {"id": "o1", "position": list(centre + [0, 0, 0.02])},
+                {"id": "o2", "position": list(to_base(s.objects[1].xy))},
+                {"id": "bin_floor", "position": list(centre)},
+            ]
 
     assert tabletop_scenes.objects_in_bin(FakeWorld(), s) == ["o1"]
 
@@ -346,7 +352,7 @@ def test_a_generated_scene_settles_and_the_shoulder_camera_sees_it(sim):
 
     def colour_at(point: np.ndarray) -> np.ndarray:
         u, v = np.round(project(point, intr, T)[0]).astype(int)
-        return np.median(frame.rgb[v - 1:v + 2, u - 1:u + 2].reshape(-1, 3), axis=0)
+        return np.median(frame.rgb[v - 1 : v + 2, u - 1 : u + 2].reshape(-1, 3), axis=0)
 
     table = colour_at(to_base((0.30, 0.40)))
     assert np.abs(table / 255 - scene.TABLE_RGBA[:3]).max() < 0.2  # the table, lit

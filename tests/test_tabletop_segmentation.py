@@ -45,8 +45,7 @@ class Prim:
     yaw: float = 0.0
 
 
-def render(prims: list[Prim], *, seed: int = 0, table: bool = True, width: int = 640, height: int = 480,
-           noise: bool = True) -> RGBDFrame:
+def render(prims: list[Prim], *, seed: int = 0, table: bool = True, width: int = 640, height: int = 480, noise: bool = True) -> RGBDFrame:
     """Ray-cast the table (a 1.0 x 1.2 m top at z = 0 over a floor at -0.75) and the primitives."""
     intr = Intrinsics.from_fov(width, height, 58.0)
     T = look_at((-0.10, 0.0, 1.35), (0.50, 0.0, 0.0))
@@ -121,18 +120,19 @@ def render(prims: list[Prim], *, seed: int = 0, table: bool = True, width: int =
     depth = np.where(np.isfinite(t_best), t_best, np.nan)  # t is z-depth: the optical component of d is 1
     if noise:
         rng = np.random.default_rng(seed)
-        depth = depth + rng.standard_normal(depth.shape) * 1.425e-3 * depth ** 2
-    return RGBDFrame(0.0, "shoulder", width, height, intr.fx, intr.fy, intr.cx, intr.cy, [float(x) for x in T.ravel()],
-                     rgb, depth.astype(np.float32))
+        depth = depth + rng.standard_normal(depth.shape) * 1.425e-3 * depth**2
+    return RGBDFrame(0.0, "shoulder", width, height, intr.fx, intr.fy, intr.cx, intr.cy, [float(x) for x in T.ravel()], rgb, depth.astype(np.float32))
 
 
 def nearest(segments, xy):
     return min(segments, key=lambda s: np.hypot(*(s.centroid[:2] - np.asarray(xy))))
 
 
-THREE = [Prim("box", (0.40, -0.15), (0.04, 0.04, 0.04), RED, 0.3),
-         Prim("cylinder", (0.55, 0.10), (0.025, 0.05), BLUE),
-         Prim("sphere", (0.30, 0.15), (0.025,), GREEN)]
+THREE = [
+    Prim("box", (0.40, -0.15), (0.04, 0.04, 0.04), RED, 0.3),
+    Prim("cylinder", (0.55, 0.10), (0.025, 0.05), BLUE),
+    Prim("sphere", (0.30, 0.15), (0.025,), GREEN),
+]
 
 
 def test_three_separated_objects():
@@ -154,7 +154,7 @@ def test_three_separated_objects():
 
 def test_elongated_box_yaw_and_extent():
     brick = Prim("box", (0.45, 0.0), (0.06, 0.025, 0.025), YELLOW, 0.6)  # the longest toy brick
-    seg, = segment_frame(render([brick])).segments
+    (seg,) = segment_frame(render([brick])).segments
     assert abs(seg.extent[0] - 0.06) < 6 * MM and abs(seg.extent[1] - 0.025) < 6 * MM
     assert abs(((seg.yaw - 0.6) + math.pi / 2) % math.pi - math.pi / 2) < math.radians(4)
 
@@ -252,11 +252,14 @@ def test_segments_a_simulated_frame():
     from groundling.plugins.actuators.simarm.scene import ObjectSpec
     from groundling.plugins.actuators.simarm.session import SimSession
 
-    specs = [ObjectSpec("t_box", "box", [0.04, 0.04, 0.04], [0.8, 0.1, 0.1, 1.0], position=[0.40, -0.15, 0.02]),
-             ObjectSpec("t_cyl", "cylinder", [0.025, 0.05], [0.1, 0.2, 0.8, 1.0], position=[0.55, 0.10, 0.025]),
-             ObjectSpec("t_ball", "sphere", [0.025], [0.1, 0.6, 0.2, 1.0], position=[0.35, 0.15, 0.025]),
-             ObjectSpec("t_brick", "box", [0.06, 0.03, 0.03], [0.9, 0.8, 0.1, 1.0], position=[0.60, -0.05, 0.015],
-                        orientation=[0.0, 0.0, math.sin(0.3), math.cos(0.3)])]
+    specs = [
+        ObjectSpec("t_box", "box", [0.04, 0.04, 0.04], [0.8, 0.1, 0.1, 1.0], position=[0.40, -0.15, 0.02]),
+        ObjectSpec("t_cyl", "cylinder", [0.025, 0.05], [0.1, 0.2, 0.8, 1.0], position=[0.55, 0.10, 0.025]),
+        ObjectSpec("t_ball", "sphere", [0.025], [0.1, 0.6, 0.2, 1.0], position=[0.35, 0.15, 0.025]),
+        ObjectSpec(
+            "t_brick", "box", [0.06, 0.03, 0.03], [0.9, 0.8, 0.1, 1.0], position=[0.60, -0.05, 0.015], orientation=[0.0, 0.0, math.sin(0.3), math.cos(0.3)]
+        ),
+    ]
     with SimSession(seed=2) as sim:
         sim.arm.tuck(timeout=90)  # best effort on a loaded machine: an arm left in view is excluded as too tall
         sim.world.spawn(*specs)

@@ -226,6 +226,7 @@ def _runner(runtime, text: str, stop: threading.Event) -> TreeRunner:
 def test_a_step_that_ignores_the_cancel_is_waited_for_a_bounded_time_and_resumed_before_the_next_work(runtime, steps):
     stop = threading.Event()
     runner = _runner(runtime, "name: s\nroot:\n  do: steps.stubborn\n", stop)
+
     def stop_once_working() -> None:
         steps.working.wait(10)
         stop.set()
@@ -419,11 +420,20 @@ def pick_scene(tmp_path) -> typing.Iterator[PickScene]:
     with SimSession(seed=0, settings={"realtime": True}) as sim:
         tabletop_scenes.spawn_scene(sim.world, scene)
         daemon_endpoint = f"tcp/127.0.0.1:{free_port()}"
-        config = {"robot": sim.robot, "tick_rate_hz": 30,
-                  "bus": {"listen": [daemon_endpoint], "connect": list(sim.client_config.connect), "multicast_scouting": False}}
+        config = {
+            "robot": sim.robot,
+            "tick_rate_hz": 30,
+            "bus": {"listen": [daemon_endpoint], "connect": list(sim.client_config.connect), "multicast_scouting": False},
+        }
         (tmp_path / "daemon.yaml").write_text(json.dumps(config))
-        daemon = subprocess.Popen(groundling_cmd("daemon", "--config", str(tmp_path / "daemon.yaml")), stdout=subprocess.PIPE,
-                                  stderr=subprocess.PIPE, text=True, cwd=REPO, env=dict(os.environ))
+        daemon = subprocess.Popen(
+            groundling_cmd("daemon", "--config", str(tmp_path / "daemon.yaml")),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            cwd=REPO,
+            env=dict(os.environ),
+        )
         said: queue.Queue[str] = queue.Queue()
         assert daemon.stdout is not None and daemon.stderr is not None
         threading.Thread(target=_forward_lines, args=(daemon.stdout, said), daemon=True).start()
@@ -484,9 +494,11 @@ def _interrupted(scene: PickScene, request: TaskRequest, interrupt: typing.Calla
     time.sleep(1.0)  # joint states for the settle window
     held, arrived = hold_time(scene.watch, at.stamp)
     modes = sorted({s.mode for _, s in scene.watch.since(at.stamp + held)})
-    print(f"\narm holding {held:.3f} s (robot clock, from the last joint state before the interrupt) after it, "
-          f"{arrived - interrupted_at:.3f} s by this process's clock until that state arrived; "
-          f"moving at {speed(at):.2f} rad/s when it came; modes after: {', '.join(modes)}")
+    print(
+        f"\narm holding {held:.3f} s (robot clock, from the last joint state before the interrupt) after it, "
+        f"{arrived - interrupted_at:.3f} s by this process's clock until that state arrived; "
+        f"moving at {speed(at):.2f} rad/s when it came; modes after: {', '.join(modes)}"
+    )
     return final, held
 
 

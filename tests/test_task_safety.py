@@ -30,8 +30,7 @@ from groundling.daemon import Daemon
 from groundling.resources import find_named_tree
 from groundling.taskclient import submit
 
-SECRETS = ["/etc/passwd", "/proc/self/environ", "../../x", "..", "trees/../../etc/passwd", "~root/.ssh/id_rsa",
-           "C:\\Windows\\win.ini", "/etc/hostname"]
+SECRETS = ["/etc/passwd", "/proc/self/environ", "../../x", "..", "trees/../../etc/passwd", "~root/.ssh/id_rsa", "C:\\Windows\\win.ini", "/etc/hostname"]
 
 
 class Served(typing.NamedTuple):
@@ -66,7 +65,8 @@ def framed(tree: str = "", tree_text: str = "", task_id: str | None = None) -> b
     """A task_request frame holding exactly these fields, as a peer not using our client could send it."""
     payload = encode(TaskRequest(tree="placeholder", id=task_id or uuid.uuid4().hex[:12]))
     edited = payload.replace(b'"tree":"placeholder"', f'"tree":{json.dumps(tree)}'.encode()).replace(
-        b'"tree_text":""', f'"tree_text":{json.dumps(tree_text)}'.encode())
+        b'"tree_text":""', f'"tree_text":{json.dumps(tree_text)}'.encode()
+    )
     header = edited[8:]  # no arrays: all of it is the JSON header
     return edited[:4] + len(header).to_bytes(4, "little") + header
 
@@ -260,11 +260,29 @@ def test_task_submit_file_runs_inline_on_a_daemon_in_another_folder(tmp_path):
     elsewhere = tmp_path / "client_side"
     elsewhere.mkdir()
     (elsewhere / "greet.yaml").write_text("name: greet\nroot:\n  check: /task/who\n  equals: Ada\n")
-    daemon = subprocess.Popen(groundling_cmd("daemon", "--config", str(tmp_path / "server.yaml")), stdout=subprocess.PIPE,
-                              stderr=subprocess.PIPE, text=True, cwd=REPO, env=dict(os.environ))
+    daemon = subprocess.Popen(
+        groundling_cmd("daemon", "--config", str(tmp_path / "server.yaml")),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=REPO,
+        env=dict(os.environ),
+    )
     try:
-        ok = run_cli("task", "submit", "greet.yaml", "--wait", "--json", "--set", "/task/who=Ada", "--config",
-                     str(tmp_path / "client.yaml"), "--connect-timeout", "15", cwd=elsewhere)
+        ok = run_cli(
+            "task",
+            "submit",
+            "greet.yaml",
+            "--wait",
+            "--json",
+            "--set",
+            "/task/who=Ada",
+            "--config",
+            str(tmp_path / "client.yaml"),
+            "--connect-timeout",
+            "15",
+            cwd=elsewhere,
+        )
         assert ok.returncode == 0, ok.stderr
         assert json.loads(ok.stdout.splitlines()[-1])["state"] == "succeeded"
     finally:

@@ -20,9 +20,25 @@ PACKAGE = REPO / "tests" / "third_party" / "listener"
 def test_a_third_party_dialogue_plugin_hears_every_say_of_the_demo_tree(tmp_path: Path) -> None:
     site = tmp_path / "site"
     install = subprocess.run(
-        [sys.executable, "-m", "pip", "install", "--quiet", "--disable-pip-version-check", "--no-deps", "--no-build-isolation",
-         "--no-index", "--target", str(site), str(PACKAGE)],
-        capture_output=True, text=True, timeout=120, cwd=tmp_path)
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "install",
+            "--quiet",
+            "--disable-pip-version-check",
+            "--no-deps",
+            "--no-build-isolation",
+            "--no-index",
+            "--target",
+            str(site),
+            str(PACKAGE),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=tmp_path,
+    )
     assert install.returncode == 0, install.stderr
     heard = tmp_path / "heard.txt"
     env = {"PYTHONPATH": str(site), "GROUNDLING_LISTENER_FILE": str(heard)}

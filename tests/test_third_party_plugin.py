@@ -106,9 +106,23 @@ def test_pip_installed_plugin_runs_in_a_tree(tmp_path):
     (source / "myarm_plugin.py").write_text(textwrap.dedent(PLUGIN), encoding="utf-8")
     site = tmp_path / "site"
     install = subprocess.run(
-        [sys.executable, "-m", "pip", "install", "--quiet", "--disable-pip-version-check", "--no-deps",
-         "--no-build-isolation", "--no-index", "--target", str(site), str(source)],
-        capture_output=True, text=True, timeout=300,
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "install",
+            "--quiet",
+            "--disable-pip-version-check",
+            "--no-deps",
+            "--no-build-isolation",
+            "--no-index",
+            "--target",
+            str(site),
+            str(source),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
     )
     assert install.returncode == 0, install.stderr
     tree = tmp_path / "wave.yaml"
@@ -129,8 +143,7 @@ def test_pip_installed_plugin_runs_in_a_tree(tmp_path):
     assert result.returncode == 0, result.stderr
     report = json.loads(result.stdout.splitlines()[-1])
     assert report["status"] == "success"
-    assert [(n["name"], n["status"]) for n in report["nodes"]] == [
-        ("sequence", "success"), ("myarm.wave", "success"), ("check /wave/swings == 3", "success")]
+    assert [(n["name"], n["status"]) for n in report["nodes"]] == [("sequence", "success"), ("myarm.wave", "success"), ("check /wave/swings == 3", "success")]
     assert report["ticks"] == 3  # one swing per tick: the behaviour really ran
 
     command = run_cli("wave", "--times", "2", "--robot", "rook", "-p", "no:console", env=env)
@@ -178,10 +191,13 @@ def test_announced_beliefs_are_listed_and_decode_by_kind():
         from_any_dict({**logged, "version": 2})
 
 
-@pytest.mark.parametrize("answer, reason", [
-    ({"blobs": BlobsBelief}, "groundling_beliefs returned dict, expected a list of Belief subclasses"),
-    ([dict], "groundling_beliefs returned <class 'dict'> is not a Belief subclass with a KIND"),
-])
+@pytest.mark.parametrize(
+    "answer, reason",
+    [
+        ({"blobs": BlobsBelief}, "groundling_beliefs returned dict, expected a list of Belief subclasses"),
+        ([dict], "groundling_beliefs returned <class 'dict'> is not a Belief subclass with a KIND"),
+    ],
+)
 def test_a_bad_beliefs_answer_fails_the_whole_plugin(answer, reason):
     plugins = PluginManager()
     record = plugins.register("thirdparty", _plugin(answer), kind="perception")

@@ -23,9 +23,25 @@ def site(tmp_path_factory: pytest.TempPathFactory) -> Path:
     target = tmp_path_factory.mktemp("plainseg-site")
     build = tmp_path_factory.mktemp("plainseg-src")
     install = subprocess.run(
-        [sys.executable, "-m", "pip", "install", "--quiet", "--disable-pip-version-check", "--no-deps", "--no-build-isolation",
-         "--no-index", "--target", str(target), str(PACKAGE)],
-        capture_output=True, text=True, timeout=120, cwd=build)
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "install",
+            "--quiet",
+            "--disable-pip-version-check",
+            "--no-deps",
+            "--no-build-isolation",
+            "--no-index",
+            "--target",
+            str(target),
+            str(PACKAGE),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=build,
+    )
     assert install.returncode == 0, install.stderr
     return target
 
@@ -37,16 +53,34 @@ def test_a_third_party_segmenter_stands_in_for_tabletop_segment_end_to_end(site:
     shipped = (REPO / "trees" / "pick_and_place.yaml").read_text(encoding="utf-8")
     assert shipped.count("do: tabletop.segment") == 2
     tree = tmp_path / "pick_and_place_plainseg.yaml"
-    tree.write_text(shipped.replace("do: tabletop.segment", "do: plainseg.segment").replace("name: pick_and_place", "name: plainseg_pick"),
-                    encoding="utf-8")
+    tree.write_text(shipped.replace("do: tabletop.segment", "do: plainseg.segment").replace("name: pick_and_place", "name: plainseg_pick"), encoding="utf-8")
     scene = tmp_path / "scene.json"
-    scene.write_text(json.dumps({"objects": [
-        {"id": "o1", "shape": "cube", "color": "red", "xy": [0.02, 0.05], "yaw": 0.2},
-        {"id": "o2", "shape": "cylinder", "color": "blue", "xy": [0.10, -0.06]},
-        {"id": "o3", "shape": "cube", "color": "green", "xy": [-0.07, 0.13]}]}), encoding="utf-8")
+    scene.write_text(
+        json.dumps(
+            {
+                "objects": [
+                    {"id": "o1", "shape": "cube", "color": "red", "xy": [0.02, 0.05], "yaw": 0.2},
+                    {"id": "o2", "shape": "cylinder", "color": "blue", "xy": [0.10, -0.06]},
+                    {"id": "o3", "shape": "cube", "color": "green", "xy": [-0.07, 0.13]},
+                ]
+            }
+        ),
+        encoding="utf-8",
+    )
 
-    result = run_cli("tabletop", "run", "--scene", str(scene), "--say", "put the red cube and the blue cylinder in the bin",
-                     "--tree", str(tree), "--json", env=env, timeout=170)
+    result = run_cli(
+        "tabletop",
+        "run",
+        "--scene",
+        str(scene),
+        "--say",
+        "put the red cube and the blue cylinder in the bin",
+        "--tree",
+        str(tree),
+        "--json",
+        env=env,
+        timeout=170,
+    )
     assert result.returncode == 0, result.stderr[-3000:]
     report = json.loads(result.stdout.splitlines()[-1])
     assert sorted(report["selected"]) == ["o1", "o2"], report

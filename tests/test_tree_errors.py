@@ -38,7 +38,12 @@ CASES = [
     ("unknown-behaviour", "name: t\nroot:\n  do: gripper.squeeze\n", 3, ["unknown behaviour 'gripper.squeeze'", "probe.record"]),
     ("unknown-key-of-plugin", "name: t\nroot:\n  do: probe.recrd\n", 3, ["plugin 'probe' has no behaviour 'recrd'", "did you mean 'probe.record'"]),
     ("do-without-plugin", "name: t\nroot:\n  do: record\n", 3, ["'do' expects <plugin>.<behaviour>"]),
-    ("unknown-parameter", "name: t\nroot:\n  do: probe.record\n  with:\n    label: x\n    colour: red\n", 6, ["probe.record: unknown parameter 'colour'", "expected: label"]),
+    (
+        "unknown-parameter",
+        "name: t\nroot:\n  do: probe.record\n  with:\n    label: x\n    colour: red\n",
+        6,
+        ["probe.record: unknown parameter 'colour'", "expected: label"],
+    ),
     ("missing-parameter", "name: t\nroot:\n  do: probe.record\n", 3, ["missing required parameter(s) 'label'"]),
     ("wrong-parameter-type", "name: t\nroot:\n  do: probe.flaky\n  with: {fail_times: two}\n", 4, ["parameter 'fail_times' expects int", "'two'"]),
     ("name-in-with", "name: t\nroot:\n  do: probe.record\n  with: {label: a, name: b}\n", 4, ["'name' belongs on the node"]),

@@ -65,7 +65,8 @@ def test_sequence_has_memory_by_default(run, journal):
 
 
 def test_selector_takes_the_first_success(run, journal):
-    assert run("""
+    assert (
+        run("""
         name: t
         root:
           selector:
@@ -74,7 +75,9 @@ def test_selector_takes_the_first_success(run, journal):
               with: {label: second}
             - do: probe.record
               with: {label: third}
-    """).status == "success"
+    """).status
+        == "success"
+    )
     assert journal.events == ["second"]
     assert run("name: t\nroot:\n  selector: [fail, fail]\n").status == "failure"
 
@@ -204,7 +207,9 @@ def test_say_goes_through_dialogue_plugins_with_placeholders(run, journal):
 
 
 def test_subtree_includes_relative_to_the_including_file(run, write, journal):
-    write("sub/common/greet.yaml", """
+    write(
+        "sub/common/greet.yaml",
+        """
         name: greet
         blackboard:
           /task/who: subtree default
@@ -214,8 +219,10 @@ def test_subtree_includes_relative_to_the_including_file(run, write, journal):
             - do: probe.record
               with: {label: greeted}
             - say: "hello {/task/who} {/task/extra}"
-    """)
-    result = run("""
+    """,
+    )
+    result = run(
+        """
         name: main
         blackboard:
           /task/who: outer value
@@ -224,7 +231,9 @@ def test_subtree_includes_relative_to_the_including_file(run, write, journal):
             - subtree: common/greet.yaml
             - subtree: common/greet.yaml
               name: again
-    """, name="sub/main.yaml")
+    """,
+        name="sub/main.yaml",
+    )
     assert result.status == "success"
     assert journal.events == ["greeted", "greeted"]
     assert journal.said == ["hello outer value from subtree"] * 2  # the including file's values win
@@ -243,7 +252,9 @@ def test_node_names_and_last_statuses_are_reported(run):
           name: choose
     """)
     assert [(n.name, n.status, n.depth) for n in result.nodes] == [
-        ("choose", "success", 0), ("first try", "failure", 1), ("fallback", "success", 1),
+        ("choose", "success", 0),
+        ("first try", "failure", 1),
+        ("fallback", "success", 1),
     ]
     assert result.nodes[1].source.endswith("tree.yaml:4")
 
@@ -262,14 +273,17 @@ def test_a_raising_behaviour_ends_the_run_as_an_error_naming_the_node(run):
 
 
 def test_runs_never_edit_the_files_values(runtime, write):
-    path = write("t.yaml", """
+    path = write(
+        "t.yaml",
+        """
         name: t
         blackboard:
           /task/items: [1, 2]
         root:
           set: /task/more
           value: [a]
-    """)
+    """,
+    )
     tree = load_tree(path, runtime.behaviours())
     TreeRunner(tree, runtime, rate_hz=0).run()
     py_trees.blackboard.Blackboard.get("/task/items").append(3)

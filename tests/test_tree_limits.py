@@ -102,8 +102,7 @@ def _check_one_line(exc: TreeError, origin: str, line: int, words: list[str]) ->
     return message
 
 
-@pytest.mark.parametrize(("text", "line", "words"), [c[1:] for c in LAUGHS + NUMBERS + CHARACTERS],
-                         ids=[c[0] for c in LAUGHS + NUMBERS + CHARACTERS])
+@pytest.mark.parametrize(("text", "line", "words"), [c[1:] for c in LAUGHS + NUMBERS + CHARACTERS], ids=[c[0] for c in LAUGHS + NUMBERS + CHARACTERS])
 def test_a_hostile_tree_file_is_one_line(write, text, line, words):
     path = write("bad.yaml", "x")
     path.write_text(text, encoding="utf-8")  # as is: no dedent
@@ -112,8 +111,7 @@ def test_a_hostile_tree_file_is_one_line(write, text, line, words):
     _check_one_line(caught.value, str(path), line, words)
 
 
-@pytest.mark.parametrize(("text", "line", "words"), [c[1:] for c in LAUGHS + NUMBERS + CHARACTERS],
-                         ids=[c[0] for c in LAUGHS + NUMBERS + CHARACTERS])
+@pytest.mark.parametrize(("text", "line", "words"), [c[1:] for c in LAUGHS + NUMBERS + CHARACTERS], ids=[c[0] for c in LAUGHS + NUMBERS + CHARACTERS])
 def test_a_hostile_inline_tree_is_one_line(text, line, words):
     with pytest.raises(TreeError) as caught:
         load_tree_text(text)
@@ -201,8 +199,13 @@ def test_a_folder_and_a_fifo_are_refused_without_reading(tmp_path):
 
 
 def test_yaml_syntax_errors_do_not_quote_the_text(write):
-    for text in (f'name: t\nroot: [x, "{SECRET}\n', f"name: t\nroot:\n\t{SECRET}: 1\n", f"name: t\nroot: {{{SECRET}\n",
-                 f"name: t\nroot: !{SECRET} x\n", f"name: t\nroot: !!python/object:{SECRET} x\n"):
+    for text in (
+        f'name: t\nroot: [x, "{SECRET}\n',
+        f"name: t\nroot:\n\t{SECRET}: 1\n",
+        f"name: t\nroot: {{{SECRET}\n",
+        f"name: t\nroot: !{SECRET} x\n",
+        f"name: t\nroot: !!python/object:{SECRET} x\n",
+    ):
         path = write("syntax.yaml", "x")
         path.write_text(text, encoding="utf-8")
         with pytest.raises(TreeError) as caught:
@@ -213,9 +216,7 @@ def test_yaml_syntax_errors_do_not_quote_the_text(write):
 
 
 def _passwd(secret: str) -> str:
-    return ("root:x:0:0:root:/root:/bin/bash\n"
-            "daemon:x:1:1:daemon:/usr/sbin:/usr/sbin/nologin\n"
-            f"backup:{secret}:34:34:backup:/var/backups:/usr/sbin/nologin\n")
+    return f"root:x:0:0:root:/root:/bin/bash\ndaemon:x:1:1:daemon:/usr/sbin:/usr/sbin/nologin\nbackup:{secret}:34:34:backup:/var/backups:/usr/sbin/nologin\n"
 
 
 SECRET_FILES = [
@@ -318,8 +319,11 @@ def test_too_many_values_are_refused_before_construction():
 
 
 def test_inline_trees_load_and_name_no_file(runtime):
-    tree = load_tree_text("name: inline\nblackboard: {/task/n: 3}\nroot:\n  sequence:\n    - do: probe.record\n      with: {label: a}\n    - succeed\n",
-                          runtime.behaviours(), runtime.plugins.unavailable())
+    tree = load_tree_text(
+        "name: inline\nblackboard: {/task/n: 3}\nroot:\n  sequence:\n    - do: probe.record\n      with: {label: a}\n    - succeed\n",
+        runtime.behaviours(),
+        runtime.plugins.unavailable(),
+    )
     assert tree.name == "inline" and str(tree.file) == "<inline>" and tree.blackboard == {"/task/n": 3}
     assert {str(source) for source in tree.sources.values()} == {"<inline>:4", "<inline>:5", "<inline>:7"}
     with pytest.raises(TreeError, match=r"^task-7:3: unknown behaviour 'nobody.nothing'"):
@@ -355,8 +359,7 @@ def test_includes_nest_only_so_deep(tmp_path):
 def test_doubling_includes_cannot_grow_a_tree_without_bound(tmp_path):
     levels = 15  # 2**15 leaves, more than MAX_BEHAVIOURS
     for i in range(levels):
-        (tmp_path / f"d{i}.yaml").write_text(f"name: d{i}\nroot:\n  sequence:\n    - subtree: d{i + 1}.yaml\n    - subtree: d{i + 1}.yaml\n",
-                                             encoding="utf-8")
+        (tmp_path / f"d{i}.yaml").write_text(f"name: d{i}\nroot:\n  sequence:\n    - subtree: d{i + 1}.yaml\n    - subtree: d{i + 1}.yaml\n", encoding="utf-8")
     (tmp_path / f"d{levels}.yaml").write_text("name: leaf\nroot: succeed\n", encoding="utf-8")
     assert 2**levels > MAX_BEHAVIOURS
     with pytest.raises(TreeError, match=f"too many behaviours in one tree \\(the limit is {MAX_BEHAVIOURS}"):
@@ -364,9 +367,48 @@ def test_doubling_includes_cannot_grow_a_tree_without_bound(tmp_path):
     assert len(load_tree(tmp_path / "d5.yaml").nodes()) == 2**11 - 1  # a modest fan-out loads
 
 
-_FRAGMENTS = ["!!timestamp ", "!!float ", "!!int ", "!!binary ", "!!set ", "!!omap ", "!!python/object ", "!foo ", "&a ", "*a ",
-              "<<: ", "? ", "[", "]", "{", "}", ": ", "- ", "\n", "\n  ", "'", '"', "#", "%", "---\n", "2001-13-45", "1:2:3",
-              "0x", "9" * 30, "1e999", ".nan", "~", "\t", "\\", "é", "\x00", "\x85", "\u2028", "\ufeff", "subtree: x.yaml\n"]
+_FRAGMENTS = [
+    "!!timestamp ",
+    "!!float ",
+    "!!int ",
+    "!!binary ",
+    "!!set ",
+    "!!omap ",
+    "!!python/object ",
+    "!foo ",
+    "&a ",
+    "*a ",
+    "<<: ",
+    "? ",
+    "[",
+    "]",
+    "{",
+    "}",
+    ": ",
+    "- ",
+    "\n",
+    "\n  ",
+    "'",
+    '"',
+    "#",
+    "%",
+    "---\n",
+    "2001-13-45",
+    "1:2:3",
+    "0x",
+    "9" * 30,
+    "1e999",
+    ".nan",
+    "~",
+    "\t",
+    "\\",
+    "é",
+    "\x00",
+    "\x85",
+    "\u2028",
+    "\ufeff",
+    "subtree: x.yaml\n",
+]
 
 
 def _mutate(text: str, rng: random.Random) -> str:
@@ -380,9 +422,9 @@ def _mutate(text: str, rng: random.Random) -> str:
         elif choice < 0.5:
             text = text[:at] + rng.choice(_FRAGMENTS) + text[at:]
         elif choice < 0.7:
-            text = text[:at] + text[at + rng.randint(1, 8):]
+            text = text[:at] + text[at + rng.randint(1, 8) :]
         else:
-            text = text[:at] + chr(rng.randrange(0x20, 0x7F)) + text[at + 1:]
+            text = text[:at] + chr(rng.randrange(0x20, 0x7F)) + text[at + 1 :]
     return text
 
 
@@ -405,9 +447,17 @@ def test_mutated_shipped_trees_give_a_tree_or_one_tree_error(runtime):
     assert outcomes["refused"] > 1000, outcomes
 
 
-@pytest.mark.parametrize(("value", "kind"), [("2001-13-45", "timestamp"), ("2001-12-14t21:59:43.10-99:00", "timestamp"),
-                                             ("!!timestamp 'x'", "timestamp"), ("!!float 'abc'", "float"), ("!!int 'abc'", "integer"),
-                                             ("!!bool 'abc'", "bool")])
+@pytest.mark.parametrize(
+    ("value", "kind"),
+    [
+        ("2001-13-45", "timestamp"),
+        ("2001-12-14t21:59:43.10-99:00", "timestamp"),
+        ("!!timestamp 'x'", "timestamp"),
+        ("!!float 'abc'", "float"),
+        ("!!int 'abc'", "integer"),
+        ("!!bool 'abc'", "bool"),
+    ],
+)
 def test_scalars_pyyaml_cannot_construct_are_one_line(value, kind):
     with pytest.raises(TreeError) as caught:  # PyYAML raises ValueError / AttributeError for these
         load_tree_text(f"name: t\nroot: succeed\nblackboard:\n  /a: [1, {{b: {value}}}]\n")

@@ -79,8 +79,7 @@ def test_tree_text_lists_each_nodes_keys_under_it_and_who_touches_each_key(tally
     assert "  /tally/start: 41" in lines
     users = key_users(tally)
     assert users["/tally/start"] == {"readers": ["count"], "writers": [INITIAL_VALUES]}
-    assert users["/tally/count"] == {"readers": ["check /tally/count == 42", 'say "Counted to {/tally/count}; {/tally/log}."'],
-                                     "writers": ["count"]}
+    assert users["/tally/count"] == {"readers": ["check /tally/count == 42", 'say "Counted to {/tally/count}; {/tally/log}."'], "writers": ["count"]}
     assert users["/tally/log"]["writers"] == ["count"]
     assert list(users) == sorted(users)
 
@@ -136,8 +135,9 @@ def test_console_ask_declares_its_prompt_keys_and_its_answer_key():
 
 
 def test_an_exclusive_key_in_the_initial_values_is_refused_in_one_line(write, runtime):
-    tree = load_tree(write("t.yaml", "name: t\nblackboard:\n  /tally/log: none\nroot:\n  do: test.tally\n  with: {source: /s, target: /t}\n"),
-                     {"test.tally": Tally})
+    tree = load_tree(
+        write("t.yaml", "name: t\nblackboard:\n  /tally/log: none\nroot:\n  do: test.tally\n  with: {source: /s, target: /t}\n"), {"test.tally": Tally}
+    )
     result = TreeRunner(tree, runtime, rate_hz=0).run()
     assert result.status == "error" and result.reason.startswith("blackboard key '/tally/log' cannot be set before the run")
     assert "\n" not in result.reason

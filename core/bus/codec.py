@@ -54,10 +54,10 @@ log = logging.getLogger("groundling.bus")
 MAGIC = b"GLNG"
 _HEAD = struct.Struct("<4sI")
 DEFAULT_MAX_BYTES = 64 * 1024 * 1024  # a 640x480 RGB-D frame is ~2.1 MB
-MAX_HEADER_BYTES = 1024 * 1024        # the JSON header; a frame's is a few hundred bytes
-MAX_DEPTH = 32                        # JSON nesting of the header (the header itself is 1)
-MAX_INT_DIGITS = 30                   # characters of an integer literal converted (fields hold |x| < 2**53)
-MAX_NDIM = 4                          # dimensions of an array
+MAX_HEADER_BYTES = 1024 * 1024  # the JSON header; a frame's is a few hundred bytes
+MAX_DEPTH = 32  # JSON nesting of the header (the header itself is 1)
+MAX_INT_DIGITS = 30  # characters of an integer literal converted (fields hold |x| < 2**53)
+MAX_NDIM = 4  # dimensions of an array
 _HEADER_KEYS = frozenset({"type", "schema", "fields", "arrays"})
 _ARRAY_KEYS = frozenset({"field", "dtype", "shape"})
 _ALLOWED_DTYPES = {"uint8", "uint16", "int16", "int32", "int64", "float32", "float64", "bool"}
@@ -215,7 +215,7 @@ def _decode(data: bytes | bytearray | memoryview, expected: type[T] | None, max_
     body = _HEAD.size + header_len
     if body > len(view):
         raise MessageError("malformed", "header runs past the end of the frame")
-    type_name, schema, fields, arrays = _read_header(bytes(view[_HEAD.size:body]))
+    type_name, schema, fields, arrays = _read_header(bytes(view[_HEAD.size : body]))
     cls = _REGISTRY.get(type_name)
     if cls is None:
         raise MessageError("unknown-type", f"no message type {_clip(type_name)}")
@@ -287,8 +287,7 @@ def _read_header(raw: bytes) -> tuple[str, int, dict[str, typing.Any], list[typi
     return type_name, schema, fields, arrays
 
 
-def _read_arrays(view: memoryview, offset: int, arrays: list[typing.Any], names: tuple[str, ...],
-                 values: dict[str, typing.Any], type_name: str) -> int:
+def _read_arrays(view: memoryview, offset: int, arrays: list[typing.Any], names: tuple[str, ...], values: dict[str, typing.Any], type_name: str) -> int:
     """Put each described array (a read-only view on the frame) into ``values``; the offset after them."""
     if len(arrays) > len(names):
         raise MessageError("malformed", f"{len(arrays)} arrays for a {type_name} of {len(names)} fields")

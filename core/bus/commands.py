@@ -25,16 +25,16 @@ from groundling.bus.fields import FieldError, limits, validate
 
 GRIPPER_ACTIONS = ("open", "close", "width")
 GripperAction = typing.Literal["open", "close", "width"]
-MAX_JOINTS = 32              # joints in one command: any arm we drive has far fewer
-MAX_WAYPOINTS = 10_000       # waypoints in one trajectory (minutes of motion at 50 ms)
-MAX_TRAJECTORY_S = 3600.0    # the last waypoint's time
-MAX_GRIPPER_WIDTH = 0.2      # metres
-MAX_GRIPPER_FORCE = 1000.0   # newtons
-CAMERA_WIDTH = (16, 1920)    # the driver's CameraSettings limits; 0 keeps the current size
+MAX_JOINTS = 32  # joints in one command: any arm we drive has far fewer
+MAX_WAYPOINTS = 10_000  # waypoints in one trajectory (minutes of motion at 50 ms)
+MAX_TRAJECTORY_S = 3600.0  # the last waypoint's time
+MAX_GRIPPER_WIDTH = 0.2  # metres
+MAX_GRIPPER_FORCE = 1000.0  # newtons
+CAMERA_WIDTH = (16, 1920)  # the driver's CameraSettings limits; 0 keeps the current size
 CAMERA_HEIGHT = (16, 1440)
 MAX_CAMERA_HZ = 60.0
-MAX_NAME = 64                # a camera, an event kind, a trajectory id
-MAX_DETAIL = 1000            # an event's detail text
+MAX_NAME = 64  # a camera, an event kind, a trajectory id
+MAX_DETAIL = 1000  # an event's detail text
 
 _FLOAT_ARRAY = ("float64", "float32")
 _STAMP = limits(min=0.0)
@@ -60,8 +60,7 @@ class Trajectory:
 
     stamp: float = dataclasses.field(metadata=_STAMP)
     times: np.ndarray = dataclasses.field(metadata=limits(dtypes=_FLOAT_ARRAY, shape=((1, MAX_WAYPOINTS),), finite=True))
-    positions: np.ndarray = dataclasses.field(
-        metadata=limits(dtypes=_FLOAT_ARRAY, shape=((1, MAX_WAYPOINTS), (1, MAX_JOINTS)), finite=True))
+    positions: np.ndarray = dataclasses.field(metadata=limits(dtypes=_FLOAT_ARRAY, shape=((1, MAX_WAYPOINTS), (1, MAX_JOINTS)), finite=True))
     id: str = dataclasses.field(default="", metadata=limits(max_len=MAX_NAME))
 
     def __post_init__(self) -> None:

@@ -69,8 +69,17 @@ def _pose() -> list[float]:
 def _table() -> dict[str, list[dict[str, typing.Any]]]:
     """Keyword arguments of valid instances, by message type name."""
     q = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
-    spec = {"id": "cube-1", "shape": "box", "size": [0.04, 0.04, 0.04], "rgba": [0.8, 0.1, 0.1, 1.0], "mass": 0.05,
-            "position": [0.5, 0.0, 0.02], "orientation": [0.0, 0.0, 0.0, 1.0], "friction": 1.0, "mesh": ""}
+    spec = {
+        "id": "cube-1",
+        "shape": "box",
+        "size": [0.04, 0.04, 0.04],
+        "rgba": [0.8, 0.1, 0.1, 1.0],
+        "mass": 0.05,
+        "position": [0.5, 0.0, 0.02],
+        "orientation": [0.0, 0.0, 0.0, 1.0],
+        "friction": 1.0,
+        "mesh": "",
+    }
     return {
         "task_request": [
             {"tree": "demo", "blackboard": {"/task/who": "Ada", "/task/n": 3, "/task/xs": [1.5, None, True]}, "id": "t-1", "stamp": 10.0},
@@ -89,28 +98,80 @@ def _table() -> dict[str, list[dict[str, typing.Any]]]:
         ],
         "camera_request": [{"camera": "shoulder", "rate_hz": 5.0, "width": 320, "height": 240}, {"camera": "palm"}],
         "arm_event": [{"stamp": 3.0, "kind": "deadman", "detail": "holding", "data": {"since_last_s": 0.51, "joints": [1, 2]}}],
-        "joint_state": [{"stamp": 3.0, "names": [f"panda_joint{i}" for i in range(1, 8)], "position": q.copy(), "velocity": np.zeros(7),
-                         "effort": np.full(7, 0.5), "gripper_width": 0.08, "holding": False, "mode": "streaming"}],
+        "joint_state": [
+            {
+                "stamp": 3.0,
+                "names": [f"panda_joint{i}" for i in range(1, 8)],
+                "position": q.copy(),
+                "velocity": np.zeros(7),
+                "effort": np.full(7, 0.5),
+                "gripper_width": 0.08,
+                "holding": False,
+                "mode": "streaming",
+            }
+        ],
         "rgbd_frame": [
-            {"stamp": 3.0, "camera": "shoulder", "width": 6, "height": 4, "fx": 5.0, "fy": 5.0, "cx": 2.5, "cy": 1.5,
-             "pose": _pose(), **_frame(6, 4, True, 1), "seq": 7, "frame_id": "shoulder_optical"},
-            {"stamp": 3.0, "camera": "palm", "width": 5, "height": 3, "fx": 4.0, "fy": 4.0, "cx": 2.0, "cy": 1.0,
-             "pose": _pose(), **_frame(5, 3, False, 2)},
+            {
+                "stamp": 3.0,
+                "camera": "shoulder",
+                "width": 6,
+                "height": 4,
+                "fx": 5.0,
+                "fy": 5.0,
+                "cx": 2.5,
+                "cy": 1.5,
+                "pose": _pose(),
+                **_frame(6, 4, True, 1),
+                "seq": 7,
+                "frame_id": "shoulder_optical",
+            },
+            {"stamp": 3.0, "camera": "palm", "width": 5, "height": 3, "fx": 4.0, "fy": 4.0, "cx": 2.0, "cy": 1.0, "pose": _pose(), **_frame(5, 3, False, 2)},
         ],
         "simarm_render_request": [
-            {"seq": 1, "stamp": 2.0, "camera": "shoulder", "width": 64, "height": 48, "hfov_deg": 60.0, "pose": _pose(),
-             "with_depth": True, "joints": [0.1] * 12, "poses": {"cube-1": [0.5, 0.0, 0.02, 0.0, 0.0, 0.0, 1.0]},
-             "scene_version": 3, "specs": [spec]},
+            {
+                "seq": 1,
+                "stamp": 2.0,
+                "camera": "shoulder",
+                "width": 64,
+                "height": 48,
+                "hfov_deg": 60.0,
+                "pose": _pose(),
+                "with_depth": True,
+                "joints": [0.1] * 12,
+                "poses": {"cube-1": [0.5, 0.0, 0.02, 0.0, 0.0, 0.0, 1.0]},
+                "scene_version": 3,
+                "specs": [spec],
+            },
         ],
         "simarm_render_result": [
-            {"seq": 1, "stamp": 2.0, "camera": "shoulder", "fx": 50.0, "fy": 50.0, "cx": 31.5, "cy": 23.5, "pose": _pose(),
-             **_frame(16, 16, True, 3), "render_seconds": 0.01},
+            {
+                "seq": 1,
+                "stamp": 2.0,
+                "camera": "shoulder",
+                "fx": 50.0,
+                "fy": 50.0,
+                "cx": 31.5,
+                "cy": 23.5,
+                "pose": _pose(),
+                **_frame(16, 16, True, 3),
+                "render_seconds": 0.01,
+            },
         ],
         "simarm_render_error": [{"seq": 1, "camera": "shoulder", "error": "ValueError: bad"}],
         "world_request": [{"op": "spawn", "objects": [spec]}, {"op": "remove", "ids": ["cube-1"]}],
         "world_reply": [{"ok": True, "objects": [spec]}, {"ok": False, "error": "no such object(s): x"}],
-        "arm_status": [{"sim_time": 1.0, "wall_time": 1.1, "steps": 240, "real_time_factor": 0.9, "joint_states": 200,
-                        "frames": {"shoulder": 5, "palm": 0}, "render_seconds": 0.5, "dropped": {"malformed": 1}}],
+        "arm_status": [
+            {
+                "sim_time": 1.0,
+                "wall_time": 1.1,
+                "steps": 240,
+                "real_time_factor": 0.9,
+                "joint_states": 200,
+                "frames": {"shoulder": 5, "palm": 0},
+                "render_seconds": 0.5,
+                "dropped": {"malformed": 1},
+            }
+        ],
         "link_event": [{"stamp": 5.0, "state": "lost", "silence_s": 0.3, "detail": "no joint states"}],
         "chess_event": [{"kind": "turn", "fen": "rnbqkbnr/pppppppp/8/8/8/8/PPPPPPPP/RNBQKBNR w KQkq - 0 1", "stamp": 5.0}],
     }

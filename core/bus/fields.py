@@ -38,12 +38,12 @@ import numpy as np
 
 __all__ = ["LIMITS", "FieldError", "HugeInteger", "Limits", "MessageSpec", "check_values", "limits", "spec_of", "validate"]
 
-LIMITS = "groundling.limits"   # the dataclasses.field metadata key
-MAX_INT = 2**53                # |int| below this: exact in every JSON reader (and a float64)
-MAX_STR = 65536                # default longest string, in characters
-MAX_ITEMS = 65536              # default most items in a list or dict
-MAX_KEY = 256                  # longest dict key
-MAX_ANY_ITEMS = 100_000        # most scalars in one typing.Any value
+LIMITS = "groundling.limits"  # the dataclasses.field metadata key
+MAX_INT = 2**53  # |int| below this: exact in every JSON reader (and a float64)
+MAX_STR = 65536  # default longest string, in characters
+MAX_ITEMS = 65536  # default most items in a list or dict
+MAX_KEY = 256  # longest dict key
+MAX_ANY_ITEMS = 100_000  # most scalars in one typing.Any value
 
 Checker = typing.Callable[[typing.Any], typing.Any]
 Dim = int | None | tuple[int, int]
@@ -384,8 +384,7 @@ def _dim_ranges(shape: tuple[Dim, ...]) -> tuple[tuple[int, int, int], ...]:
 
 def _array_checker(lim: Limits) -> Checker:
     # dtype objects, little-endian (as decoded) and native (as built here): a name lookup per check is slow
-    dtypes = None if lim.dtypes is None else frozenset(
-        t for d in lim.dtypes for t in (np.dtype(d), np.dtype(d).newbyteorder("<")))
+    dtypes = None if lim.dtypes is None else frozenset(t for d in lim.dtypes for t in (np.dtype(d), np.dtype(d).newbyteorder("<")))
     dtype_names = " or ".join(sorted(lim.dtypes or ()))
     ndims = lim.ndim if lim.ndim is not None else (None if lim.shape is None else (len(lim.shape),))
     shape = lim.shape

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 PREFIX = "groundling"
 
-TASK = "task"                      # learner <- clients: task requests
-TASK_EVENTS = "event/task"         # daemon -> everyone: event/task/<id>
+TASK = "task"  # learner <- clients: task requests
+TASK_EVENTS = "event/task"  # daemon -> everyone: event/task/<id>
 
 
 def robot_prefix(robot: str) -> str:
@@ -25,4 +25,4 @@ def key(robot: str, suffix: str) -> str:
 def suffix_of(robot: str, full_key: str) -> str:
     """The part of ``full_key`` after ``groundling/<robot>/``."""
     prefix = robot_prefix(robot) + "/"
-    return full_key[len(prefix):] if full_key.startswith(prefix) else full_key
+    return full_key[len(prefix) :] if full_key.startswith(prefix) else full_key

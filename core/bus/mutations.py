@@ -38,23 +38,93 @@ _HEAD = struct.Struct("<4sI")
 _RAW = "\x00RAW{}\x00"  # a placeholder whose JSON form is replaced by a raw literal
 
 RAW_LITERALS = (
-    "NaN", "Infinity", "-Infinity", "1e999", "-1e999", "1e-400", "-0.0", "9007199254740993",
-    "1" + "0" * 40, "-" + "9" * 400, "9" * 5000, "1." + "1" * 3000, "[" * 33 + "]" * 33, "[" * 3000 + "]" * 3000,
-    "{\"a\":" * 40 + "1" + "}" * 40, '"\\ud800"', '"x\\udfff"', '"\\u0000"', "[" * 31 + "1" + "]" * 31,
+    "NaN",
+    "Infinity",
+    "-Infinity",
+    "1e999",
+    "-1e999",
+    "1e-400",
+    "-0.0",
+    "9007199254740993",
+    "1" + "0" * 40,
+    "-" + "9" * 400,
+    "9" * 5000,
+    "1." + "1" * 3000,
+    "[" * 33 + "]" * 33,
+    "[" * 3000 + "]" * 3000,
+    '{"a":' * 40 + "1" + "}" * 40,
+    '"\\ud800"',
+    '"x\\udfff"',
+    '"\\u0000"',
+    "[" * 31 + "1" + "]" * 31,
 )
 WEIRD_VALUES: tuple[typing.Any, ...] = (
-    None, True, False, 0, -1, 1, 2**53, -(2**53), 2**63, 0.5, -0.5, 640.5, 1e308, -1e308, 5e-324, "", "x", "0.5",
-    "open", "width", "shoulder", "x" * 70, "x" * 70000, "é\u2028\U0001f916", [], [1, 2], [0.5] * 16, ["a"], {}, {"a": 1},
-    {"": None}, [[[]]], {"a": {"b": [1.5]}}, [None], ["x"] * 100,
+    None,
+    True,
+    False,
+    0,
+    -1,
+    1,
+    2**53,
+    -(2**53),
+    2**63,
+    0.5,
+    -0.5,
+    640.5,
+    1e308,
+    -1e308,
+    5e-324,
+    "",
+    "x",
+    "0.5",
+    "open",
+    "width",
+    "shoulder",
+    "x" * 70,
+    "x" * 70000,
+    "é\u2028\U0001f916",
+    [],
+    [1, 2],
+    [0.5] * 16,
+    ["a"],
+    {},
+    {"a": 1},
+    {"": None},
+    [[[]]],
+    {"a": {"b": [1.5]}},
+    [None],
+    ["x"] * 100,
 )
 DTYPES = ("uint8", "uint16", "int16", "int32", "int64", "float32", "float64", "bool", "object", "float16", "<f8", "", 7, None)
 SHAPES: tuple[typing.Any, ...] = (
-    [], [0], [1], [7], [3, 7], [2, 2, 2, 2], [1, 1, 1, 1, 1], [-1], [2**62, 2**62], [2**31, 2**31, 2**31, 2**31], [1.5],
-    [True], ["7"], None, 7, [0, 2**40], [10**30], [[3]], {"a": 1},
+    [],
+    [0],
+    [1],
+    [7],
+    [3, 7],
+    [2, 2, 2, 2],
+    [1, 1, 1, 1, 1],
+    [-1],
+    [2**62, 2**62],
+    [2**31, 2**31, 2**31, 2**31],
+    [1.5],
+    [True],
+    ["7"],
+    None,
+    7,
+    [0, 2**40],
+    [10**30],
+    [[3]],
+    {"a": 1},
 )
 _FLOAT_PATTERNS = (
-    struct.pack("<d", float("nan")), struct.pack("<d", float("inf")), struct.pack("<d", -float("inf")),
-    struct.pack("<f", float("nan")) * 2, struct.pack("<f", float("inf")) * 2, b"\xff" * 8, b"\x00" * 8,
+    struct.pack("<d", float("nan")),
+    struct.pack("<d", float("inf")),
+    struct.pack("<d", -float("inf")),
+    struct.pack("<f", float("nan")) * 2,
+    struct.pack("<f", float("inf")) * 2,
+    b"\xff" * 8,
+    b"\x00" * 8,
 )
 
 
@@ -68,7 +138,7 @@ class Outcome(typing.NamedTuple):
 def split(frame: bytes) -> tuple[dict[str, typing.Any], bytes]:
     """The header (parsed) and the buffers of a well-formed frame."""
     _magic, length = _HEAD.unpack_from(frame)
-    return json.loads(frame[_HEAD.size:_HEAD.size + length]), frame[_HEAD.size + length:]
+    return json.loads(frame[_HEAD.size : _HEAD.size + length]), frame[_HEAD.size + length :]
 
 
 def assemble(header_text: bytes, buffers: bytes) -> bytes:
@@ -202,8 +272,12 @@ def _m_array_view(rng: random.Random, h: dict[str, typing.Any], _raws: list[str]
 
 
 def _plain_array(spec: typing.Any) -> bool:
-    return (isinstance(spec, dict) and spec.get("dtype") in _ITEMSIZE and isinstance(spec.get("shape"), list)
-            and all(isinstance(n, int) and not isinstance(n, bool) and 0 <= n < 2**24 for n in spec["shape"]))
+    return (
+        isinstance(spec, dict)
+        and spec.get("dtype") in _ITEMSIZE
+        and isinstance(spec.get("shape"), list)
+        and all(isinstance(n, int) and not isinstance(n, bool) and 0 <= n < 2**24 for n in spec["shape"])
+    )
 
 
 def _m_top(rng: random.Random, h: dict[str, typing.Any], raws: list[str]) -> None:
@@ -229,8 +303,20 @@ def _m_nest(rng: random.Random, h: dict[str, typing.Any], raws: list[str]) -> No
         h["fields"] = value
 
 
-STRUCTURED = (*[_m_value] * 8, _m_missing_extra, _m_missing_extra, _m_type, _m_schema, _m_array, _m_array, _m_array,
-              _m_array_view, _m_array_view, _m_top, _m_nest)
+STRUCTURED = (
+    *[_m_value] * 8,
+    _m_missing_extra,
+    _m_missing_extra,
+    _m_type,
+    _m_schema,
+    _m_array,
+    _m_array,
+    _m_array,
+    _m_array_view,
+    _m_array_view,
+    _m_top,
+    _m_nest,
+)
 
 
 # -- byte mutations ----------------------------------------------------------------------
@@ -267,18 +353,18 @@ def _b_header_bytes(rng: random.Random, data: bytes, _others: typing.Sequence[by
     if len(data) < 9:
         return data
     length = int.from_bytes(data[4:8], "little")
-    header, rest = bytearray(data[8:8 + length]), data[8 + length:]
+    header, rest = bytearray(data[8 : 8 + length]), data[8 + length :]
     if not header:
         return data
     i = rng.randrange(len(header))
-    piece = rng.choice([b"", b"\xff", b"\xc3", b"\"", b"\\", b"{", b"[", b"]", b"}", b",", b":", b"0", b"-", b"e", b"\x00", b"NaN"])
+    piece = rng.choice([b"", b"\xff", b"\xc3", b'"', b"\\", b"{", b"[", b"]", b"}", b",", b":", b"0", b"-", b"e", b"\x00", b"NaN"])
     op = rng.randrange(3)
     if op == 0:
-        header[i:i + 1] = piece
+        header[i : i + 1] = piece
     elif op == 1:
         header[i:i] = piece
     else:
-        del header[i:i + rng.randint(1, 16)]
+        del header[i : i + rng.randint(1, 16)]
     return assemble(bytes(header), rest)
 
 
@@ -291,7 +377,7 @@ def _b_buffer_values(rng: random.Random, data: bytes, _others: typing.Sequence[b
     i = rng.randrange(start, len(data) - 7)
     if rng.random() < 0.5:
         i = start + ((i - start) // 8) * 8  # on a float64 boundary
-    return data[:i] + rng.choice(_FLOAT_PATTERNS) + data[i + 8:]
+    return data[:i] + rng.choice(_FLOAT_PATTERNS) + data[i + 8 :]
 
 
 def _b_splice(rng: random.Random, data: bytes, others: typing.Sequence[bytes]) -> bytes:
@@ -308,8 +394,7 @@ def _b_random(rng: random.Random, _data: bytes, _others: typing.Sequence[bytes])
     return MAGIC + body if rng.random() < 0.5 else body
 
 
-BYTES = (_b_flip, _b_flip, _b_truncate, _b_extend, _b_length, _b_header_bytes, _b_header_bytes, _b_buffer_values,
-         _b_buffer_values, _b_splice, _b_random)
+BYTES = (_b_flip, _b_flip, _b_truncate, _b_extend, _b_length, _b_header_bytes, _b_header_bytes, _b_buffer_values, _b_buffer_values, _b_splice, _b_random)
 
 
 def mutate(rng: random.Random, frame: bytes, others: typing.Sequence[bytes] = ()) -> bytes:

@@ -22,10 +22,10 @@ from groundling.bus.codec import message
 from groundling.bus.fields import FieldError, limits
 from groundling.camera import Intrinsics, back_project
 
-MAX_JOINTS = 32          # joints reported in one state
-MAX_IMAGE_WIDTH = 4096   # pixels: any camera we render or read
+MAX_JOINTS = 32  # joints reported in one state
+MAX_IMAGE_WIDTH = 4096  # pixels: any camera we render or read
 MAX_IMAGE_HEIGHT = 4096
-MAX_NAME = 64            # a joint, camera, mode or frame name
+MAX_NAME = 64  # a joint, camera, mode or frame name
 
 _NAME = limits(max_len=MAX_NAME)
 _JOINT_ARRAY = limits(dtypes=("float64", "float32"), shape=((0, MAX_JOINTS),))
@@ -118,7 +118,7 @@ class RGBDFrame:
         """The base-frame cloud and, for each point, its (row, col) pixel, so colours can be looked up."""
         if self.depth is None:
             raise ValueError(f"camera {self.camera!r} has no depth")
-        rows, cols = np.mgrid[0:self.height:stride, 0:self.width:stride]
+        rows, cols = np.mgrid[0 : self.height : stride, 0 : self.width : stride]
         z = self.depth[::stride, ::stride]
         valid = np.isfinite(z) & (z > 0)
         return back_project(self.depth, self.intrinsics, self.T_base_camera, stride), np.stack([rows[valid], cols[valid]], axis=1)

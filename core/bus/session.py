@@ -42,8 +42,10 @@ def _security_settings(bus: BusConfig, robot: str) -> dict[str, typing.Any]:
     if bus.tls is not None:
         settings["transport/link/tls"] = {
             "root_ca_certificate": bus.tls.ca,
-            "listen_certificate": bus.tls.cert, "listen_private_key": bus.tls.key,
-            "connect_certificate": bus.tls.cert, "connect_private_key": bus.tls.key,
+            "listen_certificate": bus.tls.cert,
+            "listen_private_key": bus.tls.key,
+            "connect_certificate": bus.tls.cert,
+            "connect_private_key": bus.tls.key,
             "enable_mtls": True,  # both ends present a certificate signed by the deployment's CA
             "verify_name_on_connect": bus.tls.verify_name,
         }
@@ -106,12 +108,12 @@ def check_exposure(bus: BusConfig, config: zenoh.Config) -> None:
     if not found:
         return
     if bus.insecure:
-        log.warning("insecure bus: %s reach(es) beyond this host without protection (--insecure / bus.insecure)",
-                    ", ".join(e.what for e in found))
+        log.warning("insecure bus: %s reach(es) beyond this host without protection (--insecure / bus.insecure)", ", ".join(e.what for e in found))
         return
     for item in found:
-        missing = exposure.missing_protection(item, tls=bus.tls is not None, auth=bus.auth is not None,
-                                              users=bus.auth is not None and bus.auth.users_file is not None)
+        missing = exposure.missing_protection(
+            item, tls=bus.tls is not None, auth=bus.auth is not None, users=bus.auth is not None and bus.auth.users_file is not None
+        )
         if missing:
             raise exposure.InsecureBus(exposure.refusal(item, ", ".join(missing)))
 

@@ -34,17 +34,24 @@ def add(subparsers: argparse._SubParsersAction, common: argparse.ArgumentParser)
     p = subparsers.add_parser("task", parents=[common], help="talk to a running daemon")
     sub = p.add_subparsers(dest="task_command", metavar="COMMAND", required=True)
     s = sub.add_parser("submit", parents=[common], help="submit a tree to the daemon")
-    s.add_argument("tree", help="a tree name (from the daemon's trees folders) or a tree file, sent inline "
-                                f"(at most {MAX_TREE_TEXT // 1024} KiB, no subtree includes)")
-    s.add_argument("--set", dest="assignments", metavar="KEY=VALUE", action="append", default=[],
-                   help="blackboard value for the task (repeatable; VALUE is read as YAML)")
-    s.add_argument("--id", dest="task_id", default=None, metavar="ID",
-                   help="the task's id (1-64 letters, digits, '-', '_'; default random): sending one id again runs it once")
-    s.add_argument("--deadline", type=float, default=None, metavar="S",
-                   help="the daemon cancels the task if it runs longer than S seconds")
+    s.add_argument(
+        "tree", help=f"a tree name (from the daemon's trees folders) or a tree file, sent inline (at most {MAX_TREE_TEXT // 1024} KiB, no subtree includes)"
+    )
+    s.add_argument(
+        "--set", dest="assignments", metavar="KEY=VALUE", action="append", default=[], help="blackboard value for the task (repeatable; VALUE is read as YAML)"
+    )
+    s.add_argument(
+        "--id",
+        dest="task_id",
+        default=None,
+        metavar="ID",
+        help="the task's id (1-64 letters, digits, '-', '_'; default random): sending one id again runs it once",
+    )
+    s.add_argument("--deadline", type=float, default=None, metavar="S", help="the daemon cancels the task if it runs longer than S seconds")
     s.add_argument("--wait", action="store_true", help="follow the task and exit with its outcome")
-    s.add_argument("--timeout", type=float, default=None, metavar="S",
-                   help="with --wait, stop following after S seconds (the task itself runs on; see --deadline)")
+    s.add_argument(
+        "--timeout", type=float, default=None, metavar="S", help="with --wait, stop following after S seconds (the task itself runs on; see --deadline)"
+    )
     s.add_argument("--connect-timeout", type=float, default=5.0, metavar="S", help="how long to look for the daemon (default 5)")
     s.add_argument("--json", action="store_true", help="print the last event as JSON")
     s.set_defaults(func=task_submit)
@@ -77,8 +84,7 @@ def read_tree_file(path: Path) -> str:
     try:
         return read_text(path, max_bytes=MAX_TREE_TEXT, what="tree")
     except TooLarge as exc:
-        raise BadInput(f"{exc.file}: {exc.message}: larger than an inline tree may be; "
-                       "put it in the daemon's tree folders and submit it by name") from None
+        raise BadInput(f"{exc.file}: {exc.message}: larger than an inline tree may be; put it in the daemon's tree folders and submit it by name") from None
     except TreeError as exc:
         raise BadInput(f"{exc.file}: {exc.message}" if exc.line == 0 else str(exc)) from None
 
@@ -115,8 +121,7 @@ def task_submit(args: argparse.Namespace, runtime: Runtime) -> int:
     request = _request(args)
     note(f"task {request.id}: submitting {request.label}")
     try:
-        event = submit(runtime.bus, request, wait=args.wait, connect_timeout=args.connect_timeout,
-                       timeout=args.timeout, on_event=_show)
+        event = submit(runtime.bus, request, wait=args.wait, connect_timeout=args.connect_timeout, timeout=args.timeout, on_event=_show)
     except (NoDaemon, TimeoutError) as exc:
         note(f"groundling: {exc}")
         return EXIT_FAILED
@@ -125,8 +130,7 @@ def task_submit(args: argparse.Namespace, runtime: Runtime) -> int:
 
 def task_cancel(args: argparse.Namespace, runtime: Runtime) -> int:
     try:
-        event = cancel(runtime.bus, args.task_id, args.reason, wait=args.wait, connect_timeout=args.connect_timeout,
-                       timeout=args.timeout, on_event=_show)
+        event = cancel(runtime.bus, args.task_id, args.reason, wait=args.wait, connect_timeout=args.connect_timeout, timeout=args.timeout, on_event=_show)
     except ValueError as exc:
         raise BadInput(str(exc)) from None
     except (NoDaemon, TimeoutError) as exc:

@@ -21,16 +21,32 @@ log = logging.getLogger("groundling")
 def _common_options() -> argparse.ArgumentParser:
     """Options every command takes, before or after the command name."""
     common = argparse.ArgumentParser(add_help=False)
-    common.add_argument("--config", metavar="FILE", default=argparse.SUPPRESS,
-                        help="YAML config file (default: $GROUNDLING_CONFIG, else built-in defaults)")
-    common.add_argument("--robot", metavar="NAME", default=argparse.SUPPRESS,
-                        help="robot name, the bus prefix groundling/<robot>/ (default from config: gambit)")
-    common.add_argument("-p", dest="plugin_options", metavar="no:NAME", action="append", default=argparse.SUPPRESS,
-                        help="disable plugin NAME, as pytest's -p no:NAME (repeatable)")
-    common.add_argument("--disable-plugin", dest="disable_plugins", metavar="NAME", action="append", default=argparse.SUPPRESS,
-                        help="disable plugin NAME (repeatable; also $GROUNDLING_DISABLE_PLUGINS=a,b)")
-    common.add_argument("--insecure", action="store_true", default=argparse.SUPPRESS,
-                        help="allow plain (non-TLS, unauthenticated) endpoints beyond loopback (see docs/security.md)")
+    common.add_argument("--config", metavar="FILE", default=argparse.SUPPRESS, help="YAML config file (default: $GROUNDLING_CONFIG, else built-in defaults)")
+    common.add_argument(
+        "--robot", metavar="NAME", default=argparse.SUPPRESS, help="robot name, the bus prefix groundling/<robot>/ (default from config: gambit)"
+    )
+    common.add_argument(
+        "-p",
+        dest="plugin_options",
+        metavar="no:NAME",
+        action="append",
+        default=argparse.SUPPRESS,
+        help="disable plugin NAME, as pytest's -p no:NAME (repeatable)",
+    )
+    common.add_argument(
+        "--disable-plugin",
+        dest="disable_plugins",
+        metavar="NAME",
+        action="append",
+        default=argparse.SUPPRESS,
+        help="disable plugin NAME (repeatable; also $GROUNDLING_DISABLE_PLUGINS=a,b)",
+    )
+    common.add_argument(
+        "--insecure",
+        action="store_true",
+        default=argparse.SUPPRESS,
+        help="allow plain (non-TLS, unauthenticated) endpoints beyond loopback (see docs/security.md)",
+    )
     common.add_argument("-v", "--verbose", action="count", default=argparse.SUPPRESS, help="more log output")
     common.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS, help="warnings and errors only")
     return common
@@ -84,7 +100,8 @@ class PluginCommands(argparse._SubParsersAction):
 
 def build_parser(runtime: Runtime, common: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog="groundling", parents=[common],
+        prog="groundling",
+        parents=[common],
         description="A plugin-based agent framework for language-grounded robots.",
         epilog="Exit status: 0 success, 1 task failed, 2 bad input.",
     )
@@ -92,11 +109,15 @@ def build_parser(runtime: Runtime, common: argparse.ArgumentParser) -> argparse.
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True, action=PluginCommands)
     for module in (plugins, trees, daemon, security):
         module.add(subparsers, common)
-    groups = CommandGroups(subparsers, {
-        name: subparsers.add_parser(name, parents=[common], help=text).add_subparsers(
-            dest=f"{name}_command", metavar="WHAT", required=True, action=PluginCommands)
-        for name, text in (("train", "train a model (added by plugins)"), ("eval", "evaluate on a data set (added by plugins)"))
-    })
+    groups = CommandGroups(
+        subparsers,
+        {
+            name: subparsers.add_parser(name, parents=[common], help=text).add_subparsers(
+                dest=f"{name}_command", metavar="WHAT", required=True, action=PluginCommands
+            )
+            for name, text in (("train", "train a model (added by plugins)"), ("eval", "evaluate on a data set (added by plugins)"))
+        },
+    )
     actions = [a for a in (subparsers, *groups.values()) if isinstance(a, PluginCommands)]
     for action in actions:  # plugin commands take the same common options as the core's
         action.common_parents = (common,)

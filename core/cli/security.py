@@ -13,9 +13,13 @@ from groundling.security import profiles
 def add(subparsers: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
     p = subparsers.add_parser("security", parents=[common], help="secure the bus: certificates, passwords, access control")
     sub = p.add_subparsers(dest="security_command", metavar="COMMAND", required=True)
-    s = sub.add_parser("init", parents=[common], help="write a CA, certificates, passwords and arm/learner/operator configs",
-                       description="Write a secure deployment into DIR: mutual TLS, user/password and role-based access "
-                                   "control for the arm, the learner and an operator (see docs/security.md).")
+    s = sub.add_parser(
+        "init",
+        parents=[common],
+        help="write a CA, certificates, passwords and arm/learner/operator configs",
+        description="Write a secure deployment into DIR: mutual TLS, user/password and role-based access "
+        "control for the arm, the learner and an operator (see docs/security.md).",
+    )
     s.add_argument("dir", metavar="DIR", help="folder to write into (made 0700 if new)")
     s.add_argument("--arm-host", default="127.0.0.1", metavar="H", help="host name or address the arm listens on and peers dial (default 127.0.0.1)")
     s.add_argument("--learner-host", default="127.0.0.1", metavar="H", help="host name or address of the learner (default 127.0.0.1)")
@@ -28,8 +32,9 @@ def add(subparsers: argparse._SubParsersAction, common: argparse.ArgumentParser)
 
 def init(args: argparse.Namespace, runtime: Runtime) -> int:
     try:
-        deployment = profiles.Deployment(robot=runtime.config.robot, arm_host=args.arm_host, learner_host=args.learner_host,
-                                         arm_port=args.arm_port, learner_port=args.learner_port)
+        deployment = profiles.Deployment(
+            robot=runtime.config.robot, arm_host=args.arm_host, learner_host=args.learner_host, arm_port=args.arm_port, learner_port=args.learner_port
+        )
     except ValueError as exc:
         raise BadInput(str(exc)) from None
     folder = Path(args.dir)
@@ -43,6 +48,12 @@ def init(args: argparse.Namespace, runtime: Runtime) -> int:
         note(f"{role}: {profiles.WHAT[role].format(dir=folder)}")
     note(f"keep {folder / 'ca.key'} off the robots (it signs new certificates); keys and passwords are 0600")
     if args.json:
-        print_json({"dir": str(folder.resolve()), "robot": deployment.robot, "files": sorted(p.name for p in written),
-                    "configs": {role: str((folder / f"{role}.yaml").resolve()) for role in profiles.ROLES}})
+        print_json(
+            {
+                "dir": str(folder.resolve()),
+                "robot": deployment.robot,
+                "files": sorted(p.name for p in written),
+                "configs": {role: str((folder / f"{role}.yaml").resolve()) for role in profiles.ROLES},
+            }
+        )
     return EXIT_OK

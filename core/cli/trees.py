@@ -26,8 +26,14 @@ def add(subparsers: argparse._SubParsersAction, common: argparse.ArgumentParser)
 
     p = subparsers.add_parser("run", parents=[common], help="run a tree until it succeeds or fails")
     p.add_argument("tree", help="tree file, or the name of a shipped tree")
-    p.add_argument("--set", dest="assignments", metavar="KEY=VALUE", action="append", default=[],
-                   help="set a blackboard value before the run (repeatable; VALUE is read as YAML)")
+    p.add_argument(
+        "--set",
+        dest="assignments",
+        metavar="KEY=VALUE",
+        action="append",
+        default=[],
+        help="set a blackboard value before the run (repeatable; VALUE is read as YAML)",
+    )
     p.add_argument("--rate", type=float, default=None, metavar="HZ", help="tick rate (default from config, 30; 0 = as fast as possible)")
     p.add_argument("--json", action="store_true", help="print the final status and each node's last status as JSON")
     p.add_argument("--show", action="store_true", help="draw the live tree on standard error")
@@ -171,7 +177,13 @@ def tree_description(tree: LoadedTree) -> dict[str, typing.Any]:
     nodes: list[dict[str, typing.Any]] = []
     for depth, node in tree.nodes():
         source = tree.sources.get(node.id)
-        nodes.append({"name": node.name, "form": source.form if source else type(node).__name__, "source": str(source or ""),
-                      "depth": depth, **key_access(node).as_dict()})
-    return {"name": tree.name, "file": str(tree.file), "description": tree.description, "nodes": nodes,
-            "blackboard": tree.blackboard, "keys": key_users(tree)}
+        nodes.append(
+            {
+                "name": node.name,
+                "form": source.form if source else type(node).__name__,
+                "source": str(source or ""),
+                "depth": depth,
+                **key_access(node).as_dict(),
+            }
+        )
+    return {"name": tree.name, "file": str(tree.file), "description": tree.description, "nodes": nodes, "blackboard": tree.blackboard, "keys": key_users(tree)}

@@ -33,4 +33,5 @@ def __getattr__(name: str) -> typing.Any:
         return getattr(estimator, name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
+
 __all__ = ["Estimator", "ModelFileError", "ProgressLike", "cache_path", "file_digest", "load_or_train", "read_model", "write_model"]

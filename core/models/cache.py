@@ -43,9 +43,15 @@ def file_digest(path: str | os.PathLike[str]) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
-def load_or_train(load: typing.Callable[[Path], M], train: typing.Callable[[], M], *, name: str,
-                  key: typing.Mapping[str, typing.Any], shipped: Path | None = None,
-                  log: typing.TextIO | None = None) -> M:
+def load_or_train(
+    load: typing.Callable[[Path], M],
+    train: typing.Callable[[], M],
+    *,
+    name: str,
+    key: typing.Mapping[str, typing.Any],
+    shipped: Path | None = None,
+    log: typing.TextIO | None = None,
+) -> M:
     """The model at ``shipped`` if ``load`` reads it; else the cached one for ``key``; else ``train()``, saved to the cache.
 
     ``load`` raises ValueError for a file this code cannot use (another

@@ -95,9 +95,14 @@ class Estimator(BaseEstimator):
         """Write the model to the ``.npz`` at ``path`` atomically; ``info`` (JSON-able) is kept as ``info_`` (what it was trained on)."""
         self._require_fitted()
         state, arrays = self._state()
-        header = {"format": self.FORMAT, "version": self.VERSION, "estimator": f"{type(self).__module__}.{type(self).__qualname__}",
-                  "params": self.get_params(deep=False), "state": state,
-                  "info": {**getattr(self, "info_", {}), **(info or {})}}
+        header = {
+            "format": self.FORMAT,
+            "version": self.VERSION,
+            "estimator": f"{type(self).__module__}.{type(self).__qualname__}",
+            "params": self.get_params(deep=False),
+            "state": state,
+            "info": {**getattr(self, "info_", {}), **(info or {})},
+        }
         write_model(path, header, arrays, compressed=self.COMPRESSED)
 
     @classmethod
@@ -110,8 +115,7 @@ class Estimator(BaseEstimator):
         return cls.from_model_file(path, header, arrays)
 
     @classmethod
-    def from_model_file(cls: type[E], path: str | os.PathLike[str], header: dict[str, typing.Any],
-                        arrays: typing.Mapping[str, np.ndarray]) -> E:
+    def from_model_file(cls: type[E], path: str | os.PathLike[str], header: dict[str, typing.Any], arrays: typing.Mapping[str, np.ndarray]) -> E:
         """The estimator a read model file holds (``path`` only names it in errors); one-line ValueError if it does not fit this code."""
         try:
             if header.get("format") != cls.FORMAT:

@@ -30,8 +30,9 @@ class ModelFileError(ValueError):
     """A model file refused; ``str()`` is the one-line reason, without the path."""
 
 
-def write_model(path: str | os.PathLike[str], header: typing.Mapping[str, typing.Any], arrays: typing.Mapping[str, np.ndarray], *,
-                compressed: bool = False) -> None:
+def write_model(
+    path: str | os.PathLike[str], header: typing.Mapping[str, typing.Any], arrays: typing.Mapping[str, np.ndarray], *, compressed: bool = False
+) -> None:
     """Write ``header`` (JSON-able; it must name ``format`` and ``version``) and ``arrays`` to the ``.npz`` at exactly ``path``."""
     if not isinstance(header.get("format"), str) or not isinstance(header.get("version"), int):
         raise ValueError("a model header names its format (text) and version (integer)")
@@ -40,8 +41,9 @@ def write_model(path: str | os.PathLike[str], header: typing.Mapping[str, typing
     write_arrays(path, header, arrays, compressed=compressed)
 
 
-def read_model(path: str | os.PathLike[str], fmt: str | None = None, version: int | None = None,
-               limits: ArchiveLimits = DEFAULT_LIMITS) -> tuple[dict[str, typing.Any], dict[str, np.ndarray]]:
+def read_model(
+    path: str | os.PathLike[str], fmt: str | None = None, version: int | None = None, limits: ArchiveLimits = DEFAULT_LIMITS
+) -> tuple[dict[str, typing.Any], dict[str, np.ndarray]]:
     """The header and arrays of a model file, checked for ``fmt`` and ``version`` when given; :class:`ModelFileError` if refused."""
     if os.path.isdir(path):
         raise ModelFileError("a folder, not a model file (a model is one .npz file; one saved by an older groundling as a folder must be retrained)")

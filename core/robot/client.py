@@ -321,14 +321,14 @@ class Arm:
             raise ValueError("joint target outside the joint limits")
         return self._start(_JointMotion(target[None, :], speed, tolerance, timeout, "joint move"))
 
-    def start_pose_move(self, position: npt.ArrayLike, orientation: npt.ArrayLike | None = None, *,
-                        speed: float = 0.5, timeout: float = 20.0) -> Motion:
+    def start_pose_move(self, position: npt.ArrayLike, orientation: npt.ArrayLike | None = None, *, speed: float = 0.5, timeout: float = 20.0) -> Motion:
         """Move the grasp frame to ``position`` (m) and ``orientation`` (quaternion x, y, z, w; default straight down)."""
         q = self.solve(position, orientation)
         return self._start(_JointMotion(q[None, :], speed, 0.002, timeout, f"move to {np.round(np.asarray(position, dtype=float), 3).tolist()}"))
 
-    def start_linear(self, position: npt.ArrayLike, orientation: npt.ArrayLike | None = None, *,
-                     step: float = 0.01, speed: float = 0.3, timeout: float = 20.0) -> Motion:
+    def start_linear(
+        self, position: npt.ArrayLike, orientation: npt.ArrayLike | None = None, *, step: float = 0.01, speed: float = 0.3, timeout: float = 20.0
+    ) -> Motion:
         """Move the grasp frame along a straight line to the pose (for approach and retreat)."""
         start = self.pose()
         goal = np.asarray(position, dtype=float)
@@ -340,8 +340,7 @@ class Arm:
             waypoints.append(seed)
         return self._start(_JointMotion(np.array(waypoints), speed, 0.002, timeout, f"line to {np.round(goal, 3).tolist()}"))
 
-    def solve(self, position: npt.ArrayLike, orientation: npt.ArrayLike | None = None,
-              seed: np.ndarray | None = None) -> np.ndarray:
+    def solve(self, position: npt.ArrayLike, orientation: npt.ArrayLike | None = None, seed: np.ndarray | None = None) -> np.ndarray:
         """Inverse kinematics from the current joints; raises :class:`IKError` when unreachable."""
         quaternion = top_down(0.0) if orientation is None else np.asarray(orientation, dtype=float)
         return inverse(self.model, np.asarray(position, dtype=float), quaternion, self.joints() if seed is None else seed)

@@ -118,20 +118,13 @@ class ArmModel:
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, ArmModel):
             return NotImplemented
-        return all(
-            np.array_equal(getattr(self, f.name), getattr(other, f.name))
-            for f in dataclasses.fields(self)
-            if f.compare
-        )
+        return all(np.array_equal(getattr(self, f.name), getattr(other, f.name)) for f in dataclasses.fields(self) if f.compare)
 
     def __hash__(self) -> int:
         return hash((self.name, self.joint_names, self.origins.tobytes(), self.tool.tobytes()))
 
     def __repr__(self) -> str:
-        return (
-            f"ArmModel(name={self.name!r}, dof={self.dof}, base_link={self.base_link!r}, "
-            f"tool_link={self.tool_link!r})"
-        )
+        return f"ArmModel(name={self.name!r}, dof={self.dof}, base_link={self.base_link!r}, tool_link={self.tool_link!r})"
 
     @property
     def dof(self) -> int:
@@ -200,11 +193,7 @@ _PANDA_EFFORT = np.array([87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0])
 # The fixed joints after panda_link7: panda_joint8 (xyz 0 0 0.107, to the flange
 # panda_link8), panda_hand_joint (rpy 0 0 -0.785398163397, to panda_hand) and
 # panda_grasptarget_hand (xyz 0 0 0.105, to panda_grasptarget between the fingertips).
-_PANDA_TOOL = (
-    _origin([0.0, 0.0, 0.107], [0.0, 0.0, 0.0])
-    @ _origin([0.0, 0.0, 0.0], [0.0, 0.0, -0.785398163397])
-    @ _origin([0.0, 0.0, 0.105], [0.0, 0.0, 0.0])
-)
+_PANDA_TOOL = _origin([0.0, 0.0, 0.107], [0.0, 0.0, 0.0]) @ _origin([0.0, 0.0, 0.0], [0.0, 0.0, -0.785398163397]) @ _origin([0.0, 0.0, 0.105], [0.0, 0.0, 0.0])
 # Franka's "ready" pose: elbow up, hand pointing straight down, fingers across y.
 _PANDA_READY = np.array([0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0, np.pi / 2, np.pi / 4])
 
@@ -318,9 +307,7 @@ class _Descent:
     converged: np.ndarray  # (B,) bool
 
 
-def _task(
-    model: ArmModel, position: np.ndarray, rotation: np.ndarray | None, q: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def _task(model: ArmModel, position: np.ndarray, rotation: np.ndarray | None, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """For a batch ``q``: the task error (position, then rotation vector), its two norms, and its Jacobian."""
     frames = _frames(model, q)
     tool = frames[..., -1, :, :] @ model.tool
@@ -441,10 +428,7 @@ def inverse(
         raise ValueError(f"q_seed must be one configuration of {model.dof} joints")
     distance = float(np.linalg.norm(target - model.shoulder))
     if distance > model.reach:
-        raise IKError(
-            f"target {_fmt(target)} is out of reach: {distance:.3f} m from the shoulder, "
-            f"the {model.name} reaches at most {model.reach:.3f} m"
-        )
+        raise IKError(f"target {_fmt(target)} is out of reach: {distance:.3f} m from the shoulder, the {model.name} reaches at most {model.reach:.3f} m")
     descents = [_descend(model, target, rotation, preferred[None], preferred, tol_m, tol_rad, max_iter)]
     if not descents[0].converged.any() and restarts > 0:
         starts = np.random.default_rng(rng_seed).uniform(model.lower, model.upper, (restarts, model.dof))
@@ -457,10 +441,7 @@ def inverse(
     rot_err = np.concatenate([d.orientation_error for d in descents])
     best = int(np.lexsort((rot_err, pos_err))[0])
     if rotation is None or pos_err[best] > 10 * tol_m:
-        raise IKError(
-            f"target {_fmt(target)} is out of reach within the joint limits: "
-            f"the closest attempt misses it by {pos_err[best] * 1000:.1f} mm"
-        )
+        raise IKError(f"target {_fmt(target)} is out of reach within the joint limits: the closest attempt misses it by {pos_err[best] * 1000:.1f} mm")
     raise IKError(
         f"no solution within joint limits for target {_fmt(target)} with orientation "
         f"{_fmt(matrix_to_quaternion(rotation))}: the closest attempt misses it by "

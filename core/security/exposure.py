@@ -23,8 +23,7 @@ import dataclasses
 import ipaddress
 import typing
 
-__all__ = ["DOCS", "Exposure", "InsecureBus", "endpoint_host", "exposures", "is_local_endpoint", "is_loopback_host",
-           "missing_protection", "refusal"]
+__all__ = ["DOCS", "Exposure", "InsecureBus", "endpoint_host", "exposures", "is_local_endpoint", "is_loopback_host", "missing_protection", "refusal"]
 
 DOCS = "docs/security.md"
 LOCAL_PROTOCOLS = frozenset({"unixsock-stream", "unixpipe"})
@@ -53,7 +52,7 @@ def endpoint_host(endpoint: str) -> tuple[str, str]:
     protocol, _, address = endpoint.partition("/")
     address = address.split("?", 1)[0].split("#", 1)[0]
     if address.startswith("["):
-        host = address[1:address.find("]")] if "]" in address else address[1:]
+        host = address[1 : address.find("]")] if "]" in address else address[1:]
     else:
         host = address.rsplit(":", 1)[0] if ":" in address else address
     return protocol.lower(), host
@@ -90,9 +89,7 @@ def exposures(listen: typing.Any, connect: typing.Any, scouting_interface: str |
     ``scouting_interface`` is ``None`` when multicast scouting is off.
     """
     sides: tuple[tuple[Role, typing.Any], ...] = (("listen", listen), ("connect", connect))
-    found = [Exposure(e, role, endpoint_host(e)[0])
-             for role, endpoints in sides
-             for e in _endpoint_list(endpoints) if not is_local_endpoint(e)]
+    found = [Exposure(e, role, endpoint_host(e)[0]) for role, endpoints in sides for e in _endpoint_list(endpoints) if not is_local_endpoint(e)]
     if scouting_interface is not None and scouting_interface not in LOOPBACK_INTERFACES:
         where = "every interface" if scouting_interface in ("", "auto") else f"interface {scouting_interface}"
         found.append(Exposure(f"multicast scouting on {where}", "scouting", "udp"))
@@ -123,5 +120,7 @@ VERBS = {"listen": "to listen on", "connect": "to connect to", "scouting": ""}
 def refusal(exposure: Exposure, missing: str) -> str:
     """The one-line reason a bus is refused; ``missing`` says what protection is absent."""
     what = f"{VERBS[exposure.role]} {exposure.what}".strip()
-    return (f"refusing {what}: it reaches beyond this host with {missing}, so anyone on the network could command "
-            f"the robot; use the configs of `groundling security init DIR`, or pass --insecure (see {DOCS})")
+    return (
+        f"refusing {what}: it reaches beyond this host with {missing}, so anyone on the network could command "
+        f"the robot; use the configs of `groundling security init DIR`, or pass --insecure (see {DOCS})"
+    )

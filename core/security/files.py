@@ -18,8 +18,8 @@ from groundling import atomic
 
 __all__ = ["PRIVATE", "PUBLIC", "refuse_existing", "write_atomically"]
 
-PRIVATE = 0o600   # keys, passwords, the user dictionary
-PUBLIC = 0o644    # certificates and configs: nothing secret in them
+PRIVATE = 0o600  # keys, passwords, the user dictionary
+PUBLIC = 0o644  # certificates and configs: nothing secret in them
 
 
 def refuse_existing(paths: typing.Iterable[Path]) -> None:

@@ -76,7 +76,7 @@ FLOWS: tuple[Flow, ...] = (
 
 # what a peer of the sending role may never send, whatever a wider flow allows (zenoh: deny wins)
 DENIED: tuple[tuple[str, tuple[str, ...]], ...] = (
-    ("event/arm", ("learner", "operator")),   # only the arm speaks for the arm
+    ("event/arm", ("learner", "operator")),  # only the arm speaks for the arm
 )
 
 
@@ -111,13 +111,18 @@ def _legs(flow: Flow) -> list[Leg]:
     if flow.kind == "publish":
         data, declare = ["put", "delete"], ["declare_subscriber"]
         return [
-            (data, "ingress", flow.senders, key), (data, "egress", flow.receivers, key),                  # the data itself
-            (declare, "ingress", flow.receivers, declared), (declare, "egress", flow.senders, declared),  # subscriptions, upstream
+            (data, "ingress", flow.senders, key),
+            (data, "egress", flow.receivers, key),  # the data itself
+            (declare, "ingress", flow.receivers, declared),
+            (declare, "egress", flow.senders, declared),  # subscriptions, upstream
         ]
     return [
-        (["query"], "ingress", flow.senders, key), (["query"], "egress", flow.receivers, key),
-        (["reply"], "ingress", flow.receivers, key), (["reply"], "egress", flow.senders, key),
-        (["declare_queryable"], "ingress", flow.receivers, declared), (["declare_queryable"], "egress", flow.senders, declared),
+        (["query"], "ingress", flow.senders, key),
+        (["query"], "egress", flow.receivers, key),
+        (["reply"], "ingress", flow.receivers, key),
+        (["reply"], "egress", flow.senders, key),
+        (["declare_queryable"], "ingress", flow.receivers, declared),
+        (["declare_queryable"], "egress", flow.senders, declared),
     ]
 
 

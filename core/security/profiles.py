@@ -83,7 +83,10 @@ def _bus(deployment: Deployment, role: str) -> dict[str, typing.Any]:
     if listen:
         auth["users_file"] = "users.txt"
     return {
-        "mode": "peer", "listen": listen, "connect": connect, "multicast_scouting": False,
+        "mode": "peer",
+        "listen": listen,
+        "connect": connect,
+        "multicast_scouting": False,
         "tls": {"ca": "ca.pem", "cert": f"{role}.pem", "key": f"{role}.key", "verify_name": True},
         "auth": auth,
         "acl": {r: list(names) for r, names in DEFAULT_ROLES.items()},
@@ -98,8 +101,10 @@ WHAT = {
 
 
 def _config_text(deployment: Deployment, role: str, folder: Path) -> bytes:
-    header = (f"# written by `groundling security init` for robot {deployment.robot!r}: {WHAT[role].format(dir=folder)}\n"
-              "# file paths are relative to this file; see docs/security.md\n")
+    header = (
+        f"# written by `groundling security init` for robot {deployment.robot!r}: {WHAT[role].format(dir=folder)}\n"
+        "# file paths are relative to this file; see docs/security.md\n"
+    )
     body = yaml.safe_dump({"robot": deployment.robot, "bus": _bus(deployment, role)}, sort_keys=False, default_flow_style=None)
     return (header + body).encode()
 

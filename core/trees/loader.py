@@ -223,7 +223,9 @@ class _Builder:
                 raise self.error(doc.line, f"not a tree file: expected a mapping with keys {', '.join(TOP_LEVEL_KEYS)}")
             for key in doc:
                 if key not in TOP_LEVEL_KEYS:
-                    raise self.error(doc.line_of(key), f"unknown top-level key {quote(key)}; expected one of: {', '.join(TOP_LEVEL_KEYS)}{_suggest(key, TOP_LEVEL_KEYS)}")
+                    raise self.error(
+                        doc.line_of(key), f"unknown top-level key {quote(key)}; expected one of: {', '.join(TOP_LEVEL_KEYS)}{_suggest(key, TOP_LEVEL_KEYS)}"
+                    )
             name = doc.get("name")
             if not isinstance(name, str) or not name.strip():
                 got = f"; got {_kind(name)} (quote it)" if "name" in doc else ""
@@ -273,13 +275,18 @@ class _Builder:
             hint = f"; did you mean 'do: {unknown}'?" if isinstance(unknown, str) and "." in unknown else _suggest(unknown, FORMS)
             raise self.error(spec.line_of(unknown), f"unknown node form {quote(unknown)}; expected one of: {', '.join(FORMS)}{hint}")
         if len(forms) > 1:
-            raise self.error(spec.line_of(forms[1]), f"one node per mapping, but this one has both {forms[0]!r} and {forms[1]!r}; put several nodes in a sequence")
+            raise self.error(
+                spec.line_of(forms[1]), f"one node per mapping, but this one has both {forms[0]!r} and {forms[1]!r}; put several nodes in a sequence"
+            )
         form = forms[0]
         rule = FORMS[form]
         allowed = (form, "name", *rule.attributes)
         for key in spec:
             if key not in allowed:
-                raise self.error(spec.line_of(key), f"unknown key {quote(key)} in a {form!r} node; expected: {', '.join(allowed[1:]) or 'nothing else'}{_suggest(key, allowed)}")
+                raise self.error(
+                    spec.line_of(key),
+                    f"unknown key {quote(key)} in a {form!r} node; expected: {', '.join(allowed[1:]) or 'nothing else'}{_suggest(key, allowed)}",
+                )
         for key in rule.required:
             if key not in spec:
                 raise self.error(spec.line, f"a {form!r} node needs '{key}:'")
@@ -416,7 +423,7 @@ def _subtree(b: _Builder, spec: LineMap, form: str) -> Behaviour:
         raise b.error(spec.line_of(form), f"subtree includes nested too deeply (the limit is {MAX_INCLUDE_DEPTH})")
     path = (b.file().parent / written).resolve()
     if path in b.include_chain:
-        chain = " -> ".join(p.name for p in [*b.include_chain[b.include_chain.index(path):], path])
+        chain = " -> ".join(p.name for p in [*b.include_chain[b.include_chain.index(path) :], path])
         raise b.error(spec.line_of(form), f"include cycle: {chain}")
     if not path.is_file():
         raise b.error(spec.line_of(form), f"subtree file {quote(written)} not found (looked for {display_path(path)})")

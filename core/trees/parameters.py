@@ -68,10 +68,7 @@ def check_parameters(cls: type, params: typing.Mapping[str, typing.Any]) -> None
         hints = typing.get_type_hints(getattr(cls, "__init__"))  # noqa: B009 - the class's constructor, not an instance's
     except Exception:
         hints = {}
-    parameters = {
-        n: p for n, p in signature.parameters.items()
-        if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY) and n != "name"
-    }
+    parameters = {n: p for n, p in signature.parameters.items() if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY) and n != "name"}
     takes_any = any(p.kind is p.VAR_KEYWORD for p in signature.parameters.values())
     if "name" in params:
         raise ParameterError("'name' belongs on the node (name: ...), not in 'with'", "name")
@@ -83,9 +80,7 @@ def check_parameters(cls: type, params: typing.Mapping[str, typing.Any]) -> None
             raise ParameterError(f"unknown parameter {quote(key)}; expected: {expected}", key)
         accepted = _accepted(hints.get(key, parameters[key].annotation))
         if accepted is not None and not _matches(value, accepted):
-            raise ParameterError(
-                f"parameter {key!r} expects {_type_name(accepted)}, got {type(value).__name__} {quote(value)}", key
-            )
+            raise ParameterError(f"parameter {key!r} expects {_type_name(accepted)}, got {type(value).__name__} {quote(value)}", key)
     missing = [n for n, p in parameters.items() if p.default is p.empty and n not in params]
     if missing:
         raise ParameterError(f"missing required parameter(s) {', '.join(repr(m) for m in missing)} in 'with'")

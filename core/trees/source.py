@@ -45,7 +45,7 @@ MAX_INTEGER = 10**18
 """The largest integer magnitude a tree file may write; larger ones are refused, never built."""
 
 # YAML 1.1's printable set (PyYAML's Reader uses the same): tab, line breaks and printable Unicode.
-_NON_PRINTABLE = re.compile("[^\x09\x0A\x0D\x20-\x7E\x85\xA0-\uD7FF\uE000-\uFFFD\U00010000-\U0010FFFF]")
+_NON_PRINTABLE = re.compile("[^\x09\x0a\x0d\x20-\x7e\x85\xa0-\ud7ff\ue000-\ufffd\U00010000-\U0010ffff]")
 # a quoted token in a PyYAML message ("found character '\t' that ...", "... the tag 'x'") is file text
 _QUOTED = re.compile(r"""\s*(?:'(?:[^'\\]|\\.)*'|"(?:[^"\\]|\\.)*")""")
 # digits an integer of MAX_INTEGER's size could be written with (sign, '0x', '_' separators, base 60 ...)
@@ -100,7 +100,7 @@ class LineLoader(_BASE_LOADER):
         except yaml.YAMLError:
             raise
         except Exception:  # any constructor failure is one error line, never a traceback
-            kind = node.tag[len(_YAML_TAG):] if isinstance(node.tag, str) and node.tag.startswith(_YAML_TAG) else "value"
+            kind = node.tag[len(_YAML_TAG) :] if isinstance(node.tag, str) and node.tag.startswith(_YAML_TAG) else "value"
             raise _Refused(None, None, f"not a valid {kind}", node.start_mark) from None
 
 

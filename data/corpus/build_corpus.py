@@ -70,8 +70,7 @@ def past(n: int) -> str:
 
 def nth(n: int, side: str) -> str:
     """Take the Nth left / right."""
-    return (f"(do-sequentially (do-n-times {n} (do-sequentially (move-to forward-loc) "
-            f"(do-until (exists {side}-loc) (move-to forward-loc)))) (turn-{side}))")
+    return f"(do-sequentially (do-n-times {n} (do-sequentially (move-to forward-loc) (do-until (exists {side}-loc) (move-to forward-loc)))) (turn-{side}))"
 
 
 def room_side(side: str) -> str:
@@ -111,16 +110,16 @@ def canonical(text: str) -> str:
 
 PROGRAM: dict[str, typing.Callable[..., str]] = {
     "turn": lambda side: turn(side),
-    "turn_end": lambda side: seq(turn(side), END),          # go left to the end of the hall
+    "turn_end": lambda side: seq(turn(side), END),  # go left to the end of the hall
     "end": lambda: END,
-    "end_turn": lambda side: seq(END, turn(side)),          # at the end of the hall turn right
+    "end_turn": lambda side: seq(END, turn(side)),  # at the end of the hall turn right
     "junction": lambda n: junction(n),
     "junction_turn": lambda n, side: seq(junction(n), turn(side)),
     "past": lambda n: past(n),
     "nth": lambda n, side: nth(n, side),
     "room_side": lambda side: room_side(side),
     "room_ahead": lambda: ROOM_AHEAD,
-    "end_room": lambda: ROOM_AHEAD,                         # the room at the end of the hall
+    "end_room": lambda: ROOM_AHEAD,  # the room at the end of the hall
     "corner": lambda: CORNER,
     "steps": lambda n: steps(n),
     "exit": lambda: EXIT,
@@ -138,39 +137,58 @@ ORD_D = {1: "1st", 2: "2nd", 3: "3rd", 4: "4th", 5: "5th"}
 # (singular or plural to agree with N), {I} intersection noun (idem), {S} step noun.
 PLAIN = {
     "turn": ["turn {L}", "take a {L}", "go {L}", "make a {L}", "hang a {L}", "turn to the {L}"],
-    "turn_end": ["go {L} to the end of the hall", "turn {L} and go to the end of the hall",
-                 "go {L} all the way to the end of the hall", "take a {L} and walk to the end of the hall",
-                 "head {L} down to the end of the hallway"],
-    "end": ["go to the end of the hall", "walk to the end of the hallway", "go all the way down the hall",
-            "continue to the end of the hall", "go straight to the end of the hall",
-            "follow the hallway to the end"],
-    "end_turn": ["go to the end of the hall and turn {L}", "at the end of the hall turn {L}",
-                 "walk to the end of the hallway and take a {L}", "turn {L} at the end of the hall",
-                 "go down the hall to the end, then turn {L}"],
-    "junction": ["go to the {O} junction", "walk to the {O} intersection", "go until you reach an intersection",
-                 "keep walking until you get to a junction", "go straight to the next intersection"],
-    "junction_turn": ["go to the {O} junction and take a {L}", "turn {L} at the {O} intersection",
-                      "at the {O} intersection turn {L}", "go to the {O} intersection and turn {L}",
-                      "walk until you reach an intersection and turn {L}"],
-    "past": ["go past {N} {I}", "go through {N} {J}", "walk straight past {N} {I}",
-             "go straight through the intersection", "go past the junction"],
+    "turn_end": [
+        "go {L} to the end of the hall",
+        "turn {L} and go to the end of the hall",
+        "go {L} all the way to the end of the hall",
+        "take a {L} and walk to the end of the hall",
+        "head {L} down to the end of the hallway",
+    ],
+    "end": [
+        "go to the end of the hall",
+        "walk to the end of the hallway",
+        "go all the way down the hall",
+        "continue to the end of the hall",
+        "go straight to the end of the hall",
+        "follow the hallway to the end",
+    ],
+    "end_turn": [
+        "go to the end of the hall and turn {L}",
+        "at the end of the hall turn {L}",
+        "walk to the end of the hallway and take a {L}",
+        "turn {L} at the end of the hall",
+        "go down the hall to the end, then turn {L}",
+    ],
+    "junction": [
+        "go to the {O} junction",
+        "walk to the {O} intersection",
+        "go until you reach an intersection",
+        "keep walking until you get to a junction",
+        "go straight to the next intersection",
+    ],
+    "junction_turn": [
+        "go to the {O} junction and take a {L}",
+        "turn {L} at the {O} intersection",
+        "at the {O} intersection turn {L}",
+        "go to the {O} intersection and turn {L}",
+        "walk until you reach an intersection and turn {L}",
+    ],
+    "past": ["go past {N} {I}", "go through {N} {J}", "walk straight past {N} {I}", "go straight through the intersection", "go past the junction"],
     "nth": ["take the {O} {L}", "take the {O} {L} turn", "turn at the {O} {L}", "take your {O} {L}"],
-    "room_side": ["go into the room on your {L}", "enter the room on your {L}", "go in the room on the {L}",
-                  "walk into the room on your {L}"],
+    "room_side": ["go into the room on your {L}", "enter the room on your {L}", "go in the room on the {L}", "walk into the room on your {L}"],
     "room_ahead": ["go into the room ahead", "go into the room in front of you", "enter the room straight ahead"],
-    "end_room": ["go into the room at the end of the hall", "enter the room at the end",
-                 "walk into the room at the end of the hallway"],
+    "end_room": ["go into the room at the end of the hall", "enter the room at the end", "walk into the room at the end of the hallway"],
     "corner": ["follow the hall around the corner", "go around the corner", "follow the hallway round the corner"],
     "steps": ["go forward {N} {S}", "walk forward {N} {S}", "go straight {N} {S}", "move ahead {N} {S}"],
     "exit": ["leave the room", "exit the room", "go out of the room", "get out of the room"],
-    "exit_turn": ["leave the room and turn {L}", "exit the room and go {L}", "go out of the room and take a {L}",
-                  "leave the room and go {L}"],
-    "stop4": ["stop at the four-way intersection", "go until the four-way intersection and stop",
-              "stop at the 4-way junction"],
+    "exit_turn": ["leave the room and turn {L}", "exit the room and go {L}", "go out of the room and take a {L}", "leave the room and go {L}"],
+    "stop4": ["stop at the four-way intersection", "go until the four-way intersection and stop", "stop at the 4-way junction"],
     "stop3": ["stop at the three-way intersection", "stop at the T intersection", "stop at the 3-way junction"],
-    "hall_side": ["go until you reach an intersection with a hallway on your {L}",
-                  "go straight down the hallway until you reach an intersection with a hallway on your {L}",
-                  "walk until there is an intersection with a hall on your {L} and turn {L}"],
+    "hall_side": [
+        "go until you reach an intersection with a hallway on your {L}",
+        "go straight down the hallway until you reach an intersection with a hallway on your {L}",
+        "walk until there is an intersection with a hall on your {L} and turn {L}",
+    ],
 }
 
 TERSE = {
@@ -196,16 +214,15 @@ TERSE = {
 
 FORMAL = {
     "turn": ["Turn {L}.", "Please turn {L}.", "Make a {L} turn.", "Proceed {L}."],
-    "turn_end": ["Turn {L} and proceed to the end of the corridor.", "Proceed {L} to the end of the hallway.",
-                 "Please turn {L} and continue to the end of the corridor."],
-    "end": ["Proceed to the end of the corridor.", "Continue to the end of the hallway.",
-            "Please proceed to the end of the hall."],
-    "end_turn": ["Proceed to the end of the corridor and turn {L}.", "At the end of the hallway, turn {L}.",
-                 "Upon reaching the end of the hall, turn {L}."],
-    "junction": ["Proceed to the {O} intersection.", "Continue until you reach an intersection.",
-                 "Please proceed to the {O} junction."],
-    "junction_turn": ["Proceed to the {O} intersection and turn {L}.", "At the {O} junction, turn {L}.",
-                      "Upon reaching the {O} intersection, turn {L}."],
+    "turn_end": [
+        "Turn {L} and proceed to the end of the corridor.",
+        "Proceed {L} to the end of the hallway.",
+        "Please turn {L} and continue to the end of the corridor.",
+    ],
+    "end": ["Proceed to the end of the corridor.", "Continue to the end of the hallway.", "Please proceed to the end of the hall."],
+    "end_turn": ["Proceed to the end of the corridor and turn {L}.", "At the end of the hallway, turn {L}.", "Upon reaching the end of the hall, turn {L}."],
+    "junction": ["Proceed to the {O} intersection.", "Continue until you reach an intersection.", "Please proceed to the {O} junction."],
+    "junction_turn": ["Proceed to the {O} intersection and turn {L}.", "At the {O} junction, turn {L}.", "Upon reaching the {O} intersection, turn {L}."],
     "past": ["Proceed past {N} {I}.", "Continue through {N} {J}.", "Proceed straight through the intersection."],
     "nth": ["Take the {O} {L}.", "Please take the {O} turn on the {L}.", "Take the {O} available {L}."],
     "room_side": ["Enter the room on your {L}.", "Please enter the room to your {L}."],
@@ -217,20 +234,19 @@ FORMAL = {
     "exit_turn": ["Exit the room and turn {L}.", "Please leave the room and proceed {L}."],
     "stop4": ["Stop at the four-way intersection.", "Please halt at the four-way intersection."],
     "stop3": ["Stop at the three-way intersection.", "Please halt at the T-junction."],
-    "hall_side": ["Proceed until you reach an intersection with a hallway on your {L}.",
-                  "Continue down the corridor until you reach an intersection with a corridor on your {L}, then turn {L}."],
+    "hall_side": [
+        "Proceed until you reach an intersection with a hallway on your {L}.",
+        "Continue down the corridor until you reach an intersection with a corridor on your {L}, then turn {L}.",
+    ],
 }
 
 NONNATIVE = {
     "turn": ["you turn to {L}", "go to {L} side", "make turn {L}", "turn on {L} side"],
-    "turn_end": ["go {L} side until finish of hall", "turn {L} and walk until end of corridor",
-                 "go to {L} and go until the hall is finish"],
+    "turn_end": ["go {L} side until finish of hall", "turn {L} and walk until end of corridor", "go to {L} and go until the hall is finish"],
     "end": ["go until end of hall", "walk to finish of corridor", "go straight until hall is finish"],
-    "end_turn": ["go until end of hall and make turn {L}", "in end of corridor you turn {L}",
-                 "when hall finish, turn {L}"],
+    "end_turn": ["go until end of hall and make turn {L}", "in end of corridor you turn {L}", "when hall finish, turn {L}"],
     "junction": ["go until the {O} crossing", "walk to {O} junction", "go until you arrive to intersection"],
-    "junction_turn": ["in {O} crossing turn {L}", "go to {O} junction and make {L}",
-                      "when you arrive to intersection, turn {L}"],
+    "junction_turn": ["in {O} crossing turn {L}", "go to {O} junction and make {L}", "when you arrive to intersection, turn {L}"],
     "past": ["pass {N} {I}", "go and pass {N} {J}", "cross the intersection and go straight"],
     "nth": ["take {O} {L} side", "turn in {O} {L}", "you take the {O} {L}"],
     "room_side": ["enter in room on {L} side", "go inside room of your {L}"],
@@ -248,16 +264,15 @@ NONNATIVE = {
 # the landmark talker and the counter reuse the plain bank, with their own extra phrasings and
 # intent weights (below)
 LANDMARK_EXTRA = {
-    "junction": ["walk down the hallway past the rooms until you reach an intersection",
-                 "go along the hall until you come to the {O} junction"],
-    "junction_turn": ["go down the hallway past the offices to the {O} intersection and turn {L}",
-                      "at the {O} junction, where the hallways meet, take a {L}"],
+    "junction": ["walk down the hallway past the rooms until you reach an intersection", "go along the hall until you come to the {O} junction"],
+    "junction_turn": ["go down the hallway past the offices to the {O} intersection and turn {L}", "at the {O} junction, where the hallways meet, take a {L}"],
     "past": ["go straight down the hall past {N} {I}", "walk past the rooms and through {N} {J}"],
-    "room_side": ["go down the hall until you see a room on your {L} and go in",
-                  "walk past the hallway until there is a room on your {L} and go into it"],
-    "hall_side": ["go straight down the hallway past a bunch of rooms until you reach an intersection with a hallway on your {L}",
-                  "walk past the rooms until you reach an intersection with a hallway on your {L}",
-                  "keep going until you reach an intersection with a hallway on your {L}, then turn {L} into it"],
+    "room_side": ["go down the hall until you see a room on your {L} and go in", "walk past the hallway until there is a room on your {L} and go into it"],
+    "hall_side": [
+        "go straight down the hallway past a bunch of rooms until you reach an intersection with a hallway on your {L}",
+        "walk past the rooms until you reach an intersection with a hallway on your {L}",
+        "keep going until you reach an intersection with a hallway on your {L}, then turn {L} into it",
+    ],
     "stop4": ["walk down the hall past the rooms and stop at the four-way intersection"],
     "stop3": ["walk down the hall and stop at the three-way intersection where the hallway branches"],
     "end_room": ["go down the hallway into the room at the very end"],
@@ -265,8 +280,7 @@ LANDMARK_EXTRA = {
 
 COUNTER_EXTRA = {
     "junction": ["go to the {Od} junction", "walk to intersection number {Nd}", "go to the {Od} intersection"],
-    "junction_turn": ["go to the {Od} junction and take a {L}", "at intersection number {Nd} turn {L}",
-                      "count {N} {J} and turn {L} at the last one"],
+    "junction_turn": ["go to the {Od} junction and take a {L}", "at intersection number {Nd} turn {L}", "count {N} {J} and turn {L} at the last one"],
     "past": ["go past {Nd} {I}", "go through {Nd} {J}", "pass {Nd} {I}"],
     "nth": ["take the {Od} {L}", "take {L} number {Nd}", "turn at the {Od} {L}"],
     "steps": ["go forward {Nd} {S}", "move {Nd} {S} forward", "go {N} {S} straight ahead", "walk ahead {Nd} {S}"],
@@ -277,31 +291,69 @@ CHATTY_CLAUSE = ["you wanna {x}", "you're gonna {x}", "just {x}", "{x}", "like {
 CHATTY_POST = ["", "", " and you're there", " and stop", ", easy", " and that's it", ", you can't miss it"]
 
 TYPOS = {
-    "the": ["hte", "teh"], "right": ["rigth", "rihgt", "rite"], "left": ["lfet", "letf", "lef"],
-    "hall": ["hal", "halll"], "hallway": ["halway", "hallwya"], "until": ["untill", "untl"],
-    "intersection": ["intersectoin", "intesection", "intersecton"], "intersections": ["intersectons", "intesections"],
-    "junction": ["juction", "junktion"], "junctions": ["juctions", "junctons"], "room": ["rom", "roon"],
-    "turn": ["trun", "tunr"], "straight": ["strait", "staright"], "through": ["thru", "throught"],
-    "second": ["secnod", "secound"], "third": ["thrid", "tird"], "fourth": ["forth", "fouth"],
-    "first": ["frist", "fisrt"], "fifth": ["fith", "fifht"], "forward": ["foward", "forwrd"],
-    "end": ["edn", "ned"], "corner": ["coner", "cornr"], "around": ["arond", "aroud"],
-    "leave": ["leve", "laeve"], "enter": ["entre", "eneter"], "walk": ["wlak", "wak"],
-    "steps": ["setps", "stpes"], "past": ["passed", "passt"], "your": ["you", "yuor"],
-    "exit": ["exti", "exir"], "go": ["og"], "take": ["tkae", "tak"], "to": ["ot"], "and": ["adn", "nad"],
-    "stop": ["sotp"], "four-way": ["for-way", "fourway"], "two": ["tow", "to"],
+    "the": ["hte", "teh"],
+    "right": ["rigth", "rihgt", "rite"],
+    "left": ["lfet", "letf", "lef"],
+    "hall": ["hal", "halll"],
+    "hallway": ["halway", "hallwya"],
+    "until": ["untill", "untl"],
+    "intersection": ["intersectoin", "intesection", "intersecton"],
+    "intersections": ["intersectons", "intesections"],
+    "junction": ["juction", "junktion"],
+    "junctions": ["juctions", "junctons"],
+    "room": ["rom", "roon"],
+    "turn": ["trun", "tunr"],
+    "straight": ["strait", "staright"],
+    "through": ["thru", "throught"],
+    "second": ["secnod", "secound"],
+    "third": ["thrid", "tird"],
+    "fourth": ["forth", "fouth"],
+    "first": ["frist", "fisrt"],
+    "fifth": ["fith", "fifht"],
+    "forward": ["foward", "forwrd"],
+    "end": ["edn", "ned"],
+    "corner": ["coner", "cornr"],
+    "around": ["arond", "aroud"],
+    "leave": ["leve", "laeve"],
+    "enter": ["entre", "eneter"],
+    "walk": ["wlak", "wak"],
+    "steps": ["setps", "stpes"],
+    "past": ["passed", "passt"],
+    "your": ["you", "yuor"],
+    "exit": ["exti", "exir"],
+    "go": ["og"],
+    "take": ["tkae", "tak"],
+    "to": ["ot"],
+    "and": ["adn", "nad"],
+    "stop": ["sotp"],
+    "four-way": ["for-way", "fourway"],
+    "two": ["tow", "to"],
 }
 
 # intents each style draws, with weights (all reach every convention of docs/formats.md somewhere)
 BASE_WEIGHTS = {
-    "turn": 3, "turn_end": 3, "end": 2, "end_turn": 3, "junction": 2, "junction_turn": 3, "past": 2,
-    "nth": 3, "room_side": 3, "room_ahead": 1, "end_room": 2, "corner": 1, "steps": 2, "exit": 2,
-    "exit_turn": 3, "stop4": 1, "stop3": 1, "hall_side": 2,
+    "turn": 3,
+    "turn_end": 3,
+    "end": 2,
+    "end_turn": 3,
+    "junction": 2,
+    "junction_turn": 3,
+    "past": 2,
+    "nth": 3,
+    "room_side": 3,
+    "room_ahead": 1,
+    "end_room": 2,
+    "corner": 1,
+    "steps": 2,
+    "exit": 2,
+    "exit_turn": 3,
+    "stop4": 1,
+    "stop3": 1,
+    "hall_side": 2,
 }
 WEIGHTS = {
-    "landmark": {**BASE_WEIGHTS, "hall_side": 6, "room_side": 6, "junction_turn": 5, "stop4": 3, "stop3": 3,
-                 "end_room": 3, "steps": 0, "nth": 1},
-    "counter": {**BASE_WEIGHTS, "nth": 7, "junction": 5, "junction_turn": 7, "past": 6, "steps": 6,
-                "room_ahead": 0, "corner": 0, "hall_side": 0},
+    "landmark": {**BASE_WEIGHTS, "hall_side": 6, "room_side": 6, "junction_turn": 5, "stop4": 3, "stop3": 3, "end_room": 3, "steps": 0, "nth": 1},
+    "counter": {**BASE_WEIGHTS, "nth": 7, "junction": 5, "junction_turn": 7, "past": 6, "steps": 6, "room_ahead": 0, "corner": 0, "hall_side": 0},
 }
 
 # hand-written irregular sentences, with their programs built from the same intents
@@ -317,10 +369,8 @@ HAND: dict[str, list[tuple[str, str]]] = {
     ],
     "chatty": [
         ("okay so first thing, you gotta leave the room you're in, and then hang a left", seq(EXIT, turn("left"))),
-        ("so um you just keep going and going all the way to the end of the hall, like the very end",
-         END),
-        ("alright, so there's this hallway on your right eventually, like at an intersection, you wanna turn down that one",
-         hall_side("right")),
+        ("so um you just keep going and going all the way to the end of the hall, like the very end", END),
+        ("alright, so there's this hallway on your right eventually, like at an intersection, you wanna turn down that one", hall_side("right")),
         ("honestly just go around the corner, the hall kind of bends there, you'll see", CORNER),
         ("okay so you're gonna pass like two intersections, just go through them, don't turn", past(2)),
         ("ok so there's a room on your left somewhere down there, just pop into it", room_side("left")),
@@ -350,12 +400,10 @@ HAND: dict[str, list[tuple[str, str]]] = {
         ("walk forward 4 steps then go past 2 junctions", seq(steps(4), past(2))),
     ],
     "landmark": [
-        ("go down the hallway past a bunch of offices until you reach an intersection with a hallway on your right",
-         hall_side("right")),
+        ("go down the hallway past a bunch of offices until you reach an intersection with a hallway on your right", hall_side("right")),
         ("leave the room, turn right and go into the room at the end of the hall", seq(EXIT, turn("right"), ROOM_AHEAD)),
         ("walk past the rooms until the hallway ends at a room, and go into that room", ROOM_AHEAD),
-        ("exit the office and take a left, then stop at the four-way intersection",
-         seq(EXIT, turn("left"), stop_at("junction4"))),
+        ("exit the office and take a left, then stop at the four-way intersection", seq(EXIT, turn("left"), stop_at("junction4"))),
         ("the hall turns a corner, follow it around and keep going to the end of the hall", seq(CORNER, END)),
         ("at the three-way intersection take a right", seq(stop_at("junction3"), turn("right"))),
         ("walk down the corridor past the labs and enter the room on your left", room_side("left")),
@@ -364,8 +412,7 @@ HAND: dict[str, list[tuple[str, str]]] = {
     "formal": [
         ("Kindly exit the room, then proceed to the end of the corridor.", seq(EXIT, END)),
         ("Proceed through the next intersection and continue to the end of the hallway.", seq(past(1), END)),
-        ("Upon leaving the room, turn right, proceed to the second junction and turn left.",
-         seq(EXIT, turn("right"), junction(2), turn("left"))),
+        ("Upon leaving the room, turn right, proceed to the second junction and turn left.", seq(EXIT, turn("right"), junction(2), turn("left"))),
         ("Turn left at the four-way intersection.", seq(stop_at("junction4"), turn("left"))),
         ("Take the third turn on the left and then enter the room on your right.", seq(nth(3, "left"), room_side("right"))),
         ("Please proceed to the end of the hall, where the room should be on your right.", seq(END, verify_room("right"))),
@@ -380,16 +427,26 @@ HAND: dict[str, list[tuple[str, str]]] = {
         ("pass one crossing and after take the first right", seq(past(1), nth(1, "right"))),
     ],
     "long-winded": [
-        ("okay first you are going to leave the room that you are in and then you turn left and then you go all the way to the end of the hall and then you go into the room that is right there at the end",
-         seq(EXIT, turn("left"), END, ROOM_AHEAD)),
-        ("you start by turning right and then you go down the hallway past a bunch of rooms and through two intersections and then at the end of the hall you turn left and then you follow the hall around the corner",
-         seq(turn("right"), past(2), END, turn("left"), CORNER)),
-        ("when you come out of the room you turn right and then you walk and walk until you reach an intersection with a hallway on your left and then you go left into it and then you walk to the end",
-         seq(EXIT, turn("right"), hall_side("left"), END)),
-        ("so you go forward three steps and then you take the second right and then you go to the end of that hallway and then you enter the room on your left",
-         seq(steps(3), nth(2, "right"), END, room_side("left"))),
-        ("first go to the first junction and then turn right there and then keep going and take the first left and then stop at the four-way intersection",
-         seq(junction(1), turn("right"), nth(1, "left"), stop_at("junction4"))),
+        (
+            "okay first you are going to leave the room that you are in and then you turn left and then you go all the way to the end of the hall and then you go into the room that is right there at the end",
+            seq(EXIT, turn("left"), END, ROOM_AHEAD),
+        ),
+        (
+            "you start by turning right and then you go down the hallway past a bunch of rooms and through two intersections and then at the end of the hall you turn left and then you follow the hall around the corner",
+            seq(turn("right"), past(2), END, turn("left"), CORNER),
+        ),
+        (
+            "when you come out of the room you turn right and then you walk and walk until you reach an intersection with a hallway on your left and then you go left into it and then you walk to the end",
+            seq(EXIT, turn("right"), hall_side("left"), END),
+        ),
+        (
+            "so you go forward three steps and then you take the second right and then you go to the end of that hallway and then you enter the room on your left",
+            seq(steps(3), nth(2, "right"), END, room_side("left")),
+        ),
+        (
+            "first go to the first junction and then turn right there and then keep going and take the first left and then stop at the four-way intersection",
+            seq(junction(1), turn("right"), nth(1, "left"), stop_at("junction4")),
+        ),
     ],
     "hedger": [
         ("I think you go left, and then I'm pretty sure it's the second right", seq(turn("left"), nth(2, "right"))),
@@ -401,8 +458,7 @@ HAND: dict[str, list[tuple[str, str]]] = {
     ],
 }
 
-HEDGE_PRE = ["I think ", "I believe ", "maybe ", "if I remember correctly, ", "I'm not sure, but ",
-             "probably ", "I guess ", "it might be easiest to "]
+HEDGE_PRE = ["I think ", "I believe ", "maybe ", "if I remember correctly, ", "I'm not sure, but ", "probably ", "I guess ", "it might be easiest to "]
 HEDGE_POST = ["", "", ", I think", ", if I remember right", ", I'm pretty sure", ", or so"]
 
 AUTHORS = {
@@ -461,12 +517,16 @@ class Generator:
             return None
         side = str(p.get("side", ""))
         k = int(str(n)) if n is not None else 1
-        return (template.replace("{L}", side)
-                .replace("{Nd}", str(k)).replace("{Od}", ORD_D[k])
-                .replace("{N}", NUM[k]).replace("{O}", ORD[k])
-                .replace("{J}", "junction" if k == 1 else "junctions")
-                .replace("{I}", "intersection" if k == 1 else "intersections")
-                .replace("{S}", "step" if k == 1 else "steps"))
+        return (
+            template.replace("{L}", side)
+            .replace("{Nd}", str(k))
+            .replace("{Od}", ORD_D[k])
+            .replace("{N}", NUM[k])
+            .replace("{O}", ORD[k])
+            .replace("{J}", "junction" if k == 1 else "junctions")
+            .replace("{I}", "intersection" if k == 1 else "intersections")
+            .replace("{S}", "step" if k == 1 else "steps")
+        )
 
     def clause(self, bank: dict[str, list[str]], intent: str, p: dict[str, object]) -> str | None:
         options = [t for t in bank.get(intent, []) if self.fill(t, p) is not None]
@@ -529,8 +589,7 @@ def sentence_intents(rng: random.Random, weights: dict[str, int], k: int) -> lis
             cand = rng.choices(names, ws)[0]
         if out and cand in ("exit", "exit_turn"):
             continue  # leaving a room comes first
-        if out and (cand == out[-1] or (out[-1] in ENDS_AT_END and cand in STARTS_WITH_END)
-                    or (out[-1] in ENDS_WITH_TURN and cand in STARTS_WITH_TURN)):
+        if out and (cand == out[-1] or (out[-1] in ENDS_AT_END and cand in STARTS_WITH_END) or (out[-1] in ENDS_WITH_TURN and cand in STARTS_WITH_TURN)):
             continue  # no "to the end ... to the end", no "turn left, turn right"
         if out and out[-1] in INTO_ROOM:
             break  # going into a room ends the sentence
@@ -606,8 +665,7 @@ def build(seed: int = SEED) -> list[dict[str, object]]:
             return False
         seen[key] = rcl
         assert canonical(seq(*clauses)) == rcl, (text, clauses, rcl)
-        rows.append({"text": text, "rcl": rcl, "author": author, "style": AUTHORS[author][0], "source": source,
-                     "clauses": clauses})
+        rows.append({"text": text, "rcl": rcl, "author": author, "style": AUTHORS[author][0], "source": source, "clauses": clauses})
         return True
 
     for author, (_, count, _) in AUTHORS.items():
@@ -649,8 +707,10 @@ def main(argv: list[str] | None = None) -> int:
     rows = build(args.seed)
     validation = build_validation(corpus_seed=args.seed)
     if args.check:
-        same = all([json.loads(line) for line in path.read_text(encoding="utf-8").splitlines()] == built
-                   for path, built in ((args.out, rows), (args.validation_out, validation)))
+        same = all(
+            [json.loads(line) for line in path.read_text(encoding="utf-8").splitlines()] == built
+            for path, built in ((args.out, rows), (args.validation_out, validation))
+        )
         print("up to date" if same else "differs", file=sys.stderr)
         return 0 if same else 1
     write(rows, args.out)

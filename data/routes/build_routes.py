@@ -200,15 +200,26 @@ def main(argv: list[str] | None = None) -> int:
     began = time.perf_counter()
     short, long = build()
     if "--check" in (sys.argv[1:] if argv is None else argv):
-        same = all([json.loads(line) for line in (HERE / name).read_text(encoding="utf-8").splitlines()] == built
-                   for name, built in (("short.jsonl", short), ("long.jsonl", long)))
+        same = all(
+            [json.loads(line) for line in (HERE / name).read_text(encoding="utf-8").splitlines()] == built
+            for name, built in (("short.jsonl", short), ("long.jsonl", long))
+        )
         print("up to date" if same else "differs", file=sys.stderr)
         return 0 if same else 1
     write(HERE / "short.jsonl", short)
     write(HERE / "long.jsonl", long)
     used = {s for c in short + long for s in c["sentences"]}
-    print(json.dumps({"short": len(short), "long": len(long), "corpus_sentences_used": len(used),
-                      "corpus_sentences": sum(1 for line in CORPUS.read_text(encoding="utf-8").splitlines() if line.strip()), "seconds": round(time.perf_counter() - began, 1)}))
+    print(
+        json.dumps(
+            {
+                "short": len(short),
+                "long": len(long),
+                "corpus_sentences_used": len(used),
+                "corpus_sentences": sum(1 for line in CORPUS.read_text(encoding="utf-8").splitlines() if line.strip()),
+                "seconds": round(time.perf_counter() - began, 1),
+            }
+        )
+    )
     return 0
 
 

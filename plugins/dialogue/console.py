@@ -132,4 +132,3 @@ class Ask(py_trees.behaviour.Behaviour):
 @hookimpl
 def groundling_behaviours() -> dict[str, type[py_trees.behaviour.Behaviour]]:
     return {"ask": Ask}
-

@@ -46,21 +46,17 @@ def _pick(board: chess.Board, phrasings: tuple[str, ...]) -> str:
 
 _ROBOT = {
     "castle": ("I'll castle {side}.", "Castling {side}.", "I'm castling {side}."),
-    "en_passant": ("Pawn takes pawn en passant on {to}.", "I'll take your pawn en passant on {to}.",
-                   "My pawn takes yours en passant, on {to}."),
-    "promote_capture": ("I'll take your {victim} on {to} and promote my pawn to a {promo}.",
-                        "My pawn takes your {victim} on {to} and becomes a {promo}."),
+    "en_passant": ("Pawn takes pawn en passant on {to}.", "I'll take your pawn en passant on {to}.", "My pawn takes yours en passant, on {to}."),
+    "promote_capture": ("I'll take your {victim} on {to} and promote my pawn to a {promo}.", "My pawn takes your {victim} on {to} and becomes a {promo}."),
     "promote": ("I'll promote my pawn on {to} to a {promo}.", "My pawn reaches {to}: it becomes a {promo}."),
-    "capture": ("I'll take your {victim} with my {piece}.", "My {piece} takes your {victim} on {to}.",
-                "{Piece} takes {victim} on {to}."),
+    "capture": ("I'll take your {victim} with my {piece}.", "My {piece} takes your {victim} on {to}.", "{Piece} takes {victim} on {to}."),
     "move": ("{Piece} to {to}.", "I'll move my {piece} to {to}.", "My {piece} goes to {to}."),
 }
 
 _OPPONENT = {
     "castle": ("You castled {side}.", "You've castled {side}."),
     "en_passant": ("You took my pawn en passant on {to}.", "Your pawn takes mine en passant, on {to}."),
-    "promote_capture": ("You took my {victim} on {to} and promoted your pawn to a {promo}.",
-                        "Your pawn takes my {victim} on {to} and becomes a {promo}."),
+    "promote_capture": ("You took my {victim} on {to} and promoted your pawn to a {promo}.", "Your pawn takes my {victim} on {to} and becomes a {promo}."),
     "promote": ("You promoted your pawn on {to} to a {promo}.", "Your pawn reaches {to} and becomes a {promo}."),
     "capture": ("You took my {victim} with your {piece}.", "Your {piece} takes my {victim} on {to}."),
     "move": ("You moved your {piece} to {to}.", "Your {piece} goes to {to}.", "{Piece} to {to}, I see."),

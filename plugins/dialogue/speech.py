@@ -252,8 +252,7 @@ def configure(audio_dir: str | Path | None = None, enabled: bool = True, voice: 
     Replaces whatever the environment said. ``enabled=False`` silences the
     channel even with an ``audio_dir``.
     """
-    _SPEAKER.configure(SpeechConfig(enabled=bool(enabled), audio_dir=None if audio_dir is None else Path(audio_dir),
-                                    voice=voice, speed_wpm=speed_wpm))
+    _SPEAKER.configure(SpeechConfig(enabled=bool(enabled), audio_dir=None if audio_dir is None else Path(audio_dir), voice=voice, speed_wpm=speed_wpm))
 
 
 def flush(timeout: float | None = None) -> bool:

@@ -143,8 +143,16 @@ class _TargetStep(ArmStep):
 class MoveTo(_TargetStep):
     """Move to ``joints`` (rad), or put the gripper at ``position`` (m, base frame; or the one at ``position_key``), top-down at ``yaw``."""
 
-    def __init__(self, name: str, joints: list | None = None, position: list | None = None, yaw: float = 0.0,
-                 speed: float = 0.5, timeout: float = 20.0, position_key: str | None = None) -> None:
+    def __init__(
+        self,
+        name: str,
+        joints: list | None = None,
+        position: list | None = None,
+        yaw: float = 0.0,
+        speed: float = 0.5,
+        timeout: float = 20.0,
+        position_key: str | None = None,
+    ) -> None:
         if sum(x is not None for x in (joints, position, position_key)) != 1:
             raise ValueError("give exactly one of joints: [7 angles], position: [x, y, z] or position_key: /blackboard/key")
         super().__init__(name, position, position_key)
@@ -170,8 +178,9 @@ class Home(ArmStep):
 class Approach(_TargetStep):
     """Straight down onto ``position`` (or the one at ``position_key``) from ``distance`` above it."""
 
-    def __init__(self, name: str, position: list | None = None, yaw: float = 0.0, distance: float = 0.10, timeout: float = 20.0,
-                 position_key: str | None = None) -> None:
+    def __init__(
+        self, name: str, position: list | None = None, yaw: float = 0.0, distance: float = 0.10, timeout: float = 20.0, position_key: str | None = None
+    ) -> None:
         if (position is None) == (position_key is None):
             raise ValueError("give exactly one of position: [x, y, z] or position_key: /blackboard/key")
         super().__init__(name, position, position_key)
@@ -195,8 +204,7 @@ class Retreat(ArmStep):
 
     def move(self, job: ArmJob) -> bool:
         pose = job.arm.pose()
-        return self._wait(job, job.arm.start_linear(pose[:3, 3] - pose[:3, 2] * self.distance, matrix_to_quaternion(pose[:3, :3]),
-                                                    timeout=self.timeout))
+        return self._wait(job, job.arm.start_linear(pose[:3, 3] - pose[:3, 2] * self.distance, matrix_to_quaternion(pose[:3, :3]), timeout=self.timeout))
 
 
 class Grip(ArmStep):
@@ -224,5 +232,10 @@ class Release(ArmStep):
 
 
 BEHAVIOURS: dict[str, type[py_trees.behaviour.Behaviour]] = {
-    "move_to": MoveTo, "home": Home, "approach": Approach, "retreat": Retreat, "grip": Grip, "release": Release,
+    "move_to": MoveTo,
+    "home": Home,
+    "approach": Approach,
+    "retreat": Retreat,
+    "grip": Grip,
+    "release": Release,
 }

@@ -8,4 +8,5 @@ from groundling import hookimpl
 @hookimpl
 def groundling_behaviours() -> dict[str, type]:
     from groundling.plugins.actuators.arm.behaviours import BEHAVIOURS
+
     return dict(BEHAVIOURS)

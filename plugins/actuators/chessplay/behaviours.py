@@ -46,8 +46,7 @@ def game_of(runtime: typing.Any, settings: GameSettings | None = None) -> ChessG
     """The runtime's game, made (with ``settings``) on first use."""
     if runtime is None:
         raise RuntimeError("chess behaviours need the groundling runtime (run them with groundling run or the daemon)")
-    return runtime.shared(GAME_KEY, lambda: ChessGame(arm_of(runtime), say=runtime.say, bus=runtime.bus,
-                                                      settings=settings or GameSettings()))
+    return runtime.shared(GAME_KEY, lambda: ChessGame(arm_of(runtime), say=runtime.say, bus=runtime.bus, settings=settings or GameSettings()))
 
 
 class _GameBehaviour(AbortsArm, ThreadedStep):
@@ -94,8 +93,7 @@ class _GameBehaviour(AbortsArm, ThreadedStep):
         if api.POSITION in self.writes:
             self.bb.set(api.POSITION, game.board.fen(), overwrite=True)
         if api.EXPECTED in self.writes:
-            self.bb.set(api.EXPECTED, game.expected_placement() if not self.expects_wanted else game.wanted.board_fen(),
-                        overwrite=True)
+            self.bb.set(api.EXPECTED, game.expected_placement() if not self.expects_wanted else game.wanted.board_fen(), overwrite=True)
 
     expects_wanted = False  # publish the placement asked for (help, putting back) rather than the expected one
 
@@ -108,11 +106,25 @@ class Setup(_GameBehaviour):
 
     writes = (api.POSITION, api.EXPECTED)
 
-    def __init__(self, name: str, robot_plays: str = "white", engine: str = "auto", skill: int = 5, movetime_s: float = 0.2,
-                 servo: bool = True, max_plies: int = 0, pgn: str = "") -> None:
+    def __init__(
+        self,
+        name: str,
+        robot_plays: str = "white",
+        engine: str = "auto",
+        skill: int = 5,
+        movetime_s: float = 0.2,
+        servo: bool = True,
+        max_plies: int = 0,
+        pgn: str = "",
+    ) -> None:
         super().__init__(name)
-        self.settings = GameSettings(robot_plays=robot_plays, engine=EngineSettings(name=engine, skill=skill, movetime_s=movetime_s),
-                                     servo=servo, max_plies=max_plies, pgn_path=pgn or None)
+        self.settings = GameSettings(
+            robot_plays=robot_plays,
+            engine=EngineSettings(name=engine, skill=skill, movetime_s=movetime_s),
+            servo=servo,
+            max_plies=max_plies,
+            pgn_path=pgn or None,
+        )
 
     @property
     def game(self) -> ChessGame:

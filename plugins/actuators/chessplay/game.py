@@ -135,10 +135,16 @@ class ChessGame:
     when ``settings.servo``).
     """
 
-    def __init__(self, arm: Arm, *, say: typing.Callable[[str], None], bus: Bus | None = None,
-                 settings: GameSettings | None = None,
-                 referee: typing.Callable[[chess.BaseBoard], bool] | None = None,
-                 servo: typing.Callable[..., typing.Any] | None = None) -> None:
+    def __init__(
+        self,
+        arm: Arm,
+        *,
+        say: typing.Callable[[str], None],
+        bus: Bus | None = None,
+        settings: GameSettings | None = None,
+        referee: typing.Callable[[chess.BaseBoard], bool] | None = None,
+        servo: typing.Callable[..., typing.Any] | None = None,
+    ) -> None:
         self.arm = arm
         self.say = say
         self.bus = bus
@@ -285,8 +291,7 @@ class ChessGame:
         self._pending = plan_move(self.board, move, graveyard_used=self.graveyard_used, spares_used=self.spares_used)
         self._pending_records = []
         self._corrected = False
-        log.info("ply %d: %s plays %s: %s", len(self.board.move_stack) + 1, self.engine.name, move.uci(),
-                 "; ".join(str(t) for t in self._pending))
+        log.info("ply %d: %s plays %s: %s", len(self.board.move_stack) + 1, self.engine.name, move.uci(), "; ".join(str(t) for t in self._pending))
         self.say(narration.describe_move(self.board, move, speaker="robot"))
         return move
 
@@ -301,11 +306,11 @@ class ChessGame:
             raise GameError(f"there is no second spare {chess.piece_name(place.piece.piece_type)} in the spare area")
         return np.asarray(self.slots.spare(place.piece.color, place.piece.piece_type), dtype=float)
 
-    def _record(self, transfer: Transfer, result: str, cause: str = "", detail: str = "", retried: bool = False,
-                seconds: float = 0.0) -> ManipulationRecord:
+    def _record(self, transfer: Transfer, result: str, cause: str = "", detail: str = "", retried: bool = False, seconds: float = 0.0) -> ManipulationRecord:
         assert self.reply is not None
-        record = ManipulationRecord(len(self.board.move_stack) + 1, self.reply.uci(), str(transfer), result, cause, detail, retried,
-                                    seconds, str(transfer.target))
+        record = ManipulationRecord(
+            len(self.board.move_stack) + 1, self.reply.uci(), str(transfer), result, cause, detail, retried, seconds, str(transfer.target)
+        )
         self.records.append(record)
         self._pending_records.append(record)
         return record
@@ -372,8 +377,13 @@ class ChessGame:
 
     def _finish_transfer(self, transfer: Transfer, outcome: ManipulationOutcome, retried: bool) -> bool:
         """Record a transfer's outcome and take it off the list; False (help needed) when it failed."""
-        log.info("  %s: %s%s (%.1f s)", transfer, "ok" if outcome.ok else f"{outcome.cause}: {outcome.detail}",
-                 " after a retry" if retried else "", outcome.sim_seconds)
+        log.info(
+            "  %s: %s%s (%.1f s)",
+            transfer,
+            "ok" if outcome.ok else f"{outcome.cause}: {outcome.detail}",
+            " after a retry" if retried else "",
+            outcome.sim_seconds,
+        )
         if not outcome.ok:
             self._give_up(transfer, outcome, retried)
             return False
@@ -512,8 +522,7 @@ class ChessGame:
             self.manipulator.park()
             self._parked_again = True
         status = seen.status if seen is not None else "unseen"
-        log.info("  still waiting for the board: %s%s", status,
-                 f", {len(seen.differing(self.wanted))} squares differ" if seen is not None and seen.ok else "")
+        log.info("  still waiting for the board: %s%s", status, f", {len(seen.differing(self.wanted))} squares differ" if seen is not None and seen.ok else "")
         self.problem = "nobody put the board right"
         return False
 
@@ -553,11 +562,18 @@ class ChessGame:
         self.inference, self.astray = inferred, []
         if inferred is None or inferred.position != self.board.fen():
             self.problem = "cannot_tell: no move inferred from this position"
-            log.info("ply %d: no move inferred from the game's position (%s)", len(self.board.move_stack) + 1,
-                     "none" if inferred is None else f"inferred from {inferred.position}")
+            log.info(
+                "ply %d: no move inferred from the game's position (%s)",
+                len(self.board.move_stack) + 1,
+                "none" if inferred is None else f"inferred from {inferred.position}",
+            )
             return False
-        log.info("ply %d: the opponent's move: %s%s", len(self.board.move_stack) + 1, inferred.verdict,
-                 f" {inferred.move}" if inferred.move else f" ({inferred.seen})")
+        log.info(
+            "ply %d: the opponent's move: %s%s",
+            len(self.board.move_stack) + 1,
+            inferred.verdict,
+            f" {inferred.move}" if inferred.move else f" ({inferred.seen})",
+        )
         move = inferred.chess_move()
         if not inferred.ok or move is None or not self.board.is_legal(move):
             self.problem = f"{inferred.verdict}: {inferred.seen}"

@@ -64,9 +64,15 @@ def placed_squares(before: chess.BaseBoard, after: chess.BaseBoard) -> dict[int,
     return out
 
 
-def check_placements(obstacles: _Obstacles, estimate: BoardEstimate, placed: typing.Mapping[int, int],
-                     height_of: typing.Callable[[int], float], *, off_centre_fraction: float = 0.3,
-                     fallen_fraction: float = 0.6) -> list[PlacementProblem]:
+def check_placements(
+    obstacles: _Obstacles,
+    estimate: BoardEstimate,
+    placed: typing.Mapping[int, int],
+    height_of: typing.Callable[[int], float],
+    *,
+    off_centre_fraction: float = 0.3,
+    fallen_fraction: float = 0.6,
+) -> list[PlacementProblem]:
     """The pieces of ``placed`` (square -> type) that do not stand on their square's centre.
 
     A square where the map shows nothing within three quarters of a square

@@ -59,8 +59,7 @@ class Transfer:
         return f"{self.piece.symbol()} {self.source} -> {self.target} ({self.why})"
 
 
-def plan_move(board: chess.Board, move: chess.Move, *, graveyard_used: int = 0,
-              spares_used: typing.Mapping[chess.Piece, int] | None = None) -> list[Transfer]:
+def plan_move(board: chess.Board, move: chess.Move, *, graveyard_used: int = 0, spares_used: typing.Mapping[chess.Piece, int] | None = None) -> list[Transfer]:
     """The transfers that make ``move`` (legal on ``board``, which is not changed).
 
     ``graveyard_used`` slots are taken already (captured pieces go to the next

@@ -38,9 +38,19 @@ def _run(args: argparse.Namespace, opponent: str) -> int:
     from groundling.plugins.actuators.chessplay.evaluation.matches import MatchSettings, load_set, run_match
 
     try:
-        settings = MatchSettings(set_name=args.set, opponent=opponent, games=args.games, max_plies=args.max_moves, seed=args.seed,
-                                 engine=args.engine, skill=args.skill, servo=not args.no_servo,
-                                 illegal_rate=getattr(args, "illegal_rate", 0.0), pgn_path=args.pgn, realtime=args.realtime)
+        settings = MatchSettings(
+            set_name=args.set,
+            opponent=opponent,
+            games=args.games,
+            max_plies=args.max_moves,
+            seed=args.seed,
+            engine=args.engine,
+            skill=args.skill,
+            servo=not args.no_servo,
+            illegal_rate=getattr(args, "illegal_rate", 0.0),
+            pgn_path=args.pgn,
+            realtime=args.realtime,
+        )
         if not 0.0 <= settings.illegal_rate <= 1.0:
             raise ValueError("--illegal-rate must be between 0 and 1")
         load_set(settings.set_name)
@@ -48,9 +58,12 @@ def _run(args: argparse.Namespace, opponent: str) -> int:
         raise BadInput(str(exc).splitlines()[0]) from None
     _speech_options(args)
     report = run_match(settings)
-    print(f"{report['manipulations']} manipulations: {report['successes']} autonomous, {report['interventions']} interventions, "
-          f"{report['failures']} silent failures; {report['sim_seconds_per_move']:.1f} sim s per move, "
-          f"real-time factor {report['real_time_factor']:.2f}", file=sys.stderr)
+    print(
+        f"{report['manipulations']} manipulations: {report['successes']} autonomous, {report['interventions']} interventions, "
+        f"{report['failures']} silent failures; {report['sim_seconds_per_move']:.1f} sim s per move, "
+        f"real-time factor {report['real_time_factor']:.2f}",
+        file=sys.stderr,
+    )
     if args.json:
         print_json(report)
     else:
@@ -71,8 +84,9 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--pgn", metavar="FILE", help="append each game's PGN to FILE")
     p.add_argument("--audio-dir", metavar="DIR", help="also write every sentence said as a WAV file in DIR (needs espeak-ng)")
     p.add_argument("--speak", action="store_true", help="say the narration aloud (needs espeak-ng and a sound device)")
-    p.add_argument("--realtime", action="store_true",
-                   help="pace the simulation at wall-clock speed, so sim seconds per move include the robot's thinking at its real cost")
+    p.add_argument(
+        "--realtime", action="store_true", help="pace the simulation at wall-clock speed, so sim seconds per move include the robot's thinking at its real cost"
+    )
     p.add_argument("--json", action="store_true")
 
 

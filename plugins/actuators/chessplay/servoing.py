@@ -111,13 +111,27 @@ class VisualServo:
     on its square) are refused: the call returns None.
     """
 
-    def __init__(self, arm: Arm, palm: PalmCamera | typing.Mapping[str, typing.Any] | None = None, *,
-                 board: BoardLike | typing.Callable[[], BoardLike] | None = None, surface_z: float = 0.0, square_m: float = 0.05,
-                 height_of: typing.Callable[[typing.Any], float] | None = None, default_height_m: float = 0.05,
-                 height_fraction: float = 0.3, iterations: int = 2, tolerance_m: float = 0.0015,
-                 max_correction_squares: float = 0.6, round_elongation: float = 1.12, default_yaw: float | None = 0.0,
-                 px_per_square: int = 64, register: bool = True, register_min_score: float = 0.3,
-                 segment: typing.Mapping[str, typing.Any] | None = None) -> None:
+    def __init__(
+        self,
+        arm: Arm,
+        palm: PalmCamera | typing.Mapping[str, typing.Any] | None = None,
+        *,
+        board: BoardLike | typing.Callable[[], BoardLike] | None = None,
+        surface_z: float = 0.0,
+        square_m: float = 0.05,
+        height_of: typing.Callable[[typing.Any], float] | None = None,
+        default_height_m: float = 0.05,
+        height_fraction: float = 0.3,
+        iterations: int = 2,
+        tolerance_m: float = 0.0015,
+        max_correction_squares: float = 0.6,
+        round_elongation: float = 1.12,
+        default_yaw: float | None = 0.0,
+        px_per_square: int = 64,
+        register: bool = True,
+        register_min_score: float = 0.3,
+        segment: typing.Mapping[str, typing.Any] | None = None,
+    ) -> None:
         if iterations < 1:
             raise ValueError(f"iterations must be at least 1, got {iterations}")
         self.arm = arm
@@ -175,8 +189,7 @@ class VisualServo:
             return None
         local = self._local(self._board(), np.asarray(xy_base, dtype=float)[:2])
         centre = local.to_base(local.square_in_board(_ANCHOR))[0]
-        camera = (centre + local.T_base_board[:3, 2] * self.palm.height_m
-                  - local.T_base_board[:3, 1] * self.palm.offset_squares * local.square_m)
+        camera = centre + local.T_base_board[:3, 2] * self.palm.height_m - local.T_base_board[:3, 1] * self.palm.offset_squares * local.square_m
         R = quaternion_to_matrix(top_down(yaw))
         return camera - R @ self.palm.T_grasp_camera[:3, 3]
 
@@ -281,8 +294,9 @@ class VisualServo:
 
     # -- the hook ------------------------------------------------------------------------
 
-    def __call__(self, arm: Arm, xy_base: typing.Sequence[float], piece_type: typing.Any = None,
-                 yaw: float | None = None) -> tuple[np.ndarray, float | None] | None:
+    def __call__(
+        self, arm: Arm, xy_base: typing.Sequence[float], piece_type: typing.Any = None, yaw: float | None = None
+    ) -> tuple[np.ndarray, float | None] | None:
         """Look for the piece expected at ``xy_base`` (base frame, m): its centre's xy and the gripper's yaw, or None if no piece is found.
 
         The yaw is ``default_yaw`` for a round piece (None if that is None).
@@ -312,8 +326,7 @@ class VisualServo:
             frame = arm.request_frame("palm", width=self.palm.width, height=self.palm.height, timeout=self.palm.timeout)
             crop, square, shift = self._crop(frame, crop_at)
             reasons: list[str] = []
-            found = segment_piece(crop, centre_px=None if blob is None else self._to_px(estimate, square), reasons=reasons,
-                                  **self.segment)
+            found = segment_piece(crop, centre_px=None if blob is None else self._to_px(estimate, square), reasons=reasons, **self.segment)
             camera_xyz = np.asarray(frame.T_base_camera, dtype=float)[:3, 3].copy()
             if found is None:
                 self.last.append(Look(crop, None, None, camera_xyz, frame.stamp, shift, reasons[0] if reasons else ""))

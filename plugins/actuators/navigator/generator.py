@@ -117,8 +117,7 @@ class _Corridors:
         return slots
 
 
-def generate_map(n_nodes: int, seed: int, *, loop_fraction: float = 0.3, room_fraction: float = 0.35,
-                 name: str | None = None) -> Map:
+def generate_map(n_nodes: int, seed: int, *, loop_fraction: float = 0.3, room_fraction: float = 0.35, name: str | None = None) -> Map:
     """A connected building-like map with exactly ``n_nodes`` nodes, the same for the same arguments.
 
     ``loop_fraction`` (0..1) is the chance that a corridor growing into another

@@ -144,8 +144,7 @@ def _suggest(word: str, known: Iterable[str], cutoff: float = 0.5) -> str:
 class _Lines:
     """Where each part of a map was written, for error messages (all 0 when built in code)."""
 
-    def __init__(self, source: str | Path, name: int = 0, nodes: int = 0, node_lines: list[int] | None = None,
-                 edge_lines: list[int] | None = None) -> None:
+    def __init__(self, source: str | Path, name: int = 0, nodes: int = 0, node_lines: list[int] | None = None, edge_lines: list[int] | None = None) -> None:
         self.source = source
         self.name = name
         self.nodes = nodes
@@ -212,16 +211,14 @@ class Map:
             if node.type not in NODE_TYPES:
                 raise lines.error(line, f"node {node.id}: unknown type {node.type!r} (expected room, hall or junction)")
             at = node.at
-            if (not isinstance(at, tuple) or len(at) != 2
-                    or not all(isinstance(v, int) and not isinstance(v, bool) for v in at)):
+            if not isinstance(at, tuple) or len(at) != 2 or not all(isinstance(v, int) and not isinstance(v, bool) for v in at):
                 raise lines.error(line, f"node {node.id}: at must be two integers [x, y], not {at!r}")
             if node.id in by_id:
                 raise lines.error(line, f"duplicate node id {node.id!r}{lines.first(lines.node(index_of[node.id]))}")
             if at in by_cell:
                 other = by_cell[at]
                 where = lines.node(index_of[other])
-                raise lines.error(line, f"node {node.id} is at {at}, where {other} already is"
-                                        + (f" (line {where})" if where else ""))
+                raise lines.error(line, f"node {node.id} is at {at}, where {other} already is" + (f" (line {where})" if where else ""))
             by_id[node.id] = node
             index_of[node.id] = i
             by_cell[at] = node.id
@@ -246,24 +243,25 @@ class Map:
             (ax, ay), (bx, by) = by_id[a].at, by_id[b].at
             heading = next((h for h, (dx, dy) in _DELTA.items() if (ax + dx, ay + dy) == (bx, by)), None)
             if heading is None:
-                raise lines.error(line, f"edge {shown} joins {by_id[a].at} and {by_id[b].at}, "
-                                        "which are not grid neighbours")
+                raise lines.error(line, f"edge {shown} joins {by_id[a].at} and {by_id[b].at}, which are not grid neighbours")
             adjacent[a][heading] = b
             adjacent[b][behind(heading)] = a
 
         for node_id, node in by_id.items():
             ways = adjacent[node_id]
             if node.type == "junction" and len(ways) < 3:
-                raise lines.error(lines.node(index_of[node_id]),
-                                  f"junction {node_id} has {len(ways)} neighbour{'s' * (len(ways) != 1)}; "
-                                  "a junction joins at least 3")
+                raise lines.error(
+                    lines.node(index_of[node_id]), f"junction {node_id} has {len(ways)} neighbour{'s' * (len(ways) != 1)}; a junction joins at least 3"
+                )
             if node.type == "hall":
                 corridors = [n for n in ways.values() if by_id[n].type != "room"]
                 if len(corridors) > 2:
-                    raise lines.error(lines.node(index_of[node_id]),
-                                      f"hall {node_id} joins {len(corridors)} halls or junctions "
-                                      f"({', '.join(sorted(corridors, key=_natural))}); "
-                                      "where three ways meet, type the node junction")
+                    raise lines.error(
+                        lines.node(index_of[node_id]),
+                        f"hall {node_id} joins {len(corridors)} halls or junctions "
+                        f"({', '.join(sorted(corridors, key=_natural))}); "
+                        "where three ways meet, type the node junction",
+                    )
 
         start = next(iter(by_id))
         seen = {start}
@@ -275,8 +273,7 @@ class Map:
                     frontier.append(nxt)
         if len(seen) != len(by_id):
             lost = next(n for n in by_id if n not in seen)
-            raise lines.error(lines.node(index_of[lost]),
-                              f"node {lost} cannot be reached from {start}; a map must be connected")
+            raise lines.error(lines.node(index_of[lost]), f"node {lost} cannot be reached from {start}; a map must be connected")
 
         pairs = (tuple(sorted(pair, key=_natural)) for pair in first_line)
         set_ = object.__setattr__
@@ -376,8 +373,7 @@ class Map:
             raise MapError(source, line, "a map file is a mapping with keys name, nodes and edges")
         for key in data:
             if key not in _MAP_KEYS:
-                raise MapError(source, data.line_of(key),
-                               f"unknown key {key!r} in map (expected name, nodes, edges){_suggest(str(key), _MAP_KEYS, 0.75)}")
+                raise MapError(source, data.line_of(key), f"unknown key {key!r} in map (expected name, nodes, edges){_suggest(str(key), _MAP_KEYS, 0.75)}")
         for key in ("name", "nodes"):
             if key not in data:
                 raise MapError(source, data.line, f"missing key {key!r} (a map needs name, nodes and edges)")
@@ -398,24 +394,24 @@ class Map:
                 raise MapError(source, line, f"a node is a mapping {{id, type, at}}, not {_shown(item)}")
             for key in item:
                 if key not in _NODE_KEYS:
-                    raise MapError(source, _line_of(item, key, line),
-                                   f"unknown key {key!r} in node (expected id, type, at){_suggest(str(key), _NODE_KEYS, 0.75)}")
+                    raise MapError(
+                        source, _line_of(item, key, line), f"unknown key {key!r} in node (expected id, type, at){_suggest(str(key), _NODE_KEYS, 0.75)}"
+                    )
             for key in _NODE_KEYS:
                 if key not in item:
                     raise MapError(source, line, f"node is missing {key!r} (a node has id, type and at)")
             node_id, node_type, at = item["id"], item["type"], item["at"]
             if not isinstance(node_id, str) or not node_id:
                 hint = f" (quote it: '{node_id}')" if isinstance(node_id, (int, float, bool)) else ""
-                raise MapError(source, _line_of(item, "id", line),
-                               f"node id must be a non-empty string, not {node_id!r}{hint}")
+                raise MapError(source, _line_of(item, "id", line), f"node id must be a non-empty string, not {node_id!r}{hint}")
             if node_type not in NODE_TYPES:
-                raise MapError(source, _line_of(item, "type", line),
-                               f"node {node_id}: unknown type {node_type!r} (expected room, hall or junction)"
-                               f"{_suggest(str(node_type), NODE_TYPES, 0.75)}")
-            if (not isinstance(at, list) or len(at) != 2
-                    or not all(isinstance(v, int) and not isinstance(v, bool) for v in at)):
-                raise MapError(source, _line_of(item, "at", line),
-                               f"node {node_id}: at must be two integers [x, y], not {_shown(at)}")
+                raise MapError(
+                    source,
+                    _line_of(item, "type", line),
+                    f"node {node_id}: unknown type {node_type!r} (expected room, hall or junction){_suggest(str(node_type), NODE_TYPES, 0.75)}",
+                )
+            if not isinstance(at, list) or len(at) != 2 or not all(isinstance(v, int) and not isinstance(v, bool) for v in at):
+                raise MapError(source, _line_of(item, "at", line), f"node {node_id}: at must be two integers [x, y], not {_shown(at)}")
             nodes.append(MapNode(node_id, node_type, (at[0], at[1])))
 
         edges = []

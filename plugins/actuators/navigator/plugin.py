@@ -92,9 +92,16 @@ class Parse(ThreadedStep):
 class Follow(py_trees.composites.Composite):
     """Run the RCL program at ``program_key`` on a robot placed on the map at ``map_key``."""
 
-    def __init__(self, name: str, program_key: str = "/task/program", map_key: str = "/task/map",
-                 start_key: str = "/task/start", heading_key: str = "/task/heading", path_key: str = "/task/path",
-                 step_limit: int = 200) -> None:
+    def __init__(
+        self,
+        name: str,
+        program_key: str = "/task/program",
+        map_key: str = "/task/map",
+        start_key: str = "/task/start",
+        heading_key: str = "/task/heading",
+        path_key: str = "/task/path",
+        step_limit: int = 200,
+    ) -> None:
         super().__init__(name, children=None)
         self.keys = (program_key, map_key, start_key, heading_key)
         self.path_key = path_key
@@ -207,5 +214,3 @@ def groundling_add_commands(subparsers: argparse._SubParsersAction) -> None:
 @hookimpl
 def groundling_behaviours() -> dict[str, type[py_trees.behaviour.Behaviour]]:
     return {"parse": Parse, "follow": Follow}
-
-

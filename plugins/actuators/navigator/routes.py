@@ -55,8 +55,16 @@ def load_cases(path: str | Path) -> list[RouteCase]:
             continue
         try:
             data = json.loads(line)
-            cases.append(RouteCase((path.parent / data["map"]).resolve(), data["start"], data["heading"],
-                                   data["instruction"], list(data["path"]), list(data.get("authors", []))))
+            cases.append(
+                RouteCase(
+                    (path.parent / data["map"]).resolve(),
+                    data["start"],
+                    data["heading"],
+                    data["instruction"],
+                    list(data["path"]),
+                    list(data.get("authors", [])),
+                )
+            )
         except (ValueError, KeyError, TypeError) as exc:
             raise ValueError(f"{path}:{number}: not a route case ({type(exc).__name__}: {exc})") from None
     return cases
@@ -71,12 +79,20 @@ def split_sentences(text: str) -> list[str]:
 class Followed:
     path: list[str]
     heading: str
-    succeeded: bool        # every sentence ran a reading to success
-    fallbacks: int         # sentences rescued by a lower-ranked reading
+    succeeded: bool  # every sentence ran a reading to success
+    fallbacks: int  # sentences rescued by a lower-ranked reading
 
 
-def follow(world: Map, start: str, heading: str, readings: typing.Sequence[typing.Sequence[Expr]], *,
-           recover: bool = True, step_limit: int = DEFAULT_STEP_LIMIT, budget: int = 200) -> Followed:
+def follow(
+    world: Map,
+    start: str,
+    heading: str,
+    readings: typing.Sequence[typing.Sequence[Expr]],
+    *,
+    recover: bool = True,
+    step_limit: int = DEFAULT_STEP_LIMIT,
+    budget: int = 200,
+) -> Followed:
     """Run each sentence's readings in turn from where the previous sentence left the robot.
 
     Without ``recover`` each sentence runs its best reading, failing or not.
@@ -116,8 +132,7 @@ def follow(world: Map, start: str, heading: str, readings: typing.Sequence[typin
     return Followed([start, *[n for p in paths for n in p]], final, True, fallbacks)
 
 
-def _follow_greedy(world: Map, start: str, heading: str, readings: typing.Sequence[typing.Sequence[Expr]],
-                   recover: bool, step_limit: int) -> Followed:
+def _follow_greedy(world: Map, start: str, heading: str, readings: typing.Sequence[typing.Sequence[Expr]], recover: bool, step_limit: int) -> Followed:
     path, node, facing = [start], start, heading
     all_ok, fallbacks = True, 0
     for sentence in readings:

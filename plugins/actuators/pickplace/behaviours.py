@@ -176,8 +176,15 @@ class LookCloser(_Step):
     then keeps the shoulder's estimate.
     """
 
-    def __init__(self, name: str, again: bool = False, objects_key: str = OBJECTS, target_key: str = tabletop.TARGET,
-                 frame_key: str = tabletop.PALM_FRAME, view_key: str = tabletop.TOP_VIEW) -> None:
+    def __init__(
+        self,
+        name: str,
+        again: bool = False,
+        objects_key: str = OBJECTS,
+        target_key: str = tabletop.TARGET,
+        frame_key: str = tabletop.PALM_FRAME,
+        view_key: str = tabletop.TOP_VIEW,
+    ) -> None:
         super().__init__(name)
         self.again = again
         self.objects_key = self._declare(objects_key, Access.READ)
@@ -215,8 +222,7 @@ class LookCloser(_Step):
 class PutNext(_Step):
     """The object at ``target_key`` into the bin (the container of ``objects_key``), with the closer look's view at ``view_key``."""
 
-    def __init__(self, name: str, objects_key: str = OBJECTS, target_key: str = tabletop.TARGET,
-                 view_key: str = tabletop.TOP_VIEW) -> None:
+    def __init__(self, name: str, objects_key: str = OBJECTS, target_key: str = tabletop.TARGET, view_key: str = tabletop.TOP_VIEW) -> None:
         super().__init__(name)
         self.objects_key = self._declare(objects_key, Access.READ)
         self.target_key = self._declare(target_key, Access.READ)

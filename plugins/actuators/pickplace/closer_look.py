@@ -39,8 +39,9 @@ class CloserLook:
     side, its sides show).
     """
 
-    def __init__(self, arm: Arm, *, height_m: float = 0.18, width: int = 320, height: int = 240, speed: float = 0.6,
-                 timeout: float = 30.0, recentre_m: float = 0.01) -> None:
+    def __init__(
+        self, arm: Arm, *, height_m: float = 0.18, width: int = 320, height: int = 240, speed: float = 0.6, timeout: float = 30.0, recentre_m: float = 0.01
+    ) -> None:
         if not 0.10 <= height_m <= 0.40:
             raise ValueError(f"height_m must be 0.10..0.40 m above the table, got {height_m}")
         self.arm = arm

@@ -115,8 +115,7 @@ def ground(parses: typing.Sequence[tuple[_Description, float]], objects: typing.
     return Grounding(tuple(int(i) for i in np.flatnonzero(candidates[best])), float(mixture[best]), marginals)
 
 
-def set_probability(parses: typing.Sequence[tuple[_Description, float]], objects: typing.Sequence[Beliefs],
-                    selected: typing.Iterable[int]) -> float:
+def set_probability(parses: typing.Sequence[tuple[_Description, float]], objects: typing.Sequence[Beliefs], selected: typing.Iterable[int]) -> float:
     """``P(G | x, O)`` of one set ``G`` (object indices)."""
     weights, p = _weights_and_membership(parses, objects)
     row = np.zeros((1, len(objects)), dtype=bool)
@@ -124,8 +123,7 @@ def set_probability(parses: typing.Sequence[tuple[_Description, float]], objects
     return float(_mixture(row, p, weights)[0])
 
 
-def _weights_and_membership(parses: typing.Sequence[tuple[_Description, float]],
-                            objects: typing.Sequence[Beliefs]) -> tuple[np.ndarray, np.ndarray]:
+def _weights_and_membership(parses: typing.Sequence[tuple[_Description, float]], objects: typing.Sequence[Beliefs]) -> tuple[np.ndarray, np.ndarray]:
     """``P(z | x)`` normalised over the parses given, and ``p_i(z)`` as a parses x objects matrix."""
     weights = np.array([max(0.0, float(w)) for _, w in parses])
     weights = weights / weights.sum() if weights.sum() > 0 else np.full(len(parses), 1 / len(parses))
@@ -143,7 +141,7 @@ def _mixture(candidates: np.ndarray, p: np.ndarray, weights: np.ndarray) -> np.n
 
 def _all_subsets(n: int) -> np.ndarray:
     """Every subset of n objects as a boolean (2**n, n) matrix."""
-    codes = np.arange(2 ** n, dtype=np.int64)[:, None]
+    codes = np.arange(2**n, dtype=np.int64)[:, None]
     return ((codes >> np.arange(n, dtype=np.int64)) & 1).astype(bool)
 
 

@@ -140,8 +140,7 @@ class Seen:
     extent: tuple[float, float]
 
 
-def put_in_bin(arm: Arm, seen: _Seen, drop_xyz: typing.Sequence[float], settings: PickSettings | None = None, *,
-               view: _View | None = None) -> PickOutcome:
+def put_in_bin(arm: Arm, seen: _Seen, drop_xyz: typing.Sequence[float], settings: PickSettings | None = None, *, view: _View | None = None) -> PickOutcome:
     """Pick ``seen`` from the table and let it go with its bottom at ``drop_xyz`` (base frame: just over the bin's rim).
 
     The hand is lowered as far as the object hangs below it, so a small toy

@@ -25,7 +25,7 @@ def _run(args: argparse.Namespace, runtime: object = None) -> int:
     from groundling.plugins.actuators.pickplace.evaluation.runs import check_scenes, run_tabletop
 
     if not args.say.strip():
-        raise BadInput("--say needs a sentence, e.g. --say \"put the red cubes in the bin\"")
+        raise BadInput('--say needs a sentence, e.g. --say "put the red cubes in the bin"')
     try:
         check_scenes([args.scene])
     except (OSError, ValueError) as exc:
@@ -35,8 +35,7 @@ def _run(args: argparse.Namespace, runtime: object = None) -> int:
     if find_tree(args.tree) is None:
         raise BadInput(f"--tree {args.tree}: no such tree file, nor a shipped tree")
     report = run_tabletop(args.scene, args.say, model=args.model, tree=args.tree)
-    print(f"{report['status']}: chose {', '.join(report['selected']) or 'nothing'}; in the bin: {', '.join(report['in_bin']) or 'nothing'}",
-          file=sys.stderr)
+    print(f"{report['status']}: chose {', '.join(report['selected']) or 'nothing'}; in the bin: {', '.join(report['in_bin']) or 'nothing'}", file=sys.stderr)
     if args.json:
         print_json(report)
     return 0 if report["status"] == "success" else 1
@@ -56,8 +55,11 @@ def _eval(args: argparse.Namespace, runtime: object = None) -> int:
     except (OSError, ValueError) as exc:
         raise BadInput(str(exc).splitlines()[0]) from None
     report = eval_selection(args.data, model=args.model, nbest=args.nbest)
-    print(f"selection over {report['n']} cases in {report['scenes']} scenes: precision {report['precision']:.3f}, "
-          f"recall {report['recall']:.3f}, F1 {report['f1']:.3f}, scene success {report['scene_success']:.3f}", file=sys.stderr)
+    print(
+        f"selection over {report['n']} cases in {report['scenes']} scenes: precision {report['precision']:.3f}, "
+        f"recall {report['recall']:.3f}, F1 {report['f1']:.3f}, scene success {report['scene_success']:.3f}",
+        file=sys.stderr,
+    )
     if args.json:
         print_json(report)
     return 0
@@ -74,8 +76,11 @@ def _eval_pickplace(args: argparse.Namespace, runtime: object = None) -> int:
     except (OSError, ValueError) as exc:
         raise BadInput(str(exc).splitlines()[0]) from None
     report = eval_pickplace(args.data, limit=args.limit, stride=args.stride, model=args.model)
-    print(f"{report['in_bin']}/{report['chosen']} chosen objects in the bin ({report['in_bin_rate']:.3f}), "
-          f"{report['others_in_bin']} others; {report['clean_runs']}/{report['n']} runs exactly right", file=sys.stderr)
+    print(
+        f"{report['in_bin']}/{report['chosen']} chosen objects in the bin ({report['in_bin_rate']:.3f}), "
+        f"{report['others_in_bin']} others; {report['clean_runs']}/{report['n']} runs exactly right",
+        file=sys.stderr,
+    )
     if args.json:
         print_json(report)
     return 0
@@ -90,8 +95,12 @@ def groundling_add_commands(subparsers: argparse._SubParsersAction, groups: typi
     r.add_argument("--scene", required=True, metavar="F", help="a scene JSON file (docs/formats.md) or a shipped scene's name")
     r.add_argument("--say", required=True, metavar="TEXT")
     r.add_argument("--model", metavar="F", help="an attribute model from 'groundling train attributes' (default: the shipped one)")
-    r.add_argument("--tree", default="pick_and_place", metavar="F",
-                   help="the tree to run: a file (e.g. a copy of pick_and_place.yaml with another plugin's step) or a shipped tree's name")
+    r.add_argument(
+        "--tree",
+        default="pick_and_place",
+        metavar="F",
+        help="the tree to run: a file (e.g. a copy of pick_and_place.yaml with another plugin's step) or a shipped tree's name",
+    )
     r.add_argument("--json", action="store_true")
     r.set_defaults(func=_run)
 
@@ -105,7 +114,9 @@ def groundling_add_commands(subparsers: argparse._SubParsersAction, groups: typi
     p = groups["eval"].add_parser("pickplace", help="the whole task on selection cases: chosen objects that ended in the bin")
     p.add_argument("--data", metavar="F", default=str(_shipped_cases()), help="selection cases JSONL (default: the shipped corpus)")
     p.add_argument("--limit", type=int, default=20, metavar="N", help="the first N cases that name something")
-    p.add_argument("--stride", type=int, default=1, metavar="K", help="every K-th of those cases (the shipped corpus has 6 per scene: 6 spreads the runs over the scenes)")
+    p.add_argument(
+        "--stride", type=int, default=1, metavar="K", help="every K-th of those cases (the shipped corpus has 6 per scene: 6 spreads the runs over the scenes)"
+    )
     p.add_argument("--model", metavar="F", help="an attribute model (default: the shipped one)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_eval_pickplace)

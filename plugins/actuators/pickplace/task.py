@@ -73,9 +73,14 @@ class TaskSettings:
 class PickPlaceTask:
     """The robot's side of one request. ``parse(text, nbest)`` gives ``[(description, probability)]``."""
 
-    def __init__(self, arm: Arm, *, say: typing.Callable[[str], None],
-                 parse: typing.Callable[[str, int], list[tuple[typing.Any, float]]],
-                 settings: TaskSettings | None = None) -> None:
+    def __init__(
+        self,
+        arm: Arm,
+        *,
+        say: typing.Callable[[str], None],
+        parse: typing.Callable[[str, int], list[tuple[typing.Any, float]]],
+        settings: TaskSettings | None = None,
+    ) -> None:
         self.arm = arm
         self.say = say
         self.parse = parse
@@ -119,7 +124,7 @@ class PickPlaceTask:
         self.grounding = ground(parses, [o.attributes for o in belief.objects])
         self.selected = tuple(belief.objects[i].id for i in self.grounding.selected)
         if not parses:
-            self.problem = f"I don't understand \"{text}\"."
+            self.problem = f'I don\'t understand "{text}".'
         elif not self.selected:
             self.problem = f"I can't find {_what(text)} on the table."
         if self.problem:
@@ -281,5 +286,5 @@ def _what(text: str) -> str:
         if w.lower() in ("the", "a", "an", "all", "every", "any"):
             tail = [x for x in words[i:] if x.lower() not in ("in", "into", "bin")]
             cut = next((k for k, x in enumerate(words[i:]) if x.lower() in ("in", "into", "to", "on")), None)
-            return " ".join(words[i:i + cut] if cut else tail)
-    return f"\"{text.strip()}\""
+            return " ".join(words[i : i + cut] if cut else tail)
+    return f'"{text.strip()}"'

@@ -110,13 +110,13 @@ class Refusal:
                 field = f"{message_type.__name__}.{field}"
             reason = _strip_prefix(str(exc), f"{exc.kind}: ")
             if field and reason.startswith(field):  # "T.f: why" -> "why"; "T.f[3]: why" -> "[3]: why"
-                reason = _strip_prefix(reason[len(field):], ": ")
+                reason = _strip_prefix(reason[len(field) :], ": ")
             return cls(key, field, _one_line(reason), exc.kind)
         return cls(key, "", _one_line(f"{type(exc).__name__}: {exc}"), "error")
 
 
 def _strip_prefix(text: str, prefix: str) -> str:
-    return text[len(prefix):] if prefix and text.startswith(prefix) else text
+    return text[len(prefix) :] if prefix and text.startswith(prefix) else text
 
 
 def _one_line(text: str, limit: int = 300) -> str:
@@ -205,8 +205,7 @@ def check_gripper(msg: GripperCommand) -> None:
 
 def check_camera(msg: CameraRequest, cameras: typing.Collection[str]) -> None:
     if not isinstance(msg.camera, str) or msg.camera not in cameras:
-        raise BadField("CameraRequest.camera", f"no camera {_one_line(repr(msg.camera), 40)}; cameras: {', '.join(cameras)}",
-                         kind="unknown-camera")
+        raise BadField("CameraRequest.camera", f"no camera {_one_line(repr(msg.camera), 40)}; cameras: {', '.join(cameras)}", kind="unknown-camera")
     real(msg.rate_hz, "CameraRequest.rate_hz", 0.0, MAX_CAMERA_HZ)
     for name, (low, high) in (("width", CAMERA_WIDTH), ("height", CAMERA_HEIGHT)):
         value = integer(getattr(msg, name), f"CameraRequest.{name}", 0, high)
@@ -260,8 +259,8 @@ class EventBudget:
         self.clock = clock
         self._tokens = rate
         self._at = clock()
-        self.suppressed = 0          # in all
-        self._since_sent = 0         # since the last event that went out
+        self.suppressed = 0  # in all
+        self._since_sent = 0  # since the last event that went out
         self._lock = threading.Lock()
 
     def take(self) -> int | None:

@@ -66,8 +66,7 @@ def _column_major(matrix: np.ndarray) -> list[float]:
 TINY_RENDERER_SAMPLE_OFFSET_PX = (-0.5, 0.5)
 
 
-def opengl_projection(intr: Intrinsics, near: float, far: float, *,
-                      sample_offset_px: tuple[float, float] = TINY_RENDERER_SAMPLE_OFFSET_PX) -> list[float]:
+def opengl_projection(intr: Intrinsics, near: float, far: float, *, sample_offset_px: tuple[float, float] = TINY_RENDERER_SAMPLE_OFFSET_PX) -> list[float]:
     """The projection matrix that renders the pinhole camera ``intr``, column-major for ``getCameraImage``.
 
     Pixel ``(u, v)`` of the rendered image then shows exactly the ray of the
@@ -87,12 +86,14 @@ def opengl_projection(intr: Intrinsics, near: float, far: float, *,
         raise ValueError(f"need 0 < near < far, got near={near}, far={far}")
     w, h = intr.width, intr.height
     ou, ov = sample_offset_px
-    projection = np.array([
-        [2.0 * intr.fx / w, 0.0, 1.0 - 2.0 * (intr.cx + 0.5 + ou) / w, 0.0],
-        [0.0, 2.0 * intr.fy / h, 2.0 * (intr.cy + 0.5 + ov) / h - 1.0, 0.0],
-        [0.0, 0.0, (far + near) / (near - far), 2.0 * far * near / (near - far)],
-        [0.0, 0.0, -1.0, 0.0],
-    ])
+    projection = np.array(
+        [
+            [2.0 * intr.fx / w, 0.0, 1.0 - 2.0 * (intr.cx + 0.5 + ou) / w, 0.0],
+            [0.0, 2.0 * intr.fy / h, 2.0 * (intr.cy + 0.5 + ov) / h - 1.0, 0.0],
+            [0.0, 0.0, (far + near) / (near - far), 2.0 * far * near / (near - far)],
+            [0.0, 0.0, -1.0, 0.0],
+        ]
+    )
     return _column_major(projection)
 
 

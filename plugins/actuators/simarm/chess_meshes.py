@@ -69,8 +69,7 @@ class Mesh:
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         return self.vertices.min(axis=0), self.vertices.max(axis=0)
 
-    def transformed(self, rotation: np.ndarray | None = None, offset: typing.Sequence[float] = (0, 0, 0),
-                    scale: float = 1.0) -> Mesh:
+    def transformed(self, rotation: np.ndarray | None = None, offset: typing.Sequence[float] = (0, 0, 0), scale: float = 1.0) -> Mesh:
         """Rotated, then scaled, then moved (a proper rotation keeps the faces' orientation)."""
         v = self.vertices if rotation is None else self.vertices @ np.asarray(rotation, dtype=float).T
         return Mesh(v * scale + np.asarray(offset, dtype=float), self.faces)
@@ -108,8 +107,7 @@ def is_closed(mesh: Mesh) -> bool:
 # -- primitives (millimetres while building; pieces are scaled to metres at the end) --
 
 
-def revolve(profile: typing.Sequence[typing.Sequence[float]], segments: int, *, centre: typing.Sequence[float] = (0.0, 0.0),
-            phase: float = 0.0) -> Mesh:
+def revolve(profile: typing.Sequence[typing.Sequence[float]], segments: int, *, centre: typing.Sequence[float] = (0.0, 0.0), phase: float = 0.0) -> Mesh:
     """The surface swept by a profile of (radius, z) points turned about a vertical axis.
 
     The profile runs from a point on the axis (radius 0) up to another point on
@@ -123,13 +121,13 @@ def revolve(profile: typing.Sequence[typing.Sequence[float]], segments: int, *, 
     rings = p[1:-1]
     k = len(rings)
     theta = phase + 2 * np.pi * np.arange(segments) / segments
-    ring_xyz = np.stack([rings[:, :1] * np.cos(theta), rings[:, :1] * np.sin(theta),
-                         np.broadcast_to(rings[:, 1:], (k, segments))], axis=-1).reshape(-1, 3)
+    ring_xyz = np.stack([rings[:, :1] * np.cos(theta), rings[:, :1] * np.sin(theta), np.broadcast_to(rings[:, 1:], (k, segments))], axis=-1).reshape(-1, 3)
     vertices = np.vstack([[0.0, 0.0, p[0, 1]], ring_xyz, [0.0, 0.0, p[-1, 1]]])
     vertices[:, :2] += np.asarray(centre, dtype=float)
     top = len(vertices) - 1
     j = np.arange(segments)
     jn = (j + 1) % segments
+
     def ring(i: typing.Any, col: typing.Any) -> typing.Any:  # the index of ring i, column col (ints or index arrays)
         return 1 + i * segments + col
 
@@ -255,22 +253,36 @@ def _staunton_foot(radius: float) -> list[tuple[float, float]]:
 
 def _collar(r: float, z: float) -> list[tuple[float, float]]:
     """The double collar under a Staunton head: a wide disc and a narrower bead."""
-    return [(r * 0.64, z), (r, z + 1.5), (r * 1.09, z + 3.5), (r * 1.02, z + 5.5), (r * 0.73, z + 6.5),
-            (r * 0.91, z + 8.0), (r * 0.91, z + 9.5), (r * 0.64, z + 10.5)]
+    return [
+        (r * 0.64, z),
+        (r, z + 1.5),
+        (r * 1.09, z + 3.5),
+        (r * 1.02, z + 5.5),
+        (r * 0.73, z + 6.5),
+        (r * 0.91, z + 8.0),
+        (r * 0.91, z + 9.5),
+        (r * 0.64, z + 10.5),
+    ]
 
 
 def _staunton_king(segments: int) -> Mesh:
-    profile = (_staunton_foot(18.75) + [(10.0, 18.0), (8.6, 28.0), (7.6, 38.0), (7.1, 47.0), (7.0, 51.0)]
-               + _collar(11.0, 51.5) + [(6.5, 64.0), (8.5, 68.0), (11.0, 73.0), (12.5, 76.5), (12.5, 78.0), (11.0, 79.0),
-                                        (8.0, 79.8), (5.0, 81.0), (3.0, 82.0), (0.0, 82.3)])
+    profile = (
+        _staunton_foot(18.75)
+        + [(10.0, 18.0), (8.6, 28.0), (7.6, 38.0), (7.1, 47.0), (7.0, 51.0)]
+        + _collar(11.0, 51.5)
+        + [(6.5, 64.0), (8.5, 68.0), (11.0, 73.0), (12.5, 76.5), (12.5, 78.0), (11.0, 79.0), (8.0, 79.8), (5.0, 81.0), (3.0, 82.0), (0.0, 82.3)]
+    )
     cross = [box((-2.0, -2.0, 81.5), (2.0, 2.0, 95.0)), box((-2.0, -5.5, 87.0), (2.0, 5.5, 91.0))]  # faces the players
     return merge([revolve(profile, segments), *cross])
 
 
 def _staunton_queen(segments: int) -> Mesh:
-    profile = (_staunton_foot(17.5) + [(9.5, 17.0), (8.0, 27.0), (7.0, 37.0), (6.5, 45.0), (6.4, 48.0)]
-               + _collar(10.5, 48.5) + [(6.0, 60.5), (8.0, 65.0), (10.5, 70.0), (12.0, 73.5), (12.0, 75.0), (10.5, 74.6),
-                                        (8.5, 74.2), (6.5, 75.5), (4.5, 77.0), (2.5, 77.8), (0.0, 78.0)])
+    profile = (
+        _staunton_foot(17.5)
+        + [(9.5, 17.0), (8.0, 27.0), (7.0, 37.0), (6.5, 45.0), (6.4, 48.0)]
+        + _collar(10.5, 48.5)
+        + [(6.0, 60.5), (8.0, 65.0), (10.5, 70.0), (12.0, 73.5), (12.0, 75.0), (10.5, 74.6), (8.5, 74.2), (6.5, 75.5), (4.5, 77.0), (2.5, 77.8), (0.0, 78.0)]
+    )
     body = revolve(profile, segments)
     # the coronet: the crown's rim rises into eight points
     v = body.vertices.copy()
@@ -282,8 +294,7 @@ def _staunton_queen(segments: int) -> Mesh:
 
 def _staunton_bishop(segments: int) -> Mesh:
     mitre = densify([(4.5, 48.0), (6.5, 49.5), (8.2, 52.0), (8.8, 55.0), (8.5, 58.0), (7.4, 61.0), (5.5, 63.5), (3.2, 65.2), (1.8, 65.8)], 0.8)
-    profile = (_staunton_foot(15.5) + [(8.5, 15.0), (7.0, 24.0), (6.0, 33.0), (5.5, 38.0)]
-               + _collar(9.0, 38.5) + mitre + [(0.0, 66.0)])
+    profile = _staunton_foot(15.5) + [(8.5, 15.0), (7.0, 24.0), (6.0, 33.0), (5.5, 38.0)] + _collar(9.0, 38.5) + mitre + [(0.0, 66.0)]
     body = revolve(profile, segments)
     # the mitre's slit: a groove where a plane tilted 45 degrees down to the front cuts the head
     v = body.vertices.copy()
@@ -295,11 +306,40 @@ def _staunton_bishop(segments: int) -> Mesh:
     return merge([Mesh(v, body.faces), sphere((0.0, 0.0, 67.4), 2.6, max(12, segments // 2))])
 
 
-_STAUNTON_KNIGHT_HEAD = [(-12.0, 14.0), (11.0, 14.0), (12.0, 20.0), (9.5, 27.0), (9.0, 31.0), (13.0, 35.0), (19.0, 38.5),
-                         (22.5, 42.0), (22.0, 46.5), (18.0, 49.0), (11.0, 52.0), (6.0, 56.0), (2.5, 60.0), (0.0, 56.0),
-                         (-4.0, 55.0), (-9.0, 50.0), (-12.0, 43.0), (-14.0, 34.0), (-14.5, 24.0), (-13.0, 18.0)]
-_STAUNTON_KNIGHT_MANE = [(-14.5, 24.0), (-12.0, 23.0), (-9.5, 34.0), (-7.0, 43.0), (-3.0, 49.0), (0.0, 53.0), (-4.0, 55.0),
-                         (-9.0, 50.0), (-12.0, 43.0), (-14.0, 34.0)]
+_STAUNTON_KNIGHT_HEAD = [
+    (-12.0, 14.0),
+    (11.0, 14.0),
+    (12.0, 20.0),
+    (9.5, 27.0),
+    (9.0, 31.0),
+    (13.0, 35.0),
+    (19.0, 38.5),
+    (22.5, 42.0),
+    (22.0, 46.5),
+    (18.0, 49.0),
+    (11.0, 52.0),
+    (6.0, 56.0),
+    (2.5, 60.0),
+    (0.0, 56.0),
+    (-4.0, 55.0),
+    (-9.0, 50.0),
+    (-12.0, 43.0),
+    (-14.0, 34.0),
+    (-14.5, 24.0),
+    (-13.0, 18.0),
+]
+_STAUNTON_KNIGHT_MANE = [
+    (-14.5, 24.0),
+    (-12.0, 23.0),
+    (-9.5, 34.0),
+    (-7.0, 43.0),
+    (-3.0, 49.0),
+    (0.0, 53.0),
+    (-4.0, 55.0),
+    (-9.0, 50.0),
+    (-12.0, 43.0),
+    (-14.0, 34.0),
+]
 
 
 def _staunton_knight(segments: int) -> Mesh:
@@ -310,15 +350,32 @@ def _staunton_knight(segments: int) -> Mesh:
 
 
 def _staunton_rook(segments: int) -> Mesh:
-    profile = (_staunton_foot(16.0) + [(11.5, 13.0), (10.8, 20.0), (10.5, 30.0), (10.5, 38.0), (11.0, 40.5), (13.0, 41.5),
-                                       (13.2, 43.5), (12.3, 44.5), (12.3, 51.5), (12.8, 52.0), (9.0, 52.0), (9.0, 49.5), (0.0, 49.5)])
+    profile = _staunton_foot(16.0) + [
+        (11.5, 13.0),
+        (10.8, 20.0),
+        (10.5, 30.0),
+        (10.5, 38.0),
+        (11.0, 40.5),
+        (13.0, 41.5),
+        (13.2, 43.5),
+        (12.3, 44.5),
+        (12.3, 51.5),
+        (12.8, 52.0),
+        (9.0, 52.0),
+        (9.0, 49.5),
+        (0.0, 49.5),
+    ]
     merlons = [annular_sector(9.0, 12.8, 60 * k - 19, 60 * k + 19, 51.8, 55.0) for k in range(6)]
     return merge([revolve(profile, segments), *merlons])
 
 
 def _staunton_pawn(segments: int) -> Mesh:
-    profile = (_staunton_foot(13.75) + [(7.5, 12.0), (6.0, 18.0), (5.0, 24.0), (4.6, 27.0), (8.0, 28.0), (8.8, 29.2), (8.0, 30.4),
-                                        (4.5, 31.0)] + arc(0.0, 39.5, 8.5, -62, 90, 14)[:-1] + [(0.0, 48.0)])
+    profile = (
+        _staunton_foot(13.75)
+        + [(7.5, 12.0), (6.0, 18.0), (5.0, 24.0), (4.6, 27.0), (8.0, 28.0), (8.8, 29.2), (8.0, 30.4), (4.5, 31.0)]
+        + arc(0.0, 39.5, 8.5, -62, 90, 14)[:-1]
+        + [(0.0, 48.0)]
+    )
     return revolve(profile, segments)
 
 
@@ -339,8 +396,11 @@ def _lewis_head(z: float, r: float = 6.5, centre: tuple[float, float] = (0.0, 0.
 
 def _throne(back_height: float) -> list[Mesh]:
     """The seat and back every seated Lewis figure has, with the sitter's body."""
-    return [box((-13.0, -14.0, 0.0), (13.0, 14.0, 24.0)), box((-16.5, -15.0, 0.0), (-10.0, 15.0, back_height)),
-            _octagon([(0.0, 22.0), (10.5, 22.0), (10.0, 30.0), (8.5, 37.0), (6.0, 40.0), (0.0, 40.5)], (1.0, 0.0))]
+    return [
+        box((-13.0, -14.0, 0.0), (13.0, 14.0, 24.0)),
+        box((-16.5, -15.0, 0.0), (-10.0, 15.0, back_height)),
+        _octagon([(0.0, 22.0), (10.5, 22.0), (10.0, 30.0), (8.5, 37.0), (6.0, 40.0), (0.0, 40.5)], (1.0, 0.0)),
+    ]
 
 
 def _lewis_king(segments: int) -> Mesh:
@@ -394,7 +454,12 @@ def _ball_body(foot: float, top_r: float, top_z: float) -> list[tuple[float, flo
 
 def _ball_king(segments: int) -> Mesh:
     s = max(12, segments // 2)
-    balls = [sphere((0, 0, 68.0), 10.0, segments), sphere((0, 0, 82.0), 4.0, s), sphere((0, 11.5, 72.0), 4.0, s), sphere((0, -11.5, 72.0), 4.0, s)]  # a cross of balls, facing the players
+    balls = [
+        sphere((0, 0, 68.0), 10.0, segments),
+        sphere((0, 0, 82.0), 4.0, s),
+        sphere((0, 11.5, 72.0), 4.0, s),
+        sphere((0, -11.5, 72.0), 4.0, s),
+    ]  # a cross of balls, facing the players
     return merge([revolve(_ball_body(16.0, 5.5, 60.0), segments), *balls])
 
 
@@ -412,8 +477,7 @@ def _ball_rook(segments: int) -> Mesh:
 
 
 def _ball_bishop(segments: int) -> Mesh:
-    return merge([revolve(_ball_body(13.0, 4.5, 45.0), segments), sphere((0, 0, 51.0), 8.0, segments),
-                  sphere((0, 0, 61.0), 3.0, max(12, segments // 2))])
+    return merge([revolve(_ball_body(13.0, 4.5, 45.0), segments), sphere((0, 0, 51.0), 8.0, segments), sphere((0, 0, 61.0), 3.0, max(12, segments // 2))])
 
 
 def _ball_knight(segments: int) -> Mesh:
@@ -428,12 +492,16 @@ def _ball_pawn(segments: int) -> Mesh:
 
 
 _BUILDERS: dict[str, dict[str, typing.Callable[[int], Mesh]]] = {
-    "staunton": {"king": _staunton_king, "queen": _staunton_queen, "rook": _staunton_rook, "bishop": _staunton_bishop,
-                 "knight": _staunton_knight, "pawn": _staunton_pawn},
-    "lewis": {"king": _lewis_king, "queen": _lewis_queen, "rook": _lewis_rook, "bishop": _lewis_bishop,
-              "knight": _lewis_knight, "pawn": _lewis_pawn},
-    "ball": {"king": _ball_king, "queen": _ball_queen, "rook": _ball_rook, "bishop": _ball_bishop,
-             "knight": _ball_knight, "pawn": _ball_pawn},
+    "staunton": {
+        "king": _staunton_king,
+        "queen": _staunton_queen,
+        "rook": _staunton_rook,
+        "bishop": _staunton_bishop,
+        "knight": _staunton_knight,
+        "pawn": _staunton_pawn,
+    },
+    "lewis": {"king": _lewis_king, "queen": _lewis_queen, "rook": _lewis_rook, "bishop": _lewis_bishop, "knight": _lewis_knight, "pawn": _lewis_pawn},
+    "ball": {"king": _ball_king, "queen": _ball_queen, "rook": _ball_rook, "bishop": _ball_bishop, "knight": _ball_knight, "pawn": _ball_pawn},
 }
 _SEGMENTS = {"staunton": 48, "lewis": _OCT, "ball": 40}
 
@@ -442,8 +510,7 @@ def parse_name(name: str) -> tuple[str, str]:
     """``"<family>/<type>"`` -> (family, type); a one-line ValueError for anything else."""
     family, _, piece = str(name).partition("/")
     if family not in FAMILIES or piece not in PIECE_TYPES:
-        raise ValueError(f"mesh must be '<family>/<type>' with family one of {', '.join(FAMILIES)} "
-                         f"and type one of {', '.join(PIECE_TYPES)}, not {name!r}")
+        raise ValueError(f"mesh must be '<family>/<type>' with family one of {', '.join(FAMILIES)} and type one of {', '.join(PIECE_TYPES)}, not {name!r}")
     return family, piece
 
 

@@ -91,8 +91,11 @@ def _luminance(rgb: typing.Sequence[float]) -> float:
 
 
 def _rgb(value: typing.Any, field: str) -> RGB:
-    if (not isinstance(value, (list, tuple)) or len(value) != 3
-            or any(isinstance(c, bool) or not isinstance(c, (int, float)) or not 0 <= c <= 255 for c in value)):
+    if (
+        not isinstance(value, (list, tuple))
+        or len(value) != 3
+        or any(isinstance(c, bool) or not isinstance(c, (int, float)) or not 0 <= c <= 255 for c in value)
+    ):
         raise ValueError(f"{field} must be three numbers 0-255 (RGB), got {value!r}")
     return (round(value[0]), round(value[1]), round(value[2]))
 
@@ -103,8 +106,7 @@ def _length(value: typing.Any, field: str, lo: float, hi: float) -> float:
     return float(value)
 
 
-def _section(data: typing.Any, field: str, required: typing.AbstractSet[str],
-             optional: typing.AbstractSet[str] = frozenset()) -> dict[str, typing.Any]:
+def _section(data: typing.Any, field: str, required: typing.AbstractSet[str], optional: typing.AbstractSet[str] = frozenset()) -> dict[str, typing.Any]:
     if not isinstance(data, dict):
         raise ValueError(f"{field} must be a mapping with {', '.join(sorted(required))}, got {type(data).__name__}")
     unknown = sorted(set(data) - required - optional)
@@ -182,8 +184,10 @@ class ChessSetSpec:
             raise ValueError(f"name must be a non-empty string, got {self.name!r}")
         widest = max(chess_meshes.footprint_radius(self.pieces.style, t) for t in chess_meshes.PIECE_TYPES)
         if 2 * widest * self.pieces.scale > 0.96 * self.board.square_m:
-            raise ValueError(f"pieces.scale {self.pieces.scale} is too large for board.square_m {self.board.square_m}: "
-                             f"a {self.pieces.style} foot would be {2000 * widest * self.pieces.scale:.0f} mm wide")
+            raise ValueError(
+                f"pieces.scale {self.pieces.scale} is too large for board.square_m {self.board.square_m}: "
+                f"a {self.pieces.style} foot would be {2000 * widest * self.pieces.scale:.0f} mm wide"
+            )
 
     @classmethod
     def from_mapping(cls, data: typing.Any) -> ChessSetSpec:
@@ -191,19 +195,26 @@ class ChessSetSpec:
         top = _section(data, "set", {"name", "board", "pieces"})
         b = _section(top["board"], "board", {"square_m", "light_rgb", "dark_rgb", "border_m"}, {"frame_rgb"})
         p = _section(top["pieces"], "pieces", {"style", "white_rgb", "black_rgb", "scale"})
-        board = BoardStyle(_length(b["square_m"], "board.square_m", 0.025, 0.08), _rgb(b["light_rgb"], "board.light_rgb"),
-                           _rgb(b["dark_rgb"], "board.dark_rgb"), _length(b["border_m"], "board.border_m", 0.0, 0.1),
-                           _rgb(b["frame_rgb"], "board.frame_rgb") if b.get("frame_rgb") is not None else None)
+        board = BoardStyle(
+            _length(b["square_m"], "board.square_m", 0.025, 0.08),
+            _rgb(b["light_rgb"], "board.light_rgb"),
+            _rgb(b["dark_rgb"], "board.dark_rgb"),
+            _length(b["border_m"], "board.border_m", 0.0, 0.1),
+            _rgb(b["frame_rgb"], "board.frame_rgb") if b.get("frame_rgb") is not None else None,
+        )
         pieces = PieceStyle(p["style"], _rgb(p["white_rgb"], "pieces.white_rgb"), _rgb(p["black_rgb"], "pieces.black_rgb"), p["scale"])
         return cls(top["name"], board, pieces)
 
     def to_mapping(self) -> dict[str, typing.Any]:
-        board: dict[str, typing.Any] = {"square_m": self.board.square_m, "light_rgb": list(self.board.light_rgb),
-                                        "dark_rgb": list(self.board.dark_rgb), "border_m": self.board.border_m}
+        board: dict[str, typing.Any] = {
+            "square_m": self.board.square_m,
+            "light_rgb": list(self.board.light_rgb),
+            "dark_rgb": list(self.board.dark_rgb),
+            "border_m": self.board.border_m,
+        }
         if self.board.frame_rgb is not None:
             board["frame_rgb"] = list(self.board.frame_rgb)
-        pieces = {"style": self.pieces.style, "white_rgb": list(self.pieces.white_rgb), "black_rgb": list(self.pieces.black_rgb),
-                  "scale": self.pieces.scale}
+        pieces = {"style": self.pieces.style, "white_rgb": list(self.pieces.white_rgb), "black_rgb": list(self.pieces.black_rgb), "scale": self.pieces.scale}
         return {"name": self.name, "board": board, "pieces": pieces}
 
     def to_yaml(self) -> str:
@@ -275,8 +286,11 @@ def variant(seed: int) -> ChessSetSpec:
         piece_hue = rng.uniform(0, 1)
         white = _colour(rng, (piece_hue - 0.05, piece_hue + 0.05), (0.0, 0.3), (0.8, 1.0))
         black = _colour(rng, (0.0, 1.0), (0.0, 0.8), (0.08, 0.45))
-        if (_luminance(light) - _luminance(dark) >= 0.3 and _luminance(white) - _luminance(black) >= 0.35
-                and min(_distance(p, s) for p in (white, black) for s in (light, dark)) >= 0.15):
+        if (
+            _luminance(light) - _luminance(dark) >= 0.3
+            and _luminance(white) - _luminance(black) >= 0.35
+            and min(_distance(p, s) for p in (white, black) for s in (light, dark)) >= 0.15
+        ):
             break
     else:  # pragma: no cover - the ranges above make this practically impossible
         raise RuntimeError(f"no variant colours found for seed {seed}")
@@ -376,8 +390,11 @@ def random_pose(spec: ChessSetSpec, seed: int, *, max_shift_m: float = 0.08, max
     """A seeded pose near the default one that :func:`check_pose` accepts (for "the board was moved" scenarios)."""
     rng = np.random.default_rng(seed)
     for _ in range(200):
-        pose = BoardPose(DEFAULT_POSE_XY[0] + rng.uniform(-max_shift_m, max_shift_m), DEFAULT_POSE_XY[1] + rng.uniform(-max_shift_m, max_shift_m),
-                         float(rng.uniform(-max_yaw, max_yaw)))
+        pose = BoardPose(
+            DEFAULT_POSE_XY[0] + rng.uniform(-max_shift_m, max_shift_m),
+            DEFAULT_POSE_XY[1] + rng.uniform(-max_shift_m, max_shift_m),
+            float(rng.uniform(-max_yaw, max_yaw)),
+        )
         try:
             check_pose(spec, pose)
             return pose
@@ -398,16 +415,32 @@ def board_objects(spec: ChessSetSpec, pose: BoardPose = BoardPose()) -> list[Obj
     check_pose(spec, pose)
     quaternion = _yaw_quaternion(pose.box_yaw)
     s = spec.board.square_m
-    frame = ObjectSpec("board", "box", [spec.board.size_m, spec.board.size_m, BOARD_THICKNESS_M], rgba=_rgba(spec.board.frame), mass=0.0,
-                       position=[pose.x, pose.y, BOARD_THICKNESS_M / 2], orientation=quaternion, friction=1.0)
+    frame = ObjectSpec(
+        "board",
+        "box",
+        [spec.board.size_m, spec.board.size_m, BOARD_THICKNESS_M],
+        rgba=_rgba(spec.board.frame),
+        mass=0.0,
+        position=[pose.x, pose.y, BOARD_THICKNESS_M / 2],
+        orientation=quaternion,
+        friction=1.0,
+    )
     tiles = []
     for index in chess.SQUARES:
         centre = square_centre(spec, pose, index)
         light = (chess.square_file(index) + chess.square_rank(index)) % 2 == 1  # a1 is dark
-        tiles.append(ObjectSpec(f"sq_{chess.square_name(index)}", "box", [s, s, TILE_THICKNESS_M],
-                                rgba=_rgba(spec.board.light_rgb if light else spec.board.dark_rgb), mass=0.0,
-                                position=[float(centre[0]), float(centre[1]), BOARD_THICKNESS_M + TILE_THICKNESS_M / 2],
-                                orientation=quaternion, friction=1.0))
+        tiles.append(
+            ObjectSpec(
+                f"sq_{chess.square_name(index)}",
+                "box",
+                [s, s, TILE_THICKNESS_M],
+                rgba=_rgba(spec.board.light_rgb if light else spec.board.dark_rgb),
+                mass=0.0,
+                position=[float(centre[0]), float(centre[1]), BOARD_THICKNESS_M + TILE_THICKNESS_M / 2],
+                orientation=quaternion,
+                friction=1.0,
+            )
+        )
     return [frame, *tiles]
 
 
@@ -453,8 +486,9 @@ def parse_piece_id(oid: str) -> tuple[str, str]:
     return parts[1], parts[2]
 
 
-def piece_spec(spec: ChessSetSpec, pose: BoardPose, square: str | int, symbol: str, *, offset_board: ArrayLike = (0.0, 0.0),
-               turn: float = 0.0, oid: str | None = None) -> ObjectSpec:
+def piece_spec(
+    spec: ChessSetSpec, pose: BoardPose, square: str | int, symbol: str, *, offset_board: ArrayLike = (0.0, 0.0), turn: float = 0.0, oid: str | None = None
+) -> ObjectSpec:
     """One piece (FEN letter ``symbol``) standing on ``square``, ``offset_board`` metres off its centre, turned by ``turn``."""
     piece = chess.Piece.from_symbol(symbol)
     name = chess.piece_name(piece.piece_type)
@@ -462,14 +496,22 @@ def piece_spec(spec: ChessSetSpec, pose: BoardPose, square: str | int, symbol: s
     where = pose.to_base(square_in_board(spec, square) + np.array([offset[0], offset[1], 0.0]))[0]
     facing = pose.yaw + (0.0 if piece.color == chess.WHITE else math.pi) + turn  # meshes face +x; board +y is world yaw `pose.yaw`
     scale = spec.pieces.scale
-    mass = float(np.clip(PIECE_MASS_KG[name] * scale ** 3, 0.01, 0.05))
+    mass = float(np.clip(PIECE_MASS_KG[name] * scale**3, 0.01, 0.05))
     rgb = spec.pieces.white_rgb if piece.color == chess.WHITE else spec.pieces.black_rgb
-    return ObjectSpec(oid or piece_id(square, symbol), "mesh", [scale], rgba=_rgba(rgb), mass=mass, position=[float(c) for c in where],
-                      orientation=_yaw_quaternion(facing), friction=PIECE_FRICTION, mesh=f"{spec.pieces.style}/{name}")
+    return ObjectSpec(
+        oid or piece_id(square, symbol),
+        "mesh",
+        [scale],
+        rgba=_rgba(rgb),
+        mass=mass,
+        position=[float(c) for c in where],
+        orientation=_yaw_quaternion(facing),
+        friction=PIECE_FRICTION,
+        mesh=f"{spec.pieces.style}/{name}",
+    )
 
 
-def piece_objects(spec: ChessSetSpec, pose: BoardPose, placement: str | chess.BaseBoard, *, jitter_m: float = 0.0,
-                  seed: int = 0) -> list[ObjectSpec]:
+def piece_objects(spec: ChessSetSpec, pose: BoardPose, placement: str | chess.BaseBoard, *, jitter_m: float = 0.0, seed: int = 0) -> list[ObjectSpec]:
     """The pieces of a position, standing on their squares.
 
     ``placement`` is a full FEN or its placement field. ``jitter_m`` sets each
@@ -521,21 +563,41 @@ def hand_objects(spec: ChessSetSpec, pose: BoardPose, over_square: str | int, he
         return _quaternion_z_to(rot @ np.asarray(direction_board, dtype=float))
 
     finger_r = 0.17 * s
-    objects = [ObjectSpec("hand_palm", "box", [1.9 * s, 1.7 * s, 0.45 * s], rgba=SKIN_RGBA, mass=0.0, position=at(0.0, 0.6, z + 0.22 * s),
-                          orientation=box_q)]
+    objects = [ObjectSpec("hand_palm", "box", [1.9 * s, 1.7 * s, 0.45 * s], rgba=SKIN_RGBA, mass=0.0, position=at(0.0, 0.6, z + 0.22 * s), orientation=box_q)]
     for k, (x, length) in enumerate(zip((-0.68, -0.23, 0.23, 0.68), (1.05, 1.3, 1.25, 0.95)), start=1):
         mid = -0.25 - length / 2
-        objects.append(ObjectSpec(f"hand_finger_{k}", "cylinder", [finger_r, length * s], rgba=SKIN_RGBA, mass=0.0,
-                                  position=at(x, mid, z + finger_r), orientation=along([0.0, 1.0, 0.0])))
+        objects.append(
+            ObjectSpec(
+                f"hand_finger_{k}",
+                "cylinder",
+                [finger_r, length * s],
+                rgba=SKIN_RGBA,
+                mass=0.0,
+                position=at(x, mid, z + finger_r),
+                orientation=along([0.0, 1.0, 0.0]),
+            )
+        )
         objects.append(ObjectSpec(f"hand_tip_{k}", "sphere", [finger_r], rgba=SKIN_RGBA, mass=0.0, position=at(x, -0.25 - length, z + finger_r)))
-    objects.append(ObjectSpec("hand_thumb", "cylinder", [0.21 * s, 1.1 * s], rgba=SKIN_RGBA, mass=0.0, position=at(1.15, 0.05, z + 0.2 * s),
-                              orientation=along([0.55, 1.0, 0.0])))
+    objects.append(
+        ObjectSpec(
+            "hand_thumb", "cylinder", [0.21 * s, 1.1 * s], rgba=SKIN_RGBA, mass=0.0, position=at(1.15, 0.05, z + 0.2 * s), orientation=along([0.55, 1.0, 0.0])
+        )
+    )
     forearm_length = 4.0 + spec.board.border_m / s
     start = np.array([0.0, 1.4, z / s + 0.25])
     direction = np.array([0.0, 1.0, 0.25])
     mid = start + direction / np.linalg.norm(direction) * forearm_length / 2
-    objects.append(ObjectSpec("hand_forearm", "cylinder", [0.65 * s, forearm_length * s], rgba=SKIN_RGBA, mass=0.0,
-                              position=at(mid[0], mid[1], mid[2] * s), orientation=along(direction)))
+    objects.append(
+        ObjectSpec(
+            "hand_forearm",
+            "cylinder",
+            [0.65 * s, forearm_length * s],
+            rgba=SKIN_RGBA,
+            mass=0.0,
+            position=at(mid[0], mid[1], mid[2] * s),
+            orientation=along(direction),
+        )
+    )
     return objects
 
 
@@ -545,8 +607,15 @@ def hand_objects(spec: ChessSetSpec, pose: BoardPose, over_square: str | int, he
 _CHESS_PREFIXES = ("board", "sq_", "piece_")
 
 
-def spawn_set(world: WorldClient, spec: ChessSetSpec, fen: str | chess.BaseBoard = chess.STARTING_FEN,
-              pose: BoardPose = BoardPose(), *, jitter_m: float = 0.0, seed: int = 0) -> list[ObjectSpec]:
+def spawn_set(
+    world: WorldClient,
+    spec: ChessSetSpec,
+    fen: str | chess.BaseBoard = chess.STARTING_FEN,
+    pose: BoardPose = BoardPose(),
+    *,
+    jitter_m: float = 0.0,
+    seed: int = 0,
+) -> list[ObjectSpec]:
     """Set up a position: remove any board and pieces already there, then spawn the board and the pieces of ``fen``.
 
     Returns the spawned specs (board, tiles, pieces). Other objects (a hand, blocks) stay.
@@ -621,8 +690,12 @@ def _board_pose_now(spec: ChessSetSpec, listing: list[dict]) -> BoardPose:
 def _quaternion_multiply(a: typing.Sequence[float], b: typing.Sequence[float]) -> list[float]:
     ax, ay, az, aw = a
     bx, by, bz, bw = b
-    return [aw * bx + ax * bw + ay * bz - az * by, aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw, aw * bw - ax * bx - ay * by - az * bz]
+    return [
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+        aw * bw - ax * bx - ay * by - az * bz,
+    ]
 
 
 def set_board_pose(world: WorldClient, spec: ChessSetSpec, pose: BoardPose, placement: str | chess.BaseBoard | None = None) -> BoardPose:
@@ -649,7 +722,6 @@ def set_board_pose(world: WorldClient, spec: ChessSetSpec, pose: BoardPose, plac
     for o in pieces:
         local = old.to_board(o["position"])[0]
         if abs(local[0]) <= reach and abs(local[1]) <= reach and -0.01 <= local[2] <= 0.03:
-            moves.append({"id": o["id"], "position": [float(v) for v in pose.to_base(local)[0]],
-                          "orientation": _quaternion_multiply(turn, o["orientation"])})
+            moves.append({"id": o["id"], "position": [float(v) for v in pose.to_base(local)[0]], "orientation": _quaternion_multiply(turn, o["orientation"])})
     world.request(WorldRequest("move", objects=moves))
     return old

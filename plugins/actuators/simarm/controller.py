@@ -25,18 +25,18 @@ import numpy as np
 
 
 class Mode(enum.Enum):
-    IDLE = "idle"            # holding the last setpoint, nothing commanded yet
+    IDLE = "idle"  # holding the last setpoint, nothing commanded yet
     STREAMING = "streaming"  # following a closed-loop target stream
     TRAJECTORY = "trajectory"
-    HOLDING = "holding"      # the dead-man engaged: the stream stopped
+    HOLDING = "holding"  # the dead-man engaged: the stream stopped
 
 
 @dataclasses.dataclass
 class ControllerLimits:
     lower: np.ndarray
     upper: np.ndarray
-    velocity: np.ndarray        # rad/s
-    acceleration: np.ndarray    # rad/s^2
+    velocity: np.ndarray  # rad/s
+    acceleration: np.ndarray  # rad/s^2
 
 
 class JointController:
@@ -84,8 +84,14 @@ class JointController:
         """An open-loop timed trajectory, starting from the current setpoint at ``sim_now``."""
         times = np.asarray(times, dtype=float)
         positions = np.asarray(positions, dtype=float)
-        if (times.ndim != 1 or len(times) == 0 or positions.shape != (len(times), self.setpoint.size)
-                or not np.all(np.isfinite(times)) or times[0] < 0 or np.any(np.diff(times) <= 0)):
+        if (
+            times.ndim != 1
+            or len(times) == 0
+            or positions.shape != (len(times), self.setpoint.size)
+            or not np.all(np.isfinite(times))
+            or times[0] < 0
+            or np.any(np.diff(times) <= 0)
+        ):
             raise ValueError("a trajectory needs finite times from >= 0, increasing, and one finite waypoint per time")
         positions = np.array([self.clamp(p) for p in positions])
         if times[0] > 0:  # start from where the arm is commanded now

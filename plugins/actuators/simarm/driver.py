@@ -63,10 +63,10 @@ HAND_LINK = "panda_hand"
 HOME = PANDA.rest  # the ready pose; the arm starts there
 # a small arm's accelerations (rad/s^2); velocities and torques come from the URDF
 ACCELERATION = np.array([7.5, 3.75, 5.0, 6.25, 7.5, 10.0, 10.0])
-FINGER_SPEED = 0.1       # m/s per jaw
-FINGER_MAX = 0.04        # m per jaw
-HOLD_MIN_WIDTH = 0.004   # closed on something rather than on each other
-HOLD_EPSILON = 0.003     # a grasp holds while the jaws stay this close to where they stopped
+FINGER_SPEED = 0.1  # m/s per jaw
+FINGER_MAX = 0.04  # m per jaw
+HOLD_MIN_WIDTH = 0.004  # closed on something rather than on each other
+HOLD_EPSILON = 0.003  # a grasp holds while the jaws stay this close to where they stopped
 STATUS_KEY = "arm/status"
 SERVICE_PERIOD_S = 0.002  # how often the loop looks after the renderer and the world side
 RESTART_BACKOFF_S = (0.0, 0.5, 1.0, 2.0, 5.0, 10.0, 30.0)  # after the 1st, 2nd ... death in a row without a frame
@@ -151,8 +151,8 @@ class Driver:
         self._logged_errors: set[tuple[str, str]] = set()
         self.renderer: Renderer | None = None
         self._renderer_restarts = 0
-        self._renderer_deaths = 0          # in a row, without a frame in between
-        self._renderer_due = 0.0           # when a dead renderer may be started again
+        self._renderer_deaths = 0  # in a row, without a frame in between
+        self._renderer_due = 0.0  # when a dead renderer may be started again
         self._renderer_died_at: float | None = None
         self._renderer_recovery_s = 0.0
         self._in_flight: str | None = None  # the camera whose frame the renderer owes
@@ -161,15 +161,26 @@ class Driver:
         wall = time.monotonic() - self._wall_start
         with self._lock:
             refused, errors = dict(self._refused), dict(self._errors)
-        return ArmStatus(self.sim_time, wall, self.steps, self.sim_time / wall if wall > 0 else 0.0, self._joint_states,
-                         dict(self._frames_sent), self._render_seconds, dict(self.bus.dropped), refused,
-                         self._budget.suppressed, errors, self._renderer_restarts, self._renderer_recovery_s,
-                         (self.renderer.pid or 0) if self.renderer is not None else 0)
+        return ArmStatus(
+            self.sim_time,
+            wall,
+            self.steps,
+            self.sim_time / wall if wall > 0 else 0.0,
+            self._joint_states,
+            dict(self._frames_sent),
+            self._render_seconds,
+            dict(self.bus.dropped),
+            refused,
+            self._budget.suppressed,
+            errors,
+            self._renderer_restarts,
+            self._renderer_recovery_s,
+            (self.renderer.pid or 0) if self.renderer is not None else 0,
+        )
 
     # -- bus callbacks (zenoh threads): admit and store, never touch pybullet ----------
 
-    def _admitting(self, cls: type[T], check: typing.Callable[[T], None],
-                   store: typing.Callable[[T, float], None]) -> typing.Callable[[str, bytes], None]:
+    def _admitting(self, cls: type[T], check: typing.Callable[[T], None], store: typing.Callable[[T, float], None]) -> typing.Callable[[str, bytes], None]:
         """A raw-bytes handler: decode as ``cls``, ``check``, test the stamp's freshness, then ``store``."""
         stamped = "stamp" in getattr(cls, "__dataclass_fields__", {})
 
@@ -250,8 +261,10 @@ class Driver:
         pybullet.setTimeStep(1.0 / s.physics_hz, physicsClientId=self.client)
         scene.build_static(self.client)
         self.robot = scene.build_robot(self.client)
-        names = {pybullet.getJointInfo(self.robot, j, physicsClientId=self.client)[1].decode(): j
-                 for j in range(pybullet.getNumJoints(self.robot, physicsClientId=self.client))}
+        names = {
+            pybullet.getJointInfo(self.robot, j, physicsClientId=self.client)[1].decode(): j
+            for j in range(pybullet.getNumJoints(self.robot, physicsClientId=self.client))
+        }
         links = {pybullet.getJointInfo(self.robot, j, physicsClientId=self.client)[12].decode(): j for j in names.values()}
         self.arm_ids = [names[n] for n in ARM_JOINTS]
         self.finger_ids = [names[n] for n in FINGER_JOINTS]
@@ -267,8 +280,9 @@ class Driver:
         # The real Panda's jaws share one rack, so they always move symmetrically (the URDF's <mimic>, which
         # pybullet ignores). Without this coupling each jaw pushes with the same saturated force wherever it
         # is, and a held object slides along the closing axis with every sideways acceleration of the hand.
-        gear = pybullet.createConstraint(self.robot, self.finger_ids[0], self.robot, self.finger_ids[1], pybullet.JOINT_GEAR,
-                                         [1, 0, 0], [0, 0, 0], [0, 0, 0], physicsClientId=self.client)
+        gear = pybullet.createConstraint(
+            self.robot, self.finger_ids[0], self.robot, self.finger_ids[1], pybullet.JOINT_GEAR, [1, 0, 0], [0, 0, 0], [0, 0, 0], physicsClientId=self.client
+        )
         pybullet.changeConstraint(gear, gearRatio=-1, erp=0.1, maxForce=50, physicsClientId=self.client)
         self.controller = JointController(limits, HOME, self.settings.deadman_s)
         self.finger_target = FINGER_MAX
@@ -283,13 +297,10 @@ class Driver:
     def _declare(self) -> None:
         bus = self.bus
         joints = len(ARM_JOINTS)
-        bus.subscribe("cmd/joint_targets", self._admitting(
-            JointTargets, lambda m: admission.check_joint_targets(m, joints), self._store_targets))
-        bus.subscribe("cmd/trajectory", self._admitting(
-            Trajectory, lambda m: admission.check_trajectory(m, joints), self._store_trajectory))
+        bus.subscribe("cmd/joint_targets", self._admitting(JointTargets, lambda m: admission.check_joint_targets(m, joints), self._store_targets))
+        bus.subscribe("cmd/trajectory", self._admitting(Trajectory, lambda m: admission.check_trajectory(m, joints), self._store_trajectory))
         bus.subscribe("cmd/gripper", self._admitting(GripperCommand, admission.check_gripper, self._store_gripper))
-        bus.subscribe("cmd/camera", self._admitting(
-            CameraRequest, lambda m: admission.check_camera(m, tuple(self._cameras)), self._store_camera))
+        bus.subscribe("cmd/camera", self._admitting(CameraRequest, lambda m: admission.check_camera(m, tuple(self._cameras)), self._store_camera))
         bus.queryable(WORLD_KEY, self._on_world)
         bus.queryable(STATUS_KEY, lambda key, _p: [(key, encode(self.status()))])
         self._state_pub = bus.publisher("sensor/joint_state")
@@ -309,8 +320,12 @@ class Driver:
         next_service = wall_start
         self.ready.set()
         self.event("started", f"simulated Panda, {self.settings.physics_hz:g} Hz physics")
-        log.info("simulated arm ready on %s (physics %g Hz, %s)", self.bus.key("sensor/joint_state"),
-                 self.settings.physics_hz, "real time" if self.settings.realtime else "as fast as possible")
+        log.info(
+            "simulated arm ready on %s (physics %g Hz, %s)",
+            self.bus.key("sensor/joint_state"),
+            self.settings.physics_hz,
+            "real time" if self.settings.realtime else "as fast as possible",
+        )
         try:
             while not self.stop.is_set():
                 now = time.monotonic()
@@ -344,8 +359,7 @@ class Driver:
         kind = (part, type(exc).__name__)
         if kind not in self._logged_errors:
             self._logged_errors.add(kind)
-            log.error("unexpected %s in the driver's %s step (further ones are counted in arm/status): %s",
-                      type(exc).__name__, part, exc, exc_info=exc)
+            log.error("unexpected %s in the driver's %s step (further ones are counted in arm/status): %s", type(exc).__name__, part, exc, exc_info=exc)
 
     def _guarded(self, part: str, step: typing.Callable[..., None], *args: typing.Any) -> None:
         """Run one part of a step; an exception is counted and logged, and the loop goes on."""
@@ -377,8 +391,7 @@ class Driver:
         if engaged is not None and engaged != self._deadman_reported_at:
             self._deadman_reported_at = engaged
             since = time.monotonic() - self.controller.last_target_at  # receipt of the last target -> holding sent
-            self.event("deadman", f"no joint targets for {since:.3f} s: holding position",
-                       since_last_s=round(since, 6), deadman_s=self.settings.deadman_s)
+            self.event("deadman", f"no joint targets for {since:.3f} s: holding position", since_last_s=round(since, 6), deadman_s=self.settings.deadman_s)
 
     def _measured(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         states = pybullet.getJointStates(self.robot, self.arm_ids, physicsClientId=self.client)
@@ -393,8 +406,7 @@ class Driver:
             self._apply_guarded("cmd/joint_targets", self._apply_targets, targets)
         if trajectory is not None:
             self._apply_guarded("cmd/trajectory", self._apply_trajectory, trajectory)
-        if (self.controller.mode is Mode.IDLE and self._trajectory_id is not None
-                and not self.controller.trajectory_running):
+        if self.controller.mode is Mode.IDLE and self._trajectory_id is not None and not self.controller.trajectory_running:
             self.event("trajectory_done", self._trajectory_id)
             self._trajectory_id = None
         if gripper is not None:
@@ -432,15 +444,27 @@ class Driver:
         """Hand changed setpoints to pybullet's motors (they keep their targets between steps)."""
         if self._sent_setpoint is None or not np.array_equal(setpoint, self._sent_setpoint):
             pybullet.setJointMotorControlArray(
-                self.robot, self.arm_ids, pybullet.POSITION_CONTROL, targetPositions=setpoint.tolist(),
-                forces=self.max_force.tolist(), positionGains=[0.3] * len(self.arm_ids), physicsClientId=self.client,
+                self.robot,
+                self.arm_ids,
+                pybullet.POSITION_CONTROL,
+                targetPositions=setpoint.tolist(),
+                forces=self.max_force.tolist(),
+                positionGains=[0.3] * len(self.arm_ids),
+                physicsClientId=self.client,
             )
             self._sent_setpoint = setpoint.copy()
         fingers = (self.finger_target, self.finger_force)
         if fingers != self._sent_fingers:
             for j in self.finger_ids:
-                pybullet.setJointMotorControl2(self.robot, j, pybullet.POSITION_CONTROL, targetPosition=self.finger_target,
-                                               force=self.finger_force, maxVelocity=FINGER_SPEED, physicsClientId=self.client)
+                pybullet.setJointMotorControl2(
+                    self.robot,
+                    j,
+                    pybullet.POSITION_CONTROL,
+                    targetPosition=self.finger_target,
+                    force=self.finger_force,
+                    maxVelocity=FINGER_SPEED,
+                    physicsClientId=self.client,
+                )
             self._sent_fingers = fingers
 
     def _gripper_state(self) -> tuple[float, bool]:
@@ -509,9 +533,14 @@ class Driver:
         up = time.monotonic()
         down = up - self._renderer_died_at if self._renderer_died_at is not None else 0.0
         log.warning("renderer restarted (restart %d, pid %s)", self._renderer_restarts, self.renderer.pid)
-        self.event("renderer_restarted", f"camera renderer restarted (restart {self._renderer_restarts})",
-                   restarts=self._renderer_restarts, pid=self.renderer.pid, down_s=round(down, 6),
-                   start_s=round(up - started, 6))
+        self.event(
+            "renderer_restarted",
+            f"camera renderer restarted (restart {self._renderer_restarts})",
+            restarts=self._renderer_restarts,
+            pid=self.renderer.pid,
+            down_s=round(down, 6),
+            start_s=round(up - started, 6),
+        )
         return True
 
     def _new_renderer(self, seed: int) -> Renderer:
@@ -539,8 +568,7 @@ class Driver:
                 gave_up = owed.retried  # the retry died too: the request itself may be what kills it
                 owed.pending_once, owed.retried = not gave_up, not gave_up
             if gave_up:
-                self.event("render_failed", f"{owed.name}: the renderer died twice on this frame; not asked again",
-                           camera=owed.name, error=reason)
+                self.event("render_failed", f"{owed.name}: the renderer died twice on this frame; not asked again", camera=owed.name, error=reason)
         self._schedule_restart(now)
         if self._renderer_due <= now:
             self._start_renderer(now)
@@ -569,12 +597,22 @@ class Driver:
         self._frame_seq += 1
         version = self.world.version
         self._in_flight = camera.name  # owed from here on, even if sending finds the renderer dead
-        self.renderer.request(RenderRequest(
-            seq=self._frame_seq, stamp=self.sim_time, camera=camera.name, width=size[0], height=size[1],
-            hfov_deg=camera.hfov_deg, pose=self._camera_pose(camera.name).ravel().tolist(), with_depth=camera.with_depth,
-            joints=self._all_joint_positions(), poses=self.world.poses(), scene_version=version,
-            specs=[s.as_dict() for s in self.world.specs.values()] if version != self._sent_version else None,
-        ))
+        self.renderer.request(
+            RenderRequest(
+                seq=self._frame_seq,
+                stamp=self.sim_time,
+                camera=camera.name,
+                width=size[0],
+                height=size[1],
+                hfov_deg=camera.hfov_deg,
+                pose=self._camera_pose(camera.name).ravel().tolist(),
+                with_depth=camera.with_depth,
+                joints=self._all_joint_positions(),
+                poses=self.world.poses(),
+                scene_version=version,
+                specs=[s.as_dict() for s in self.world.specs.values()] if version != self._sent_version else None,
+            )
+        )
         self._sent_version = version
 
     def _all_joint_positions(self) -> list[float]:
@@ -585,8 +623,21 @@ class Driver:
     def _publish_frame(self, result: RenderResult) -> None:
         if result.camera not in self._frame_pubs:
             raise ValueError(f"the renderer answered for an unknown camera {result.camera!r}")
-        frame = RGBDFrame(result.stamp, result.camera, result.rgb.shape[1], result.rgb.shape[0], result.fx, result.fy,
-                          result.cx, result.cy, result.pose, result.rgb, result.depth, result.seq, f"{result.camera}_optical")
+        frame = RGBDFrame(
+            result.stamp,
+            result.camera,
+            result.rgb.shape[1],
+            result.rgb.shape[0],
+            result.fx,
+            result.fy,
+            result.cx,
+            result.cy,
+            result.pose,
+            result.rgb,
+            result.depth,
+            result.seq,
+            f"{result.camera}_optical",
+        )
         self._frame_pubs[result.camera].put(encode(frame))
         self._frames_sent[result.camera] += 1
         self._render_seconds = result.render_seconds

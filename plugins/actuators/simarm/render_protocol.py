@@ -21,8 +21,8 @@ import numpy as np
 from groundling.bus.codec import message
 from groundling.bus.fields import limits
 
-MAX_OBJECTS = 1024                     # objects in the mirrored scene
-MAX_ROBOT_JOINTS = 64                  # every joint of the robot, fixed ones too
+MAX_OBJECTS = 1024  # objects in the mirrored scene
+MAX_ROBOT_JOINTS = 64  # every joint of the robot, fixed ones too
 _NAME = limits(min_len=1, max_len=64)
 _POSE = limits(min_len=16, max_len=16)  # T_base_camera, row-major
 
@@ -33,7 +33,7 @@ class RenderRequest:
     seq: int = dataclasses.field(metadata=limits(min=0))
     stamp: float
     camera: str = dataclasses.field(metadata=_NAME)
-    width: int = dataclasses.field(metadata=limits(min=16, max=1920))     # the driver's CameraSettings limits
+    width: int = dataclasses.field(metadata=limits(min=16, max=1920))  # the driver's CameraSettings limits
     height: int = dataclasses.field(metadata=limits(min=16, max=1440))
     hfov_deg: float = dataclasses.field(metadata=limits(min=1.0, max=179.0))
     pose: list[float] = dataclasses.field(metadata=_POSE)

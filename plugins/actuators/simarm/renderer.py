@@ -59,8 +59,7 @@ class RendererDied(RuntimeError):
 class Renderer:
     """The driver's side of the renderer process."""
 
-    def __init__(self, seed: int = 0, *, start_timeout: float = START_TIMEOUT_S, render_timeout: float = RENDER_TIMEOUT_S,
-                 niceness: int = 0) -> None:
+    def __init__(self, seed: int = 0, *, start_timeout: float = START_TIMEOUT_S, render_timeout: float = RENDER_TIMEOUT_S, niceness: int = 0) -> None:
         """``niceness`` > 0 runs the process below the caller's priority (see :func:`_lower_priority`)."""
         self.start_timeout, self.render_timeout = start_timeout, render_timeout
         context = multiprocessing.get_context("spawn")
@@ -71,7 +70,7 @@ class Renderer:
         if niceness > 0:
             _lower_priority(self._process.pid, niceness)
         self.busy = False
-        self.answered = 0            # replies received: the first one proves the process is up
+        self.answered = 0  # replies received: the first one proves the process is up
         self._sent_at = 0.0
 
     @property
@@ -184,8 +183,14 @@ class _Mirror:
     def render(self, req: RenderRequest, intr: Intrinsics) -> tuple[np.ndarray, np.ndarray]:
         T = np.asarray(req.pose, dtype=float).reshape(4, 4)
         _, _, rgba, depth_buffer, _ = pybullet.getCameraImage(
-            intr.width, intr.height, viewMatrix=opengl_view(T), projectionMatrix=opengl_projection(intr, NEAR_M, FAR_M),
-            renderer=pybullet.ER_TINY_RENDERER, shadow=0, lightDirection=[0.4, 0.2, 1.0], physicsClientId=self.client,
+            intr.width,
+            intr.height,
+            viewMatrix=opengl_view(T),
+            projectionMatrix=opengl_projection(intr, NEAR_M, FAR_M),
+            renderer=pybullet.ER_TINY_RENDERER,
+            shadow=0,
+            lightDirection=[0.4, 0.2, 1.0],
+            physicsClientId=self.client,
         )
         rgb = np.asarray(rgba, dtype=np.uint8).reshape(intr.height, intr.width, 4)[:, :, :3].copy()
         depth = linear_depth(np.asarray(depth_buffer, dtype=np.float32).reshape(intr.height, intr.width), NEAR_M, FAR_M)
@@ -213,8 +218,7 @@ def _render_one(mirror: _Mirror, sensor: PrimeSenseModel, rng: np.random.Generat
     intr = Intrinsics.from_fov(req.width, req.height, req.hfov_deg)
     rgb, depth = mirror.render(req, intr)
     measured: typing.Any = sensor.apply(depth, intr, rng) if req.with_depth else None
-    return RenderResult(req.seq, req.stamp, req.camera, intr.fx, intr.fy, intr.cx, intr.cy, req.pose, rgb, measured,
-                        time.perf_counter() - started)
+    return RenderResult(req.seq, req.stamp, req.camera, intr.fx, intr.fy, intr.cx, intr.cy, req.pose, rgb, measured, time.perf_counter() - started)
 
 
 def serve(conn: multiprocessing.connection.Connection, seed: int) -> None:

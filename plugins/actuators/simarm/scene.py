@@ -99,9 +99,12 @@ def build_static(client: int) -> tuple[int, int]:
     """
     floor_half = [3.0, 3.0, 0.01]
     floor = pybullet.createMultiBody(
-        0, pybullet.createCollisionShape(pybullet.GEOM_BOX, halfExtents=floor_half, physicsClientId=client),
+        0,
+        pybullet.createCollisionShape(pybullet.GEOM_BOX, halfExtents=floor_half, physicsClientId=client),
         pybullet.createVisualShape(pybullet.GEOM_BOX, halfExtents=floor_half, rgbaColor=FLOOR_RGBA, physicsClientId=client),
-        [0, 0, FLOOR_Z - floor_half[2]], physicsClientId=client)
+        [0, 0, FLOOR_Z - floor_half[2]],
+        physicsClientId=client,
+    )
     half = [s / 2 for s in TABLE_SIZE]
     shape = pybullet.createCollisionShape(pybullet.GEOM_BOX, halfExtents=half, physicsClientId=client)
     visual = pybullet.createVisualShape(pybullet.GEOM_BOX, halfExtents=half, rgbaColor=TABLE_RGBA, physicsClientId=client)
@@ -135,21 +138,23 @@ def build_object(client: int, spec: ObjectSpec, *, static: bool = False) -> int:
         scale = [spec.size[0]] * 3
         library = mesh_library(spec.mesh)
         try:
-            shape = pybullet.createCollisionShape(pybullet.GEOM_MESH, fileName=str(library.mesh_path(spec.mesh, collision=True)),
-                                                  meshScale=scale, physicsClientId=client)
-            visual = pybullet.createVisualShape(pybullet.GEOM_MESH, fileName=str(library.mesh_path(spec.mesh)), meshScale=scale,
-                                                rgbaColor=spec.rgba, physicsClientId=client)
+            shape = pybullet.createCollisionShape(
+                pybullet.GEOM_MESH, fileName=str(library.mesh_path(spec.mesh, collision=True)), meshScale=scale, physicsClientId=client
+            )
+            visual = pybullet.createVisualShape(
+                pybullet.GEOM_MESH, fileName=str(library.mesh_path(spec.mesh)), meshScale=scale, rgbaColor=spec.rgba, physicsClientId=client
+            )
         except (OSError, pybullet.error) as exc:
             raise ValueError(f"cannot load the mesh {spec.mesh}: {exc}") from None
     # A chess set puts 32 meshes at rest on the board: as plain rigid bodies (maximal coordinates) that may
     # fall asleep once settled they cost the physics clock a fraction of what awake multibodies do.
     mesh = spec.shape == "mesh"
-    body = pybullet.createMultiBody(0.0 if static else spec.mass, shape, visual, spec.position, spec.orientation,
-                                    useMaximalCoordinates=mesh, physicsClientId=client)
+    body = pybullet.createMultiBody(
+        0.0 if static else spec.mass, shape, visual, spec.position, spec.orientation, useMaximalCoordinates=mesh, physicsClientId=client
+    )
     if not static:
         extra = {"activationState": pybullet.ACTIVATION_STATE_ENABLE_SLEEPING} if mesh else {}
-        pybullet.changeDynamics(body, -1, lateralFriction=spec.friction, spinningFriction=0.001, rollingFriction=0.0005,
-                                physicsClientId=client, **extra)
+        pybullet.changeDynamics(body, -1, lateralFriction=spec.friction, spinningFriction=0.001, rollingFriction=0.0005, physicsClientId=client, **extra)
     return body
 
 
@@ -186,5 +191,3 @@ def pose_matrix(position: typing.Sequence[float], quaternion: typing.Sequence[fl
     T[:3, :3] = np.asarray(pybullet.getMatrixFromQuaternion(quaternion)).reshape(3, 3)
     T[:3, 3] = position
     return T
-
-

@@ -63,8 +63,9 @@ class SimSession:
     and the simulation runs as fast as it can.
     """
 
-    def __init__(self, *, seed: int = 0, settings: typing.Mapping[str, typing.Any] | None = None,
-                 startup_timeout: float = 60.0, world_timeout: float = 5.0) -> None:
+    def __init__(
+        self, *, seed: int = 0, settings: typing.Mapping[str, typing.Any] | None = None, startup_timeout: float = 60.0, world_timeout: float = 5.0
+    ) -> None:
         self.seed = seed
         self.world_timeout = world_timeout
         self.settings = {"shoulder": {"rate_hz": 0}, "realtime": False, **(settings or {}), "seed": seed}
@@ -83,9 +84,14 @@ class SimSession:
         self._folder = tempfile.TemporaryDirectory(prefix="groundling-sim-")
         config = Path(self._folder.name) / "arm.yaml"
         config.write_text(json.dumps({"robot": self.robot, "bus": vars(server), "plugins": {"simarm": self.settings}}))
-        self.process = subprocess.Popen([sys.executable, "-m", "groundling.cli.main", "arm", "--quiet", "--config", str(config)],
-                                        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=dict(os.environ),
-                                        preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None)
+        self.process = subprocess.Popen(
+            [sys.executable, "-m", "groundling.cli.main", "arm", "--quiet", "--config", str(config)],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+            env=dict(os.environ),
+            preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None,
+        )
         try:
             self.bus = Bus(client, self.robot).open()
             self.arm = Arm(self.bus)

@@ -272,8 +272,7 @@ class SimHuman:
             f, r = int(np.floor(x / s + 4)), int(np.floor(y / s + 4))
             square = chess.square(f, r) if 0 <= f < 8 and 0 <= r < 8 else None
             piece = wanted.piece_at(square) if square is not None else None
-            if square is None or not _upright(item["orientation"]) or abs(z) > 0.01 or piece is None \
-                    or piece.symbol() != _letter(oid) or square in at:
+            if square is None or not _upright(item["orientation"]) or abs(z) > 0.01 or piece is None or piece.symbol() != _letter(oid) or square in at:
                 wrong.append(oid)
             else:
                 at[square] = oid

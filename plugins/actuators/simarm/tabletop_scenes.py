@@ -47,9 +47,27 @@ from groundling.vocabulary import COLORS, SHAPES
 if typing.TYPE_CHECKING:
     from groundling.plugins.actuators.simarm.world import WorldClient
 
-__all__ = ["BIN_INNER_M", "BIN_WALL_HEIGHT_M", "BIN_XY", "COLOR_RGB", "WORK_AREA", "Scene", "SceneObject", "bin_specs",
-           "footprint_gap", "generate_scene", "in_bin", "load_scene", "object_specs", "objects_in_bin", "save_scene",
-           "scene_to_json", "shipped_scenes", "spawn_scene", "touching_pairs"]
+__all__ = [
+    "BIN_INNER_M",
+    "BIN_WALL_HEIGHT_M",
+    "BIN_XY",
+    "COLOR_RGB",
+    "WORK_AREA",
+    "Scene",
+    "SceneObject",
+    "bin_specs",
+    "footprint_gap",
+    "generate_scene",
+    "in_bin",
+    "load_scene",
+    "object_specs",
+    "objects_in_bin",
+    "save_scene",
+    "scene_to_json",
+    "shipped_scenes",
+    "spawn_scene",
+    "touching_pairs",
+]
 
 SCENES_KIND = "tabletop/scenes"  # data/tabletop/scenes/*.json
 SCENE_MAX_BYTES = 1 << 20  # a scene of a few dozen toys is a few kB; a larger file is refused before it is parsed
@@ -70,8 +88,14 @@ TOY_DENSITY = 600.0  # kg/m^3, a wooden toy
 # Toy-paint colours, each far from the others and from the table (0.62, 0.50, 0.38): the brown is a dark chocolate,
 # the white an off-white that still stands out from the lighter table under the lamp.
 COLOR_RGB: dict[str, tuple[float, float, float]] = {
-    "red": (0.80, 0.08, 0.08), "green": (0.10, 0.58, 0.18), "blue": (0.10, 0.25, 0.80), "yellow": (0.95, 0.82, 0.10),
-    "orange": (0.96, 0.45, 0.04), "brown": (0.33, 0.18, 0.08), "purple": (0.45, 0.15, 0.62), "white": (0.95, 0.95, 0.93),
+    "red": (0.80, 0.08, 0.08),
+    "green": (0.10, 0.58, 0.18),
+    "blue": (0.10, 0.25, 0.80),
+    "yellow": (0.95, 0.82, 0.10),
+    "orange": (0.96, 0.45, 0.04),
+    "brown": (0.33, 0.18, 0.08),
+    "purple": (0.45, 0.15, 0.62),
+    "white": (0.95, 0.95, 0.93),
 }
 _ROUND_SHAPES = ("cylinder", "ball")
 _CIRCLE_SIDES = 24
@@ -181,7 +205,7 @@ class Scene:
         for o in self.objects:
             self._check_place(o)
         for i, a in enumerate(self.objects):
-            for b in self.objects[i + 1:]:
+            for b in self.objects[i + 1 :]:
                 if not _far(a, b, 0.0) and footprint_gap(a.footprint(), b.footprint()) < -_OVERLAP_TOLERANCE_M:
                     raise ValueError(f"objects {a.id} and {b.id} overlap")
 
@@ -307,7 +331,7 @@ def touching_pairs(scene: Scene, gap_m: float = TOUCH_GAP_M) -> list[tuple[str, 
     """Pairs of toys whose footprints are at most ``gap_m`` apart: the clutter a segmenter has to split."""
     out = []
     for i, a in enumerate(scene.objects):
-        for b in scene.objects[i + 1:]:
+        for b in scene.objects[i + 1 :]:
             if not _far(a, b, gap_m) and footprint_gap(a.footprint(), b.footprint()) <= gap_m:
                 out.append((a.id, b.id))
     return out
@@ -364,8 +388,7 @@ def _place(rng: random.Random, o: SceneObject, placed: list[SceneObject], touch:
     return None
 
 
-def generate_scene(seed: int, n_objects: int | None = None, *, touch_rate: float = 0.35,
-                   sizes: tuple[float, float] = (0.035, 0.055)) -> Scene:
+def generate_scene(seed: int, n_objects: int | None = None, *, touch_rate: float = 0.35, sizes: tuple[float, float] = (0.035, 0.055)) -> Scene:
     """A random cluttered scene, the same for the same seed: 4-10 toys (or ``n_objects``) in the work area.
 
     Shapes and colours repeat freely, so "the red ones" can mean several toys.
@@ -384,8 +407,9 @@ def generate_scene(seed: int, n_objects: int | None = None, *, touch_rate: float
     count = n_objects if n_objects is not None else rng.randint(4, 10)
     placed: list[SceneObject] = []
     for i in range(count):
-        toy = SceneObject(f"o{i + 1}", rng.choice(SHAPES), rng.choice(COLORS), WORK_AREA[::2],
-                          round(rng.uniform(-math.pi, math.pi), 3), round(rng.uniform(*sizes), 3))
+        toy = SceneObject(
+            f"o{i + 1}", rng.choice(SHAPES), rng.choice(COLORS), WORK_AREA[::2], round(rng.uniform(-math.pi, math.pi), 3), round(rng.uniform(*sizes), 3)
+        )
         put = _place(rng, toy, placed, touch=rng.random() < touch_rate)
         if put is not None:
             placed.append(put)
@@ -408,7 +432,7 @@ def _volume(o: SceneObject) -> float:
     if o.shape == "cylinder":
         return math.pi / 4 * length * length * height
     if o.shape == "ball":
-        return math.pi / 6 * length ** 3
+        return math.pi / 6 * length**3
     if o.shape == "triangle":
         return 0.5 * length * width * height
     if o.shape == "arch":

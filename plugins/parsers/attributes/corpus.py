@@ -52,8 +52,9 @@ from .logical_forms import COLORS, SHAPES, Description, Group, lf_text, read_lf
 
 __all__ = ["HELD_OUT_COMBINATIONS", "describe", "generate", "random_description", "read_pairs", "write"]
 
-HELD_OUT_COMBINATIONS = frozenset({("green", "arch"), ("purple", "ball"), ("white", "cylinder"), ("brown", "triangle"),
-                                   ("yellow", "rectangle"), ("orange", "cube"), ("blue", "arch")})
+HELD_OUT_COMBINATIONS = frozenset(
+    {("green", "arch"), ("purple", "ball"), ("white", "cylinder"), ("brown", "triangle"), ("yellow", "rectangle"), ("orange", "cube"), ("blue", "arch")}
+)
 """(color, shape) pairs that only test sentences name together."""
 
 SHAPE_NOUNS: dict[str, tuple[tuple[str, str], ...]] = {
@@ -68,37 +69,77 @@ SHAPE_NOUNS: dict[str, tuple[tuple[str, str], ...]] = {
 
 # (text, split) pieces; "{X}" is the noun phrase, "{them}" its pronoun, "{U}" a union of noun phrases
 _TRAIN, _TEST = "train", "test"
-_HEADS = ((("one", "ones"), _TRAIN), (("thing", "things"), _TRAIN), (("object", "objects"), _TRAIN),
-          (("toy", "toys"), _TRAIN), (("piece", "pieces"), _TRAIN), (("item", "items"), _TEST))
-_DETS_SG = (("the", _TRAIN), ("a", _TRAIN), ("that", _TRAIN), ("this", _TRAIN), ("every", _TRAIN), ("each", _TRAIN),
-            ("any", _TEST))
-_DETS_PL = (("the", _TRAIN), ("all the", _TRAIN), ("all", _TRAIN), ("these", _TRAIN), ("those", _TRAIN),
-            ("all of the", _TRAIN), ("", _TRAIN), ("every one of the", _TEST), ("both of the", _TEST))
-_BOTH = (("{c} {n}", _TRAIN), ("{n} that {be} {c}", _TRAIN), ("{c} coloured {n}", _TRAIN), ("{c} {n}", _TRAIN),
-         ("{n} which {be} {c}", _TEST), ("{c} colored {n}", _TEST))
+_HEADS = (
+    (("one", "ones"), _TRAIN),
+    (("thing", "things"), _TRAIN),
+    (("object", "objects"), _TRAIN),
+    (("toy", "toys"), _TRAIN),
+    (("piece", "pieces"), _TRAIN),
+    (("item", "items"), _TEST),
+)
+_DETS_SG = (("the", _TRAIN), ("a", _TRAIN), ("that", _TRAIN), ("this", _TRAIN), ("every", _TRAIN), ("each", _TRAIN), ("any", _TEST))
+_DETS_PL = (
+    ("the", _TRAIN),
+    ("all the", _TRAIN),
+    ("all", _TRAIN),
+    ("these", _TRAIN),
+    ("those", _TRAIN),
+    ("all of the", _TRAIN),
+    ("", _TRAIN),
+    ("every one of the", _TEST),
+    ("both of the", _TEST),
+)
+_BOTH = (
+    ("{c} {n}", _TRAIN),
+    ("{n} that {be} {c}", _TRAIN),
+    ("{c} coloured {n}", _TRAIN),
+    ("{c} {n}", _TRAIN),
+    ("{n} which {be} {c}", _TEST),
+    ("{c} colored {n}", _TEST),
+)
 _COLOR_ONLY = (("{c} {h}", _TRAIN), ("{h} that {be} {c}", _TRAIN), ("{c} {h}", _TRAIN), ("{h} which {be} {c}", _TEST))
 _SHAPE_ONLY = (("{n}", _TRAIN), ("{n} of any colour", _TRAIN), ("{n}", _TRAIN), ("{n} whatever the colour", _TEST))
-_FRAMES = (("{X}", _TRAIN), ("put {X} in the bin", _TRAIN), ("pick up {X}", _TRAIN), ("pick {X} up", _TRAIN),
-           ("grab {X}", _TRAIN), ("take {X}", _TRAIN), ("move {X} into the bin", _TRAIN),
-           ("please put {X} in the basket", _TRAIN), ("i want {X}", _TRAIN), ("could you pick up {X}", _TRAIN),
-           ("drop {X} into the container", _TRAIN), ("put {X} away", _TRAIN), ("{intro} {X}, pick {them} up", _TRAIN),
-           ("find {X} and put {them} in the bin", _TRAIN), ("get {X} into the bin please", _TRAIN),
-           ("would you collect {X}", _TEST), ("place {X} in the bin", _TEST), ("i need {X} in the basket", _TEST),
-           ("{X} into the bin please", _TEST), ("{intro} {X}, put {them} in the bin", _TEST),
-           ("kindly fetch {X}", _TEST))
-_UNION2 = (("{a} and {b}", _TRAIN), ("{a}, {b}", _TRAIN), ("{a} and {b}", _TRAIN), ("{a} and also {b}", _TEST),
-           ("both {a} and {b}", _TEST))
+_FRAMES = (
+    ("{X}", _TRAIN),
+    ("put {X} in the bin", _TRAIN),
+    ("pick up {X}", _TRAIN),
+    ("pick {X} up", _TRAIN),
+    ("grab {X}", _TRAIN),
+    ("take {X}", _TRAIN),
+    ("move {X} into the bin", _TRAIN),
+    ("please put {X} in the basket", _TRAIN),
+    ("i want {X}", _TRAIN),
+    ("could you pick up {X}", _TRAIN),
+    ("drop {X} into the container", _TRAIN),
+    ("put {X} away", _TRAIN),
+    ("{intro} {X}, pick {them} up", _TRAIN),
+    ("find {X} and put {them} in the bin", _TRAIN),
+    ("get {X} into the bin please", _TRAIN),
+    ("would you collect {X}", _TEST),
+    ("place {X} in the bin", _TEST),
+    ("i need {X} in the basket", _TEST),
+    ("{X} into the bin please", _TEST),
+    ("{intro} {X}, put {them} in the bin", _TEST),
+    ("kindly fetch {X}", _TEST),
+)
+_UNION2 = (("{a} and {b}", _TRAIN), ("{a}, {b}", _TRAIN), ("{a} and {b}", _TRAIN), ("{a} and also {b}", _TEST), ("both {a} and {b}", _TEST))
 _UNION3 = (("{a}, {b} and {c}", _TRAIN), ("{a}, {b}, and {c}", _TRAIN), ("{a} and {b} and {c}", _TEST))
 # colour coordination sharing the noun: "{cs}" the colours ("red and blue"), "{n}" the plural noun or head
 _SHARED = (("{cs} {n}", _TRAIN), ("{cs} coloured {n}", _TRAIN), ("{cs} {n}", _TRAIN), ("{cs} colored {n}", _TEST))
 _COLORS2 = (("{a} and {b}", _TRAIN),)
 _COLORS3 = (("{a}, {b} and {c}", _TRAIN), ("{a}, {b}, and {c}", _TRAIN), ("{a} and {b} and {c}", _TEST))
-_EXCLUDE = (("all but {U}", _TRAIN), ("everything except {U}", _TRAIN), ("everything but {U}", _TRAIN),
-            ("all the toys except {U}", _TRAIN), ("all the objects but {U}", _TRAIN),
-            ("everything apart from {U}", _TRAIN),
-            ("all except {U}", _TEST), ("everything other than {U}", _TEST), ("every toy but {U}", _TEST))
-_EXCLUDE_SENTENCES = (("leave {U} and take the rest", _TRAIN), ("{U} stay, take everything else", _TRAIN),
-                      ("leave {U} behind and pick up the rest", _TEST))
+_EXCLUDE = (
+    ("all but {U}", _TRAIN),
+    ("everything except {U}", _TRAIN),
+    ("everything but {U}", _TRAIN),
+    ("all the toys except {U}", _TRAIN),
+    ("all the objects but {U}", _TRAIN),
+    ("everything apart from {U}", _TRAIN),
+    ("all except {U}", _TEST),
+    ("everything other than {U}", _TEST),
+    ("every toy but {U}", _TEST),
+)
+_EXCLUDE_SENTENCES = (("leave {U} and take the rest", _TRAIN), ("{U} stay, take everything else", _TRAIN), ("leave {U} behind and pick up the rest", _TEST))
 _EVERYTHING = (("everything", _TRAIN), ("all the toys", _TRAIN), ("all of the toys", _TEST))
 
 

@@ -216,12 +216,32 @@ class AttributeParser(SegmentalParser):
     VERSION = VERSION
     REFUSAL = "cannot load attribute parser model from {path}: {reason}"
 
-    def __init__(self, max_segment: int = 4, max_statements: int = 1, epochs: int = 6, learning_rate: float = 0.3,
-                 l2: float = 1e-5, unknown_rate: float = 0.5, beam: int = 8, stem: int = 0, min_known: float = 0.5,
-                 seed: int = 0, min_something: float = 0.5) -> None:
-        super().__init__(max_segment=max_segment, max_statements=max_statements, epochs=epochs,
-                         learning_rate=learning_rate, l2=l2, unknown_rate=unknown_rate, beam=beam, stem=stem,
-                         min_known=min_known, seed=seed)
+    def __init__(
+        self,
+        max_segment: int = 4,
+        max_statements: int = 1,
+        epochs: int = 6,
+        learning_rate: float = 0.3,
+        l2: float = 1e-5,
+        unknown_rate: float = 0.5,
+        beam: int = 8,
+        stem: int = 0,
+        min_known: float = 0.5,
+        seed: int = 0,
+        min_something: float = 0.5,
+    ) -> None:
+        super().__init__(
+            max_segment=max_segment,
+            max_statements=max_statements,
+            epochs=epochs,
+            learning_rate=learning_rate,
+            l2=l2,
+            unknown_rate=unknown_rate,
+            beam=beam,
+            stem=stem,
+            min_known=min_known,
+            seed=seed,
+        )
         self.min_something = min_something
 
     # -- the term language (hooks of the segmental learner) -------------------------
@@ -257,7 +277,7 @@ class AttributeParser(SegmentalParser):
         options: set[tuple[int, int, int, int, int]] = set()
         for order in orders:
             for k, s in enumerate(order):
-                stop = final if k == len(order) - 1 else states[order[:k + 1]]
+                stop = final if k == len(order) - 1 else states[order[: k + 1]]
                 options.add((states[order[:k]], stop, ids[Template((s,))], -1, -1))
         return sorted(options)
 

@@ -43,8 +43,7 @@ def train(corpus: Path, split: str | None = "train") -> typing.Any:
         parser.fit([text for text, _ in pairs], [lf for _, lf in pairs], progress=bar)
     shipped = _shipped(CORPUS)
     same = shipped.is_file() and corpus.resolve() == shipped.resolve()
-    parser.info_ = {"trained_on": {"data": CORPUS if same else corpus.name, "shipped": same, "split": split, "sha256": file_digest(corpus),
-                                   "n": len(pairs)}}
+    parser.info_ = {"trained_on": {"data": CORPUS if same else corpus.name, "shipped": same, "split": split, "sha256": file_digest(corpus), "n": len(pairs)}}
     return parser
 
 
@@ -57,8 +56,13 @@ def load_model(path: str | None = None) -> typing.Any:
     if path is not None:
         return AttributeParser.load(path)
     corpus = _shipped(CORPUS)
-    key = {"format": AttributeParser.FORMAT, "version": AttributeParser.VERSION, "params": AttributeParser().get_params(),
-           "corpus": file_digest(corpus), "split": "train"}
+    key = {
+        "format": AttributeParser.FORMAT,
+        "version": AttributeParser.VERSION,
+        "params": AttributeParser().get_params(),
+        "corpus": file_digest(corpus),
+        "split": "train",
+    }
     return load_or_train(AttributeParser.load, lambda: train(corpus), name="attributes", key=key, shipped=_shipped(MODEL))
 
 
@@ -87,8 +91,7 @@ def evaluate(parser: typing.Any, pairs: list[typing.Any], progress: typing.Any =
     precision = correct / parsed if parsed else 0.0
     recall = correct / len(pairs) if pairs else 0.0
     f1 = 2 * precision * recall / (precision + recall) if precision + recall else 0.0
-    return {"precision": round(precision, 4), "recall": round(recall, 4), "f1": round(f1, 4), "n": len(pairs),
-            "parsed": parsed, "correct": correct}
+    return {"precision": round(precision, 4), "recall": round(recall, 4), "f1": round(f1, 4), "n": len(pairs), "parsed": parsed, "correct": correct}
 
 
 def _train(args: argparse.Namespace, runtime: object) -> int:

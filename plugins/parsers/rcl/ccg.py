@@ -140,29 +140,25 @@ def _split(items: list[Item]) -> tuple[dict[str, list[Item]], dict[str, list[Ite
     return functions, closed
 
 
-def _combine(item: Callable[[M.Meaning, int, int], Item], left: list[Item], right: list[Item],
-             weights: Mapping[str, float]) -> None:
+def _combine(item: Callable[[M.Meaning, int, int], Item], left: list[Item], right: list[Item], weights: Mapping[str, float]) -> None:
     left_functions, left_closed = _split(left)
     right_functions, right_closed = _split(right)
     for type_, functions in left_functions.items():  # a takes b from its right
         for a in functions:
             for b in right_closed.get(type_, ()):
                 key = f"dir|{a.head}|{a.applied}|R"
-                item(M.apply(a.meaning, b.meaning[1]), a.head, a.applied + 1).add(
-                    weights.get(key, 0.0), {key: 1.0}, (a, b))
+                item(M.apply(a.meaning, b.meaning[1]), a.head, a.applied + 1).add(weights.get(key, 0.0), {key: 1.0}, (a, b))
     for type_, functions in right_functions.items():  # b takes a from its left
         for b in functions:
             for a in left_closed.get(type_, ()):
                 key = f"dir|{b.head}|{b.applied}|L"
-                item(M.apply(b.meaning, a.meaning[1]), b.head, b.applied + 1).add(
-                    weights.get(key, 0.0), {key: 1.0}, (a, b))
+                item(M.apply(b.meaning, a.meaning[1]), b.head, b.applied + 1).add(weights.get(key, 0.0), {key: 1.0}, (a, b))
     seq_weight = weights.get("seq", 0.0)
     for a in left_closed.get(T, ()):
         for b in right_closed.get(T, ()):
             ba, bb = a.meaning[1], b.meaning[1]
             key = f"seq|{ba[0]}|{bb[0]}"
-            item(((), M.sequence(ba, bb)), -1, 0).add(
-                weights.get(key, 0.0) + seq_weight, {key: 1.0, "seq": 1.0}, (a, b))
+            item(((), M.sequence(ba, bb)), -1, 0).add(weights.get(key, 0.0) + seq_weight, {key: 1.0, "seq": 1.0}, (a, b))
 
 
 def expectations(roots: Sequence[Item]) -> dict[str, float]:

@@ -153,12 +153,19 @@ TERMS: dict[str, Term] = _table(
     Term("left-loc", (), LOC, "the neighbour to the robot's left"),
     Term("right-loc", (), LOC, "the neighbour to the robot's right"),
     Term("exists", (LOC,), T, "L is a node"),
-    Term("move-to", (LOC,), T, "face L (turning if it is left/right) and move into it; "
-         "fails if L does not exist; current-loc is a no-op"),
-    Term("turn-left", (), T, "take the next available left: while no left neighbour exists, move forward "
-         "(fail if forward does not exist); then turn to face it, without moving"),
-    Term("turn-right", (), T, "take the next available right: while no right neighbour exists, move forward "
-         "(fail if forward does not exist); then turn to face it, without moving"),
+    Term("move-to", (LOC,), T, "face L (turning if it is left/right) and move into it; fails if L does not exist; current-loc is a no-op"),
+    Term(
+        "turn-left",
+        (),
+        T,
+        "take the next available left: while no left neighbour exists, move forward (fail if forward does not exist); then turn to face it, without moving",
+    ),
+    Term(
+        "turn-right",
+        (),
+        T,
+        "take the next available right: while no right neighbour exists, move forward (fail if forward does not exist); then turn to face it, without moving",
+    ),
     Term("and", (T, T), T, "both are true"),
     Term("or", (T, T), T, "either is true"),
     Term("not", (T,), T, "a is false"),
@@ -169,8 +176,7 @@ TERMS: dict[str, Term] = _table(
     Term("junction", (LOC,), T, "L is a junction; false if L does not exist"),
     Term("junction3", (LOC,), T, "L is a junction with exactly 3 neighbours"),
     Term("junction4", (LOC,), T, "L is a junction with exactly 4 neighbours"),
-    Term("turn-uniq-corner", (), T, "move forward until forward does not exist; then if exactly one of "
-         "left/right exists turn to face it, else fail"),
+    Term("turn-uniq-corner", (), T, "move forward until forward does not exist; then if exactly one of left/right exists turn to face it, else fail"),
     Term("take-uniq-exit", (), T, "in a room with exactly one neighbour: face it and move into it; else fail"),
     Term("do-sequentially", (T,), T, "each in turn; fails at the first failure", repeats=True),
     Term("verify", (T,), T, "fail if T is false"),
@@ -402,8 +408,7 @@ def parse(text: str) -> Expr:
             if name.kind != "word" or _INTEGER.match(name.text):
                 raise RCLSyntaxError(name.position, f"expected a term name after '(', got {name.describe()}")
             if name.text in CONSTANTS:
-                raise RCLSyntaxError(token.position,
-                                     f"{name.text} is a constant; write it without parentheses")
+                raise RCLSyntaxError(token.position, f"{name.text} is a constant; write it without parentheses")
             if not _NAME.match(name.text):
                 raise RCLSyntaxError(name.position, f"expected a term name after '(', got {name.text!r}")
             if name.text == INT:  # the op of integer literals, which are written as digits
@@ -430,8 +435,7 @@ def parse(text: str) -> Expr:
     if after.kind == ")":
         raise RCLSyntaxError(after.position, "expected the end of the program, got ')' with no '(' open")
     if after.kind != "end":
-        raise RCLSyntaxError(after.position, f"expected the end of the program, got {after.describe()}; "
-                                             "write several steps as one (do-sequentially ...)")
+        raise RCLSyntaxError(after.position, f"expected the end of the program, got {after.describe()}; write several steps as one (do-sequentially ...)")
     return expr
 
 
@@ -474,8 +478,7 @@ def _check(expr: Expr, expected: str | None, wanted_by: str | None) -> str:
     term = TERMS[expr.op]
     if not term.accepts(len(expr.args)):
         if term.constant:
-            raise RCLTypeError(expr.start, f"{term.name} is a constant and takes no arguments, "
-                                           f"got {len(expr.args)}")
+            raise RCLTypeError(expr.start, f"{term.name} is a constant and takes no arguments, got {len(expr.args)}")
         raise RCLTypeError(expr.start, f"{term.name} takes {term.arity()}, got {len(expr.args)}")
     for index, arg in enumerate(expr.args):
         _check(arg, term.param(index), term.name)

@@ -52,8 +52,7 @@ def induce(
         bit = 1 << index
         numbers = {v for v in values if v is not None}
         found = M.pieces(numbered(tree, numbers), max_size)
-        spans = {tuple(tokens[i:j]) for i in range(len(tokens))
-                 for j in range(i + 1, min(len(tokens), i + max_span) + 1)}
+        spans = {tuple(tokens[i:j]) for i in range(len(tokens)) for j in range(i + 1, min(len(tokens), i + max_span) + 1)}
         for span in spans:
             span_bits[span] = span_bits.get(span, 0) | bit
         for piece in found:

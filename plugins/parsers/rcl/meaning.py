@@ -30,8 +30,21 @@ from collections.abc import Iterator
 from .language import CONSTANTS, INT, LOC, TERMS, Expr, N, T
 
 __all__ = [
-    "NUM", "SEQ", "Meaning", "apply", "constants", "fits", "from_expr", "instantiate",
-    "is_closed", "node_type", "pieces", "read", "sequence", "to_expr", "to_text",
+    "NUM",
+    "SEQ",
+    "Meaning",
+    "apply",
+    "constants",
+    "fits",
+    "from_expr",
+    "instantiate",
+    "is_closed",
+    "node_type",
+    "pieces",
+    "read",
+    "sequence",
+    "to_expr",
+    "to_text",
 ]
 
 Node = tuple
@@ -140,7 +153,7 @@ def _replace(node: Node, path: tuple[int, ...], new: Node) -> Node:
     if not path:
         return new
     index = path[0]
-    return (*node[:index], _replace(node[index], path[1:], new), *node[index + 1:])
+    return (*node[:index], _replace(node[index], path[1:], new), *node[index + 1 :])
 
 
 def _disjoint(a: tuple[int, ...], b: tuple[int, ...]) -> bool:
@@ -259,7 +272,7 @@ def read(text: str) -> Meaning:
     """The meaning :func:`to_text` printed; ValueError on anything else."""
     types: list[str] = []
     if text.startswith("lambda "):
-        head, sep, text = text[len("lambda "):].partition(" . ")
+        head, sep, text = text[len("lambda ") :].partition(" . ")
         if not sep:
             raise ValueError("lambda without ' . '")
         for i, part in enumerate(head.split()):

@@ -72,10 +72,21 @@ class RclParser(Estimator):
     about 80 s on one core; on it they give about 25 % exact match (one fold).
     """
 
-    def __init__(self, beam: int = 6, epochs: int = 3, learning_rate: float = 0.5, decay: float = 0.01,
-                 max_span: int = 4, max_meaning_size: int = 12, per_span: int = 2, init_scale: float = 1.0,
-                 skip_weight: float = -1.0, max_tokens: int = 16, spelling_cutoff: float = 0.8,
-                 seed: int = 0) -> None:
+    def __init__(
+        self,
+        beam: int = 6,
+        epochs: int = 3,
+        learning_rate: float = 0.5,
+        decay: float = 0.01,
+        max_span: int = 4,
+        max_meaning_size: int = 12,
+        per_span: int = 2,
+        init_scale: float = 1.0,
+        skip_weight: float = -1.0,
+        max_tokens: int = 16,
+        spelling_cutoff: float = 0.8,
+        seed: int = 0,
+    ) -> None:
         self.beam = beam
         self.epochs = epochs
         self.learning_rate = learning_rate
@@ -190,6 +201,7 @@ class RclParser(Estimator):
                     meaning = (meaning[0], M.instantiate(meaning[1], numbers[0]))
                 out.append((meaning, self._entry_features[entry], entry))
             return out
+
         return lexical
 
     def _substitute(self, tokens: list[str]) -> list[str]:
@@ -253,8 +265,11 @@ class RclParser(Estimator):
     # -- the model file ----------------------------------------------------------------
 
     def _state(self) -> tuple[dict[str, typing.Any], dict[str, np.ndarray]]:
-        state = {"lexicon": [{"words": " ".join(words), "meaning": M.to_text(meaning)} for words, meaning in self.lexicon_],
-                 "vocabulary": self.vocabulary_, "features": self.features_}
+        state = {
+            "lexicon": [{"words": " ".join(words), "meaning": M.to_text(meaning)} for words, meaning in self.lexicon_],
+            "vocabulary": self.vocabulary_,
+            "features": self.features_,
+        }
         return state, {"weights": self.weights_}
 
     def _restore(self, state: dict[str, typing.Any], arrays: typing.Mapping[str, np.ndarray]) -> None:

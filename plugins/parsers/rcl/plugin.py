@@ -107,14 +107,12 @@ def _parse(args: argparse.Namespace, runtime: object) -> int:
         found = parser.partial(args.text)
         partial = {"rcl": to_text(found[0]), "probability": round(found[1], 6)} if found else None
     if args.json:
-        print_json({"rcl": best["rcl"], "probability": best["probability"], "nbest": nbest,
-                    **({} if nbest else {"partial": partial})})
+        print_json({"rcl": best["rcl"], "probability": best["probability"], "nbest": nbest, **({} if nbest else {"partial": partial})})
     elif nbest:
         for reading in nbest:
             print(f"{reading['probability']:.4f}  {reading['rcl']}")
     if not nbest:
-        closest = f"; closest partial parse: {partial['rcl']} (p={partial['probability']:.4f})" if partial else \
-            "; nothing in it was understood"
+        closest = f"; closest partial parse: {partial['rcl']} (p={partial['probability']:.4f})" if partial else "; nothing in it was understood"
         print(f"groundling: no parse for {args.text!r}{closest}", file=sys.stderr)
         return 1
     return 0
@@ -172,8 +170,15 @@ def _eval_routes(args: argparse.Namespace, runtime: object) -> int:
 
     paths = [Path(p) for p in args.data] if args.data else [_shipped(p) for p in ROUTES]
     try:
-        result = evaluate_routes(paths, model=args.model, learner_name=args.learner, folds=args.author_folds, nbest=args.nbest, seed=args.seed,
-                                 corpus=Path(args.corpus) if args.corpus else _shipped(CORPUS))
+        result = evaluate_routes(
+            paths,
+            model=args.model,
+            learner_name=args.learner,
+            folds=args.author_folds,
+            nbest=args.nbest,
+            seed=args.seed,
+            corpus=Path(args.corpus) if args.corpus else _shipped(CORPUS),
+        )
     except ValueError as exc:
         raise BadInput(str(exc)) from None
     print(f"success={result['success']} (without recovery {result['success_no_recovery']}) n={result['n']}", file=sys.stderr)
@@ -215,19 +220,21 @@ def groundling_add_commands(subparsers: argparse._SubParsersAction, groups: dict
     e.add_argument("--model", metavar="F", help="a model saved by 'groundling train parser' (default: the shipped one)")
     e.add_argument("--cv", type=int, metavar="K", help="K-fold cross-validation")
     e.add_argument("--split-by", choices=("author",), help="folds that keep each author on one side")
-    e.add_argument("--learner", choices=_learner_names(), default=_default_learner(),
-                   help="the learner to cross-validate (default: %(default)s)")
+    e.add_argument("--learner", choices=_learner_names(), default=_default_learner(), help="the learner to cross-validate (default: %(default)s)")
     e.add_argument("--seed", type=int, default=0)
     e.add_argument("--json", action="store_true")
     e.set_defaults(func=_eval_parser)
 
     r = groups["eval"].add_parser("routes", help="end-to-end route following with the RCL parser")
     r.add_argument("--data", metavar="F", action="append", help="route cases JSONL (default: the shipped short and long cases)")
-    r.add_argument("--model", metavar="F", help="use this model for every case (default: train per author fold, test on held-out authors; "
-                   "cases that name no authors are followed with the shipped model if none of their sentences is in its training data)")
+    r.add_argument(
+        "--model",
+        metavar="F",
+        help="use this model for every case (default: train per author fold, test on held-out authors; "
+        "cases that name no authors are followed with the shipped model if none of their sentences is in its training data)",
+    )
     r.add_argument("--corpus", metavar="F", help="corpus to train the per-fold models on (default: the shipped corpus)")
-    r.add_argument("--learner", choices=_learner_names(), default=_default_learner(),
-                   help="the learner trained per fold (default: %(default)s)")
+    r.add_argument("--learner", choices=_learner_names(), default=_default_learner(), help="the learner trained per fold (default: %(default)s)")
     r.add_argument("--author-folds", type=int, default=3, metavar="K")
     r.add_argument("--nbest", type=int, default=5, metavar="K", help="readings tried per sentence when recovering")
     r.add_argument("--seed", type=int, default=0)

@@ -87,9 +87,23 @@ _NOT_A_SIDE_WORD = -1e4
 """The side weight of a word that never names a side: a template with a side slot needs a side word."""
 
 # weight blocks: name -> which table indexes its rows
-_BLOCKS = ("bias", "word", "stem", "bigram", "first", "last", "before", "after", "length", "side", "skip",
-           "skip_next", "skip_prev", "count_default", "count_word")
-
+_BLOCKS = (
+    "bias",
+    "word",
+    "stem",
+    "bigram",
+    "first",
+    "last",
+    "before",
+    "after",
+    "length",
+    "side",
+    "skip",
+    "skip_next",
+    "skip_prev",
+    "count_default",
+    "count_word",
+)
 
 
 def forward(seg: np.ndarray, skip: np.ndarray) -> np.ndarray:
@@ -110,18 +124,18 @@ def forward(seg: np.ndarray, skip: np.ndarray) -> np.ndarray:
 class _Sentence(typing.NamedTuple):
     """A sentence as the model reads it: word ids, bigram ids and the number tokens' values."""
 
-    words: np.ndarray       # (T,) int, vocabulary ids
-    stems: np.ndarray       # (T,) int, ids of the words' first STEM letters (0 = unseen)
-    bigrams: np.ndarray     # (T-1,) int, bigram ids (0 = unseen)
-    values: np.ndarray      # (T,) int, the number a placeholder writes, -1 for other words
+    words: np.ndarray  # (T,) int, vocabulary ids
+    stems: np.ndarray  # (T,) int, ids of the words' first STEM letters (0 = unseen)
+    bigrams: np.ndarray  # (T-1,) int, bigram ids (0 = unseen)
+    values: np.ndarray  # (T,) int, the number a placeholder writes, -1 for other words
 
 
 class _Scores(typing.NamedTuple):
-    base: np.ndarray        # (T, L, Y) template score of each segment (start, length-1), -inf where out of range
-    side: np.ndarray        # (T, L, 2) log-sum over the segment's words of each side's naming weight
-    count_any: np.ndarray   # (T, L, Y) log-sum over the count options (default one, or any number word)
-    total: np.ndarray       # (T, L, Y) base + slots, marginalised over the fillers
-    skip: np.ndarray        # (T,) weight of skipping each word
+    base: np.ndarray  # (T, L, Y) template score of each segment (start, length-1), -inf where out of range
+    side: np.ndarray  # (T, L, 2) log-sum over the segment's words of each side's naming weight
+    count_any: np.ndarray  # (T, L, Y) log-sum over the count options (default one, or any number word)
+    total: np.ndarray  # (T, L, Y) base + slots, marginalised over the fillers
+    skip: np.ndarray  # (T,) weight of skipping each word
 
 
 class SegmentalParser(Estimator):
@@ -160,9 +174,19 @@ class SegmentalParser(Estimator):
     def _read_template(self, text: str) -> Template:
         return Template.read(text)
 
-    def __init__(self, max_segment: int = 12, max_statements: int = 3, epochs: int = 8, learning_rate: float = 0.3,
-                 l2: float = 1e-5, unknown_rate: float = 0.5, beam: int = 8,
-                 stem: int = 0, min_known: float = 0.5, seed: int = 0) -> None:
+    def __init__(
+        self,
+        max_segment: int = 12,
+        max_statements: int = 3,
+        epochs: int = 8,
+        learning_rate: float = 0.3,
+        l2: float = 1e-5,
+        unknown_rate: float = 0.5,
+        beam: int = 8,
+        stem: int = 0,
+        min_known: float = 0.5,
+        seed: int = 0,
+    ) -> None:
         self.max_segment = max_segment
         self.max_statements = max_statements
         self.epochs = epochs
@@ -217,8 +241,7 @@ class SegmentalParser(Estimator):
                     drop = (rng.random(len(sentence.words)) < self.unknown_rate) & rare[sentence.words]
                     if drop.any():
                         words = np.where(drop, unknown_id, sentence.words)
-                        sentence = _Sentence(words, np.where(drop, 0, sentence.stems), self._bigram_ids(words),
-                                             sentence.values)
+                        sentence = _Sentence(words, np.where(drop, 0, sentence.stems), self._bigram_ids(words), sentence.values)
                 grad = self._gradient(sentence, golds[index])
                 if grad is None:
                     unreachable += 1
@@ -262,16 +285,26 @@ class SegmentalParser(Estimator):
         self._template_ids = {t: i for i, t in enumerate(self.templates_)}
         self._has_side = np.array([t.has_side for t in self.templates_], dtype=bool)
         self._has_count = np.array([t.has_count for t in self.templates_], dtype=bool)
-        self._speller = Speller({w: n for w, n in zip(self.vocabulary_, self.counts_)
-                                 if w not in (UNKNOWN, PLACEHOLDER) and w[0].isalnum()})
+        self._speller = Speller({w: n for w, n in zip(self.vocabulary_, self.counts_) if w not in (UNKNOWN, PLACEHOLDER) and w[0].isalnum()})
 
     def _init_weights(self, data: list[tuple[list[str], list[int | None], list[Expr]]]) -> None:
         V, B, Y, L = len(self.vocabulary_), len(self.bigrams_), len(self.templates_), self.max_segment
         w = {
-            "bias": np.zeros(Y), "word": np.zeros((V, Y)), "stem": np.zeros((len(self.stems_), Y)), "bigram": np.zeros((B, Y)), "first": np.zeros((V, Y)),
-            "before": np.zeros((V + 1, Y)), "after": np.zeros((V + 1, Y)), "skip_next": np.zeros(B), "skip_prev": np.zeros(B),
-            "last": np.zeros((V, Y)), "length": np.zeros((L, Y)), "side": np.zeros((V, 2)), "skip": np.zeros(V),
-            "count_default": np.zeros(Y), "count_word": np.zeros(Y),
+            "bias": np.zeros(Y),
+            "word": np.zeros((V, Y)),
+            "stem": np.zeros((len(self.stems_), Y)),
+            "bigram": np.zeros((B, Y)),
+            "first": np.zeros((V, Y)),
+            "before": np.zeros((V + 1, Y)),
+            "after": np.zeros((V + 1, Y)),
+            "skip_next": np.zeros(B),
+            "skip_prev": np.zeros(B),
+            "last": np.zeros((V, Y)),
+            "length": np.zeros((L, Y)),
+            "side": np.zeros((V, 2)),
+            "skip": np.zeros(V),
+            "count_default": np.zeros(Y),
+            "count_word": np.zeros(Y),
         }
         w["side"] = self._side_words(data)
         self.weights_ = w
@@ -287,8 +320,9 @@ class SegmentalParser(Estimator):
         word (lift >= 0.6) names a side too: that is how a typo seen once is kept.
         """
         V = len(self.vocabulary_)
-        has = np.array([[f"{side}-loc" in " ".join(map(str, stmts)) or f"turn-{side}" in " ".join(map(str, stmts))
-                         for side in SIDES] for _, _, stmts in data], dtype=float)
+        has = np.array(
+            [[f"{side}-loc" in " ".join(map(str, stmts)) or f"turn-{side}" in " ".join(map(str, stmts)) for side in SIDES] for _, _, stmts in data], dtype=float
+        )
         present = np.zeros((len(data), V), dtype=bool)
         for row, (tokens, _, _) in enumerate(data):
             present[row, [self._word_ids[t] for t in tokens]] = True
@@ -315,8 +349,7 @@ class SegmentalParser(Estimator):
                 if found is None or found[0] not in self._template_ids:
                     continue
                 template, side, count = found
-                options.append((start, stop, self._template_ids[template],
-                                SIDES.index(side) if side is not None else -1, count if count is not None else -1))
+                options.append((start, stop, self._template_ids[template], SIDES.index(side) if side is not None else -1, count if count is not None else -1))
         return options
 
     # -- encoding and scoring ----------------------------------------------------------
@@ -325,21 +358,18 @@ class SegmentalParser(Estimator):
         """The stem feature's key: the first ``stem`` letters, so inflections share weights ("turns", "turn")."""
         if self.stem <= 0:
             return ""
-        return word[:self.stem] if len(word) > self.stem else word
+        return word[: self.stem] if len(word) > self.stem else word
 
     def _bigram_ids(self, words: np.ndarray) -> np.ndarray:
         vocab = self.vocabulary_
-        return np.array([self._bigram_index.get(f"{vocab[a]} {vocab[b]}", 0) for a, b in itertools.pairwise(words.tolist())],
-                        dtype=np.int64)
+        return np.array([self._bigram_index.get(f"{vocab[a]} {vocab[b]}", 0) for a, b in itertools.pairwise(words.tolist())], dtype=np.int64)
 
     def _encode(self, tokens: list[str], values: list[int | None], raw: list[str] | None = None) -> _Sentence:
         """Ids of ``tokens``; stems come from ``raw`` (the words as written) where a token is unknown."""
         words = np.array([self._word_ids.get(t, 0) for t in tokens], dtype=np.int64)
         raw = raw or tokens
-        stems = np.array([self._stem_index.get(self._stem(t if t != UNKNOWN else r), 0) for t, r in zip(tokens, raw)],
-                         dtype=np.int64)
-        return _Sentence(words, stems, self._bigram_ids(words),
-                         np.array([-1 if v is None else v for v in values], dtype=np.int64))
+        stems = np.array([self._stem_index.get(self._stem(t if t != UNKNOWN else r), 0) for t, r in zip(tokens, raw)], dtype=np.int64)
+        return _Sentence(words, stems, self._bigram_ids(words), np.array([-1 if v is None else v for v in values], dtype=np.int64))
 
     def _scores(self, s: _Sentence) -> _Scores:
         w = self.weights_
@@ -361,17 +391,18 @@ class SegmentalParser(Estimator):
         running = np.full((T, 2), -np.inf)
         for length in range(1, L + 1):
             n = T - length + 1
-            score = cum[length:length + n] - cum[:n]
+            score = cum[length : length + n] - cum[:n]
             if length > 1:
-                score = score + cum_big[length - 1:length - 1 + n] - cum_big[:n]
-            score = (score + first[:n] + last[length - 1:length - 1 + n] + before[:n] + after[length - 1:length - 1 + n]
-                     + w["length"][length - 1] + w["bias"])
+                score = score + cum_big[length - 1 : length - 1 + n] - cum_big[:n]
+            score = (
+                score + first[:n] + last[length - 1 : length - 1 + n] + before[:n] + after[length - 1 : length - 1 + n] + w["length"][length - 1] + w["bias"]
+            )
             # a segment of unknown words only evokes nothing: every reading rests on a word the model knows
-            known = cum_known[length:length + n] - cum_known[:n]
+            known = cum_known[length : length + n] - cum_known[:n]
             base[:n, length - 1] = np.where(known[:, None] > 0, score, -np.inf)
-            running = np.logaddexp(running[:n], side_word[length - 1:length - 1 + n])
+            running = np.logaddexp(running[:n], side_word[length - 1 : length - 1 + n])
             side[:n, length - 1] = running
-            numbers = cum_number[length:length + n] - cum_number[:n]
+            numbers = cum_number[length : length + n] - cum_number[:n]
             with np.errstate(divide="ignore"):
                 count_any[:n, length - 1] = np.logaddexp(w["count_default"], w["count_word"] + np.log(numbers)[:, None])
         side_any = np.logaddexp(side[..., 0], side[..., 1])
@@ -436,8 +467,7 @@ class SegmentalParser(Estimator):
                 stop_at = np.minimum(starts + lengths[None, :], T)
                 n_match = matches[stop_at] - matches[starts]
                 with np.errstate(divide="ignore"):
-                    options = np.logaddexp(self.weights_["count_default"][y] if count == 1 else -np.inf,
-                                           self.weights_["count_word"][y] + np.log(n_match))
+                    options = np.logaddexp(self.weights_["count_default"][y] if count == 1 else -np.inf, self.weights_["count_word"][y] + np.log(n_match))
                 score = score + options
             option_scores.append(score)
         starts = np.array([o[0] for o in gold])
@@ -483,8 +513,17 @@ class SegmentalParser(Estimator):
         goldx = self._accumulate(s, sc, gm, g_skip, g_side_mass, sc.side, g_count_default, g_count_word)
         return {name: goldx[name] - model[name] for name in model}
 
-    def _accumulate(self, s: _Sentence, sc: _Scores, m: np.ndarray, skip_m: np.ndarray, side_mass: np.ndarray,
-                    side_norm: np.ndarray, count_default: np.ndarray, count_word: np.ndarray) -> dict[str, np.ndarray]:
+    def _accumulate(
+        self,
+        s: _Sentence,
+        sc: _Scores,
+        m: np.ndarray,
+        skip_m: np.ndarray,
+        side_mass: np.ndarray,
+        side_norm: np.ndarray,
+        count_default: np.ndarray,
+        count_word: np.ndarray,
+    ) -> dict[str, np.ndarray]:
         """Feature expectations from segment marginals ``m`` (T, L, Y) and the slot responsibilities."""
         w = self.weights_
         T, L, Y = m.shape
@@ -500,13 +539,12 @@ class SegmentalParser(Estimator):
         for length in range(1, L + 1):
             n = T - length + 1
             ml = m[:n, length - 1]
-            last_m[length - 1:length - 1 + n] += ml
+            last_m[length - 1 : length - 1 + n] += ml
             for offset in range(length):
-                per_word[offset:offset + n] += ml
+                per_word[offset : offset + n] += ml
                 if offset < length - 1:
-                    per_bigram[offset:offset + n] += ml
-                side_g[offset:offset + n] += side_mass[:n, length - 1] * np.exp(
-                    side_word[offset:offset + n] - side_norm[:n, length - 1])
+                    per_bigram[offset : offset + n] += ml
+                side_g[offset : offset + n] += side_mass[:n, length - 1] * np.exp(side_word[offset : offset + n] - side_norm[:n, length - 1])
         np.add.at(g["word"], s.words, per_word)
         np.add.at(g["stem"], s.stems, per_word)
         g["stem"][0] = 0.0
@@ -564,7 +602,7 @@ class SegmentalParser(Estimator):
         for i in range(T):
             for length in range(1, min(L, T - i) + 1):
                 found: dict[tuple[str, ...], float] = {}
-                numbers = collections.Counter(int(v) for v in s.values[i:i + length] if v >= 0)
+                numbers = collections.Counter(int(v) for v in s.values[i : i + length] if v >= 0)
                 for y in top[i, length - 1]:
                     base = sc.base[i, length - 1, y]
                     if not np.isfinite(base) or base + 30 < seg[i, length - 1]:
@@ -582,7 +620,7 @@ class SegmentalParser(Estimator):
                             key = template.fill(side, count)
                             score = base + side_score + count_score
                             found[key] = logaddexp(found.get(key, -math.inf), float(score))
-                options[(i, length)] = sorted(((v, k) for k, v in found.items()), reverse=True)[:per_segment * 2]
+                options[(i, length)] = sorted(((v, k) for k, v in found.items()), reverse=True)[: per_segment * 2]
         skip = sc.skip.tolist()
         beams: list[dict[tuple[str, ...], float]] = [dict() for _ in range(T + 1)]
         beams[0][()] = 0.0
@@ -596,13 +634,12 @@ class SegmentalParser(Estimator):
                     for option_score, stmts in options.get((i, length), ()):
                         new = key + stmts
                         here[new] = logaddexp(here.get(new, -math.inf), score + option_score)
-            beams[j] = dict(sorted(here.items(), key=lambda kv: -kv[1])[:self.beam])
+            beams[j] = dict(sorted(here.items(), key=lambda kv: -kv[1])[: self.beam])
         empty = float(np.sum(sc.skip)) - z
         something = -math.expm1(empty) if empty < 0 else 0.0
         if something <= 1e-300:
             return [], known
-        readings = [(key, math.exp(score - z) / something)
-                    for key, score in sorted(beams[T].items(), key=lambda kv: -kv[1]) if key]
+        readings = [(key, math.exp(score - z) / something) for key, score in sorted(beams[T].items(), key=lambda kv: -kv[1]) if key]
         return readings, known
 
     def parse(self, text: str, nbest: int = 5) -> list[tuple[Expr, float]]:
@@ -682,8 +719,13 @@ class SegmentalParser(Estimator):
     # -- the model file ----------------------------------------------------------------
 
     def _state(self) -> tuple[dict[str, typing.Any], dict[str, np.ndarray]]:
-        state = {"vocabulary": self.vocabulary_, "counts": self.counts_, "bigrams": self.bigrams_, "stems": self.stems_,
-                 "templates": [str(t) for t in self.templates_]}
+        state = {
+            "vocabulary": self.vocabulary_,
+            "counts": self.counts_,
+            "bigrams": self.bigrams_,
+            "stems": self.stems_,
+            "templates": [str(t) for t in self.templates_],
+        }
         return state, {name: w.astype(np.float32) for name, w in self.weights_.items()}
 
     def _restore(self, state: dict[str, typing.Any], arrays: typing.Mapping[str, np.ndarray]) -> None:
@@ -697,10 +739,23 @@ class SegmentalParser(Estimator):
         self.stems_ = [str(b) for b in state["stems"]]
         self.templates_ = [self._read_template(str(t)) for t in state["templates"]]
         V, B, Y = len(self.vocabulary_), len(self.bigrams_), len(self.templates_)
-        shapes = {"bias": (Y,), "word": (V, Y), "stem": (len(self.stems_), Y), "bigram": (B, Y), "first": (V, Y), "last": (V, Y),
-                  "before": (V + 1, Y), "after": (V + 1, Y), "skip_next": (B,), "skip_prev": (B,),
-                  "length": (self.max_segment, Y), "side": (V, 2), "skip": (V,), "count_default": (Y,),
-                  "count_word": (Y,)}
+        shapes = {
+            "bias": (Y,),
+            "word": (V, Y),
+            "stem": (len(self.stems_), Y),
+            "bigram": (B, Y),
+            "first": (V, Y),
+            "last": (V, Y),
+            "before": (V + 1, Y),
+            "after": (V + 1, Y),
+            "skip_next": (B,),
+            "skip_prev": (B,),
+            "length": (self.max_segment, Y),
+            "side": (V, 2),
+            "skip": (V,),
+            "count_default": (Y,),
+            "count_word": (Y,),
+        }
         weights = {}
         for name, shape in shapes.items():
             array = np.asarray(arrays[name], dtype=np.float64)

@@ -32,8 +32,23 @@ if typing.TYPE_CHECKING:
     from groundling.plugins.perception.chess.board import BoardEstimate
     from groundling.plugins.perception.chess.heights import HeightTable
 
-__all__ = ["BLACK", "BOARD", "EMPTY", "EXPECTED", "MOVE", "OCCUPANCY", "PIECES", "POSITION", "WHITE", "BoardBelief",
-           "MoveBelief", "OccupancyBelief", "PiecesBelief", "occupancy_of", "placement_of"]
+__all__ = [
+    "BLACK",
+    "BOARD",
+    "EMPTY",
+    "EXPECTED",
+    "MOVE",
+    "OCCUPANCY",
+    "PIECES",
+    "POSITION",
+    "WHITE",
+    "BoardBelief",
+    "MoveBelief",
+    "OccupancyBelief",
+    "PiecesBelief",
+    "occupancy_of",
+    "placement_of",
+]
 
 BOARD = "/beliefs/chess/board"
 PIECES = "/beliefs/chess/pieces"
@@ -105,8 +120,7 @@ class BoardBelief(Belief):
         """The perception module's geometry object for this belief (what a manipulator or a servo takes)."""
         from groundling.plugins.perception.chess.board import BoardEstimate
 
-        return BoardEstimate(self.status, self.reason, np.array(self.T_base_board, dtype=float) if self.found else None,
-                             self.square_m, stamp=self.stamp)
+        return BoardEstimate(self.status, self.reason, np.array(self.T_base_board, dtype=float) if self.found else None, self.square_m, stamp=self.stamp)
 
     @classmethod
     def of(cls, estimate: BoardEstimate, camera: str = "shoulder") -> BoardBelief:
@@ -143,8 +157,13 @@ class PiecesBelief(Belief):
 
     @classmethod
     def of(cls, table: HeightTable, stamp: float, colours: np.ndarray) -> PiecesBelief:
-        return cls(stamp, float(table.square_m), {chess.piece_name(t): float(h) for t, h in sorted(table.heights.items())},
-                   tuple(chess.piece_name(t) for t in table.measured), np.asarray(colours, dtype=float))
+        return cls(
+            stamp,
+            float(table.square_m),
+            {chess.piece_name(t): float(h) for t, h in sorted(table.heights.items())},
+            tuple(chess.piece_name(t) for t in table.measured),
+            np.asarray(colours, dtype=float),
+        )
 
 
 @register

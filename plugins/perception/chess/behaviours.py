@@ -104,8 +104,9 @@ class ChessPerception:
             return BoardState(CANNOT_TELL, squares, np.zeros(64), str(exc), last.stamp if last is not None else 0.0, False)
         return self.perceiver.update(frame)
 
-    def settled(self, camera: str, *, settle_frames: int, timeout_s: float, expected: np.ndarray | None = None,
-                stop: typing.Callable[[], bool] = lambda: False) -> tuple[BoardState, bool]:
+    def settled(
+        self, camera: str, *, settle_frames: int, timeout_s: float, expected: np.ndarray | None = None, stop: typing.Callable[[], bool] = lambda: False
+    ) -> tuple[BoardState, bool]:
         """The first state seen ``settle_frames`` times in a row with nothing over the board, and whether it settled.
 
         With ``expected`` (64 colours), returns as soon as one fresh look shows
@@ -143,8 +144,15 @@ def perception_of(runtime: typing.Any) -> ChessPerception:
 
 def belief_of(state: BoardState, settled: bool = False) -> api.OccupancyBelief:
     """The occupancy belief of a perceived board state."""
-    return api.OccupancyBelief(state.status, float(state.stamp), np.asarray(state.squares, dtype=np.int8),
-                               np.asarray(state.confidence, dtype=float), state.reason, bool(state.fresh), settled)
+    return api.OccupancyBelief(
+        state.status,
+        float(state.stamp),
+        np.asarray(state.squares, dtype=np.int8),
+        np.asarray(state.confidence, dtype=float),
+        state.reason,
+        bool(state.fresh),
+        settled,
+    )
 
 
 class _PerceptionStep(ThreadedStep):
@@ -200,8 +208,15 @@ class Pieces(_PerceptionStep):
     FAILURE when the board was not found or does not show the initial position.
     """
 
-    def __init__(self, name: str, camera: str = "shoulder", height_frames: int = 3, board_key: str = api.BOARD,
-                 pieces_key: str = api.PIECES, occupancy_key: str = api.OCCUPANCY) -> None:
+    def __init__(
+        self,
+        name: str,
+        camera: str = "shoulder",
+        height_frames: int = 3,
+        board_key: str = api.BOARD,
+        pieces_key: str = api.PIECES,
+        occupancy_key: str = api.OCCUPANCY,
+    ) -> None:
         super().__init__(name)
         if height_frames < 1:
             raise ValueError("height_frames must be >= 1")
@@ -244,9 +259,17 @@ class Occupancy(_PerceptionStep):
     other than ``expected_key``, seen twice; FAILURE after ``timeout_s``).
     """
 
-    def __init__(self, name: str, camera: str = "shoulder", wait_for: str = "settled", settle_frames: int = 2,
-                 timeout_s: float = 20.0, expected_key: str = "", occupancy_key: str = api.OCCUPANCY,
-                 board_key: str = api.BOARD) -> None:
+    def __init__(
+        self,
+        name: str,
+        camera: str = "shoulder",
+        wait_for: str = "settled",
+        settle_frames: int = 2,
+        timeout_s: float = 20.0,
+        expected_key: str = "",
+        occupancy_key: str = api.OCCUPANCY,
+        board_key: str = api.BOARD,
+    ) -> None:
         super().__init__(name)
         if wait_for not in WAITS:
             raise ValueError(f"wait_for must be one of {', '.join(WAITS)}, not {wait_for!r}")
@@ -281,14 +304,14 @@ class Occupancy(_PerceptionStep):
     def _wait(self, subject: ChessPerception) -> tuple[BoardState, bool]:
         stop = self.cancelled.is_set
         if self.wait_for == "settled":
-            return subject.settled(self.camera, settle_frames=self.settle_frames, timeout_s=self.timeout_s,
-                                   expected=self.expected, stop=stop)
+            return subject.settled(self.camera, settle_frames=self.settle_frames, timeout_s=self.timeout_s, expected=self.expected, stop=stop)
         deadline = time.monotonic() + self.timeout_s
         assert self.expected is not None
         while True:
             if self.wait_for == "expected":
-                state, settled = subject.settled(self.camera, settle_frames=self.settle_frames, timeout_s=min(5.0, self.timeout_s),
-                                                 expected=self.expected, stop=stop)
+                state, settled = subject.settled(
+                    self.camera, settle_frames=self.settle_frames, timeout_s=min(5.0, self.timeout_s), expected=self.expected, stop=stop
+                )
                 if (state.ok and np.array_equal(state.squares, self.expected)) or time.monotonic() > deadline or stop():
                     return state, settled
             else:
@@ -311,8 +334,7 @@ class Moves(_PerceptionStep):
 
     threaded = False
 
-    def __init__(self, name: str, occupancy_key: str = api.OCCUPANCY, position_key: str = api.POSITION,
-                 move_key: str = api.MOVE) -> None:
+    def __init__(self, name: str, occupancy_key: str = api.OCCUPANCY, position_key: str = api.POSITION, move_key: str = api.MOVE) -> None:
         super().__init__(name)
         self.occupancy_key, self.position_key, self.move_key = occupancy_key, position_key, move_key
         self.bb.register_key(key=occupancy_key, access=Access.READ)
@@ -327,8 +349,15 @@ class Moves(_PerceptionStep):
             return False
         board = chess.Board(fen)
         inference, astray = infer_opponent_move(board, seen.squares)
-        self.inferred = api.MoveBelief(inference.kind, fen, seen.stamp, inference.move.uci() if inference.move else "",
-                                       tuple(m.uci() for m in inference.candidates), inference.seen, tuple(astray))
+        self.inferred = api.MoveBelief(
+            inference.kind,
+            fen,
+            seen.stamp,
+            inference.move.uci() if inference.move else "",
+            tuple(m.uci() for m in inference.candidates),
+            inference.seen,
+            tuple(astray),
+        )
         return True
 
     def publish(self, subject: ChessPerception) -> None:

@@ -208,9 +208,11 @@ class BoardEstimate:
         if not self.found:
             return f"<BoardEstimate {self.status}: {self.reason}>"
         c = self.centre
-        return (f"<BoardEstimate found at ({c[0]:.3f}, {c[1]:.3f}, {c[2]:.3f}) m, yaw {math.degrees(self.yaw()):.1f} deg, "
-                f"square {self.square_m * 1000:.1f} mm, {self.corners}/49 corners, rms {self.residual_m * 1000:.1f} mm"
-                f"{', tracked' if self.tracked else ''}>")
+        return (
+            f"<BoardEstimate found at ({c[0]:.3f}, {c[1]:.3f}, {c[2]:.3f}) m, yaw {math.degrees(self.yaw()):.1f} deg, "
+            f"square {self.square_m * 1000:.1f} mm, {self.corners}/49 corners, rms {self.residual_m * 1000:.1f} mm"
+            f"{', tracked' if self.tracked else ''}>"
+        )
 
 
 # -- image side ------------------------------------------------------------------------
@@ -221,9 +223,17 @@ def grey_image(rgb: np.ndarray) -> np.ndarray:
     return cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY).astype(np.float32)
 
 
-def saddle_points(grey: np.ndarray, *, sigma_px: float = 1.5, nms_px: int = 7, min_response: float = 150.0,
-                  relative: float = 0.08, max_points: int = 400, min_x_score: float = 0.5,
-                  roi: tuple[int, int, int, int] | None = None) -> tuple[np.ndarray, np.ndarray]:
+def saddle_points(
+    grey: np.ndarray,
+    *,
+    sigma_px: float = 1.5,
+    nms_px: int = 7,
+    min_response: float = 150.0,
+    relative: float = 0.08,
+    max_points: int = 400,
+    min_x_score: float = 0.5,
+    roi: tuple[int, int, int, int] | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
     """X-corner candidates of a grey image: (N, 2) sub-pixel (u, v) and their saddle responses.
 
     The response is ``Ixy^2 - Ixx Iyy`` of the image smoothed with a Gaussian
@@ -357,8 +367,7 @@ def _fit_plane_lsq(points: np.ndarray) -> tuple[np.ndarray, float]:
     return normal, -float(normal @ centroid)
 
 
-def fit_plane_ransac(points: np.ndarray, threshold: float, rng: np.random.Generator,
-                     iterations: int = 150) -> tuple[np.ndarray, float, np.ndarray] | None:
+def fit_plane_ransac(points: np.ndarray, threshold: float, rng: np.random.Generator, iterations: int = 150) -> tuple[np.ndarray, float, np.ndarray] | None:
     """The plane most points lie within ``threshold`` of: (unit normal, offset, inlier mask), refined by least squares.
 
     All hypotheses are drawn and scored at once (an iterations x N distance
@@ -486,10 +495,20 @@ class BoardLocator:
     places. ``seed`` seeds the RANSAC, so a frame always gives the same answer.
     """
 
-    def __init__(self, *, seed: int = 0, near_side: str = "white", robot_xy: tuple[float, float] = (0.0, 0.0),
-                 square_range_m: tuple[float, float] = (0.02, 0.09), max_view_angle_deg: float = 72.0,
-                 min_square_px: float = 7.0, min_corners: int = 10, min_contrast: float = 12.0,
-                 min_margin_squares: float = 3.0, sigma_px: float = 1.5) -> None:
+    def __init__(
+        self,
+        *,
+        seed: int = 0,
+        near_side: str = "white",
+        robot_xy: tuple[float, float] = (0.0, 0.0),
+        square_range_m: tuple[float, float] = (0.02, 0.09),
+        max_view_angle_deg: float = 72.0,
+        min_square_px: float = 7.0,
+        min_corners: int = 10,
+        min_contrast: float = 12.0,
+        min_margin_squares: float = 3.0,
+        sigma_px: float = 1.5,
+    ) -> None:
         if near_side not in ("white", "black"):
             raise ValueError(f"near_side is 'white' or 'black', not {near_side!r}")
         self.seed = seed
@@ -585,13 +604,13 @@ class BoardLocator:
         order = np.argsort(-support)
         choice = int(order[0])
         i0, j0 = starts[choice]
-        contrast = 2.0 * abs(float(_checker_scores(blocks[choice:choice + 1])[0]))
+        contrast = 2.0 * abs(float(_checker_scores(blocks[choice : choice + 1])[0]))
         if not contrast >= self.min_contrast or support[choice] <= 0:
-            return BoardEstimate(CANNOT_TELL, f"a grid of corners without a light/dark square pattern (contrast {contrast:.0f})",
-                                 stamp=frame.stamp)
+            return BoardEstimate(CANNOT_TELL, f"a grid of corners without a light/dark square pattern (contrast {contrast:.0f})", stamp=frame.stamp)
         if len(order) > 1 and support[choice] - support[order[1]] < self.min_margin_squares:
-            return BoardEstimate(CANNOT_TELL, "the visible part of the grid fits more than one place on the board "
-                                 f"({int(best)} corners seen)", stamp=frame.stamp)
+            return BoardEstimate(
+                CANNOT_TELL, f"the visible part of the grid fits more than one place on the board ({int(best)} corners seen)", stamp=frame.stamp
+            )
         score = 1.0 if light_first[choice] else -1.0
         di, dj = ij[:, 0] - i0, ij[:, 1] - j0
         inside = (di >= 0) & (di < 7) & (dj >= 0) & (dj < 7)
@@ -617,23 +636,33 @@ class BoardLocator:
                     return oblique
         return BoardEstimate(NOT_FOUND, reason, stamp=frame.stamp)
 
-    def _too_oblique(self, camera: _Camera, normal: np.ndarray, offset: float, point: np.ndarray, square: float,
-                     frame: RGBDFrame) -> BoardEstimate | None:
+    def _too_oblique(self, camera: _Camera, normal: np.ndarray, offset: float, point: np.ndarray, square: float, frame: RGBDFrame) -> BoardEstimate | None:
         sight = point - camera.centre
         distance = float(np.linalg.norm(sight))
         cosine = abs(float(normal @ sight)) / max(distance, 1e-9)
         angle = math.degrees(math.acos(min(1.0, cosine)))
         square_px = camera.K[0, 0] * square / max(distance, 1e-9) * cosine
         if angle > self.max_view_angle_deg:
-            return BoardEstimate(CANNOT_TELL, f"the surface is seen at {angle:.0f} deg from its normal, too oblique to judge squares",
-                                 view_angle_deg=angle, stamp=frame.stamp)
+            return BoardEstimate(
+                CANNOT_TELL, f"the surface is seen at {angle:.0f} deg from its normal, too oblique to judge squares", view_angle_deg=angle, stamp=frame.stamp
+            )
         if square_px < self.min_square_px:
-            return BoardEstimate(CANNOT_TELL, f"squares would be {square_px:.1f} px, too small to judge", view_angle_deg=angle,
-                                 stamp=frame.stamp)
+            return BoardEstimate(CANNOT_TELL, f"squares would be {square_px:.1f} px, too small to judge", view_angle_deg=angle, stamp=frame.stamp)
         return None
 
-    def _cell_values(self, frame: RGBDFrame, camera: _Camera, normal: np.ndarray, offset: float, origin: np.ndarray,
-                     e1: np.ndarray, e2: np.ndarray, ab: np.ndarray, t: np.ndarray, cells: np.ndarray) -> np.ndarray:
+    def _cell_values(
+        self,
+        frame: RGBDFrame,
+        camera: _Camera,
+        normal: np.ndarray,
+        offset: float,
+        origin: np.ndarray,
+        e1: np.ndarray,
+        e2: np.ndarray,
+        ab: np.ndarray,
+        t: np.ndarray,
+        cells: np.ndarray,
+    ) -> np.ndarray:
         """Median grey of the visible board surface in each lattice cell (cell (i, j) spans lattice [i, i+1] x [j, j+1])."""
         ox, oy = np.meshgrid(_SAMPLE_OFFSETS, _SAMPLE_OFFSETS, indexing="ij")
         lattice = (cells[:, None, :] + np.stack([ox.ravel(), oy.ravel()], axis=1)[None, :, :]).reshape(-1, 2)
@@ -676,8 +705,7 @@ class BoardLocator:
                 if again is None:
                     return None
                 predicted = again
-        estimate = self._finish(frame, camera, uv[used], _CORNER_IDX[rows], normal, offset, tracked=True,
-                                square_hint=previous.square_m)
+        estimate = self._finish(frame, camera, uv[used], _CORNER_IDX[rows], normal, offset, tracked=True, square_hint=previous.square_m)
         if estimate is None or estimate.residual_m > 0.06 * estimate.square_m:
             return None
         if not self._window_holds(frame, camera, estimate):
@@ -718,8 +746,18 @@ class BoardLocator:
 
     # -- shared ending -------------------------------------------------------------------------
 
-    def _finish(self, frame: RGBDFrame, camera: _Camera, uv: np.ndarray, fr: np.ndarray, normal: np.ndarray, offset: float,
-                *, tracked: bool, square_hint: float | None = None) -> BoardEstimate | None:
+    def _finish(
+        self,
+        frame: RGBDFrame,
+        camera: _Camera,
+        uv: np.ndarray,
+        fr: np.ndarray,
+        normal: np.ndarray,
+        offset: float,
+        *,
+        tracked: bool,
+        square_hint: float | None = None,
+    ) -> BoardEstimate | None:
         """Refine the plane on the board's own depth pixels, lift the corners onto it and fit the template."""
         template = (fr - 3.0).astype(float)
         for _ in range(1 if tracked else 2):
@@ -761,8 +799,7 @@ class BoardLocator:
         T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = x_axis, y_axis, normal, centre
         sight = centre - camera.centre
         angle = math.degrees(math.acos(min(1.0, abs(float(normal @ sight)) / float(np.linalg.norm(sight)))))
-        estimate = BoardEstimate(FOUND, "", T, square, len(template), float(np.sqrt(np.mean(residual ** 2))), 0.0, angle,
-                                 frame.stamp, uv.copy(), tracked)
+        estimate = BoardEstimate(FOUND, "", T, square, len(template), float(np.sqrt(np.mean(residual**2))), 0.0, angle, frame.stamp, uv.copy(), tracked)
         contrast = self._contrast(frame, camera, estimate)
         estimate = dataclasses.replace(estimate, contrast=contrast)
         if not tracked:
@@ -774,8 +811,9 @@ class BoardLocator:
             return None
         return estimate
 
-    def _refine_plane(self, frame: RGBDFrame, camera: _Camera, normal: np.ndarray, offset: float, centre: np.ndarray,
-                      x_axis: np.ndarray, y_axis: np.ndarray, square: float) -> tuple[np.ndarray, float] | None:
+    def _refine_plane(
+        self, frame: RGBDFrame, camera: _Camera, normal: np.ndarray, offset: float, centre: np.ndarray, x_axis: np.ndarray, y_axis: np.ndarray, square: float
+    ) -> tuple[np.ndarray, float] | None:
         """Least squares on depth pixels over the 8 x 8 squares that lie within 6 mm of the plane (pieces stand above it).
 
         The pixels are those of a 40 x 40 grid of points spread over the

@@ -52,7 +52,12 @@ __all__ = ["DEFAULT_HEIGHT_SQUARES", "HeightTable", "measure_heights", "median_h
 # Fallback heights in squares (a tournament set's king is about 1.9 squares tall; these are a little
 # under the Staunton proportions, between the three families the simulator ships).
 DEFAULT_HEIGHT_SQUARES: dict[int, float] = {
-    chess.PAWN: 0.85, chess.KNIGHT: 1.05, chess.BISHOP: 1.3, chess.ROOK: 1.0, chess.QUEEN: 1.5, chess.KING: 1.75,
+    chess.PAWN: 0.85,
+    chess.KNIGHT: 1.05,
+    chess.BISHOP: 1.3,
+    chess.ROOK: 1.0,
+    chess.QUEEN: 1.5,
+    chess.KING: 1.75,
 }
 
 
@@ -126,10 +131,16 @@ class HeightTable:
 
     def to_dict(self) -> dict[str, typing.Any]:
         """A JSON-ready dict, keyed by piece names (``"king"``); :meth:`from_dict` reads it back."""
-        return {"heights": {chess.piece_name(t): round(h, 5) for t, h in sorted(self.heights.items())},
-                "square_m": self.square_m, "measured": [chess.piece_name(t) for t in self.measured],
-                "grasp_fraction": self.grasp_fraction, "min_grasp_m": self.min_grasp_m, "top_margin_m": self.top_margin_m,
-                "palm_above_m": self.palm_above_m, "palm_margin_m": self.palm_margin_m}
+        return {
+            "heights": {chess.piece_name(t): round(h, 5) for t, h in sorted(self.heights.items())},
+            "square_m": self.square_m,
+            "measured": [chess.piece_name(t) for t in self.measured],
+            "grasp_fraction": self.grasp_fraction,
+            "min_grasp_m": self.min_grasp_m,
+            "top_margin_m": self.top_margin_m,
+            "palm_above_m": self.palm_above_m,
+            "palm_margin_m": self.palm_margin_m,
+        }
 
     @classmethod
     def from_dict(cls, data: typing.Mapping[str, typing.Any]) -> HeightTable:
@@ -145,14 +156,21 @@ class HeightTable:
         return cls(**values)
 
     def __repr__(self) -> str:
-        parts = ", ".join(f"{chess.piece_symbol(t).upper()} {h * 1000:.0f}{'' if t in self.measured else '?'}"
-                          for t, h in sorted(self.heights.items()))
+        parts = ", ".join(f"{chess.piece_symbol(t).upper()} {h * 1000:.0f}{'' if t in self.measured else '?'}" for t, h in sorted(self.heights.items()))
         return f"<HeightTable mm: {parts}>"
 
 
-def measure_heights(frame: RGBDFrame, estimate: BoardEstimate, board: chess.BaseBoard, *, percentile: float = 99.0,
-                    core_fraction: float = 0.8, min_height_m: float = 0.006, max_height_m: float = 0.25,
-                    min_points: int = 15) -> HeightTable:
+def measure_heights(
+    frame: RGBDFrame,
+    estimate: BoardEstimate,
+    board: chess.BaseBoard,
+    *,
+    percentile: float = 99.0,
+    core_fraction: float = 0.8,
+    min_height_m: float = 0.006,
+    max_height_m: float = 0.25,
+    min_points: int = 15,
+) -> HeightTable:
     """Each piece type's height from one shoulder depth frame of a known position (the initial one).
 
     For every occupied square of ``board``, the points of ``frame`` above the

@@ -32,8 +32,18 @@ from collections.abc import Iterable, Mapping
 import chess
 import numpy as np
 
-__all__ = ["BLACK", "EMPTY", "KINDS", "WHITE", "MoveInference", "changes", "explain_with_own_pieces_astray", "infer_move",
-           "infer_opponent_move", "occupancy_of"]
+__all__ = [
+    "BLACK",
+    "EMPTY",
+    "KINDS",
+    "WHITE",
+    "MoveInference",
+    "changes",
+    "explain_with_own_pieces_astray",
+    "infer_move",
+    "infer_opponent_move",
+    "occupancy_of",
+]
 
 from groundling.plugins.perception.chess.api import BLACK, EMPTY, WHITE
 
@@ -95,8 +105,7 @@ def _as_array(seen: np.ndarray | Iterable[int]) -> np.ndarray:
     return array
 
 
-def infer_move(board: chess.Board, seen: np.ndarray | Iterable[int], *,
-               types: Mapping[int, int] | None = None, unsure: Iterable[int] = ()) -> MoveInference:
+def infer_move(board: chess.Board, seen: np.ndarray | Iterable[int], *, types: Mapping[int, int] | None = None, unsure: Iterable[int] = ()) -> MoveInference:
     """The move that turns ``board`` into what is ``seen`` (64 colours, a1 first).
 
     ``types`` maps squares to the recognised piece type there (``chess.QUEEN``
@@ -147,8 +156,7 @@ def _looks_like_a_move(board: chess.Board, before: np.ndarray, seen: np.ndarray)
     return len(emptied) == 1 and len(taken) == 1
 
 
-def explain_with_own_pieces_astray(board: chess.Board, seen: np.ndarray,
-                                   inference: MoveInference) -> tuple[MoveInference, list[int]]:
+def explain_with_own_pieces_astray(board: chess.Board, seen: np.ndarray, inference: MoveInference) -> tuple[MoveInference, list[int]]:
     """The opponent's move when some of the *other* side's pieces are not where they should be.
 
     No move of the side to move empties a square of the other side (but en

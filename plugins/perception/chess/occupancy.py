@@ -137,10 +137,21 @@ class OccupancyDetector:
     board's square size, so one detector serves every set.
     """
 
-    def __init__(self, *, min_height_m: float = 0.010, noise_sigmas: float = 4.0, min_piece_height_m: float = 0.02,
-                 max_piece_height_m: float = 0.13, cell_fraction: float = 1 / 12, core_fraction: float = 0.8,
-                 min_area_fraction: float = 0.04, min_cluster_cells: int = 4, hand_width_squares: float = 1.1,
-                 margin_squares: float = 1.0, min_occluder_points: int = 40) -> None:
+    def __init__(
+        self,
+        *,
+        min_height_m: float = 0.010,
+        noise_sigmas: float = 4.0,
+        min_piece_height_m: float = 0.02,
+        max_piece_height_m: float = 0.13,
+        cell_fraction: float = 1 / 12,
+        core_fraction: float = 0.8,
+        min_area_fraction: float = 0.04,
+        min_cluster_cells: int = 4,
+        hand_width_squares: float = 1.1,
+        margin_squares: float = 1.0,
+        min_occluder_points: int = 40,
+    ) -> None:
         self.min_height_m = min_height_m
         self.noise_sigmas = noise_sigmas
         self.min_piece_height_m = min_piece_height_m
@@ -185,7 +196,7 @@ class OccupancyDetector:
         z = frame.depth[v0:v1, u0:u1].astype(np.float32, copy=False)
         a = ((np.arange(u0, u1) - K[0, 2]) / K[0, 0]).astype(np.float32)[None, :]
         b = ((np.arange(v0, v1) - K[1, 2]) / K[1, 1]).astype(np.float32)[:, None]
-        R = (T_board[:3, :3].T @ T_cam[:3, :3]).astype(np.float32)      # optical -> board
+        R = (T_board[:3, :3].T @ T_cam[:3, :3]).astype(np.float32)  # optical -> board
         origin = (T_board[:3, :3].T @ (T_cam[:3, 3] - T_board[:3, 3])).astype(np.float32)
         x = z * (R[0, 0] * a + (R[0, 1] * b + R[0, 2])) + origin[0]
         y = z * (R[1, 0] * a + (R[1, 1] * b + R[1, 2])) + origin[1]
@@ -203,8 +214,7 @@ class OccupancyDetector:
         tall = h > self.max_piece_height_m
         tall_over = tall & (np.abs(x) < near) & (np.abs(y) < near)
         if tall_over.sum() >= self.min_occluder_points:
-            return self._paused(frame, estimate, f"{int(tall_over.sum())} points stand {self.max_piece_height_m * 100:.0f} cm "
-                                "or more above the board")
+            return self._paused(frame, estimate, f"{int(tall_over.sum())} points stand {self.max_piece_height_m * 100:.0f} cm or more above the board")
         in_front = self._occluders(frame, estimate, rows[tall], cols[tall])
         if in_front >= self.min_occluder_points:
             return self._paused(frame, estimate, f"{in_front} points hang between the camera and the board")
@@ -234,8 +244,12 @@ class OccupancyDetector:
             core[:, -outside:] = 0
         if core.any():
             where = np.argwhere(core)[0]
-            return self._paused(frame, estimate, "something wider than a piece is over the board near "
-                                f"({(where[1] + 0.5) * cell - reach:.2f}, {(where[0] + 0.5) * cell - reach:.2f}) m (board frame)")
+            return self._paused(
+                frame,
+                estimate,
+                "something wider than a piece is over the board near "
+                f"({(where[1] + 0.5) * cell - reach:.2f}, {(where[0] + 0.5) * cell - reach:.2f}) m (board frame)",
+            )
         clustered = big[labels.reshape(-1)[flat]]
 
         # squares: clustered points in each square's core
@@ -259,8 +273,7 @@ class OccupancyDetector:
         """How many of the given (tall) points' pixels lie in the board's outline in the image: a hand between camera and board."""
         if len(rows) == 0:
             return 0
-        outline = estimate.to_base(np.array([[sx * 4 * estimate.square_m, sy * 4 * estimate.square_m, 0.0]
-                                             for sx, sy in ((-1, -1), (1, -1), (1, 1), (-1, 1))]))
+        outline = estimate.to_base(np.array([[sx * 4 * estimate.square_m, sy * 4 * estimate.square_m, 0.0] for sx, sy in ((-1, -1), (1, -1), (1, 1), (-1, 1))]))
         K, T = frame.K, frame.T_base_camera
         optical = (outline - T[:3, 3]) @ T[:3, :3]
         polygon = np.stack([K[0, 0] * optical[:, 0] / optical[:, 2] + K[0, 2], K[1, 1] * optical[:, 1] / optical[:, 2] + K[1, 2]], axis=1)
@@ -320,9 +333,11 @@ class ColourModel:
         white = np.isin(rank, self.white_ranks)
         black = np.isin(rank, self.black_ranks)
         if white.sum() < 20 or black.sum() < 20:
-            raise ValueError("cannot learn piece colours: the initial position needs pieces on both sides "
-                             f"(found {int(white.sum())} pixels on ranks {self._names(self.white_ranks)}, "
-                             f"{int(black.sum())} on ranks {self._names(self.black_ranks)})")
+            raise ValueError(
+                "cannot learn piece colours: the initial position needs pieces on both sides "
+                f"(found {int(white.sum())} pixels on ranks {self._names(self.white_ranks)}, "
+                f"{int(black.sum())} on ranks {self._names(self.black_ranks)})"
+            )
         lab = _lab(frame, occupancy.pixel_rows, occupancy.pixel_cols)
         medians = np.stack([np.median(lab[white], axis=0), np.median(lab[black], axis=0)])
         sides = white | black
@@ -342,8 +357,7 @@ class ColourModel:
         if np.mean(assign[white] == 0) < 0.5 or np.mean(assign[black] == 1) < 0.5:
             raise ValueError("cannot learn piece colours: the two sides' pieces do not separate into two colours")
         self.medians_ = medians
-        self.spread_ = np.array([np.median(np.abs(samples[self._nearest(samples, medians) == k] - medians[k]).sum(axis=1))
-                                 for k in (0, 1)])
+        self.spread_ = np.array([np.median(np.abs(samples[self._nearest(samples, medians) == k] - medians[k]).sum(axis=1)) for k in (0, 1)])
         return self
 
     @staticmethod
@@ -441,7 +455,7 @@ class BoardState:
     def __repr__(self) -> str:
         rows = []
         for rank in range(7, -1, -1):
-            rows.append(" ".join(".PP"[v] if v != BLACK else "p" for v in self.squares[rank * 8:rank * 8 + 8]))
+            rows.append(" ".join(".PP"[v] if v != BLACK else "p" for v in self.squares[rank * 8 : rank * 8 + 8]))
         head = f"<BoardState {self.status}{'' if self.fresh else ' (last known)'}{': ' + self.reason if self.reason else ''}"
         return head + "\n  " + "\n  ".join(rows) + ">"
 
@@ -457,8 +471,14 @@ class ChessPerceiver:
     and takes up again once it has gone.
     """
 
-    def __init__(self, locator: BoardLocator | None = None, detector: OccupancyDetector | None = None,
-                 colours: ColourModel | None = None, *, orient_by_colour: bool = True) -> None:
+    def __init__(
+        self,
+        locator: BoardLocator | None = None,
+        detector: OccupancyDetector | None = None,
+        colours: ColourModel | None = None,
+        *,
+        orient_by_colour: bool = True,
+    ) -> None:
         self.tracker = BoardTracker(locator or BoardLocator())
         self.detector = detector or OccupancyDetector()
         self.colours = colours or ColourModel()

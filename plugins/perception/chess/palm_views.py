@@ -189,8 +189,9 @@ class PalmView:
         return f"<PalmView {self.name} {'light' if self.light else 'dark'} {self.image.shape[0]}px>"
 
 
-def square_window(frame: RGBDFrame, board: BoardLike, square: int | str, *, window_squares: float = DEFAULT_WINDOW_SQUARES,
-                  px_per_square: int = DEFAULT_PX_PER_SQUARE) -> PalmView:
+def square_window(
+    frame: RGBDFrame, board: BoardLike, square: int | str, *, window_squares: float = DEFAULT_WINDOW_SQUARES, px_per_square: int = DEFAULT_PX_PER_SQUARE
+) -> PalmView:
     """Resample the board plane around ``square`` from ``frame`` onto a board-aligned grid (see the module docstring).
 
     Raises ValueError when the window is not wholly in front of the camera.
@@ -221,8 +222,6 @@ def _top_down_quaternion(yaw: float) -> np.ndarray:
     return np.array([math.cos(yaw / 2.0), math.sin(yaw / 2.0), 0.0, 0.0])
 
 
-
-
 class PalmCamera:
     """Takes palm views of squares: camera ``height_m`` above the square, looking straight down, fingers open.
 
@@ -237,9 +236,19 @@ class PalmCamera:
     cannot reach one heading the other one, half a turn away, is used.
     """
 
-    def __init__(self, arm: Arm, *, height_m: float = 0.22, offset_squares: float = 0.0, width: int = 480, height: int = 360,
-                 window_squares: float = DEFAULT_WINDOW_SQUARES, px_per_square: int = DEFAULT_PX_PER_SQUARE,
-                 T_grasp_camera: np.ndarray | None = None, timeout: float = 30.0) -> None:
+    def __init__(
+        self,
+        arm: Arm,
+        *,
+        height_m: float = 0.22,
+        offset_squares: float = 0.0,
+        width: int = 480,
+        height: int = 360,
+        window_squares: float = DEFAULT_WINDOW_SQUARES,
+        px_per_square: int = DEFAULT_PX_PER_SQUARE,
+        T_grasp_camera: np.ndarray | None = None,
+        timeout: float = 30.0,
+    ) -> None:
         if not 0.12 <= height_m <= 0.5:
             raise ValueError(f"height_m must be 0.12..0.5 m above the board, got {height_m}")
         self.arm = arm
@@ -267,8 +276,11 @@ class PalmCamera:
         quaternion = _top_down_quaternion(yaw)
         T_cam = np.eye(4)
         T_cam[:3, :3] = quaternion_to_matrix(quaternion)
-        T_cam[:3, 3] = (geometry.square_centre(square) + geometry.T_base_board[:3, 2] * self.height_m
-                        - geometry.T_base_board[:3, 1] * self.offset_squares * geometry.square_m)
+        T_cam[:3, 3] = (
+            geometry.square_centre(square)
+            + geometry.T_base_board[:3, 2] * self.height_m
+            - geometry.T_base_board[:3, 1] * self.offset_squares * geometry.square_m
+        )
         offset = np.eye(4)  # only the mount's offset is used, so the camera looks straight down even if it is tilted a little
         if self.T_grasp_camera is not None:
             offset[:3, 3] = self.T_grasp_camera[:3, 3]
@@ -303,8 +315,7 @@ class PalmCamera:
     def survey(self, board: BoardLike, squares: typing.Iterable[int | str]) -> list[PalmView]:
         """Views of several squares, visited rank by rank in a snake (short moves); returned in the order asked."""
         wanted = [square_index(s) for s in squares]
-        order = sorted(set(wanted), key=lambda s: (chess.square_rank(s), chess.square_file(s) if chess.square_rank(s) % 2 == 0
-                                                    else -chess.square_file(s)))
+        order = sorted(set(wanted), key=lambda s: (chess.square_rank(s), chess.square_file(s) if chess.square_rank(s) % 2 == 0 else -chess.square_file(s)))
         seen = {s: self.look(board, s) for s in order}
         return [seen[s] for s in wanted]
 
@@ -314,10 +325,18 @@ def save_views(path: str | Path, views: typing.Sequence[PalmView], labels: typin
     if not views:
         raise ValueError("no views to save")
     images = np.stack([v.image for v in views])
-    write_npz(path, {"images": images, "squares": np.array([v.square for v in views], dtype=np.int16),
-                     "px_per_square": np.array([v.px_per_square for v in views], dtype=np.float32),
-                     "light": np.array([v.light for v in views], dtype=bool), "stamps": np.array([v.stamp for v in views], dtype=np.float64),
-                     "labels": np.array(list(labels) if labels is not None else [""] * len(views), dtype="U2")}, compressed=True)
+    write_npz(
+        path,
+        {
+            "images": images,
+            "squares": np.array([v.square for v in views], dtype=np.int16),
+            "px_per_square": np.array([v.px_per_square for v in views], dtype=np.float32),
+            "light": np.array([v.light for v in views], dtype=bool),
+            "stamps": np.array([v.stamp for v in views], dtype=np.float64),
+            "labels": np.array(list(labels) if labels is not None else [""] * len(views), dtype="U2"),
+        },
+        compressed=True,
+    )
 
 
 def load_views(path: str | Path) -> tuple[list[PalmView], list[str]]:

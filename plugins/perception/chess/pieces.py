@@ -237,8 +237,16 @@ class SquareDetector:
     then every rotation at full resolution near the coarse peak, to sub-pixel.
     """
 
-    def __init__(self, *, rotations_deg: typing.Sequence[float] = (-4.0, -2.0, 0.0, 2.0, 4.0), scales: typing.Sequence[float] = (0.94, 1.0, 1.06),
-                 template_squares: float = 1.25, search_squares: float = 0.3, cell: int = 6, bins: int = 9) -> None:
+    def __init__(
+        self,
+        *,
+        rotations_deg: typing.Sequence[float] = (-4.0, -2.0, 0.0, 2.0, 4.0),
+        scales: typing.Sequence[float] = (0.94, 1.0, 1.06),
+        template_squares: float = 1.25,
+        search_squares: float = 0.3,
+        cell: int = 6,
+        bins: int = 9,
+    ) -> None:
         self.rotations_deg = tuple(float(r) for r in rotations_deg)
         self.scales = tuple(float(s) for s in scales)
         self.template_squares = template_squares
@@ -284,13 +292,13 @@ class SquareDetector:
                 detection = self.detect(view)
                 fine += self._map(_aligned_grey(g, view.px_per_square, detection, self.template_squares))
                 half = cv2.resize(g, (g.shape[1] // 2, g.shape[0] // 2), interpolation=cv2.INTER_AREA)
-                coarse += self._map(_aligned_grey(half, view.px_per_square / 2, _halved(detection), self.template_squares),
-                                    max(2, self.cell // 2))
+                coarse += self._map(_aligned_grey(half, view.px_per_square / 2, _halved(detection), self.template_squares), max(2, self.cell // 2))
             self.template_, self.coarse_template_ = fine / len(chosen), coarse / len(chosen)
         return self
 
-    def _match(self, g: np.ndarray, template: np.ndarray, angle: float, scale: float, reach: float, cell: int,
-               around: tuple[float, float] | None = None) -> tuple[float, float, float]:
+    def _match(
+        self, g: np.ndarray, template: np.ndarray, angle: float, scale: float, reach: float, cell: int, around: tuple[float, float] | None = None
+    ) -> tuple[float, float, float]:
         """Best correlation of the template with the view turned by ``angle`` and scaled by ``scale``: (score, x, y) of the match centre.
 
         Shifts up to ``reach`` pixels from ``around`` (default: the middle) are looked at.
@@ -309,7 +317,7 @@ class SquareDetector:
         if hi_x < lo_x or hi_y < lo_y:
             return -1.0, c, c
         Tz, t_norm = _zero_mean(template)
-        window = self._correlate(np.ascontiguousarray(M[lo_y:hi_y + t, lo_x:hi_x + t]), Tz, t_norm)
+        window = self._correlate(np.ascontiguousarray(M[lo_y : hi_y + t, lo_x : hi_x + t]), Tz, t_norm)
         iy, ix = (int(v) for v in np.unravel_index(int(np.argmax(window)), window.shape))
         value = float(window[iy, ix])
         sx = ix + _parabola(window[iy, max(ix - 1, 0)], value, window[iy, min(ix + 1, window.shape[1] - 1)])
@@ -326,8 +334,9 @@ class SquareDetector:
         half = cv2.resize(g, (g.shape[1] // 2, g.shape[0] // 2), interpolation=cv2.INTER_AREA)
         reach = self.search_squares * view.px_per_square
         coarse_cell = max(2, self.cell // 2)
-        (_, hx, hy), scale = max(((self._match(half, self.coarse_template_, 0.0, s, reach / 2, coarse_cell), s) for s in self.scales),
-                                 key=lambda item: item[0][0])
+        (_, hx, hy), scale = max(
+            ((self._match(half, self.coarse_template_, 0.0, s, reach / 2, coarse_cell), s) for s in self.scales), key=lambda item: item[0][0]
+        )
         around = ((hx + 0.5) * 2 - 0.5, (hy + 0.5) * 2 - 0.5)  # half-resolution pixel centres to full resolution
         fine = [self._match(g, self.template_, a, scale, 3.0, self.cell, around) for a in self.rotations_deg]
         k = int(np.argmax([f[0] for f in fine]))
@@ -347,8 +356,7 @@ class SquareDetector:
         """Pearson correlation of the multi-channel map with the zero-mean template at every shift."""
         t = Tz.shape[0]
         n = float(t * t * Tz.shape[2])
-        numerator = sum(cv2.matchTemplate(np.ascontiguousarray(M[:, :, b]), np.ascontiguousarray(Tz[:, :, b]), cv2.TM_CCORR)
-                        for b in range(M.shape[2]))
+        numerator = sum(cv2.matchTemplate(np.ascontiguousarray(M[:, :, b]), np.ascontiguousarray(Tz[:, :, b]), cv2.TM_CCORR) for b in range(M.shape[2]))
         integral_sum = cv2.integral(M.sum(axis=2))
         integral_sq = cv2.integral(np.einsum("ijk,ijk->ij", M, M))
 
@@ -490,8 +498,7 @@ class BagOfWords(Estimator):
     FORMAT = "groundling.chess.visual-words"
     VERSION = 1
 
-    def __init__(self, words: int = 32, levels: typing.Sequence[int] = (1, 2), *, encoding: str = "vlad", seed: int = 0,
-                 sample: int = 30000) -> None:
+    def __init__(self, words: int = 32, levels: typing.Sequence[int] = (1, 2), *, encoding: str = "vlad", seed: int = 0, sample: int = 30000) -> None:
         self.words = words
         self.levels = levels
         self.encoding = encoding
@@ -621,9 +628,20 @@ class PieceRecognizer(ClassifierMixin, Estimator):
     colour_: LinearModel
     types_: dict[str, LinearModel]
 
-    def __init__(self, *, words: int = 32, levels: typing.Sequence[int] = (1, 2), encoding: str = "vlad", type_squares: float = 1.2,
-                 C: float = 10.0, occupancy_C: float = 0.05, colour_C: float = 0.1, augment: str = "dihedral", detect: bool = True,
-                 seed: int = 0) -> None:
+    def __init__(
+        self,
+        *,
+        words: int = 32,
+        levels: typing.Sequence[int] = (1, 2),
+        encoding: str = "vlad",
+        type_squares: float = 1.2,
+        C: float = 10.0,
+        occupancy_C: float = 0.05,
+        colour_C: float = 0.1,
+        augment: str = "dihedral",
+        detect: bool = True,
+        seed: int = 0,
+    ) -> None:
         self.words = words
         self.levels = levels
         self.encoding = encoding
@@ -648,7 +666,7 @@ class PieceRecognizer(ClassifierMixin, Estimator):
         size = image.shape[0]
         side = min(size, round(squares * pps))
         start = (size - side) // 2
-        return image[start:start + side, start:start + side]
+        return image[start : start + side, start : start + side]
 
     def _occupancy_features(self, image: np.ndarray, pps: float) -> np.ndarray:
         middle = self._crop(image, pps, 1.0)
@@ -709,8 +727,7 @@ class PieceRecognizer(ClassifierMixin, Estimator):
         self.occupancy_ = LinearModel(C=self.occupancy_C).fit(features, occupied, progress=progress)
         piece_rows = [(i, k) for i, k in rows if labels[i] != EMPTY]
         features = np.stack([self._colour_features(variant(i, k), pps, views[i].light) for i, k in piece_rows])
-        self.colour_ = LinearModel(C=self.colour_C).fit(features, ["white" if labels[i].isupper() else "black" for i, _ in piece_rows],
-                                                        progress=progress)
+        self.colour_ = LinearModel(C=self.colour_C).fit(features, ["white" if labels[i].isupper() else "black" for i, _ in piece_rows], progress=progress)
         del features
         rng = np.random.default_rng(self.seed)
         sample = [piece_rows[j] for j in rng.choice(len(piece_rows), min(len(piece_rows), 400), replace=False)]
@@ -757,8 +774,16 @@ class PieceRecognizer(ClassifierMixin, Estimator):
         types = self.types_[colour]
         type_scores = types.decision_function(self._type_features(image, pps)[None])[0]
         letter = str(types.classes_[int(np.argmax(type_scores))])
-        return Recognition(letter.upper() if colour == "white" else letter, True, colour, _NAMES[letter], _margin(occupancy),
-                           _margin(colour_scores), _margin(type_scores), detection)
+        return Recognition(
+            letter.upper() if colour == "white" else letter,
+            True,
+            colour,
+            _NAMES[letter],
+            _margin(occupancy),
+            _margin(colour_scores),
+            _margin(type_scores),
+            detection,
+        )
 
     def predict(self, X: typing.Sequence[PalmView]) -> np.ndarray:
         """FEN letters (or :data:`EMPTY`) for the views, as an array of strings."""
@@ -770,11 +795,22 @@ class PieceRecognizer(ClassifierMixin, Estimator):
         d = self.detector_
         if d.template_ is None or d.coarse_template_ is None:
             raise ValueError("the square detector has no template")
-        state = {"px_per_square": self.px_per_square_,
-                 "detector": {"rotations_deg": list(d.rotations_deg), "scales": list(d.scales), "template_squares": d.template_squares,
-                              "search_squares": d.search_squares, "cell": d.cell, "bins": d.bins}}
-        arrays: dict[str, np.ndarray] = {"detector.template": d.template_, "detector.coarse_template": d.coarse_template_,
-                                         "vocabulary.centres": self.vocabulary_.centres_}
+        state = {
+            "px_per_square": self.px_per_square_,
+            "detector": {
+                "rotations_deg": list(d.rotations_deg),
+                "scales": list(d.scales),
+                "template_squares": d.template_squares,
+                "search_squares": d.search_squares,
+                "cell": d.cell,
+                "bins": d.bins,
+            },
+        }
+        arrays: dict[str, np.ndarray] = {
+            "detector.template": d.template_,
+            "detector.coarse_template": d.coarse_template_,
+            "vocabulary.centres": self.vocabulary_.centres_,
+        }
         arrays.update(self.occupancy_._arrays("occupancy."))
         arrays.update(self.colour_._arrays("colour."))
         for colour, model in self.types_.items():
@@ -788,8 +824,9 @@ class PieceRecognizer(ClassifierMixin, Estimator):
         detector.coarse_template_ = np.asarray(arrays["detector.coarse_template"], dtype=np.float32)
         detector.px_per_square_ = self.px_per_square_
         bins = detector.bins
-        if (detector.template_.shape != (detector._template_size(self.px_per_square_),) * 2 + (bins,)
-                or detector.coarse_template_.shape != (detector._template_size(self.px_per_square_ / 2),) * 2 + (bins,)):
+        if detector.template_.shape != (detector._template_size(self.px_per_square_),) * 2 + (bins,) or detector.coarse_template_.shape != (
+            detector._template_size(self.px_per_square_ / 2),
+        ) * 2 + (bins,):
             raise ValueError("the square templates have the wrong shape")
         vocabulary = BagOfWords(self.words, self.levels, encoding=self.encoding, seed=self.seed)
         vocabulary._restore({}, {"centres": arrays["vocabulary.centres"]})
@@ -848,7 +885,7 @@ def plot_confusion(matrix: np.ndarray, labels: typing.Sequence[str], path: str |
         patch = np.asarray(cv2.rotate(patch, cv2.ROTATE_90_COUNTERCLOCKWISE), dtype=np.uint8)
         x0, y1 = left + k * cell + (cell - patch.shape[1]) // 2, top - 6
         y0 = max(0, y1 - patch.shape[0])
-        image[y0:y1, x0:x0 + patch.shape[1]] = patch[patch.shape[0] - (y1 - y0):]
+        image[y0:y1, x0 : x0 + patch.shape[1]] = patch[patch.shape[0] - (y1 - y0) :]
     cv2.putText(image, "true \\ recognised", (8, top - 8), font, 0.4, (90, 90, 90), 1, cv2.LINE_AA)
     if title:
         cv2.putText(image, title, (8, 24), font, 0.55, (0, 0, 0), 1, cv2.LINE_AA)
@@ -856,8 +893,7 @@ def plot_confusion(matrix: np.ndarray, labels: typing.Sequence[str], path: str |
         raise ValueError(f"cannot write {path}")
 
 
-def recognise_squares(model: PieceRecognizer, camera: typing.Any, board: typing.Any,
-                      squares: typing.Iterable[int | str]) -> dict[int, Recognition]:
+def recognise_squares(model: PieceRecognizer, camera: typing.Any, board: typing.Any, squares: typing.Iterable[int | str]) -> dict[int, Recognition]:
     """Look at each square with a :class:`~.palm_views.PalmCamera` and recognise what stands there: square index -> answer."""
     wanted = list(squares)
     views = camera.survey(board, wanted)

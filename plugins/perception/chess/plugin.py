@@ -53,8 +53,7 @@ def _perceive(args: argparse.Namespace, runtime: object) -> int:
     except ValueError as exc:
         raise BadInput(f"--fen: not a FEN position ({exc})") from None
     report = perceive(_load_spec(args.set), args.fen, args.seed)
-    print(f"{report['status']}: {report['fen']} (occupancy {report['occupancy_accuracy']}, "
-          f"colour {report['color_accuracy']})", file=sys.stderr)
+    print(f"{report['status']}: {report['fen']} (occupancy {report['occupancy_accuracy']}, colour {report['color_accuracy']})", file=sys.stderr)
     if args.json:
         print_json(report)
     else:
@@ -68,8 +67,7 @@ def _eval_recognition(args: argparse.Namespace, runtime: object) -> int:
 
     spec = _load_spec(args.set)
     result = evaluate_recognition(spec, args.seed, plot=args.plot)
-    print(f"{spec.name}: piece type accuracy {result['accuracy']:.4f} over {result['n']} pieces, "
-          f"colour {result['colour_accuracy']:.4f}", file=sys.stderr)
+    print(f"{spec.name}: piece type accuracy {result['accuracy']:.4f} over {result['n']} pieces, colour {result['colour_accuracy']:.4f}", file=sys.stderr)
     if args.json:
         print_json(result)
     return 0
@@ -84,9 +82,12 @@ def _eval_occupancy(args: argparse.Namespace, runtime: object) -> int:
         raise BadInput("--positions must be at least 1")
     spec = variant_spec(args.variant) if args.variant is not None else _load_spec(args.set or "staunton")
     result = evaluate_occupancy(spec, args.positions, args.seed, hand=not args.no_hand)
-    print(f"{result['set']}: occupancy {result['occupancy_accuracy']}, colour {result['color_accuracy']}, "
-          f"{result['exact']}/{result['positions']} positions exact; hand paused {result['hand_paused']}/"
-          f"{result['hand_trials']}, false updates {result['false_updates']}", file=sys.stderr)
+    print(
+        f"{result['set']}: occupancy {result['occupancy_accuracy']}, colour {result['color_accuracy']}, "
+        f"{result['exact']}/{result['positions']} positions exact; hand paused {result['hand_paused']}/"
+        f"{result['hand_trials']}, false updates {result['false_updates']}",
+        file=sys.stderr,
+    )
     if args.json:
         print_json(result)
     return 0
@@ -100,8 +101,7 @@ def _eval_moves(args: argparse.Namespace, runtime: object) -> int:
         raise BadInput("--games and --max-plies must be at least 1")
     spec = _load_spec(args.set)
     result = evaluate_moves(spec, args.games, args.seed, max_plies=args.max_plies)
-    print(f"{result['set']}: {result['correct']}/{result['moves']} moves of {result['games']} games inferred",
-          file=sys.stderr)
+    print(f"{result['set']}: {result['correct']}/{result['moves']} moves of {result['games']} games inferred", file=sys.stderr)
     if args.json:
         print_json(result)
     return 0
@@ -111,8 +111,7 @@ def _chess_group(subparsers: argparse._SubParsersAction, groups: typing.Any) -> 
     """``groundling chess``: shared with the plugins that play (``groups.group``), or made here under an older core."""
     if hasattr(groups, "group"):
         return groups.group("chess", help="chess in simulation: perception, evaluations and play")
-    return subparsers.add_parser("chess", help="chess perception in simulation").add_subparsers(
-        dest="chess_command", metavar="COMMAND", required=True)
+    return subparsers.add_parser("chess", help="chess perception in simulation").add_subparsers(dest="chess_command", metavar="COMMAND", required=True)
 
 
 @hookimpl

@@ -99,8 +99,10 @@ class PieceBlob:
 
     def __repr__(self) -> str:
         u, v = self.centroid_px
-        return (f"<PieceBlob at ({u:.1f}, {v:.1f}) px, {self.axes[0]:.1f} x {self.axes[1]:.1f} px, "
-                f"{math.degrees(self.angle_rad):.0f} deg, {self.area_px} px, contrast {self.contrast:.1f}>")
+        return (
+            f"<PieceBlob at ({u:.1f}, {v:.1f}) px, {self.axes[0]:.1f} x {self.axes[1]:.1f} px, "
+            f"{math.degrees(self.angle_rad):.0f} deg, {self.area_px} px, contrast {self.contrast:.1f}>"
+        )
 
 
 class _Mixture:
@@ -114,7 +116,7 @@ class _Mixture:
 
     def __init__(self, X: np.ndarray, components: int, floor: np.ndarray, iterations: int = 8) -> None:
         k = max(1, min(components, len(X) // 8))
-        variance_floor = floor ** 2
+        variance_floor = floor**2
         scaled = X / floor
         centres = [int(np.argmin(((scaled - np.median(scaled, axis=0)) ** 2).sum(axis=1)))]
         nearest = ((scaled - scaled[centres[0]]) ** 2).sum(axis=1)
@@ -130,7 +132,7 @@ class _Mixture:
             mass = resp.sum(axis=0) + 1e-9
             self.weights = mass / mass.sum()
             self.means = (resp.T @ X) / mass[:, None]
-            self.vars = np.maximum((resp.T @ X ** 2) / mass[:, None] - self.means ** 2, 0.0) + variance_floor
+            self.vars = np.maximum((resp.T @ X**2) / mass[:, None] - self.means**2, 0.0) + variance_floor
             if step < iterations:
                 resp = self.responsibilities(X)
 
@@ -143,8 +145,7 @@ class _Mixture:
         return r / r.sum(axis=1, keepdims=True)
 
 
-def _class_score(R: np.ndarray, priors: np.ndarray, positive: np.ndarray, negative: np.ndarray | list[np.ndarray],
-                 smoothing: float = 0.01) -> np.ndarray:
+def _class_score(R: np.ndarray, priors: np.ndarray, positive: np.ndarray, negative: np.ndarray | list[np.ndarray], smoothing: float = 0.01) -> np.ndarray:
     """Log-likelihood ratio per pixel of two classes with their own weights on the shared components (equal priors).
 
     ``p(x | class) = sum_k w_k(class) N_k(x)`` and ``N_k(x) = R[x, k] p(x) / prior_k``,
@@ -223,11 +224,26 @@ def _moments(blob: np.ndarray) -> tuple[tuple[float, float], tuple[float, float]
     return (cu, cv_), (major, minor), angle
 
 
-def segment_piece(rgb: np.ndarray, *, centre_frac: float = 0.22, border_frac: float = 0.1, centre_px: tuple[float, float] | None = None,
-                  components: int = 8, sectors: int = 8, first_threshold: float = 0.25, threshold: float = 0.0, refine: int = 1,
-                  min_overlap: float = 0.1, min_area_frac: float = 0.03, max_area_frac: float = 0.7, min_contrast: float = 0.25,
-                  band_reach: bool = True, hull: bool = True, texture: float = 0.0,
-                  reasons: list[str] | None = None) -> PieceBlob | None:
+def segment_piece(
+    rgb: np.ndarray,
+    *,
+    centre_frac: float = 0.22,
+    border_frac: float = 0.1,
+    centre_px: tuple[float, float] | None = None,
+    components: int = 8,
+    sectors: int = 8,
+    first_threshold: float = 0.25,
+    threshold: float = 0.0,
+    refine: int = 1,
+    min_overlap: float = 0.1,
+    min_area_frac: float = 0.03,
+    max_area_frac: float = 0.7,
+    min_contrast: float = 0.25,
+    band_reach: bool = True,
+    hull: bool = True,
+    texture: float = 0.0,
+    reasons: list[str] | None = None,
+) -> PieceBlob | None:
     """The piece in an RGB crop (H x W x 3 uint8) around where it should be, or None if there is none (see the module docstring).
 
     ``centre_frac``: radius of the middle disc (positive examples) as a

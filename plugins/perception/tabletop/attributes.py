@@ -134,8 +134,9 @@ class AttributeModel(Estimator):
     VERSION = MODEL_VERSION
     REFUSAL = "cannot load the attribute model {path}: {reason}"
 
-    def __init__(self, feature_names: typing.Sequence[str] | None = None, attributes: typing.Sequence[str] = ("color", "shape"),
-                 C: float = 1.0, seed: int = 0) -> None:
+    def __init__(
+        self, feature_names: typing.Sequence[str] | None = None, attributes: typing.Sequence[str] = ("color", "shape"), C: float = 1.0, seed: int = 0
+    ) -> None:
         self.feature_names = feature_names
         self.attributes = attributes
         self.C = C
@@ -144,8 +145,7 @@ class AttributeModel(Estimator):
     def fit_steps(self, n_samples: int) -> int:
         return len(self.attributes)
 
-    def fit(self, X: np.ndarray, y: typing.Mapping[str, typing.Sequence[str]] | typing.Any, *,
-            progress: ProgressLike | None = None) -> AttributeModel:
+    def fit(self, X: np.ndarray, y: typing.Mapping[str, typing.Sequence[str]] | typing.Any, *, progress: ProgressLike | None = None) -> AttributeModel:
         """Learn from a feature matrix and, per attribute, one value per row.
 
         ``y`` is ``{attribute: values}`` or an (n, len(attributes)) array whose columns follow ``attributes``.

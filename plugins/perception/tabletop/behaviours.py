@@ -47,8 +47,19 @@ if typing.TYPE_CHECKING:
 if typing.TYPE_CHECKING:
     from groundling.robot.client import Arm
 
-__all__ = ["BEHAVIOURS", "MODEL_FILE", "Attributes", "SegmentTable", "TopView", "arm_client", "default_model_path",
-           "load_attribute_model", "segment_objects", "top_view_of", "with_attributes"]
+__all__ = [
+    "BEHAVIOURS",
+    "MODEL_FILE",
+    "Attributes",
+    "SegmentTable",
+    "TopView",
+    "arm_client",
+    "default_model_path",
+    "load_attribute_model",
+    "segment_objects",
+    "top_view_of",
+    "with_attributes",
+]
 
 PERCEPTION_KEY = "tabletop.perception"
 WORKER_KEY = "tabletop.worker"
@@ -82,8 +93,7 @@ def load_attribute_model(path: str | None = None) -> AttributeModel:
 
 def container_of(bin_: BinEstimate) -> ContainerHypothesis:
     """The segmenter's bin as a generic container."""
-    return ContainerHypothesis("bin", np.asarray(bin_.centre, dtype=float), float(bin_.yaw),
-                               np.asarray(bin_.inner, dtype=float), float(bin_.rim_z))
+    return ContainerHypothesis("bin", np.asarray(bin_.centre, dtype=float), float(bin_.yaw), np.asarray(bin_.inner, dtype=float), float(bin_.rim_z))
 
 
 def hypothesis_of(segment: Segment, object_id: str) -> ObjectHypothesis:
@@ -93,14 +103,13 @@ def hypothesis_of(segment: Segment, object_id: str) -> ObjectHypothesis:
     length, width = (float(e) for e in segment.extent)
     c, s = np.cos(segment.yaw), np.sin(segment.yaw)
     along, across = np.array([c, s]) * length / 2, np.array([-s, c]) * width / 2
-    corners = np.array([centre[:2] + along + across, centre[:2] - along + across, centre[:2] - along - across,
-                        centre[:2] + along - across])
-    return ObjectHypothesis(object_id, centre, float(segment.yaw), np.array([length, width, height]), corners,
-                            pixels=np.asarray(segment.pixels, dtype=np.int64))
+    corners = np.array([centre[:2] + along + across, centre[:2] - along + across, centre[:2] - along - across, centre[:2] + along - across])
+    return ObjectHypothesis(
+        object_id, centre, float(segment.yaw), np.array([length, width, height]), corners, pixels=np.asarray(segment.pixels, dtype=np.int64)
+    )
 
 
-def segment_objects(frame: RGBDFrame, camera: str = "shoulder", previous: ObjectsBelief | None = None
-                    ) -> tuple[ObjectsBelief | None, str]:
+def segment_objects(frame: RGBDFrame, camera: str = "shoulder", previous: ObjectsBelief | None = None) -> tuple[ObjectsBelief | None, str]:
     """The objects on the table in ``frame`` as a belief, or ``(None, why)`` when no table is in view.
 
     The bin, when seen, is the belief's container and what stands in it is
@@ -111,16 +120,18 @@ def segment_objects(frame: RGBDFrame, camera: str = "shoulder", previous: Object
     result = segment_frame(frame)
     if not result.ok or result.plane is None:
         return None, result.reason
-    containers: tuple[ContainerHypothesis, ...] = (container_of(result.bin),) if result.bin is not None else (
-        previous.containers if previous is not None else ())
+    containers: tuple[ContainerHypothesis, ...] = (
+        (container_of(result.bin),) if result.bin is not None else (previous.containers if previous is not None else ())
+    )
     objects: list[ObjectHypothesis] = []
     for s in result.segments:
         xy = np.asarray(s.centroid, dtype=float)[None, :2]
         if s.in_bin or any(bool(c.contains(xy)[0]) for c in containers):
             continue
         objects.append(hypothesis_of(s, f"o{len(objects)}"))
-    return ObjectsBelief(stamp=float(frame.stamp), camera=camera, objects=tuple(objects), plane=np.asarray(result.plane, dtype=float),
-                         containers=containers), ""
+    return ObjectsBelief(
+        stamp=float(frame.stamp), camera=camera, objects=tuple(objects), plane=np.asarray(result.plane, dtype=float), containers=containers
+    ), ""
 
 
 def with_attributes(frame: RGBDFrame, belief: ObjectsBelief, model: AttributeModel) -> ObjectsBelief:
@@ -140,8 +151,11 @@ def with_attributes(frame: RGBDFrame, belief: ObjectsBelief, model: AttributeMod
     probabilities = model.distributions(X)
     objects = list(belief.objects)
     for (k, segment), p in zip(rows, probabilities):
-        objects[k] = objects[k].with_attributes({a: dict(d) for a, d in p.items()}).with_descriptors(
-            {api.LAB_TOP: np.asarray(object_lab(frame, top_pixels(segment)), dtype=float)})
+        objects[k] = (
+            objects[k]
+            .with_attributes({a: dict(d) for a, d in p.items()})
+            .with_descriptors({api.LAB_TOP: np.asarray(object_lab(frame, top_pixels(segment)), dtype=float)})
+        )
     return belief.replace_objects(tuple(objects))
 
 
@@ -150,15 +164,22 @@ def top_view_of(frame: RGBDFrame, obj: ObjectHypothesis, expected_xy: typing.Seq
     camera_xy = np.asarray(frame.T_base_camera[:2, 3], dtype=float)
     colour = obj.descriptors.get(api.LAB_TOP)
     if colour is None:
-        return api.TopViewBelief(obj.id, float(frame.stamp), False, camera_xy=camera_xy,
-                                 reason="its colour is not known (tabletop.attributes did not run)")
+        return api.TopViewBelief(obj.id, float(frame.stamp), False, camera_xy=camera_xy, reason="its colour is not known (tabletop.attributes did not run)")
     expected = np.asarray(expected_xy if expected_xy is not None else obj.position[:2], dtype=float)[:2]
     outline_z = outline_height(obj.most_probable("shape") or "", obj.bottom_z, obj.top_z)
     view = footprint_from_above(frame, expected, (float(obj.size[0]), float(obj.size[1])), outline_z, np.asarray(colour))
     if view is None:
         return api.TopViewBelief(obj.id, float(frame.stamp), False, camera_xy=camera_xy, reason="no plain silhouette of it")
-    return api.TopViewBelief(obj.id, float(frame.stamp), True, np.asarray(view.xy, dtype=float), float(view.yaw),
-                             (float(view.extent[0]), float(view.extent[1])), int(view.pixels), camera_xy)
+    return api.TopViewBelief(
+        obj.id,
+        float(frame.stamp),
+        True,
+        np.asarray(view.xy, dtype=float),
+        float(view.yaw),
+        (float(view.extent[0]), float(view.extent[1])),
+        int(view.pixels),
+        camera_xy,
+    )
 
 
 # -- the behaviours ------------------------------------------------------------------------------
@@ -206,8 +227,7 @@ class SegmentTable(_Step):
     if any, lends its containers when the bin is not seen this time.
     """
 
-    def __init__(self, name: str, camera: str = "shoulder", objects_key: str = api.OBJECTS, frame_key: str = "",
-                 timeout: float = 30.0) -> None:
+    def __init__(self, name: str, camera: str = "shoulder", objects_key: str = api.OBJECTS, frame_key: str = "", timeout: float = 30.0) -> None:
         super().__init__(name)
         self.camera, self.timeout = camera, timeout
         self.objects_key = self._declare(objects_key, Access.READ, Access.WRITE)
@@ -294,8 +314,9 @@ class TopView(_Step):
     frame stands (nothing has moved it since), else the view says not found.
     """
 
-    def __init__(self, name: str, objects_key: str = api.OBJECTS, frame_key: str = api.PALM_FRAME,
-                 target_key: str = api.TARGET, view_key: str = api.TOP_VIEW) -> None:
+    def __init__(
+        self, name: str, objects_key: str = api.OBJECTS, frame_key: str = api.PALM_FRAME, target_key: str = api.TARGET, view_key: str = api.TOP_VIEW
+    ) -> None:
         super().__init__(name)
         self.objects_key = self._declare(objects_key, Access.READ)
         self.frame_key = self._declare(frame_key, Access.READ)

@@ -48,17 +48,34 @@ from groundling.plugins.perception.tabletop.segmentation import Segment
 
 __all__ = ["COLOUR_NAMES", "FEATURE_NAMES", "SHAPE_NAMES", "colour_features", "feature_vector", "shape_features", "top_pixels"]
 
-COLOUR_NAMES = ("L", "a", "b", "chroma", "hue_cos", "hue_sin", "L_p10", "L_p90", "a_p10", "a_p90", "b_p10", "b_p90",
-                "chroma_r", "chroma_g")
-SHAPE_NAMES = ("length", "width", "height", "width_over_length", "height_over_width", "height_over_length",
-               "fill_rect", "fill_hull", "image_fill_hull", "top_spread", "top_spread_m", "near_top_fraction",
-               "sphere_residual", "sphere_radius_over_height", "peak_major", "peak_minor", "peak_max", "peak_min",
-               "dip_major", "dip_minor")
+COLOUR_NAMES = ("L", "a", "b", "chroma", "hue_cos", "hue_sin", "L_p10", "L_p90", "a_p10", "a_p90", "b_p10", "b_p90", "chroma_r", "chroma_g")
+SHAPE_NAMES = (
+    "length",
+    "width",
+    "height",
+    "width_over_length",
+    "height_over_width",
+    "height_over_length",
+    "fill_rect",
+    "fill_hull",
+    "image_fill_hull",
+    "top_spread",
+    "top_spread_m",
+    "near_top_fraction",
+    "sphere_residual",
+    "sphere_radius_over_height",
+    "peak_major",
+    "peak_minor",
+    "peak_max",
+    "peak_min",
+    "dip_major",
+    "dip_minor",
+)
 FEATURE_NAMES = COLOUR_NAMES + SHAPE_NAMES
 
-_TOP_FRACTION = 0.6   # colour from points above this share of the height
-_CELL_M = 0.003       # footprint grid, about one pixel's footprint at the shoulder camera's range
-_BINS = 8             # profile slices per axis
+_TOP_FRACTION = 0.6  # colour from points above this share of the height
+_CELL_M = 0.003  # footprint grid, about one pixel's footprint at the shoulder camera's range
+_BINS = 8  # profile slices per axis
 
 
 def top_pixels(segment: Segment) -> np.ndarray:
@@ -78,11 +95,22 @@ def colour_features(frame: RGBDFrame, segment: Segment) -> dict[str, float]:
     hue = math.atan2(b, a)
     p = np.percentile(lab, [10, 90], axis=0)
     total = rgb.sum(axis=1) + 30.0
-    return {"L": float(L), "a": float(a), "b": float(b), "chroma": chroma,
-            "hue_cos": math.cos(hue) if chroma > 1e-6 else 0.0, "hue_sin": math.sin(hue) if chroma > 1e-6 else 0.0,
-            "L_p10": float(p[0, 0]), "L_p90": float(p[1, 0]), "a_p10": float(p[0, 1]), "a_p90": float(p[1, 1]),
-            "b_p10": float(p[0, 2]), "b_p90": float(p[1, 2]),
-            "chroma_r": float(np.median(rgb[:, 0] / total)), "chroma_g": float(np.median(rgb[:, 1] / total))}
+    return {
+        "L": float(L),
+        "a": float(a),
+        "b": float(b),
+        "chroma": chroma,
+        "hue_cos": math.cos(hue) if chroma > 1e-6 else 0.0,
+        "hue_sin": math.sin(hue) if chroma > 1e-6 else 0.0,
+        "L_p10": float(p[0, 0]),
+        "L_p90": float(p[1, 0]),
+        "a_p10": float(p[0, 1]),
+        "a_p90": float(p[1, 1]),
+        "b_p10": float(p[0, 2]),
+        "b_p90": float(p[1, 2]),
+        "chroma_r": float(np.median(rgb[:, 0] / total)),
+        "chroma_g": float(np.median(rgb[:, 1] / total)),
+    }
 
 
 def _fills(local: np.ndarray) -> tuple[float, float]:
@@ -122,7 +150,7 @@ def _profile(coord: np.ndarray, h: np.ndarray, top: float) -> tuple[float, float
     inner[[0, -1]] = False  # the end slices are the object's edges, low for every shape
     peak = 1.0 - float(np.mean(highest[inner] if inner.any() else highest[filled])) / top
     ends = np.concatenate([lowest[:2], lowest[-2:]])
-    middle = lowest[_BINS // 2 - 1:_BINS // 2 + 1]
+    middle = lowest[_BINS // 2 - 1 : _BINS // 2 + 1]
     ends, middle = ends[np.isfinite(ends)], middle[np.isfinite(middle)]
     dip = (float(np.mean(middle)) - float(np.mean(ends))) / top if len(ends) and len(middle) else 0.0
     return peak, dip
@@ -137,7 +165,7 @@ def _sphere_fit(points: np.ndarray, top: float) -> tuple[float, float]:
     centre = sol[:3]
     radius = math.sqrt(max(float(sol[3] + centre @ centre), 1e-12))
     residual = np.linalg.norm(centred - centre, axis=1) - radius
-    return min(float(np.sqrt(np.mean(residual ** 2))) / top, 5.0), min(radius / top, 10.0)
+    return min(float(np.sqrt(np.mean(residual**2))) / top, 5.0), min(radius / top, 10.0)
 
 
 def shape_features(segment: Segment) -> dict[str, float]:
@@ -155,14 +183,28 @@ def shape_features(segment: Segment) -> dict[str, float]:
     peak_major, dip_major = _profile(local[:, 0], heights, top)
     peak_minor, dip_minor = _profile(local[:, 1], heights, top)
     residual, radius = _sphere_fit(points, top)
-    return {"length": length, "width": width, "height": top, "width_over_length": width / length,
-            "height_over_width": top / width, "height_over_length": top / length,
-            "fill_rect": fill_rect, "fill_hull": fill_hull, "image_fill_hull": _image_fill(segment),
-            "top_spread": spread / top, "top_spread_m": spread,
-            "near_top_fraction": float(np.mean(heights >= top - 0.005)),
-            "sphere_residual": residual, "sphere_radius_over_height": radius,
-            "peak_major": peak_major, "peak_minor": peak_minor, "peak_max": max(peak_major, peak_minor),
-            "peak_min": min(peak_major, peak_minor), "dip_major": dip_major, "dip_minor": dip_minor}
+    return {
+        "length": length,
+        "width": width,
+        "height": top,
+        "width_over_length": width / length,
+        "height_over_width": top / width,
+        "height_over_length": top / length,
+        "fill_rect": fill_rect,
+        "fill_hull": fill_hull,
+        "image_fill_hull": _image_fill(segment),
+        "top_spread": spread / top,
+        "top_spread_m": spread,
+        "near_top_fraction": float(np.mean(heights >= top - 0.005)),
+        "sphere_residual": residual,
+        "sphere_radius_over_height": radius,
+        "peak_major": peak_major,
+        "peak_minor": peak_minor,
+        "peak_max": max(peak_major, peak_minor),
+        "peak_min": min(peak_major, peak_minor),
+        "dip_major": dip_major,
+        "dip_minor": dip_minor,
+    }
 
 
 def feature_vector(frame: RGBDFrame, segment: Segment) -> np.ndarray:

@@ -77,8 +77,11 @@ def _eval(args: argparse.Namespace, runtime: object = None) -> int:
     report["split"], report["scene_seeds"] = args.split, [seeds.start, seeds.stop - 1]
     for attribute in ("color", "shape"):
         r = report[attribute]
-        print(f"{attribute}: accuracy {r['accuracy']:.3f}, macro F1 {r['macro_f1']:.3f} over {report['n']} held-out objects ({args.split}); "
-              + ", ".join(f"{v} {f:.2f}" for v, f in r["f1"].items()), file=sys.stderr)
+        print(
+            f"{attribute}: accuracy {r['accuracy']:.3f}, macro F1 {r['macro_f1']:.3f} over {report['n']} held-out objects ({args.split}); "
+            + ", ".join(f"{v} {f:.2f}" for v, f in r["f1"].items()),
+            file=sys.stderr,
+        )
     if args.json:
         print_json(report)
     return 0
@@ -95,10 +98,12 @@ def groundling_add_commands(subparsers: argparse._SubParsersAction, groups: dict
 
     e = groups["eval"].add_parser("attributes", help="per-attribute F1 of the classifiers on held-out generated scenes")
     e.add_argument("--model", metavar="F", help="a model from 'groundling train attributes' (default: the shipped one)")
-    e.add_argument("--split", choices=("validation", "test"), default="test",
-                   help="held-out scenes: validation (seeds 6000-6039, for design choices) or test (5000-5039, the reported figure)")
+    e.add_argument(
+        "--split",
+        choices=("validation", "test"),
+        default="test",
+        help="held-out scenes: validation (seeds 6000-6039, for design choices) or test (5000-5039, the reported figure)",
+    )
     e.add_argument("--scenes", type=_seeds, metavar="N|A:B", help="a part of the split's scenes (offsets from its first seed)")
     e.add_argument("--json", action="store_true")
     e.set_defaults(func=_eval)
-
-

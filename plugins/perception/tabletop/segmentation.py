@@ -104,9 +104,11 @@ class Segment:
 
     def __repr__(self) -> str:
         c = self.centroid
-        return (f"<Segment {self.index} at ({c[0]:.3f}, {c[1]:.3f}) m, {self.extent[0] * 1000:.0f} x "
-                f"{self.extent[1] * 1000:.0f} x {self.height * 1000:.0f} mm, yaw {math.degrees(self.yaw):.0f} deg, "
-                f"{len(self.pixels)} px{', in bin' if self.in_bin else ''}>")
+        return (
+            f"<Segment {self.index} at ({c[0]:.3f}, {c[1]:.3f}) m, {self.extent[0] * 1000:.0f} x "
+            f"{self.extent[1] * 1000:.0f} x {self.height * 1000:.0f} mm, yaw {math.degrees(self.yaw):.0f} deg, "
+            f"{len(self.pixels)} px{', in bin' if self.in_bin else ''}>"
+        )
 
 
 @dataclasses.dataclass(eq=False)
@@ -130,8 +132,10 @@ class BinEstimate:
         return (np.abs(local[:, 0]) <= self.inner[0] / 2 - margin) & (np.abs(local[:, 1]) <= self.inner[1] / 2 - margin)
 
     def __repr__(self) -> str:
-        return (f"<BinEstimate at ({self.centre[0]:.3f}, {self.centre[1]:.3f}) m, outer {self.outer[0] * 1000:.0f} x "
-                f"{self.outer[1] * 1000:.0f} mm, rim {self.rim_z * 1000:.0f} mm>")
+        return (
+            f"<BinEstimate at ({self.centre[0]:.3f}, {self.centre[1]:.3f}) m, outer {self.outer[0] * 1000:.0f} x "
+            f"{self.outer[1] * 1000:.0f} mm, rim {self.rim_z * 1000:.0f} mm>"
+        )
 
 
 @dataclasses.dataclass(eq=False)
@@ -166,9 +170,15 @@ class SegmentationResult:
 # -- the plane -----------------------------------------------------------------------------
 
 
-def fit_table(frame: RGBDFrame, *, previous: tuple[float, float, float, float] | np.ndarray | None = None,
-              seed: int = 0, stride: int = 8, max_tilt_deg: float = 15.0,
-              min_fraction: float = 0.25) -> tuple[np.ndarray | None, str]:
+def fit_table(
+    frame: RGBDFrame,
+    *,
+    previous: tuple[float, float, float, float] | np.ndarray | None = None,
+    seed: int = 0,
+    stride: int = 8,
+    max_tilt_deg: float = 15.0,
+    min_fraction: float = 0.25,
+) -> tuple[np.ndarray | None, str]:
     """The table plane ``(a, b, c, d)`` with its normal pointing up, or ``(None, reason)``.
 
     The plane must be within ``max_tilt_deg`` of horizontal in the base frame,
@@ -373,8 +383,18 @@ class Segmenter:
             cut |= edge > (8.0 * self.chroma_edge) ** 2
         return cut
 
-    def _measure_split(self, frame: RGBDFrame, plane: np.ndarray, depth: np.ndarray, pr: np.ndarray, pc: np.ndarray,
-                       smooth: np.ndarray, gain: np.ndarray, c0: float, depth_left: int = 2) -> list:
+    def _measure_split(
+        self,
+        frame: RGBDFrame,
+        plane: np.ndarray,
+        depth: np.ndarray,
+        pr: np.ndarray,
+        pc: np.ndarray,
+        smooth: np.ndarray,
+        gain: np.ndarray,
+        c0: float,
+        depth_left: int = 2,
+    ) -> list:
         """:meth:`_measure`, and a segment too long for one toy measured again as two halves.
 
         Touching toys of one colour and height leave no cut between them; their
@@ -402,8 +422,7 @@ class Segmenter:
             halves += self._measure_split(frame, plane, depth, pr[side], pc[side], smooth, gain, c0, depth_left - 1)
         return halves if any(h is not None and h[0] == "object" for h in halves) else [measured]
 
-    def _measure(self, frame: RGBDFrame, plane: np.ndarray, depth: np.ndarray, pr: np.ndarray, pc: np.ndarray,
-                 smooth: np.ndarray, gain: np.ndarray, c0: float):
+    def _measure(self, frame: RGBDFrame, plane: np.ndarray, depth: np.ndarray, pr: np.ndarray, pc: np.ndarray, smooth: np.ndarray, gain: np.ndarray, c0: float):
         """One component's class and, for an object or the bin, its geometry.
 
         Points are placed on each pixel's ray at the median-filtered height
@@ -458,13 +477,24 @@ class Segmenter:
         top_z = table_z + top_h
         centroid = np.array([centre_xy[0], centre_xy[1], (table_z + top_z) / 2])
         row0, col0, row1, col1 = int(pr.min()), int(pc.min()), int(pr.max()) + 1, int(pc.max()) + 1
-        return ("object", Segment(index=0, points=points, centroid=centroid, top_z=top_z, yaw=yaw,
-                                  extent=(float(length), float(width)), pixels=np.stack([pr, pc], axis=1),
-                                  bbox=(row0, col0, row1, col1), crop=frame.rgb[row0:row1, col0:col1].copy(),
-                                  height=top_h, heights=h))
+        return (
+            "object",
+            Segment(
+                index=0,
+                points=points,
+                centroid=centroid,
+                top_z=top_z,
+                yaw=yaw,
+                extent=(float(length), float(width)),
+                pixels=np.stack([pr, pc], axis=1),
+                bbox=(row0, col0, row1, col1),
+                crop=frame.rgb[row0:row1, col0:col1].copy(),
+                height=top_h,
+                heights=h,
+            ),
+        )
 
-    def _as_bin(self, frame: RGBDFrame, plane: np.ndarray, pr, pc, xy: np.ndarray, h: np.ndarray, top_h: float,
-                pixel_m: float) -> BinEstimate | None:
+    def _as_bin(self, frame: RGBDFrame, plane: np.ndarray, pr, pc, xy: np.ndarray, h: np.ndarray, top_h: float, pixel_m: float) -> BinEstimate | None:
         """The bin when a large component is a low rectangle whose walls stand high and whose middle does not."""
         if not 0.02 <= top_h <= self.max_object_height_m:
             return None
@@ -486,9 +516,15 @@ class Segmenter:
         wall_m = float(np.clip(np.percentile(edge, 90) + pixel_m / 2, 0.002, 0.03))
         n, d = plane[:3], plane[3]
         table_z = float(-(n[0] * cx + n[1] * cy + d) / n[2])
-        return BinEstimate(centre=np.array([cx, cy, table_z]), yaw=_wrap_axis(yaw), outer=(float(w + pixel_m), float(breadth + pixel_m)),
-                           inner=(float(w - 2 * wall_m), float(breadth - 2 * wall_m)), rim_z=table_z + top_h, wall_m=wall_m,
-                           pixels=np.stack([pr, pc], axis=1))
+        return BinEstimate(
+            centre=np.array([cx, cy, table_z]),
+            yaw=_wrap_axis(yaw),
+            outer=(float(w + pixel_m), float(breadth + pixel_m)),
+            inner=(float(w - 2 * wall_m), float(breadth - 2 * wall_m)),
+            rim_z=table_z + top_h,
+            wall_m=wall_m,
+            pixels=np.stack([pr, pc], axis=1),
+        )
 
 
 def _height_map(frame: RGBDFrame, plane: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.float32, np.ndarray]:
@@ -498,8 +534,8 @@ def _height_map(frame: RGBDFrame, plane: np.ndarray) -> tuple[np.ndarray, np.nda
     z = np.where(valid, depth, 0.0).astype(np.float32)
     T = frame.T_base_camera
     normal_c = T[:3, :3].T @ plane[:3]  # the plane normal in the optical frame
-    u = ((np.arange(frame.width, dtype=np.float32) - frame.cx) / frame.fx)
-    v = ((np.arange(frame.height, dtype=np.float32) - frame.cy) / frame.fy)
+    u = (np.arange(frame.width, dtype=np.float32) - frame.cx) / frame.fx
+    v = (np.arange(frame.height, dtype=np.float32) - frame.cy) / frame.fy
     gain = (normal_c[0] * u[None, :] + normal_c[1] * v[:, None] + normal_c[2]).astype(np.float32)
     c0 = np.float32(plane[:3] @ T[:3, 3] + plane[3])
     height = np.where(valid, z * gain + c0, 0.0).astype(np.float32)
@@ -509,8 +545,9 @@ def _height_map(frame: RGBDFrame, plane: np.ndarray) -> tuple[np.ndarray, np.nda
 _DEFAULT = Segmenter()
 
 
-def measure_pixels(frame: RGBDFrame, plane: typing.Sequence[float] | np.ndarray, pixels: typing.Sequence[np.ndarray],
-                   segmenter: Segmenter | None = None) -> list[Segment | None]:
+def measure_pixels(
+    frame: RGBDFrame, plane: typing.Sequence[float] | np.ndarray, pixels: typing.Sequence[np.ndarray], segmenter: Segmenter | None = None
+) -> list[Segment | None]:
     """The :class:`Segment` standing at each array of ``pixels`` ``(row, col)`` of ``frame`` over the table ``plane``.
 
     What another segmenter found can be measured here as if this one had

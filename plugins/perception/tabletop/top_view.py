@@ -43,9 +43,9 @@ __all__ = ["TopView", "footprint_from_above", "object_lab", "outline_height"]
 
 log = logging.getLogger("groundling.tabletop")
 
-_L_WEIGHT = 0.5          # lightness counts half: faces turned from the light are darker, not another hue
+_L_WEIGHT = 0.5  # lightness counts half: faces turned from the light are darker, not another hue
 _MAX_COLOUR_DIST = 30.0  # an object pixel is within this (weighted Lab) of the object's colour
-_MAX_SHIFT_M = 0.05      # how far the object may stand from where the shoulder saw it (a grasp nearby may nudge it)
+_MAX_SHIFT_M = 0.05  # how far the object may stand from where the shoulder saw it (a grasp nearby may nudge it)
 _AREA_RANGE = (0.45, 1.6)  # and find a footprint this many times the shoulder's
 
 
@@ -59,8 +59,10 @@ class TopView:
     pixels: int
 
     def __repr__(self) -> str:
-        return (f"<TopView at ({self.xy[0]:.3f}, {self.xy[1]:.3f}) m, {self.extent[0] * 1000:.0f} x {self.extent[1] * 1000:.0f} mm, "
-                f"yaw {math.degrees(self.yaw):.0f} deg, {self.pixels} px>")
+        return (
+            f"<TopView at ({self.xy[0]:.3f}, {self.xy[1]:.3f}) m, {self.extent[0] * 1000:.0f} x {self.extent[1] * 1000:.0f} mm, "
+            f"yaw {math.degrees(self.yaw):.0f} deg, {self.pixels} px>"
+        )
 
 
 def outline_height(shape: str, table_z: float, top_z: float) -> float:
@@ -98,8 +100,9 @@ def _none(why: str) -> TopView | None:
     return None
 
 
-def footprint_from_above(frame: RGBDFrame, expected_xy: typing.Sequence[float], expected_extent: typing.Sequence[float],
-                         outline_z: float, colour: np.ndarray) -> TopView | None:
+def footprint_from_above(
+    frame: RGBDFrame, expected_xy: typing.Sequence[float], expected_extent: typing.Sequence[float], outline_z: float, colour: np.ndarray
+) -> TopView | None:
     """The footprint of the object of ``colour`` (:func:`object_lab`) expected at ``expected_xy``, from a palm ``frame`` above it.
 
     ``outline_z`` is the height (base frame) of the object's widest section,

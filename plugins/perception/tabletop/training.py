@@ -34,8 +34,7 @@ import numpy as np
 from groundling.plugins.perception.tabletop.attributes import AttributeModel
 from groundling.vocabulary import ATTRIBUTES
 
-__all__ = ["SPLITS", "TEST_SEEDS", "TRAIN_SEEDS", "VALIDATION_SEEDS", "collect", "default_model_path", "evaluate", "load_model",
-           "train"]
+__all__ = ["SPLITS", "TEST_SEEDS", "TRAIN_SEEDS", "VALIDATION_SEEDS", "collect", "default_model_path", "evaluate", "load_model", "train"]
 
 TRAIN_SEEDS = range(1000, 1120)  # scene seeds for training
 VALIDATION_SEEDS = range(6000, 6040)  # design choices are made on these
@@ -64,8 +63,9 @@ def _settle(sim: typing.Any, seconds: float) -> None:
         sim.arm.state(newer_than=time.monotonic())
 
 
-def collect(seeds: typing.Iterable[int], *, sim: typing.Any = None, progress: typing.TextIO | None = sys.stderr
-            ) -> tuple[np.ndarray, dict[str, list[str]], dict[str, int]]:
+def collect(
+    seeds: typing.Iterable[int], *, sim: typing.Any = None, progress: typing.TextIO | None = sys.stderr
+) -> tuple[np.ndarray, dict[str, list[str]], dict[str, int]]:
     """Features and labels of every object segmented in the generated scenes of ``seeds``; and counts of what was left out."""
     from groundling.plugins.actuators.simarm.session import SimSession
 
@@ -118,8 +118,9 @@ def collect(seeds: typing.Iterable[int], *, sim: typing.Any = None, progress: ty
     return X, labels, counts
 
 
-def train(seeds: typing.Iterable[int] = TRAIN_SEEDS, *, C: float = 1.0, sim: typing.Any = None,
-          progress: typing.TextIO | None = sys.stderr) -> tuple[AttributeModel, dict[str, int]]:
+def train(
+    seeds: typing.Iterable[int] = TRAIN_SEEDS, *, C: float = 1.0, sim: typing.Any = None, progress: typing.TextIO | None = sys.stderr
+) -> tuple[AttributeModel, dict[str, int]]:
     """An attribute model learned from the scenes of ``seeds``."""
     from groundling.plugins.perception.tabletop.features import FEATURE_NAMES
 
@@ -140,8 +141,9 @@ def _f1_per_value(truth: typing.Sequence[str], guess: typing.Sequence[str], valu
     return out
 
 
-def evaluate(model: AttributeModel, seeds: typing.Iterable[int] = TEST_SEEDS, *, sim: typing.Any = None,
-             progress: typing.TextIO | None = sys.stderr) -> dict[str, typing.Any]:
+def evaluate(
+    model: AttributeModel, seeds: typing.Iterable[int] = TEST_SEEDS, *, sim: typing.Any = None, progress: typing.TextIO | None = sys.stderr
+) -> dict[str, typing.Any]:
     """Per attribute: accuracy, macro F1, F1 per value and the confusion matrix, on the objects of the scenes of ``seeds``."""
     X, labels, counts = collect(seeds, sim=sim, progress=progress)
     predicted = model.predict(X) if len(X) else np.zeros((0, len(model.attributes_)), dtype=str)
@@ -153,7 +155,11 @@ def evaluate(model: AttributeModel, seeds: typing.Iterable[int] = TEST_SEEDS, *,
         per_value = _f1_per_value(truth, guess, values)
         seen = [f for v, f in per_value.items() if not math.isnan(f)]
         confusion = [[sum(t == a and g == b for t, g in zip(truth, guess)) for b in values] for a in values]
-        report[attribute] = {"accuracy": float(np.mean([t == g for t, g in zip(truth, guess)])) if truth else math.nan,
-                             "macro_f1": float(np.mean(seen)) if seen else math.nan, "f1": per_value,
-                             "values": list(values), "confusion": confusion}
+        report[attribute] = {
+            "accuracy": float(np.mean([t == g for t, g in zip(truth, guess)])) if truth else math.nan,
+            "macro_f1": float(np.mean(seen)) if seen else math.nan,
+            "f1": per_value,
+            "values": list(values),
+            "confusion": confusion,
+        }
     return report

@@ -73,10 +73,19 @@ class _Where:
     index: int  # square, slot, or spare order
 
 
-def evaluate_transfers(set_name: str = "staunton", n: int = 60, seed: int = 0, *, sim: typing.Any = None,
-                       random_board_pose: bool = False, graveyard_share: float = 0.15, spare_share: float = 0.1,
-                       settings: typing.Any = None, servo: bool = False,
-                       progress: typing.Callable[[str], None] | None = None) -> dict[str, typing.Any]:
+def evaluate_transfers(
+    set_name: str = "staunton",
+    n: int = 60,
+    seed: int = 0,
+    *,
+    sim: typing.Any = None,
+    random_board_pose: bool = False,
+    graveyard_share: float = 0.15,
+    spare_share: float = 0.1,
+    settings: typing.Any = None,
+    servo: bool = False,
+    progress: typing.Callable[[str], None] | None = None,
+) -> dict[str, typing.Any]:
     """Make ``n`` random transfers with the set ``set_name`` and score them; a JSON-ready report.
 
     ``random_board_pose`` puts the board at a seeded pose within 8 cm and 25
@@ -103,9 +112,18 @@ def evaluate_transfers(set_name: str = "staunton", n: int = 60, seed: int = 0, *
 
     if sim is None:
         with SimSession(seed=seed) as own:
-            return evaluate_transfers(set_name, n, seed, sim=own, random_board_pose=random_board_pose,
-                                      graveyard_share=graveyard_share, spare_share=spare_share, settings=settings,
-                                      servo=servo, progress=progress)
+            return evaluate_transfers(
+                set_name,
+                n,
+                seed,
+                sim=own,
+                random_board_pose=random_board_pose,
+                graveyard_share=graveyard_share,
+                spare_share=spare_share,
+                settings=settings,
+                servo=servo,
+                progress=progress,
+            )
     say = progress or (lambda _text: None)
     rng = random.Random(seed)
     spec = chess_sets.load_set(set_name)
@@ -200,32 +218,58 @@ def evaluate_transfers(set_name: str = "staunton", n: int = 60, seed: int = 0, *
         p = np.asarray(after[oid]["position"], dtype=float)
         error = float(np.linalg.norm(p[:2] - target[:2]))
         standing = _tilt_deg(after[oid]["orientation"]) < TILT_LIMIT_DEG
-        knocked = [k for k in after if k != oid and _tilt_deg(after[k]["orientation"]) >= TILT_LIMIT_DEG
-                   and _tilt_deg(before[k]["orientation"]) < TILT_LIMIT_DEG]
-        pushed = [k for k in after if k != oid and k not in knocked
-                  and np.linalg.norm(np.asarray(after[k]["position"][:2]) - np.asarray(before[k]["position"][:2])) > PUSH_LIMIT_M]
+        knocked = [
+            k for k in after if k != oid and _tilt_deg(after[k]["orientation"]) >= TILT_LIMIT_DEG and _tilt_deg(before[k]["orientation"]) < TILT_LIMIT_DEG
+        ]
+        pushed = [
+            k
+            for k in after
+            if k != oid and k not in knocked and np.linalg.norm(np.asarray(after[k]["position"][:2]) - np.asarray(before[k]["position"][:2])) > PUSH_LIMIT_M
+        ]
         limit = ERROR_LIMIT_M + (GRAVEYARD_FREEDOM_SQUARES * s if dst.kind == "graveyard" else 0.0)
         success = outcome.ok and standing and error < limit and not knocked and not pushed
-        record = {"i": i, "piece": oid, "type": chess.piece_name(types[oid]), "from": f"{src.kind} {src.index}",
-                  "to": f"{dst.kind} {dst.index}", "ok": outcome.ok, "cause": outcome.cause, "detail": outcome.detail,
-                  "success": success, "error_mm": round(error * 1000, 1), "aim_mm": round(aim * 1000, 1),
-                  "standing": standing, "knocked": knocked,
-                  "pushed": pushed, "sim_seconds": round(outcome.sim_seconds, 3), "width_mm": round(outcome.width_m * 1000, 1)}
+        record = {
+            "i": i,
+            "piece": oid,
+            "type": chess.piece_name(types[oid]),
+            "from": f"{src.kind} {src.index}",
+            "to": f"{dst.kind} {dst.index}",
+            "ok": outcome.ok,
+            "cause": outcome.cause,
+            "detail": outcome.detail,
+            "success": success,
+            "error_mm": round(error * 1000, 1),
+            "aim_mm": round(aim * 1000, 1),
+            "standing": standing,
+            "knocked": knocked,
+            "pushed": pushed,
+            "sim_seconds": round(outcome.sim_seconds, 3),
+            "width_mm": round(outcome.width_m * 1000, 1),
+        }
         if not success and outcome.cause == "arm":
             from groundling.robot.kinematics import forward as _fk
+
             hand = _fk(sim.arm.model, sim.arm.joints())
             src_true = true_target(src)
-            record["near"] = {k: [round(float(c) * 1000) for c in np.asarray(after[k]["position"]) - src_true] + [round(_tilt_deg(after[k]["orientation"]))]
-                              for k in after if np.linalg.norm(np.asarray(after[k]["position"][:2]) - src_true[:2]) < 0.12}
-            record["hand"] = {"xyz_mm": [round(float(c) * 1000) for c in hand[:3, 3] - src_true],
-                              "yaw_deg": round(math.degrees(math.atan2(hand[1, 0], hand[0, 0])))}
+            record["near"] = {
+                k: [round(float(c) * 1000) for c in np.asarray(after[k]["position"]) - src_true] + [round(_tilt_deg(after[k]["orientation"]))]
+                for k in after
+                if np.linalg.norm(np.asarray(after[k]["position"][:2]) - src_true[:2]) < 0.12
+            }
+            record["hand"] = {
+                "xyz_mm": [round(float(c) * 1000) for c in hand[:3, 3] - src_true],
+                "yaw_deg": round(math.degrees(math.atan2(hand[1, 0], hand[0, 0]))),
+            }
         if not success:
             t_first = manipulator.trace_[0][0] if manipulator.trace_ else 0.0
             record["trace"] = [f"{t - t_first:.2f} {what}" for t, what in manipulator.trace_]
         records.append(record)
-        say(f"{i + 1}/{n} {oid} {record['from']} -> {record['to']}: {'ok' if success else 'FAILED'} "
+        say(
+            f"{i + 1}/{n} {oid} {record['from']} -> {record['to']}: {'ok' if success else 'FAILED'} "
             f"{outcome.cause} {outcome.detail} err {record['error_mm']} mm (aim {record['aim_mm']} mm), {record['sim_seconds']} s"
-            + (f", knocked {knocked}" if knocked else "") + (f", pushed {pushed}" if pushed else ""))
+            + (f", knocked {knocked}" if knocked else "")
+            + (f", pushed {pushed}" if pushed else "")
+        )
         # a person puts right what did not end where the robot believes it is
         believed = dict(where)
         if outcome.ok:
@@ -268,14 +312,20 @@ def evaluate_transfers(set_name: str = "staunton", n: int = 60, seed: int = 0, *
             key = r["cause"] or ("knocked" if r["knocked"] else "pushed" if r["pushed"] else "not standing" if not r["standing"] else "off target")
             causes[key] = causes.get(key, 0) + 1
     return {
-        "set": set_name, "seed": seed, "n": len(records), "board_pose": dataclasses.asdict(pose), "servo": servo,
+        "set": set_name,
+        "seed": seed,
+        "n": len(records),
+        "board_pose": dataclasses.asdict(pose),
+        "servo": servo,
         "successes": sum(r["success"] for r in records),
         "success_rate": round(sum(r["success"] for r in records) / max(1, len(records)), 4),
         "reported_ok_rate": round(len(done) / max(1, len(records)), 4),
         "causes": causes,
-        "placement_error_mm": {"median": round(float(np.median(errors)), 2) if errors else math.nan,
-                               "p90": round(float(np.percentile(errors, 90)), 2) if errors else math.nan,
-                               "max": round(float(np.max(errors)), 2) if errors else math.nan},
+        "placement_error_mm": {
+            "median": round(float(np.median(errors)), 2) if errors else math.nan,
+            "p90": round(float(np.percentile(errors, 90)), 2) if errors else math.nan,
+            "max": round(float(np.max(errors)), 2) if errors else math.nan,
+        },
         "graveyard_offset_mm": summary(graveyard),
         "sim_seconds_per_transfer": summary([r["sim_seconds"] for r in done]),
         "park_sim_seconds": summary(parks),

@@ -127,8 +127,7 @@ def run_match(settings: MatchSettings, *, progress: typing.TextIO = sys.stderr) 
     illegal_made = illegal_caught = 0
     started = time.monotonic()
     sim_started = None
-    with SimSession(seed=settings.seed, settings={"realtime": settings.realtime, "palm": {"width": 320, "height": 240}},
-                    world_timeout=20.0) as sim:
+    with SimSession(seed=settings.seed, settings={"realtime": settings.realtime, "palm": {"width": 320, "height": 240}}, world_timeout=20.0) as sim:
         sim_started = sim.arm.state().stamp
         for game_index in range(settings.games):
             seed = settings.seed * 1000 + game_index
@@ -138,14 +137,16 @@ def run_match(settings: MatchSettings, *, progress: typing.TextIO = sys.stderr) 
             _spawn_spares(sim.world, spec, pose)
             referee_fixes: list[str] = []
 
-            def referee(placement: chess.BaseBoard, pose: chess_sets.BoardPose = pose, seed: int = seed,
-                        referee_fixes: list[str] = referee_fixes) -> bool:
+            def referee(placement: chess.BaseBoard, pose: chess_sets.BoardPose = pose, seed: int = seed, referee_fixes: list[str] = referee_fixes) -> bool:
                 seen = world_placement(sim.world, spec, pose)
                 if seen.board_fen() == placement.board_fen():
                     return True
                 wrong = [chess.square_name(s) for s in chess.SQUARES if seen.piece_at(s) != placement.piece_at(s)]
-                pieces = {o["id"]: [round(v, 3) for v in o["position"] + o["orientation"]] for o in sim.world.list()
-                          if o["id"].startswith("piece_") and chess_sets.pieces_by_square(spec, pose, [o]).keys() & set(map(chess.parse_square, wrong))}
+                pieces = {
+                    o["id"]: [round(v, 3) for v in o["position"] + o["orientation"]]
+                    for o in sim.world.list()
+                    if o["id"].startswith("piece_") and chess_sets.pieces_by_square(spec, pose, [o]).keys() & set(map(chess.parse_square, wrong))
+                }
                 log.info("referee: the board is wrong on %s (%s)", ", ".join(wrong), pieces)
                 referee_fixes.append(seen.board_fen())
                 fixer = SimHuman(sim.bus, sim.world, spec, pose, HumanSettings(hand_seconds=0.2, seed=seed))
@@ -156,16 +157,23 @@ def run_match(settings: MatchSettings, *, progress: typing.TextIO = sys.stderr) 
                 game_settings = GameSettings(
                     robot_plays="both" if settings.opponent == "self" else "white",
                     engine=EngineSettings(name=settings.engine, skill=settings.skill, movetime_s=settings.movetime_s, seed=seed),
-                    servo=settings.servo, max_plies=settings.max_plies, pgn_path=settings.pgn_path,
-                    event=f"groundling {'selfplay' if settings.opponent == 'self' else 'vs simhuman'} game {game_index + 1}")
+                    servo=settings.servo,
+                    max_plies=settings.max_plies,
+                    pgn_path=settings.pgn_path,
+                    event=f"groundling {'selfplay' if settings.opponent == 'self' else 'vs simhuman'} game {game_index + 1}",
+                )
                 game = ChessGame(sim.arm, say=runtime.say, bus=sim.bus, settings=game_settings, referee=referee)
                 runtime.shared(GAME_KEY, functools.partial(_same, game))
                 runtime.shared(ARM_KEY, lambda: sim.arm)  # perception's frames come through the game's arm client
                 # the person across the board: the opponent, and in selfplay the one who helps when asked
                 # (without 'turn' events it only ever answers requests for help)
-                human = SimHuman(sim.bus, sim.world, spec, pose,
-                                 HumanSettings(illegal_rate=settings.illegal_rate, illegal_first=settings.illegal_first,
-                                               skill=settings.human_skill, seed=seed)).start()
+                human = SimHuman(
+                    sim.bus,
+                    sim.world,
+                    spec,
+                    pose,
+                    HumanSettings(illegal_rate=settings.illegal_rate, illegal_first=settings.illegal_first, skill=settings.human_skill, seed=seed),
+                ).start()
                 tree_path = find_tree("chess_game")
                 assert tree_path is not None, "trees/chess_game.yaml is not installed"
                 tree = load_tree(tree_path, runtime.behaviours(), runtime.plugins.unavailable())
@@ -178,24 +186,45 @@ def run_match(settings: MatchSettings, *, progress: typing.TextIO = sys.stderr) 
             seconds.extend(game.move_seconds)
             pgns.append(game.pgn_text or game.pgn())
             summary = game.summary()
-            reports.append({"game": game_index + 1, "status": result.status, "reason": result.reason, "plies": summary["plies"],
-                            "result": game.board.outcome(claim_draw=True).result() if game.board.outcome(claim_draw=True) else "*",
-                            "manipulations": summary["manipulations"], "referee_fixes": len(referee_fixes)})
-            print(f"game {game_index + 1}/{settings.games}: {result.status} after {summary['plies']} plies "
-                  f"({summary['manipulations']} manipulations, {summary['interventions']} interventions, "
-                  f"{summary['silent_failures']} silent failures)", file=progress, flush=True)
+            reports.append(
+                {
+                    "game": game_index + 1,
+                    "status": result.status,
+                    "reason": result.reason,
+                    "plies": summary["plies"],
+                    "result": game.board.outcome(claim_draw=True).result() if game.board.outcome(claim_draw=True) else "*",
+                    "manipulations": summary["manipulations"],
+                    "referee_fixes": len(referee_fixes),
+                }
+            )
+            print(
+                f"game {game_index + 1}/{settings.games}: {result.status} after {summary['plies']} plies "
+                f"({summary['manipulations']} manipulations, {summary['interventions']} interventions, "
+                f"{summary['silent_failures']} silent failures)",
+                file=progress,
+                flush=True,
+            )
         sim_elapsed = sim.arm.state().stamp - sim_started
     wall = time.monotonic() - started
     table = tally(records)
     return {
-        "manipulations": table["manipulations"], "successes": table["successes"], "interventions": table["interventions"],
-        "failures": table["silent_failures"], "interventions_by_cause": table["interventions_by_cause"],
-        "failures_by_cause": table["silent_failures_by_cause"], "retried": table["retried"],
+        "manipulations": table["manipulations"],
+        "successes": table["successes"],
+        "interventions": table["interventions"],
+        "failures": table["silent_failures"],
+        "interventions_by_cause": table["interventions_by_cause"],
+        "failures_by_cause": table["silent_failures_by_cause"],
+        "retried": table["retried"],
         "autonomous_rate": table["autonomous_rate"],
-        "pgn": pgns, "pgn_legal": all(pgn_is_legal(p) for p in pgns),
+        "pgn": pgns,
+        "pgn_legal": all(pgn_is_legal(p) for p in pgns),
         "sim_seconds_per_move": float(np.mean(seconds)) if seconds else math.nan,
         "real_time_factor": sim_elapsed / wall if wall > 0 else math.nan,
-        "illegal_made": illegal_made, "illegal_caught": illegal_caught,
-        "games": reports, "wall_seconds": round(wall, 1), "set": spec.name, "opponent": settings.opponent, "servo": settings.servo,
+        "illegal_made": illegal_made,
+        "illegal_caught": illegal_caught,
+        "games": reports,
+        "wall_seconds": round(wall, 1),
+        "set": spec.name,
+        "opponent": settings.opponent,
+        "servo": settings.servo,
     }
-

@@ -87,8 +87,19 @@ if typing.TYPE_CHECKING:
     from groundling.plugins.actuators.simarm.world import WorldClient
     from groundling.robot.client import Arm
 
-__all__ = ["CENTRED_MM", "GraspPlan", "StagingError", "Trial", "choose_yaw", "evaluate_servoing", "grasp_table", "hand_clearance", "main", "make_trials",
-           "stage_trial"]
+__all__ = [
+    "CENTRED_MM",
+    "GraspPlan",
+    "StagingError",
+    "Trial",
+    "choose_yaw",
+    "evaluate_servoing",
+    "grasp_table",
+    "hand_clearance",
+    "main",
+    "make_trials",
+    "stage_trial",
+]
 
 CENTRED_MM = 4.0  # quality 4 needs the grasp within this of the piece's axis
 MARGIN_M = 0.0015  # the target's foot comes this close to two edges of its square
@@ -129,8 +140,7 @@ def _profile(style: str, name: str, scale: float) -> np.ndarray:
     u, w = (a.ravel() for a in np.meshgrid(g, g))
     keep = u + w <= 1.0
     u, w = u[keep], w[keep]
-    points = (V[F[:, 0]][:, None] * (1 - u - w)[None, :, None] + V[F[:, 1]][:, None] * u[None, :, None]
-              + V[F[:, 2]][:, None] * w[None, :, None]).reshape(-1, 3)
+    points = (V[F[:, 0]][:, None] * (1 - u - w)[None, :, None] + V[F[:, 1]][:, None] * u[None, :, None] + V[F[:, 2]][:, None] * w[None, :, None]).reshape(-1, 3)
     bins = np.clip(np.floor(points[:, 2] * 1000).astype(int), 0, None)
     radius = np.zeros(bins.max() + 1)
     np.maximum.at(radius, bins, np.hypot(points[:, 0], points[:, 1]))
@@ -151,7 +161,7 @@ def grasp_table(spec: ChessSetSpec) -> dict[str, GraspPlan]:
         radius = _profile(spec.pieces.style, name, spec.pieces.scale)
         half = len(radius) // 2
         grasp_mm = half + int(np.argmax(radius[half:]))
-        widest = float(radius[max(0, grasp_mm - 5):].max())
+        widest = float(radius[max(0, grasp_mm - 5) :].max())
         table[name] = GraspPlan(len(radius) / 1000.0, grasp_mm / 1000.0, min(0.08, 2 * (widest + FINGER_CLEARANCE_M)), radius)
     return table
 
@@ -245,9 +255,11 @@ def stage_trial(world: WorldClient, arm: Arm, spec: ChessSetSpec, trial: Trial, 
     for _attempt in range(3):
         _sim_sleep(arm, settle_s)
         now = {o["id"]: o for o in world.list() if o["id"] in wanted}
-        bad = [oid for oid, want in wanted.items() if oid in now and (
-            _tilt(now[oid]["orientation"]) > math.radians(4)
-            or math.dist(now[oid]["position"][:2], want.position[:2]) > 0.001)]
+        bad = [
+            oid
+            for oid, want in wanted.items()
+            if oid in now and (_tilt(now[oid]["orientation"]) > math.radians(4) or math.dist(now[oid]["position"][:2], want.position[:2]) > 0.001)
+        ]
         if not bad:
             return pose, target, removed
         if target.id in bad:  # put everything back, and take away the distractors that moved
@@ -290,8 +302,9 @@ def _box_gap(du: float, dv: float, u0: float, u1: float, half_v: float) -> float
     return math.hypot(eu, ev)
 
 
-def hand_clearance(neighbours: typing.Sequence[tuple[np.ndarray, GraspPlan]], grasp: np.ndarray, closing_yaw: float, opening: float,
-                   grasp_height: float) -> float:
+def hand_clearance(
+    neighbours: typing.Sequence[tuple[np.ndarray, GraspPlan]], grasp: np.ndarray, closing_yaw: float, opening: float, grasp_height: float
+) -> float:
     """The least horizontal gap (m) between the open hand at ``grasp`` (base xy) and the neighbouring pieces that reach up to it.
 
     ``neighbours`` are (base xy of the square, the piece's plan); the hand
@@ -314,8 +327,14 @@ def hand_clearance(neighbours: typing.Sequence[tuple[np.ndarray, GraspPlan]], gr
     return best
 
 
-def choose_yaw(neighbours: typing.Sequence[tuple[np.ndarray, GraspPlan]], grasp: np.ndarray, plan: GraspPlan, board_yaw: float,
-               preferred: float | None = None, margin: float = 0.004) -> float:
+def choose_yaw(
+    neighbours: typing.Sequence[tuple[np.ndarray, GraspPlan]],
+    grasp: np.ndarray,
+    plan: GraspPlan,
+    board_yaw: float,
+    preferred: float | None = None,
+    margin: float = 0.004,
+) -> float:
     """The gripper yaw (``top_down(yaw)``: tool x) whose open hand clears the neighbours: ``preferred`` first if given,
     then closing along or across the files, the diagonals, and every 15 degrees; the first with ``margin`` to spare, else the roomiest."""
     candidates = [] if preferred is None else [preferred]
@@ -354,8 +373,16 @@ def _offset_mm(state: dict, plan: GraspPlan, tool: np.ndarray) -> float:
     return round(1000 * float(np.linalg.norm(d)), 1)
 
 
-def _run_trial(sim: typing.Any, spec: ChessSetSpec, table: dict[str, GraspPlan], trial: Trial, servo: VisualServo | None,
-               geometry_rng: np.random.Generator, noise_m: float, noise_deg: float) -> dict[str, typing.Any]:
+def _run_trial(
+    sim: typing.Any,
+    spec: ChessSetSpec,
+    table: dict[str, GraspPlan],
+    trial: Trial,
+    servo: VisualServo | None,
+    geometry_rng: np.random.Generator,
+    noise_m: float,
+    noise_deg: float,
+) -> dict[str, typing.Any]:
     """Stage one trial, (servo,) pick, lift, score, set the piece back down; the trial's record (see the module docstring)."""
     from groundling.plugins.actuators.simarm import chess_sets
     from groundling.plugins.actuators.simarm.chess_sets import BOARD_TOP_Z
@@ -366,8 +393,13 @@ def _run_trial(sim: typing.Any, spec: ChessSetSpec, table: dict[str, GraspPlan],
     plan = table[trial.piece_type]
     nominal = geometry.square_centre(trial.square)
     truth = np.asarray(target.position)
-    record: dict[str, typing.Any] = {"trial": trial.index, "piece": trial.symbol, "square": chess.square_name(trial.square),
-                                     "nominal_error_mm": round(1000 * math.hypot(*(truth[:2] - nominal[:2])), 1), "unstable": removed}
+    record: dict[str, typing.Any] = {
+        "trial": trial.index,
+        "piece": trial.symbol,
+        "square": chess.square_name(trial.square),
+        "nominal_error_mm": round(1000 * math.hypot(*(truth[:2] - nominal[:2])), 1),
+        "unstable": removed,
+    }
     xy, preferred = nominal[:2], None
     if servo is not None:
         started = arm.state().stamp
@@ -385,8 +417,11 @@ def _run_trial(sim: typing.Any, spec: ChessSetSpec, table: dict[str, GraspPlan],
         xy, preferred = found
         record["servo_error_mm"] = round(1000 * math.hypot(*(np.asarray(xy) - truth[:2])), 1)
     present = {o["id"] for o in world.list()}
-    neighbours = [(geometry.square_centre(sq)[:2], table[chess.piece_name(chess.Piece.from_symbol(sym).piece_type)])
-                  for sq, sym, _, _ in trial.neighbours if chess_sets.piece_id(sq, sym) in present]
+    neighbours = [
+        (geometry.square_centre(sq)[:2], table[chess.piece_name(chess.Piece.from_symbol(sym).piece_type)])
+        for sq, sym, _, _ in trial.neighbours
+        if chess_sets.piece_id(sq, sym) in present
+    ]
     board_yaw = math.atan2(geometry.T_base_board[1, 0], geometry.T_base_board[0, 0])
     yaw = choose_yaw(neighbours, np.asarray(xy), plan, board_yaw, preferred)
     record["yaw_deg"] = round(math.degrees(yaw), 1)
@@ -414,8 +449,14 @@ def _run_trial(sim: typing.Any, spec: ChessSetSpec, table: dict[str, GraspPlan],
     rise = up["position"][2] - before["position"][2]
     lifted = bool(holding and up["position"][2] > BOARD_TOP_Z + 0.05)
     tilt_held = math.degrees(_tilt(up["orientation"]))
-    record.update(success=lifted, held=bool(held), holding_lifted=bool(holding), rise_mm=round(1000 * rise, 1),
-                  width_mm=round(1000 * arm.state().gripper_width, 1), tilt_held_deg=round(tilt_held, 1))
+    record.update(
+        success=lifted,
+        held=bool(held),
+        holding_lifted=bool(holding),
+        rise_mm=round(1000 * rise, 1),
+        width_mm=round(1000 * arm.state().gripper_width, 1),
+        tilt_held_deg=round(tilt_held, 1),
+    )
     if lifted:
         _put_back(arm, grasp, yaw, plan)
         _sim_sleep(arm, 0.3)
@@ -446,9 +487,19 @@ def _axis_point(state: dict, height: float) -> np.ndarray:
     return np.asarray(state["position"], dtype=float) + axis * height
 
 
-def evaluate_servoing(n_trials: int = 40, servo: bool = True, set_name: str | ChessSetSpec = "staunton", seed: int = 0, *,
-                      sim: typing.Any = None, realtime: bool = False, board_noise_m: float = 0.002, board_noise_deg: float = 0.5,
-                      details: bool = False, servo_options: typing.Mapping[str, typing.Any] | None = None) -> dict[str, typing.Any]:
+def evaluate_servoing(
+    n_trials: int = 40,
+    servo: bool = True,
+    set_name: str | ChessSetSpec = "staunton",
+    seed: int = 0,
+    *,
+    sim: typing.Any = None,
+    realtime: bool = False,
+    board_noise_m: float = 0.002,
+    board_noise_deg: float = 0.5,
+    details: bool = False,
+    servo_options: typing.Mapping[str, typing.Any] | None = None,
+) -> dict[str, typing.Any]:
     """Run ``n_trials`` worst-case trials (see the module docstring) with or without servoing.
 
     Returns ``trials``, ``successes``, ``success_rate``, ``mean_quality``,
@@ -469,8 +520,9 @@ def evaluate_servoing(n_trials: int = 40, servo: bool = True, set_name: str | Ch
         from groundling.plugins.actuators.simarm.session import SimSession
 
         with SimSession(seed=seed, settings={"realtime": realtime}, world_timeout=20.0) as own:
-            return evaluate_servoing(n_trials, servo, spec, seed, sim=own, board_noise_m=board_noise_m, board_noise_deg=board_noise_deg,
-                                     details=details, servo_options=servo_options)
+            return evaluate_servoing(
+                n_trials, servo, spec, seed, sim=own, board_noise_m=board_noise_m, board_noise_deg=board_noise_deg, details=details, servo_options=servo_options
+            )
     trials = make_trials(spec, n_trials, seed)
     table = grasp_table(spec)
     started = time.monotonic()
@@ -485,8 +537,7 @@ def evaluate_servoing(n_trials: int = 40, servo: bool = True, set_name: str | Ch
     with Progress(len(trials), "servoing" if servo else "no servoing") as bar:
         for trial in trials:
             try:
-                record = _run_trial(sim, spec, table, trial, visual, np.random.default_rng([seed, trial.index]), board_noise_m,
-                                    board_noise_deg)
+                record = _run_trial(sim, spec, table, trial, visual, np.random.default_rng([seed, trial.index]), board_noise_m, board_noise_deg)
             except StagingError as exc:  # not a trial: the world would not hold the set-up
                 skipped.append({"trial": trial.index, "reason": str(exc)})
             else:

@@ -41,6 +41,21 @@ from groundling.plugins.actuators.chessplay.manipulation.settings import PARK, M
 from groundling.plugins.actuators.chessplay.manipulation.slots import GRAVEYARD_SLOTS, OffBoardSlots, graveyard_in_board, spare_in_board
 from groundling.plugins.perception.chess.heights import HeightTable
 
-__all__ = ["CAUSES", "GRAVEYARD_SLOTS", "PANDA_HAND", "PARK", "HandModel", "HeightTable", "ManipulationFailure", "ManipulationOutcome",
-           "ManipulationSettings", "Manipulator", "Obstacle", "ObstacleMap", "OffBoardSlots", "graveyard_in_board", "hand_clearance",
-           "spare_in_board"]
+__all__ = [
+    "CAUSES",
+    "GRAVEYARD_SLOTS",
+    "PANDA_HAND",
+    "PARK",
+    "HandModel",
+    "HeightTable",
+    "ManipulationFailure",
+    "ManipulationOutcome",
+    "ManipulationSettings",
+    "Manipulator",
+    "Obstacle",
+    "ObstacleMap",
+    "OffBoardSlots",
+    "graveyard_in_board",
+    "hand_clearance",
+    "spare_in_board",
+]

@@ -132,8 +132,9 @@ class Executor:
                 return True
         raise ManipulationFailure("timeout", "the arm did not take a joint target within 2 s")
 
-    def run(self, legs: list[Leg], q0: np.ndarray, watch: typing.Callable[[JointState], None] | None = None,
-            tolerance_m: float | None = None, settle: bool = True) -> JointState:
+    def run(
+        self, legs: list[Leg], q0: np.ndarray, watch: typing.Callable[[JointState], None] | None = None, tolerance_m: float | None = None, settle: bool = True
+    ) -> JointState:
         """Send the legs as one timed trajectory and wait (robot clock) until the arm is at the last waypoint.
 
         ``settle``: at rest there, within ``tolerance_m`` (default
@@ -159,8 +160,7 @@ class Executor:
             self.owns_motion = True
             self.note(f"trajectory of {len(qs)} waypoints, {times[-1]:.2f} s, to {np.round(goal_p, 3).tolist()}", start_state.stamp)
             try:
-                return self._arrival(_Sent(trajectory_id, start_state.stamp + float(times[-1]), float(times[-1]), before),
-                                     goal_p, tol, settle, watch)
+                return self._arrival(_Sent(trajectory_id, start_state.stamp + float(times[-1]), float(times[-1]), before), goal_p, tol, settle, watch)
             except _Refused as refused:
                 if refused.kind != "stale" or attempt == _SEND_TRIES - 1:
                     raise ManipulationFailure("arm", refused.detail) from None
@@ -183,8 +183,7 @@ class Executor:
         self.note(f"no trajectory_done for {sent.id} within {_DONE_GRACE_S:g} s: judged by the clock", state.stamp)
         return True
 
-    def _arrival(self, sent: _Sent, goal_p: np.ndarray, tol: float, settle: bool,
-                 watch: typing.Callable[[JointState], None] | None) -> JointState:
+    def _arrival(self, sent: _Sent, goal_p: np.ndarray, tol: float, settle: bool, watch: typing.Callable[[JointState], None] | None) -> JointState:
         """Wait until the trajectory ``sent`` has brought the grasp point to ``goal_p``.
 
         Judged once the robot's clock has passed the trajectory's end and the
@@ -218,8 +217,9 @@ class Executor:
                         # chattering): the hand is where it must be, which is what the next step needs.
                         self.note(f"arrived ({error * 1000:.1f} mm), a joint still moving at {speed:.2f} rad/s", state.stamp)
                         return state
-                    raise ManipulationFailure("arm", f"the arm stopped {error * 1000:.1f} mm from {np.round(goal_p, 3).tolist()}"
-                                                     f" (tolerance {tol * 1000:.1f} mm)")
+                    raise ManipulationFailure(
+                        "arm", f"the arm stopped {error * 1000:.1f} mm from {np.round(goal_p, 3).tolist()} (tolerance {tol * 1000:.1f} mm)"
+                    )
             if time.monotonic() > deadline_wall:
                 raise ManipulationFailure("timeout", f"no arrival within {self.settings.wall_timeout_s:g} s of wall time")
 
@@ -250,8 +250,7 @@ class Executor:
             if self._gripper_done(action, state, width, until_width, moved, steady, elapsed):
                 return state
 
-    def _gripper_done(self, action: str, state: JointState, width: float | None, until_width: float | None,
-                      moved: bool, steady: bool, elapsed: float) -> bool:
+    def _gripper_done(self, action: str, state: JointState, width: float | None, until_width: float | None, moved: bool, steady: bool, elapsed: float) -> bool:
         if action == "close":
             done = bool(state.holding and moved) or steady  # on a piece (the driver says so, or the jaws stopped short), or shut on nothing
         else:

@@ -58,8 +58,7 @@ _WIDTH_SQUARES = {chess.PAWN: 0.46, chess.KNIGHT: 0.70, chess.BISHOP: 0.57, ches
 _DIAGONAL_WIDENING = 0.32  # a square-cut piece (Lewis) is this much wider across its corners
 SELF_RADIUS_SQUARES = 0.45  # the piece being picked: depth points this close to its centre are itself
 PLACED_RADIUS_SQUARES = 0.36  # what a placed piece adds to the obstacle map
-_AXIS_GROUPS = ((0.0, 90.0), (45.0, 135.0), (30.0, 60.0, 120.0, 150.0), (15.0, 75.0, 105.0, 165.0),
-                tuple(7.5 + 15.0 * k for k in range(12)))
+_AXIS_GROUPS = ((0.0, 90.0), (45.0, 135.0), (30.0, 60.0, 120.0, 150.0), (15.0, 75.0, 105.0, 165.0), tuple(7.5 + 15.0 * k for k in range(12)))
 # A knight is gripped across its narrow side or near it (within 30 degrees), or along its length as the last
 # resort; never obliquely in between. Its sides are not opposed there: the jaws squeeze it like a bar of soap,
 # it turns about the closing axis while held (tilts by 20-70 degrees, seen in simulation) and is set down on
@@ -213,8 +212,7 @@ class GraspPlanner:
             groups = ((math.degrees(prefer) % 180.0,), *groups)
         return groups
 
-    def _opening(self, t: _Target, angle: float, knight_narrow: float | None, itself: Obstacle | None,
-                 local: np.ndarray, min_opening: float) -> float:
+    def _opening(self, t: _Target, angle: float, knight_narrow: float | None, itself: Obstacle | None, local: np.ndarray, min_opening: float) -> float:
         """How wide the jaws open for closing along ``angle``: the piece's width there and what depth shows of it."""
         st = self.ws.settings
         s = self.ws.board().square_m
@@ -233,16 +231,26 @@ class GraspPlanner:
         return min(st.max_grasp_width_m, max(wide, min_opening))
 
     def _gap(self, near: list[Obstacle], local: np.ndarray, angle: float, opening: float, grasp_z: float) -> float:
-        key = (round(float(local[0]), 5), round(float(local[1]), 5), round(angle, 5), round(opening, 5),
-               round(grasp_z, 5), len(near))
+        key = (round(float(local[0]), 5), round(float(local[1]), 5), round(angle, 5), round(opening, 5), round(grasp_z, 5), len(near))
         if key not in self._gaps:  # the same gap comes up again with another margin or height check
             self._gaps[key] = hand_clearance(near, local[:2], self.ws.hand.boxes(opening), angle, grasp_z)
         return self._gaps[key]
 
-    def choose(self, foot: np.ndarray, surface: float, offset: float, width: float, piece_type: int,
-               exclude_self: bool, yaw: float | None, q_seed: np.ndarray,
-               travel_z: float, prefer: float | None = None, min_opening: float = 0.0,
-               margin_m: float | None = None) -> tuple[Grasp, np.ndarray, np.ndarray]:
+    def choose(
+        self,
+        foot: np.ndarray,
+        surface: float,
+        offset: float,
+        width: float,
+        piece_type: int,
+        exclude_self: bool,
+        yaw: float | None,
+        q_seed: np.ndarray,
+        travel_z: float,
+        prefer: float | None = None,
+        min_opening: float = 0.0,
+        margin_m: float | None = None,
+    ) -> tuple[Grasp, np.ndarray, np.ndarray]:
         """The closing axis (and opening) that clears the neighbours and that the arm reaches; its joints there and above.
 
         ``exclude_self``: a grasp (the piece at ``foot`` is not an obstacle,
@@ -293,15 +301,19 @@ class GraspPlanner:
                 if joints is None:
                     continue
                 q_grasp, q_above, tool_yaw = joints
-                self.note(f"{'grasp' if exclude_self else 'release'} {chess.piece_name(piece_type)}: closing at {math.degrees(angle):.0f} deg "
-                          f"to the files, open {opening * 1000:.0f} mm, gap {gap * 1000:.1f} mm, {len(near)} neighbours")
+                self.note(
+                    f"{'grasp' if exclude_self else 'release'} {chess.piece_name(piece_type)}: closing at {math.degrees(angle):.0f} deg "
+                    f"to the files, open {opening * 1000:.0f} mm, gap {gap * 1000:.1f} mm, {len(near)} neighbours"
+                )
                 return Grasp(foot, surface, angle, tool_yaw, opening, offset, gap), q_grasp, q_above
         best = max(tried) if tried else math.nan
-        raise ManipulationFailure("unreachable", f"no grasp of the {chess.piece_name(piece_type)} at {np.round(foot, 3).tolist()} "
-                                                 f"clears its neighbours and is reachable (best gap {best * 1000:.1f} mm)")
+        raise ManipulationFailure(
+            "unreachable",
+            f"no grasp of the {chess.piece_name(piece_type)} at {np.round(foot, 3).tolist()} "
+            f"clears its neighbours and is reachable (best gap {best * 1000:.1f} mm)",
+        )
 
-    def reach(self, foot: np.ndarray, offset: float, above_offset: float, yaw: float,
-              q_seed: np.ndarray) -> tuple[np.ndarray, np.ndarray, float] | None:
+    def reach(self, foot: np.ndarray, offset: float, above_offset: float, yaw: float, q_seed: np.ndarray) -> tuple[np.ndarray, np.ndarray, float] | None:
         """Joints at the grasp point and above it for ``yaw`` or its half-turn twin (the one nearer the seed)."""
         best: tuple[float, np.ndarray, np.ndarray, float] | None = None
         grasp = self.ws.lift_point(foot, offset)
@@ -331,15 +343,27 @@ class GraspPlanner:
         width = max(0.005, grasp.opening - 2 * st.open_margin_m)
         for margin in (st.hand_margin_m, st.tight_margin_m):
             try:
-                self.choose(foot, surface, offset + st.release_height_m, width, piece_type, False, None,
-                            self.seed(q), self.ws.travel_height(offset), grasp.angle, margin_m=margin)
+                self.choose(
+                    foot,
+                    surface,
+                    offset + st.release_height_m,
+                    width,
+                    piece_type,
+                    False,
+                    None,
+                    self.seed(q),
+                    self.ws.travel_height(offset),
+                    grasp.angle,
+                    margin_m=margin,
+                )
             except (ManipulationFailure, IKError):
                 continue
             return True
         return False
 
-    def plan_pick(self, foot: np.ndarray, surface: float, piece_type: int, yaw: float | None, q: np.ndarray,
-                  dst: tuple[np.ndarray, float] | None) -> tuple[Grasp, np.ndarray, float]:
+    def plan_pick(
+        self, foot: np.ndarray, surface: float, piece_type: int, yaw: float | None, q: np.ndarray, dst: tuple[np.ndarray, float] | None
+    ) -> tuple[Grasp, np.ndarray, float]:
         """The grasp of the piece at ``foot``, the joints above it and the grasp height; the lowest that suits the place too.
 
         No room for the hand, here or where the piece goes (``dst``): grasp
@@ -360,8 +384,7 @@ class GraspPlanner:
             for raise_by in steps:
                 offset_now = offset + raise_by * (highest - offset)
                 try:
-                    grasp, _, q_above = self.choose(foot, surface, offset_now, width, piece_type, True, yaw,
-                                                    self.seed(q), travel_z, margin_m=margin)
+                    grasp, _, q_above = self.choose(foot, surface, offset_now, width, piece_type, True, yaw, self.seed(q), travel_z, margin_m=margin)
                 except ManipulationFailure:
                     if raise_by == steps[-1] and first is None and margin == st.tight_margin_m:
                         raise
@@ -375,12 +398,22 @@ class GraspPlanner:
         self.note(f"no grasp height suits the place too: grasping {first[2] * 1000:.0f} mm up")
         return first
 
-    def release_choice(self, foot: np.ndarray, surface: float, release: float, held_width: float, piece_type: int,
-                       q: np.ndarray, travel_z: float, prefer: float | None, flexible: bool) -> tuple[Grasp, np.ndarray, np.ndarray]:
+    def release_choice(
+        self,
+        foot: np.ndarray,
+        surface: float,
+        release: float,
+        held_width: float,
+        piece_type: int,
+        q: np.ndarray,
+        travel_z: float,
+        prefer: float | None,
+        flexible: bool,
+    ) -> tuple[Grasp, np.ndarray, np.ndarray]:
         """Where and how to let go: at ``foot``, or (``flexible``, off the board) the nearest spot around it the hand fits."""
+
         def at(point: np.ndarray, prefer_angle: float | None, margin: float | None = None) -> tuple[Grasp, np.ndarray, np.ndarray]:
-            return self.choose(point, surface, release, held_width, piece_type, False, None, self.seed(q), travel_z,
-                               prefer_angle, margin_m=margin)
+            return self.choose(point, surface, release, held_width, piece_type, False, None, self.seed(q), travel_z, prefer_angle, margin_m=margin)
 
         try:
             return at(foot, prefer)

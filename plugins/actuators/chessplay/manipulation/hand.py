@@ -55,8 +55,7 @@ class HandModel:
 PANDA_HAND = HandModel()
 
 
-def hand_clearance(obstacles: typing.Sequence[Obstacle], centre: np.ndarray, boxes: np.ndarray, angle: float,
-                   grasp_z: float, z_margin: float = 0.002) -> float:
+def hand_clearance(obstacles: typing.Sequence[Obstacle], centre: np.ndarray, boxes: np.ndarray, angle: float, grasp_z: float, z_margin: float = 0.002) -> float:
     """The least horizontal gap (m) between the hand's boxes and the obstacles that reach up to them.
 
     ``centre`` is the grasp point's board-frame xy, ``angle`` the closing
@@ -79,4 +78,3 @@ def hand_clearance(obstacles: typing.Sequence[Obstacle], centre: np.ndarray, box
         gaps = np.hypot(du, dv)[reaching] - o.radii_above(heights[reaching])
         best = min(best, float(gaps.min()))
     return best
-

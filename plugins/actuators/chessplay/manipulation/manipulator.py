@@ -107,8 +107,14 @@ class Manipulator:
     that pose (see the module docstring).
     """
 
-    def __init__(self, arm: Arm, heights: HeightTable, settings: ManipulationSettings | None = None,
-                 servo: typing.Callable[..., typing.Any] | None = None, hand: HandModel = PANDA_HAND) -> None:
+    def __init__(
+        self,
+        arm: Arm,
+        heights: HeightTable,
+        settings: ManipulationSettings | None = None,
+        servo: typing.Callable[..., typing.Any] | None = None,
+        hand: HandModel = PANDA_HAND,
+    ) -> None:
         self.arm = arm
         self.servo = servo
         self.workspace = Workspace(heights, settings or ManipulationSettings(), hand)
@@ -246,8 +252,7 @@ class Manipulator:
         if not placed.ok and placed.cause != "dropped" and self.held_ is not None:
             back = self.place(src_xy)  # do not leave the arm holding a piece: put it back where it was
             placed.detail += " (put back where it was)" if back.ok else f" (and could not put it back: {back.detail})"
-        return dataclasses.replace(placed, sim_seconds=self.executor.outcome(True, "", "", t0).sim_seconds,
-                                   width_m=picked.width_m)
+        return dataclasses.replace(placed, sim_seconds=self.executor.outcome(True, "", "", t0).sim_seconds, width_m=picked.width_m)
 
     def park(self) -> bool:
         """Take the arm out of the shoulder camera's view of the board and the slots (:data:`~.settings.PARK`).
@@ -295,8 +300,7 @@ class Manipulator:
         if self.obstacles is not None:
             self.obstacles.stamp = max(self.obstacles.stamp, self.executor.state().stamp)
 
-    def _pick(self, xy_base: Point, piece_type: int, yaw: float | None, lift: bool,
-              dst: tuple[np.ndarray, float] | None = None) -> float:
+    def _pick(self, xy_base: Point, piece_type: int, yaw: float | None, lift: bool, dst: tuple[np.ndarray, float] | None = None) -> float:
         if self.held_ is not None and self._holds(self.executor.state()):
             raise ManipulationFailure("unreachable", f"already holding a {chess.piece_name(self.held_[0])}; place it first")
         self.held_ = None
@@ -307,8 +311,7 @@ class Manipulator:
         travel_z = self.workspace.travel_height(None)
         q = self.executor.state().position
         grasp, q_above, offset = self.grasps.plan_pick(foot, surface, piece_type, yaw, q, dst)
-        plan = _PickPlan(piece_type, foot, surface, offset, self.widths.width(piece_type, self.workspace.board().square_m),
-                         yaw, travel_z, grasp, q_above)
+        plan = _PickPlan(piece_type, foot, surface, offset, self.widths.width(piece_type, self.workspace.board().square_m), yaw, travel_z, grasp, q_above)
         planned_foot = foot
         self.executor.open_to(grasp.opening)
         above = self.workspace.lift_point(foot, travel_z - surface)
@@ -365,16 +368,16 @@ class Manipulator:
             xy, servo_yaw = found
             plan.foot, plan.surface = ws.foot(np.asarray(xy, dtype=float)[:2], plan.surface)
             forced = float(servo_yaw) if self.settings.use_servo_yaw and servo_yaw is not None else None
-            plan.grasp, _, plan.q_above = self.grasps.choose(plan.foot, plan.surface, plan.offset, plan.width, plan.piece_type,
-                                                             True, forced, self.grasps.seed(q), plan.travel_z)
+            plan.grasp, _, plan.q_above = self.grasps.choose(
+                plan.foot, plan.surface, plan.offset, plan.width, plan.piece_type, True, forced, self.grasps.seed(q), plan.travel_z
+            )
         return q
 
     def _descend_and_close(self, plan: _PickPlan, legs: list[Leg] | None, q: np.ndarray, planned_foot: np.ndarray) -> JointState:
         """Go down and close on the piece; once more (wider, or where planned) if the first try tells how. Returns the state held."""
         ws = self.workspace
         above = ws.lift_point(plan.foot, plan.travel_z - plan.surface)
-        down, plan.grasp.yaw = self.paths.down_legs(q, legs, above, ws.lift_point(plan.foot, plan.offset), plan.grasp.yaw,
-                                                    plan.q_above, plan.travel_z)
+        down, plan.grasp.yaw = self.paths.down_legs(q, legs, above, ws.lift_point(plan.foot, plan.offset), plan.grasp.yaw, plan.q_above, plan.travel_z)
         for attempt in (0, 1):
             state = self.executor.run(down, q)
             self.last_grasp_ = plan.grasp
@@ -387,15 +390,15 @@ class Manipulator:
             q = self.executor.state().position
             try:
                 plan.foot, _ = ws.foot(retry[0][:2], plan.surface)
-                plan.grasp, _, plan.q_above = self.grasps.choose(plan.foot, plan.surface, plan.offset, plan.width, plan.piece_type,
-                                                                 True, plan.yaw, self.grasps.seed(q), plan.travel_z, min_opening=retry[1])
+                plan.grasp, _, plan.q_above = self.grasps.choose(
+                    plan.foot, plan.surface, plan.offset, plan.width, plan.piece_type, True, plan.yaw, self.grasps.seed(q), plan.travel_z, min_opening=retry[1]
+                )
             except (ManipulationFailure, IKError):
                 raise failure from None
             self.executor.note(f"again: {failure.detail}")
             above = ws.lift_point(plan.foot, plan.travel_z - plan.surface)
             self.executor.open_to(plan.grasp.opening)
-            down, plan.grasp.yaw = self.paths.down_legs(q, None, above, ws.lift_point(plan.foot, plan.offset), plan.grasp.yaw,
-                                                        plan.q_above, plan.travel_z)
+            down, plan.grasp.yaw = self.paths.down_legs(q, None, above, ws.lift_point(plan.foot, plan.offset), plan.grasp.yaw, plan.q_above, plan.travel_z)
         raise AssertionError("unreachable: the second attempt returns or raises")
 
     def _close(self, state: JointState, plan: _PickPlan, planned_foot: np.ndarray) -> JointState:
@@ -430,8 +433,7 @@ class Manipulator:
                 lost.append(s.stamp)
 
         q = state.position
-        state = self.executor.run(self.paths.up_to(self.workspace.travel_height(offset), q), q, settle=False, tolerance_m=0.005,
-                                  watch=watch)
+        state = self.executor.run(self.paths.up_to(self.workspace.travel_height(offset), q), q, settle=False, tolerance_m=0.005, watch=watch)
         if lost or state.gripper_width < minimum:
             self.held_ = None
             raise ManipulationFailure("grasp", f"the {chess.piece_name(piece_type)} slipped out while lifting")

@@ -66,8 +66,16 @@ class Obstacle:
         """The same body standing at ``xy`` on a surface at ``base_z``."""
         lift = base_z - self.base_z
         shift = np.concatenate([np.asarray(xy, dtype=float)[:2] - self.xy, [lift]])
-        return Obstacle(np.asarray(xy, dtype=float)[:2].copy(), base_z, self.top_z + lift, self.levels + lift, self.radii.copy(),
-                        self.elongation, self.minor_angle, self.points + shift if len(self.points) else self.points)
+        return Obstacle(
+            np.asarray(xy, dtype=float)[:2].copy(),
+            base_z,
+            self.top_z + lift,
+            self.levels + lift,
+            self.radii.copy(),
+            self.elongation,
+            self.minor_angle,
+            self.points + shift if len(self.points) else self.points,
+        )
 
 
 def _axis_of(xy: np.ndarray, height: np.ndarray, top: float, max_radius: float) -> np.ndarray:
@@ -133,9 +141,18 @@ class ObstacleMap:
     and :meth:`add` keep the map right as the robot moves pieces itself.
     """
 
-    def __init__(self, estimate: BoardEstimate, *, cell_m: float = 0.0025, margin_squares: float = 4.6,
-                 max_height_m: float = 0.2, min_height_m: float = 0.007, body_m: float = 0.012,
-                 foot_widening: float = 1.06, min_cells: int = 12) -> None:
+    def __init__(
+        self,
+        estimate: BoardEstimate,
+        *,
+        cell_m: float = 0.0025,
+        margin_squares: float = 4.6,
+        max_height_m: float = 0.2,
+        min_height_m: float = 0.007,
+        body_m: float = 0.012,
+        foot_widening: float = 1.06,
+        min_cells: int = 12,
+    ) -> None:
         self.estimate = estimate
         self.cell_m = float(cell_m)
         self.half = (4.0 + margin_squares) * estimate.square_m
@@ -177,8 +194,7 @@ class ObstacleMap:
         if keep:
             # a foot is at most about a third wider than the body just above it
             centres = np.array([points[point_label == k, :2].mean(axis=0) for k in keep])
-            reach = np.array([np.percentile(np.linalg.norm(points[point_label == k, :2] - c, axis=1), 98)
-                              for k, c in zip(keep, centres)]) * 1.35 + 0.002
+            reach = np.array([np.percentile(np.linalg.norm(points[point_label == k, :2] - c, axis=1), 98) for k, c in zip(keep, centres)]) * 1.35 + 0.002
             low = np.flatnonzero(~high)
             if len(low):
                 d = np.linalg.norm(points[low, None, :2] - centres[None], axis=-1) / reach[None]
@@ -245,4 +261,3 @@ class ObstacleMap:
             if exclude_radius < d <= radius:
                 out.append(o)
         return out
-

@@ -38,7 +38,6 @@ class ManipulationOutcome:
             raise ValueError(f"cause must be one of {CAUSES}, not {self.cause!r}")
 
 
-
 class ManipulationFailure(Exception):
     """A step of a pick or place could not be done: ``cause`` (one of :data:`CAUSES`) and why."""
 

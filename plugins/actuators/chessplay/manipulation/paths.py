@@ -126,8 +126,7 @@ class PathPlanner:
                 raise
             return [leg]
 
-    def to_above(self, target_above: np.ndarray, yaw: float, q: np.ndarray, q_above: np.ndarray | None,
-                 travel_z: float) -> tuple[list[Leg], float]:
+    def to_above(self, target_above: np.ndarray, yaw: float, q: np.ndarray, q_above: np.ndarray | None, travel_z: float) -> tuple[list[Leg], float]:
         """Legs from the arm's joints ``q`` to ``target_above`` (travel height) with tool yaw ``yaw`` or its twin.
 
         Returns the legs and the yaw they end at (``yaw + pi`` grips the same
@@ -159,8 +158,9 @@ class PathPlanner:
         more, yaw = self.joint_way(start_q, target_above, yaw, q_above, travel_z)
         return legs + more, yaw
 
-    def down_legs(self, q: np.ndarray, legs: list[Leg] | None, above: np.ndarray, bottom: np.ndarray, yaw: float,
-                  q_above: np.ndarray | None, travel_z: float) -> tuple[list[Leg], float]:
+    def down_legs(
+        self, q: np.ndarray, legs: list[Leg] | None, above: np.ndarray, bottom: np.ndarray, yaw: float, q_above: np.ndarray | None, travel_z: float
+    ) -> tuple[list[Leg], float]:
         """Legs from ``q`` to ``above`` (``legs`` if planned already) and straight down to ``bottom``; the yaw they end at.
 
         Where the arm cannot follow the descent from the configuration it
@@ -185,8 +185,7 @@ class PathPlanner:
                 continue
         raise first
 
-    def joint_way(self, q: np.ndarray, target_above: np.ndarray, yaw: float, q_above: np.ndarray | None,
-                  travel_z: float) -> tuple[list[Leg], float]:
+    def joint_way(self, q: np.ndarray, target_above: np.ndarray, yaw: float, q_above: np.ndarray | None, travel_z: float) -> tuple[list[Leg], float]:
         """A joint-space way from ``q`` to above the target that keeps the whole hand above the pieces.
 
         Straight there if the hand stays high enough, else through a point
@@ -221,8 +220,9 @@ class PathPlanner:
         Parts beside the table area (the arm's own base, its shoulder) do not count.
         """
         e = self.ws.board()
-        hand = np.array([[0.0, y, 0.0072, 1.0] for y in (-0.045, 0.045)]
-                        + [[x, y, z, 1.0] for x in (-0.0316, 0.0316) for y in (-0.104, 0.104) for z in (-0.039, -0.131)])
+        hand = np.array(
+            [[0.0, y, 0.0072, 1.0] for y in (-0.045, 0.045)] + [[x, y, z, 1.0] for x in (-0.0316, 0.0316) for y in (-0.104, 0.104) for z in (-0.039, -0.131)]
+        )
         lowest = math.inf
         reach = 9.0 * e.square_m
         for q in qs:

@@ -91,4 +91,3 @@ class ManipulationSettings:
             raise ValueError("max_grasp_width_m must be 0.02..0.08 m (the Panda opens 80 mm)")
         if self.clearance_m < 0 or self.release_height_m < 0:
             raise ValueError("clearance_m and release_height_m must be >= 0")
-

@@ -29,16 +29,43 @@ __all__ = ["GRAVEYARD_SLOTS", "OffBoardSlots", "graveyard_in_board", "spare_in_b
 # Graveyard slots in squares (board frame), in the order they fill: the ones the arm reaches and the shoulder
 # camera sees for every board pose within 8 cm and 25 degrees of the default come first (the first 11 for
 # 55 mm squares, the first 22 for 45 mm ones), nearer the robot before farther.
-_GRAVEYARD = ((6.4, -5.1), (7.5, -5.1), (5.3, -4.0), (6.4, -4.0), (7.5, -4.0), (5.3, -2.9), (6.4, -2.9), (5.3, -1.8),
-              (6.4, -1.8), (5.3, -0.7), (5.3, 0.4), (5.3, -5.1), (7.5, -2.9), (7.5, -1.8), (6.4, -0.7), (5.3, -6.2),
-              (6.4, -6.2), (8.6, -2.9), (7.5, -0.7), (6.4, 0.4), (5.3, 1.5), (8.6, -5.1), (8.6, -4.0), (8.6, -1.8),
-              (8.6, -0.7), (7.5, 0.4), (6.4, 1.5), (5.3, 2.6), (7.5, -6.2), (8.6, -6.2))
+_GRAVEYARD = (
+    (6.4, -5.1),
+    (7.5, -5.1),
+    (5.3, -4.0),
+    (6.4, -4.0),
+    (7.5, -4.0),
+    (5.3, -2.9),
+    (6.4, -2.9),
+    (5.3, -1.8),
+    (6.4, -1.8),
+    (5.3, -0.7),
+    (5.3, 0.4),
+    (5.3, -5.1),
+    (7.5, -2.9),
+    (7.5, -1.8),
+    (6.4, -0.7),
+    (5.3, -6.2),
+    (6.4, -6.2),
+    (8.6, -2.9),
+    (7.5, -0.7),
+    (6.4, 0.4),
+    (5.3, 1.5),
+    (8.6, -5.1),
+    (8.6, -4.0),
+    (8.6, -1.8),
+    (8.6, -0.7),
+    (7.5, 0.4),
+    (6.4, 1.5),
+    (5.3, 2.6),
+    (7.5, -6.2),
+    (8.6, -6.2),
+)
 GRAVEYARD_SLOTS = len(_GRAVEYARD)
 _SPARE_ORDER = (chess.QUEEN, chess.ROOK, chess.BISHOP, chess.KNIGHT)
 # Spare slots in squares (board frame), by colour, in _SPARE_ORDER: all reachable and seen for every board pose
 # within 8 cm and 25 degrees of the default one, for squares up to 55 mm.
-_SPARES = {chess.WHITE: ((-5.3, -4.0), (-5.3, -2.9), (-5.3, -1.8), (-5.3, -0.7)),
-           chess.BLACK: ((-6.4, -5.1), (-6.4, -4.0), (-6.4, -2.9), (-6.4, -1.8))}
+_SPARES = {chess.WHITE: ((-5.3, -4.0), (-5.3, -2.9), (-5.3, -1.8), (-5.3, -0.7)), chess.BLACK: ((-6.4, -5.1), (-6.4, -4.0), (-6.4, -2.9), (-6.4, -1.8))}
 
 
 def graveyard_in_board(index: int, square_m: float) -> tuple[float, float]:
@@ -52,7 +79,9 @@ def graveyard_in_board(index: int, square_m: float) -> tuple[float, float]:
 def spare_in_board(colour: chess.Color, piece_type: int, square_m: float) -> tuple[float, float]:
     """Board-frame ``(x, y)`` of the spare ``piece_type`` (queen, rook, bishop or knight) of ``colour``."""
     if piece_type not in _SPARE_ORDER:
-        raise ValueError(f"spares are queens, rooks, bishops and knights, not {chess.piece_name(piece_type) if piece_type in chess.PIECE_TYPES else piece_type!r}")
+        raise ValueError(
+            f"spares are queens, rooks, bishops and knights, not {chess.piece_name(piece_type) if piece_type in chess.PIECE_TYPES else piece_type!r}"
+        )
     x, y = _SPARES[bool(colour)][_SPARE_ORDER.index(piece_type)]
     return x * square_m, y * square_m
 
@@ -97,4 +126,3 @@ class OffBoardSlots:
         """Every graveyard slot, then every spare slot (White's, then Black's), base frame."""
         spares = [self.spare(c, t) for c in (chess.WHITE, chess.BLACK) for t in _SPARE_ORDER]
         return [self.graveyard(i) for i in range(GRAVEYARD_SLOTS)] + spares
-

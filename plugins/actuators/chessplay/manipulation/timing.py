@@ -100,8 +100,7 @@ def _interval_times(vcap: np.ndarray, acc: np.ndarray) -> tuple[np.ndarray, np.n
     return np.where(mean > 1e-9, 1.0 / np.maximum(mean, 1e-9), 2.0 / np.sqrt(acc)), v
 
 
-def time_legs(model: ArmModel, settings: ManipulationSettings, q0: np.ndarray, p0: np.ndarray,
-              legs: typing.Sequence[Leg]) -> tuple[np.ndarray, np.ndarray]:
+def time_legs(model: ArmModel, settings: ManipulationSettings, q0: np.ndarray, p0: np.ndarray, legs: typing.Sequence[Leg]) -> tuple[np.ndarray, np.ndarray]:
     """Times (s from the start) and joints of the waypoints of ``legs``, from joints ``q0`` with the grasp point at ``p0``."""
     st = settings
     path = _path(model, st, q0, p0, legs)

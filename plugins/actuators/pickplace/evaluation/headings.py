@@ -49,9 +49,14 @@ def _summary(rows: list[dict[str, typing.Any]]) -> dict[str, typing.Any]:
             return {"median": math.nan, "p90": math.nan}
         return {"median": round(float(np.median(v)), 2), "p90": round(float(np.percentile(v, 90)), 2)}
 
-    return {"n": len(rows), "shoulder_heading_deg": stats("shoulder_deg"), "look_heading_deg": stats("look_deg"),
-            "shoulder_centre_mm": stats("shoulder_mm"), "look_centre_mm": stats("look_mm"),
-            "look_found": sum(r["look_deg"] is not None for r in rows)}
+    return {
+        "n": len(rows),
+        "shoulder_heading_deg": stats("shoulder_deg"),
+        "look_heading_deg": stats("look_deg"),
+        "shoulder_centre_mm": stats("shoulder_mm"),
+        "look_centre_mm": stats("look_mm"),
+        "look_found": sum(r["look_deg"] is not None for r in rows),
+    }
 
 
 def closer_view(look: typing.Any, obj: typing.Any) -> typing.Any:
@@ -94,8 +99,7 @@ def run(n_scenes: int, split: str = "test", progress: typing.TextIO | None = sys
             belief = with_attributes(frame, belief, model)
             truth = {o["id"]: o for o in sim.world.list()}
             for obj in belief.objects:
-                near = [(float(np.linalg.norm(np.asarray(truth[o.id]["position"][:2]) - obj.position[:2])), o)
-                        for o in scene.objects if o.id in truth]
+                near = [(float(np.linalg.norm(np.asarray(truth[o.id]["position"][:2]) - obj.position[:2])), o) for o in scene.objects if o.id in truth]
                 if not near:
                     continue
                 d, toy = min(near, key=lambda t: t[0])
@@ -104,10 +108,16 @@ def run(n_scenes: int, split: str = "test", progress: typing.TextIO | None = sys
                 true_xy = np.asarray(truth[toy.id]["position"][:2])
                 true_yaw = _yaw_of(truth[toy.id]["orientation"])
                 view = closer_view(look, obj)
-                rows.append({"seed": seed, "shape": toy.shape,
-                             "shoulder_deg": _axis_error_deg(obj.yaw, true_yaw), "shoulder_mm": d * 1000,
-                             "look_deg": None if view is None else _axis_error_deg(view.yaw, true_yaw),
-                             "look_mm": None if view is None else float(np.linalg.norm(view.xy - true_xy)) * 1000})
+                rows.append(
+                    {
+                        "seed": seed,
+                        "shape": toy.shape,
+                        "shoulder_deg": _axis_error_deg(obj.yaw, true_yaw),
+                        "shoulder_mm": d * 1000,
+                        "look_deg": None if view is None else _axis_error_deg(view.yaw, true_yaw),
+                        "look_mm": None if view is None else float(np.linalg.norm(view.xy - true_xy)) * 1000,
+                    }
+                )
             if progress is not None:
                 print(f"\rscenes {k + 1}/{n_scenes}: {len(rows)} toys", end="", file=progress, flush=True)
     if progress is not None:
@@ -128,9 +138,11 @@ def main(argv: typing.Sequence[str] | None = None) -> int:
         for name, s in report.items():
             if name == "split":
                 continue
-            print(f"{name:10s} n={s['n']:3d}  heading shoulder {s['shoulder_heading_deg']['median']:5.1f} (p90 "
-                  f"{s['shoulder_heading_deg']['p90']:5.1f}) deg, closer look {s['look_heading_deg']['median']:5.1f} (p90 "
-                  f"{s['look_heading_deg']['p90']:5.1f}) deg; found {s['look_found']}/{s['n']}")
+            print(
+                f"{name:10s} n={s['n']:3d}  heading shoulder {s['shoulder_heading_deg']['median']:5.1f} (p90 "
+                f"{s['shoulder_heading_deg']['p90']:5.1f}) deg, closer look {s['look_heading_deg']['median']:5.1f} (p90 "
+                f"{s['look_heading_deg']['p90']:5.1f}) deg; found {s['look_found']}/{s['n']}"
+            )
     return 0
 
 

@@ -107,8 +107,7 @@ def _parser(runtime: typing.Any) -> typing.Callable[[str, int], list[tuple[typin
     return parser_of(runtime)
 
 
-def eval_selection(cases_path: str | Path, *, model: str | None = None, nbest: int = 5,
-                   progress: typing.TextIO | None = sys.stderr) -> dict[str, typing.Any]:
+def eval_selection(cases_path: str | Path, *, model: str | None = None, nbest: int = 5, progress: typing.TextIO | None = sys.stderr) -> dict[str, typing.Any]:
     """Precision, recall, F1 and scene success of the chosen sets over the cases of ``cases_path``.
 
     Each scene is seen once, through the same steps the tree runs
@@ -163,12 +162,21 @@ def eval_selection(cases_path: str | Path, *, model: str | None = None, nbest: i
     precision = tp / (tp + fp) if tp + fp else math.nan
     recall = tp / (tp + fn) if tp + fn else math.nan
     f1 = 2 * precision * recall / (precision + recall) if precision + recall > 0 else math.nan
-    return {"precision": precision, "recall": recall, "f1": f1, "scene_success": exact / done if done else math.nan, "n": done,
-            "scenes": len(by_scene), "wall_seconds": round(time.monotonic() - started, 1), "failures": failures}
+    return {
+        "precision": precision,
+        "recall": recall,
+        "f1": f1,
+        "scene_success": exact / done if done else math.nan,
+        "n": done,
+        "scenes": len(by_scene),
+        "wall_seconds": round(time.monotonic() - started, 1),
+        "failures": failures,
+    }
 
 
-def run_tabletop(scene_path: str | Path, text: str, *, model: str | None = None, tree: str | Path = "pick_and_place",
-                 progress: typing.TextIO | None = sys.stderr) -> dict[str, typing.Any]:
+def run_tabletop(
+    scene_path: str | Path, text: str, *, model: str | None = None, tree: str | Path = "pick_and_place", progress: typing.TextIO | None = sys.stderr
+) -> dict[str, typing.Any]:
     """Run a pick-and-place tree (default ``trees/pick_and_place.yaml``) on one scene for one sentence.
 
     The report says what was chosen (in the scene's ids) and what is in the bin.
@@ -194,6 +202,7 @@ def run_tabletop(scene_path: str | Path, text: str, *, model: str | None = None,
         _settle(sim, 0.5)
         standing = _standing(sim, scene)  # nothing moves before the tree's first look: the referee notes where each is
         with Runtime.create(Config(robot=sim.robot, bus=sim.client_config)) as runtime:
+
             def say(sentence: str) -> None:
                 said.append(sentence)
                 runtime.say(sentence)
@@ -210,12 +219,20 @@ def run_tabletop(scene_path: str | Path, text: str, *, model: str | None = None,
         selected = [ids[k] or f"unknown{k}" for k, o in enumerate(task.before.objects) if o.id in task.selected] if task.before else []
         _settle(sim, 1.0)
         in_bin = tabletop_scenes.objects_in_bin(sim.world, scene)
-    return {"selected": selected, "in_bin": in_bin, "status": result.status, "reason": result.reason, "said": said,
-            "problem": task.problem, "grasps_tried_again": sum(n > 1 for n in task.tries.values())}
+    return {
+        "selected": selected,
+        "in_bin": in_bin,
+        "status": result.status,
+        "reason": result.reason,
+        "said": said,
+        "problem": task.problem,
+        "grasps_tried_again": sum(n > 1 for n in task.tries.values()),
+    }
 
 
-def eval_pickplace(cases_path: str | Path, *, limit: int = 20, stride: int = 1, model: str | None = None,
-                   progress: typing.TextIO | None = sys.stderr) -> dict[str, typing.Any]:
+def eval_pickplace(
+    cases_path: str | Path, *, limit: int = 20, stride: int = 1, model: str | None = None, progress: typing.TextIO | None = sys.stderr
+) -> dict[str, typing.Any]:
     """The whole task on ``limit`` cases that name something, every ``stride``-th: how many chosen objects ended in the bin, and others.
 
     The shipped corpus has six cases per scene in a row, so ``stride`` 6
@@ -242,10 +259,17 @@ def eval_pickplace(cases_path: str | Path, *, limit: int = 20, stride: int = 1, 
         again += report["grasps_tried_again"]
         runs.append({"scene": Path(case["scene"]).name, "text": case["text"], "target": case["target"], **report})
         if progress is not None:
-            print(f"\rruns {k + 1}/{len(cases)}: {landed}/{chosen} chosen objects in the bin, {others} others", end="", file=progress,
-                  flush=True)
+            print(f"\rruns {k + 1}/{len(cases)}: {landed}/{chosen} chosen objects in the bin, {others} others", end="", file=progress, flush=True)
     if progress is not None:
         print(file=progress)
-    return {"n": len(cases), "chosen": chosen, "in_bin": landed, "in_bin_rate": landed / chosen if chosen else math.nan,
-            "others_in_bin": others, "clean_runs": clean, "grasps_tried_again": again, "wall_seconds": round(time.monotonic() - started, 1),
-            "runs": runs}
+    return {
+        "n": len(cases),
+        "chosen": chosen,
+        "in_bin": landed,
+        "in_bin_rate": landed / chosen if chosen else math.nan,
+        "others_in_bin": others,
+        "clean_runs": clean,
+        "grasps_tried_again": again,
+        "wall_seconds": round(time.monotonic() - started, 1),
+        "runs": runs,
+    }

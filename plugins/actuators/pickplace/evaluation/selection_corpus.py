@@ -82,8 +82,7 @@ class HeldOut:
         return cls(text for text, _ in read_pairs(shipped_data_dir() / "tabletop" / "descriptions.jsonl", "train"))
 
     def _pairs(self, text: str) -> set[tuple[str, str]]:
-        words = ["<s>"] + ["<colour>" if w in self.colours else "<noun>" if w in self.nouns else w
-                           for w in text.lower().replace(",", " , ").split()] + ["</s>"]
+        words = ["<s>"] + ["<colour>" if w in self.colours else "<noun>" if w in self.nouns else w for w in text.lower().replace(",", " , ").split()] + ["</s>"]
         return set(itertools.pairwise(words))
 
     def phrasing(self, text: str) -> bool:
@@ -166,8 +165,7 @@ def cases_for(scene: typing.Any, rng: random.Random, n: int = PER_SCENE, held_ou
             continue  # the same set again, or a request for everything by accident
         # one group names its objects in the number there are of them ("the red cube", "the red cubes")
         plural = None if len(description.groups) > 1 or description.exclude or not target else len(target) > 1
-        text = next((t for t in (describe(description, rng, split="test", plural=plural) for _ in range(DRAWS))
-                     if held_out(t, description)), None)
+        text = next((t for t in (describe(description, rng, split="test", plural=plural) for _ in range(DRAWS)) if held_out(t, description)), None)
         if text is None:
             continue  # no held-out phrasing of this one: another description
         seen.add(key)
@@ -175,8 +173,7 @@ def cases_for(scene: typing.Any, rng: random.Random, n: int = PER_SCENE, held_ou
     return out
 
 
-def lines_for(seeds: typing.Iterable[int], seed: int, per_scene: int = PER_SCENE, held_out: HeldOut | None = None
-              ) -> tuple[dict[str, typing.Any], list[str]]:
+def lines_for(seeds: typing.Iterable[int], seed: int, per_scene: int = PER_SCENE, held_out: HeldOut | None = None) -> tuple[dict[str, typing.Any], list[str]]:
     """The scenes of ``seeds`` (by file name) and the JSONL lines of their cases, sentences seeded by ``seed``."""
     from groundling.plugins.actuators.simarm.tabletop_scenes import generate_scene
 

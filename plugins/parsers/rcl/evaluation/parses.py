@@ -39,8 +39,7 @@ class Scores:
         precision = self.correct / self.parsed if self.parsed else 0.0
         recall = self.correct / self.n if self.n else 0.0
         f1 = 2 * precision * recall / (precision + recall) if precision + recall else 0.0
-        return {"precision": round(precision, 4), "recall": round(recall, 4), "f1": round(f1, 4),
-                "n": self.n, "parsed": self.parsed, "correct": self.correct}
+        return {"precision": round(precision, 4), "recall": round(recall, 4), "f1": round(f1, 4), "n": self.n, "parsed": self.parsed, "correct": self.correct}
 
 
 def load_corpus(path: str | Path) -> list[Example]:
@@ -94,8 +93,9 @@ def folds(examples: typing.Sequence[Example], k: int, seed: int = 0, by_author: 
     return [sorted(indices[i::k]) for i in range(k)]
 
 
-def cross_validate(make_parser: typing.Callable[[], typing.Any], examples: typing.Sequence[Example], k: int,
-                   seed: int = 0, by_author: bool = False) -> dict[str, typing.Any]:
+def cross_validate(
+    make_parser: typing.Callable[[], typing.Any], examples: typing.Sequence[Example], k: int, seed: int = 0, by_author: bool = False
+) -> dict[str, typing.Any]:
     """Train on k-1 folds, test on the held-out one, pooled over folds."""
     total = Scores()
     per_fold = []

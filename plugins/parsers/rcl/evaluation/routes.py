@@ -49,9 +49,11 @@ def _check_held_out(parser: typing.Any, sets: dict[str, list[RouteCase]]) -> Non
     sentences = [s for cases in sets.values() for c in cases for s in split_sentences(c.instruction)]
     inside = sum(_words(s) in seen for s in sentences)
     if inside:
-        raise ValueError(f"{inside} of the {len(sentences)} sentences of route cases without authors are in the default model's training corpus, "
-                         "so its success on them would not be held out: give every case its authors (held-out author folds) or pass --model "
-                         "with a model trained without them")
+        raise ValueError(
+            f"{inside} of the {len(sentences)} sentences of route cases without authors are in the default model's training corpus, "
+            "so its success on them would not be held out: give every case its authors (held-out author folds) or pass --model "
+            "with a model trained without them"
+        )
 
 
 def _follow_all(parser: typing.Any, cases: typing.Sequence[RouteCase], nbest: int, label: str) -> dict[str, int]:
@@ -76,8 +78,9 @@ def _follow_all(parser: typing.Any, cases: typing.Sequence[RouteCase], nbest: in
     return counts
 
 
-def evaluate_routes(paths: typing.Sequence[Path], *, model: str | None, folds: int, nbest: int, seed: int,
-                    corpus: Path, learner_name: str | None = None) -> dict[str, typing.Any]:
+def evaluate_routes(
+    paths: typing.Sequence[Path], *, model: str | None, folds: int, nbest: int, seed: int, corpus: Path, learner_name: str | None = None
+) -> dict[str, typing.Any]:
     """Route success per file and overall; per-fold parsers are of learner ``learner_name`` (default learner)."""
     from groundling.plugins.parsers.rcl.learners import DEFAULT, learner
     from groundling.plugins.parsers.rcl.plugin import load_model
@@ -90,8 +93,10 @@ def evaluate_routes(paths: typing.Sequence[Path], *, model: str | None, folds: i
     protocol = "model" if model is not None else "author_folds"
     if model is None and authorless:
         if len(authorless) < len(cases_all):
-            raise ValueError(f"{len(authorless)} of the {len(cases_all)} route cases name no authors: give every case its authors "
-                             "(held-out author folds) or none (the default model, if the cases are not in its training data)")
+            raise ValueError(
+                f"{len(authorless)} of the {len(cases_all)} route cases name no authors: give every case its authors "
+                "(held-out author folds) or none (the default model, if the cases are not in its training data)"
+            )
         protocol = "default_model"
     if protocol != "author_folds":
         parser = load_model(model)
@@ -116,10 +121,19 @@ def evaluate_routes(paths: typing.Sequence[Path], *, model: str | None, folds: i
 
     def rates(counts: dict[str, int]) -> dict[str, typing.Any]:
         n = counts["n"]
-        return {"success": round(counts["success"] / n, 4) if n else 0.0,
-                "success_no_recovery": round(counts["success_no_recovery"] / n, 4) if n else 0.0,
-                "fallbacks": counts["fallbacks"], "n": n}
+        return {
+            "success": round(counts["success"] / n, 4) if n else 0.0,
+            "success_no_recovery": round(counts["success_no_recovery"] / n, 4) if n else 0.0,
+            "fallbacks": counts["fallbacks"],
+            "n": n,
+        }
 
     total = {k: sum(r[k] for r in results.values()) for k in ("n", "success", "success_no_recovery", "fallbacks")}
-    return {**rates(total), "held_out_authors": held_out and protocol == "author_folds", "held_out": held_out, "protocol": protocol,
-            "learner": (learner_name or DEFAULT) if protocol == "author_folds" else None, **{name: rates(r) for name, r in results.items()}}
+    return {
+        **rates(total),
+        "held_out_authors": held_out and protocol == "author_folds",
+        "held_out": held_out,
+        "protocol": protocol,
+        "learner": (learner_name or DEFAULT) if protocol == "author_folds" else None,
+        **{name: rates(r) for name, r in results.items()},
+    }

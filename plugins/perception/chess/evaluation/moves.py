@@ -47,8 +47,7 @@ def _frame(sim: typing.Any) -> typing.Any:
     return sim.arm.request_frame("shoulder")
 
 
-def evaluate_moves(spec: typing.Any, games: int = 20, seed: int = 0, *, max_plies: int = 200,
-                   sim: typing.Any = None) -> dict[str, typing.Any]:
+def evaluate_moves(spec: typing.Any, games: int = 20, seed: int = 0, *, max_plies: int = 200, sim: typing.Any = None) -> dict[str, typing.Any]:
     """How many moves of ``games`` replayed games were inferred exactly; the first wrong ones with what was seen."""
     from groundling.plugins.actuators.simarm.chess_sets import BoardPose, apply_move, spawn_set
     from groundling.plugins.actuators.simarm.session import SimSession
@@ -88,5 +87,10 @@ def evaluate_moves(spec: typing.Any, games: int = 20, seed: int = 0, *, max_plie
                         wrong.append({"fen": board.fen(), "move": move.uci(), "seen": f"{found.kind}: {found.seen}"})
                 board.push(move)
                 bar.advance()
-    return {"set": spec.name, "seed": seed, **counts,
-            "accuracy": round(counts["correct"] / counts["moves"], 4) if counts["moves"] else 0.0, "wrong": wrong[:10]}
+    return {
+        "set": spec.name,
+        "seed": seed,
+        **counts,
+        "accuracy": round(counts["correct"] / counts["moves"], 4) if counts["moves"] else 0.0,
+        "wrong": wrong[:10],
+    }

@@ -50,8 +50,7 @@ def _frame(sim: typing.Any) -> typing.Any:
     return sim.arm.request_frame("shoulder")
 
 
-def evaluate_occupancy(spec: typing.Any, positions: int = 50, seed: int = 0, *, hand: bool = True,
-                       sim: typing.Any = None) -> dict[str, typing.Any]:
+def evaluate_occupancy(spec: typing.Any, positions: int = 50, seed: int = 0, *, hand: bool = True, sim: typing.Any = None) -> dict[str, typing.Any]:
     """Occupancy and colour accuracy of :class:`~.occupancy.ChessPerceiver` on ``positions`` random positions."""
     from groundling.plugins.actuators.simarm.chess_sets import BoardPose, hand_objects, random_pose, spawn_set
     from groundling.plugins.actuators.simarm.session import SimSession
@@ -66,13 +65,11 @@ def evaluate_occupancy(spec: typing.Any, positions: int = 50, seed: int = 0, *, 
     spawn_set(sim.world, spec, chess.STARTING_FEN, pose, seed=seed)
     perceiver = ChessPerceiver()
     start = perceiver.start(_frame(sim))
-    counts = {"positions": 0, "exact": 0, "not_ok": 0, "hand_trials": 0, "hand_paused": 0, "false_updates": 0,
-              "recovered_after_hand": 0}
+    counts = {"positions": 0, "exact": 0, "not_ok": 0, "hand_trials": 0, "hand_paused": 0, "false_updates": 0, "recovered_after_hand": 0}
     occupancy, colour = [], []
     failures: list[dict[str, typing.Any]] = []
     if not start.ok:
-        return {"set": spec.name, "status": start.status, "reason": start.reason, **counts,
-                "occupancy_accuracy": 0.0, "color_accuracy": 0.0}
+        return {"set": spec.name, "status": start.status, "reason": start.reason, **counts, "occupancy_accuracy": 0.0, "color_accuracy": 0.0}
     with Progress(positions, f"{spec.name}: random positions") as bar:
         for i in range(positions):
             board = random_position(rng)
@@ -106,10 +103,16 @@ def evaluate_occupancy(spec: typing.Any, positions: int = 50, seed: int = 0, *, 
                 again = perceiver.update(_frame(sim))
                 counts["recovered_after_hand"] += again.ok and again.placement() == _colours_only(board)
             bar.advance()
-    return {"set": spec.name, "style": spec.pieces.style, "scale": spec.pieces.scale, "seed": seed, **counts,
-            "occupancy_accuracy": round(float(np.mean(occupancy)), 4) if occupancy else 0.0,
-            "color_accuracy": round(float(np.mean(colour)), 4) if colour else 0.0,
-            "failures": failures[:10]}
+    return {
+        "set": spec.name,
+        "style": spec.pieces.style,
+        "scale": spec.pieces.scale,
+        "seed": seed,
+        **counts,
+        "occupancy_accuracy": round(float(np.mean(occupancy)), 4) if occupancy else 0.0,
+        "color_accuracy": round(float(np.mean(colour)), 4) if colour else 0.0,
+        "failures": failures[:10],
+    }
 
 
 def _colours_only(board: chess.BaseBoard) -> str:

@@ -66,12 +66,16 @@ def perceive(spec: typing.Any, fen: str, seed: int = 0) -> dict[str, typing.Any]
         perceiver = ChessPerceiver()
         start = perceiver.start(_settled_frame(sim))
         if not start.ok:
-            return {"status": start.status, "reason": start.reason, "fen": None,
-                    "occupancy_accuracy": 0.0, "color_accuracy": 0.0}
+            return {"status": start.status, "reason": start.reason, "fen": None, "occupancy_accuracy": 0.0, "color_accuracy": 0.0}
         spawn_set(sim.world, spec, wanted, BoardPose(), seed=seed)
         state = perceiver.update(_settled_frame(sim))
-    report: dict[str, typing.Any] = {"status": state.status, "reason": state.reason, "set": spec.name,
-                                     "fen": state.placement() if state.ok else None, "truth": wanted}
+    report: dict[str, typing.Any] = {
+        "status": state.status,
+        "reason": state.reason,
+        "set": spec.name,
+        "fen": state.placement() if state.ok else None,
+        "truth": wanted,
+    }
     scores = state.compare(wanted) if state.ok else {"occupancy_accuracy": 0.0, "color_accuracy": 0.0}
     report.update({k: round(v, 4) for k, v in scores.items()})
     return report

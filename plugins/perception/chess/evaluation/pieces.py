@@ -103,8 +103,9 @@ def make_scenes(seed: int, count: int, *, initial: bool = True, min_moves: int =
     return scenes
 
 
-def stage_scene(world: WorldClient, spec: ChessSetSpec, scene: Scene, *, default_pose: bool = False,
-                max_offset_squares: float = 0.08, settle_s: float = 0.4) -> tuple[BoardPose, set[int]]:
+def stage_scene(
+    world: WorldClient, spec: ChessSetSpec, scene: Scene, *, default_pose: bool = False, max_offset_squares: float = 0.08, settle_s: float = 0.4
+) -> tuple[BoardPose, set[int]]:
     """Put the scene into the world: the board at its pose, each piece turned at random and set a little off centre.
 
     Then check, as the person setting up would, that every piece still stands
@@ -131,19 +132,20 @@ def stage_scene(world: WorldClient, spec: ChessSetSpec, scene: Scene, *, default
         centred = chess_sets.piece_spec(spec, pose, index, piece.symbol(), turn=turn)
         placed[off.id] = (index, off, centred)
     if placed:
-        world.request(WorldRequest("move", objects=[{"id": o.id, "position": o.position, "orientation": o.orientation}
-                                                    for _, o, _ in placed.values()]))
+        world.request(WorldRequest("move", objects=[{"id": o.id, "position": o.position, "orientation": o.orientation} for _, o, _ in placed.values()]))
     fallen: set[int] = set()
     for attempt in range(3):
         time.sleep(settle_s)
         now = {o["id"]: o for o in world.list() if o["id"] in placed}
-        bad = [oid for oid, (_, want, centred) in placed.items()
-               if oid not in now or _displaced(now[oid], want if attempt == 0 else centred, 0.12 * s)]
+        bad = [oid for oid, (_, want, centred) in placed.items() if oid not in now or _displaced(now[oid], want if attempt == 0 else centred, 0.12 * s)]
         if not bad:
             return pose, set()
         fallen = {placed[oid][0] for oid in bad}
-        world.request(WorldRequest("move", objects=[{"id": oid, "position": placed[oid][2].position, "orientation": placed[oid][2].orientation}
-                                                    for oid in bad if oid in now]))
+        world.request(
+            WorldRequest(
+                "move", objects=[{"id": oid, "position": placed[oid][2].position, "orientation": placed[oid][2].orientation} for oid in bad if oid in now]
+            )
+        )
     return pose, fallen
 
 
@@ -182,9 +184,19 @@ class ViewSet:
         self.unstable += other.unstable
 
 
-def collect_views(sim: typing.Any, spec: ChessSetSpec, scenes: typing.Sequence[Scene], *, empties: int = 10, camera: PalmCamera | None = None,
-                  pose_noise_m: float = 0.002, pose_noise_deg: float = 0.5, default_pose_first: bool = True,
-                  label: str = "views", offset_squares: float = 0.0) -> ViewSet:
+def collect_views(
+    sim: typing.Any,
+    spec: ChessSetSpec,
+    scenes: typing.Sequence[Scene],
+    *,
+    empties: int = 10,
+    camera: PalmCamera | None = None,
+    pose_noise_m: float = 0.002,
+    pose_noise_deg: float = 0.5,
+    default_pose_first: bool = True,
+    label: str = "views",
+    offset_squares: float = 0.0,
+) -> ViewSet:
     """Stage each scene and look at its occupied squares and ``empties`` of its empty ones."""
     camera = camera or PalmCamera(sim.arm, width=sim.palm_size[0], height=sim.palm_size[1], offset_squares=offset_squares)
     out = ViewSet()
@@ -255,11 +267,20 @@ def score(recognizer: PieceRecognizer, test: ViewSet) -> dict[str, typing.Any]:
     }
 
 
-def evaluate_recognition(spec: typing.Any, seed: int = 0, *, sim: typing.Any = None, train_scenes: int = TRAIN_SCENES,
-                         test_scenes: int = TEST_SCENES,
-                         empties: int = 10, plot: str | os.PathLike[str] | None = None, model_out: str | os.PathLike[str] | None = None,
-                         recognizer: PieceRecognizer | None = None, pose_noise_m: float = 0.002,
-                         pose_noise_deg: float = 0.5) -> dict[str, typing.Any]:
+def evaluate_recognition(
+    spec: typing.Any,
+    seed: int = 0,
+    *,
+    sim: typing.Any = None,
+    train_scenes: int = TRAIN_SCENES,
+    test_scenes: int = TEST_SCENES,
+    empties: int = 10,
+    plot: str | os.PathLike[str] | None = None,
+    model_out: str | os.PathLike[str] | None = None,
+    recognizer: PieceRecognizer | None = None,
+    pose_noise_m: float = 0.002,
+    pose_noise_deg: float = 0.5,
+) -> dict[str, typing.Any]:
     """Train piece recognition on views the robot collects of one set, and test it on held-out scenes.
 
     ``spec`` is a :class:`ChessSetSpec`, a spec file or a shipped set's name.
@@ -280,25 +301,62 @@ def evaluate_recognition(spec: typing.Any, seed: int = 0, *, sim: typing.Any = N
         from groundling.plugins.actuators.simarm.session import SimSession
 
         with SimSession(seed=seed, settings={"realtime": True, "palm": {"width": 480, "height": 360}}, world_timeout=20.0) as own:
-            return evaluate_recognition(spec, seed, sim=own, train_scenes=train_scenes, test_scenes=test_scenes, empties=empties,
-                                        plot=plot, model_out=model_out, recognizer=recognizer, pose_noise_m=pose_noise_m,
-                                        pose_noise_deg=pose_noise_deg)
-    train = collect_views(sim, spec, make_scenes(seed, train_scenes), empties=empties, label=f"{spec.name}: training views",
-                          pose_noise_m=pose_noise_m, pose_noise_deg=pose_noise_deg)
-    test = collect_views(sim, spec, make_scenes(seed + _TEST_SEED_OFFSET, test_scenes, initial=False), empties=empties,
-                         default_pose_first=False, label=f"{spec.name}: test views", pose_noise_m=pose_noise_m,
-                         pose_noise_deg=pose_noise_deg)
+            return evaluate_recognition(
+                spec,
+                seed,
+                sim=own,
+                train_scenes=train_scenes,
+                test_scenes=test_scenes,
+                empties=empties,
+                plot=plot,
+                model_out=model_out,
+                recognizer=recognizer,
+                pose_noise_m=pose_noise_m,
+                pose_noise_deg=pose_noise_deg,
+            )
+    train = collect_views(
+        sim,
+        spec,
+        make_scenes(seed, train_scenes),
+        empties=empties,
+        label=f"{spec.name}: training views",
+        pose_noise_m=pose_noise_m,
+        pose_noise_deg=pose_noise_deg,
+    )
+    test = collect_views(
+        sim,
+        spec,
+        make_scenes(seed + _TEST_SEED_OFFSET, test_scenes, initial=False),
+        empties=empties,
+        default_pose_first=False,
+        label=f"{spec.name}: test views",
+        pose_noise_m=pose_noise_m,
+        pose_noise_deg=pose_noise_deg,
+    )
     print(f"{spec.name}: training on {len(train.views)} views", file=sys.stderr, flush=True)
     model = (recognizer or PieceRecognizer()).fit(train.views, train.labels)
     if model_out is not None:
         model.save(model_out)
     result = score(model, test)
-    result.update({"set": spec.name, "style": spec.pieces.style, "seed": seed, "train_views": len(train.views), "test_views": len(test.views),
-                   "unreachable": train.unreachable + test.unreachable,
-                   "unstable": train.unstable + test.unstable, "seconds": round(time.monotonic() - started, 1)})
+    result.update(
+        {
+            "set": spec.name,
+            "style": spec.pieces.style,
+            "seed": seed,
+            "train_views": len(train.views),
+            "test_views": len(test.views),
+            "unreachable": train.unreachable + test.unreachable,
+            "unstable": train.unstable + test.unstable,
+            "seconds": round(time.monotonic() - started, 1),
+        }
+    )
     if plot is not None:
-        plot_confusion(np.asarray(result["confusion"]["matrix"]), result["confusion"]["labels"], plot,
-                       title=f"{spec.name}: piece type {100 * result['accuracy']:.1f}% of {result['n']}")
+        plot_confusion(
+            np.asarray(result["confusion"]["matrix"]),
+            result["confusion"]["labels"],
+            plot,
+            title=f"{spec.name}: piece type {100 * result['accuracy']:.1f}% of {result['n']}",
+        )
     return result
 
 
@@ -322,9 +380,16 @@ def main(argv: typing.Sequence[str] | None = None) -> int:
     except ValueError as exc:
         print(f"piece_eval: {str(exc).splitlines()[0]}", file=sys.stderr)
         return 2
-    result = evaluate_recognition(spec, options.seed, train_scenes=options.train_scenes, test_scenes=options.test_scenes,
-                                  plot=options.plot, model_out=options.model_out, pose_noise_m=options.pose_noise_mm / 1000.0,
-                                  pose_noise_deg=options.pose_noise_deg)
+    result = evaluate_recognition(
+        spec,
+        options.seed,
+        train_scenes=options.train_scenes,
+        test_scenes=options.test_scenes,
+        plot=options.plot,
+        model_out=options.model_out,
+        pose_noise_m=options.pose_noise_mm / 1000.0,
+        pose_noise_deg=options.pose_noise_deg,
+    )
     print(json.dumps(result))
     return 0
 
