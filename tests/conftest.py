@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import shutil
 import socket
 import subprocess
 import sys
@@ -285,3 +286,19 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
     for index, item in enumerate(items):
         first_seen.setdefault(_file_of(item), index)
     items.sort(key=lambda item: (-SERIAL_SECONDS.get(_file_of(item), 0.0), first_seen[_file_of(item)]))
+
+
+def pip_install(source: Path, workdir: Path, timeout: float = 300) -> Path:
+    """Install the distribution in ``source`` as a user would (pip, no index) into a folder to put on PYTHONPATH.
+
+    It is built from a copy, so the repository's test packages never gain a
+    ``build/`` or ``*.egg-info`` of a run.
+    """
+    copy = workdir / f"{source.name}-src"
+    shutil.copytree(source, copy, ignore=shutil.ignore_patterns("build", "*.egg-info", "__pycache__"))
+    site = workdir / f"{source.name}-site"
+    command = [sys.executable, "-m", "pip", "install", "--quiet", "--disable-pip-version-check", "--no-deps",
+               "--no-build-isolation", "--no-index", "--target", str(site), str(copy)]  # fmt: skip
+    install = subprocess.run(command, capture_output=True, text=True, timeout=timeout, cwd=workdir)
+    assert install.returncode == 0, install.stderr
+    return site

@@ -5,12 +5,10 @@ every sentence a shipped tree says, alongside the shipped console plugin, with n
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
-from conftest import run_cli
+from conftest import pip_install, run_cli
 
 REPO = Path(__file__).resolve().parents[1]
 PACKAGE = REPO / "tests" / "third_party" / "listener"
@@ -18,28 +16,7 @@ PACKAGE = REPO / "tests" / "third_party" / "listener"
 
 @pytest.mark.slow
 def test_a_third_party_dialogue_plugin_hears_every_say_of_the_demo_tree(tmp_path: Path) -> None:
-    site = tmp_path / "site"
-    install = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "pip",
-            "install",
-            "--quiet",
-            "--disable-pip-version-check",
-            "--no-deps",
-            "--no-build-isolation",
-            "--no-index",
-            "--target",
-            str(site),
-            str(PACKAGE),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=120,
-        cwd=tmp_path,
-    )
-    assert install.returncode == 0, install.stderr
+    site = pip_install(PACKAGE, tmp_path)
     heard = tmp_path / "heard.txt"
     env = {"PYTHONPATH": str(site), "GROUNDLING_LISTENER_FILE": str(heard)}
 

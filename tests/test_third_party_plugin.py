@@ -4,13 +4,11 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import subprocess
-import sys
 import textwrap
 import types
 
 import pytest
-from conftest import run_cli
+from conftest import pip_install, run_cli
 
 from groundling import hookimpl
 from groundling.beliefs import Belief, BeliefError, from_any_dict
@@ -104,27 +102,7 @@ def test_pip_installed_plugin_runs_in_a_tree(tmp_path):
     source.mkdir()
     (source / "pyproject.toml").write_text(textwrap.dedent(PYPROJECT), encoding="utf-8")
     (source / "myarm_plugin.py").write_text(textwrap.dedent(PLUGIN), encoding="utf-8")
-    site = tmp_path / "site"
-    install = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "pip",
-            "install",
-            "--quiet",
-            "--disable-pip-version-check",
-            "--no-deps",
-            "--no-build-isolation",
-            "--no-index",
-            "--target",
-            str(site),
-            str(source),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-    assert install.returncode == 0, install.stderr
+    site = pip_install(source, tmp_path)
     tree = tmp_path / "wave.yaml"
     tree.write_text(textwrap.dedent(TREE), encoding="utf-8")
     env = {"PYTHONPATH": str(site)}

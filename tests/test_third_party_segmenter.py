@@ -6,12 +6,10 @@ it: the described objects end in the bin, nothing else does. No core module nor 
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
-from conftest import run_cli
+from conftest import pip_install, run_cli
 
 REPO = Path(__file__).resolve().parents[1]
 PACKAGE = REPO / "tests" / "third_party" / "segmenter"
@@ -20,30 +18,7 @@ PACKAGE = REPO / "tests" / "third_party" / "segmenter"
 @pytest.fixture(scope="module")
 def site(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The package installed as a user would (pip, from its source folder) into a folder put on PYTHONPATH."""
-    target = tmp_path_factory.mktemp("plainseg-site")
-    build = tmp_path_factory.mktemp("plainseg-src")
-    install = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "pip",
-            "install",
-            "--quiet",
-            "--disable-pip-version-check",
-            "--no-deps",
-            "--no-build-isolation",
-            "--no-index",
-            "--target",
-            str(target),
-            str(PACKAGE),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=120,
-        cwd=build,
-    )
-    assert install.returncode == 0, install.stderr
-    return target
+    return pip_install(PACKAGE, tmp_path_factory.mktemp("plainseg"))
 
 
 @pytest.mark.slow
