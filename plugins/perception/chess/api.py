@@ -21,6 +21,7 @@ and coloured :data:`EMPTY`, :data:`WHITE` or :data:`BLACK`.
 from __future__ import annotations
 
 import dataclasses
+import math
 import typing
 
 import chess
@@ -92,7 +93,7 @@ class BoardBelief(Belief):
     """
 
     KIND = "chess.board"
-    VERSION = 1
+    VERSION = 2  # 2: the fit's quality (corners, residual_m)
 
     status: str
     stamp: float
@@ -100,6 +101,8 @@ class BoardBelief(Belief):
     square_m: float = 0.0
     reason: str = ""
     camera: str = "shoulder"
+    corners: int = 0  # inner corners that fit the board model (of 49)
+    residual_m: float | None = None  # their rms distance (m); None when none fit (JSON has no NaN)
 
     def __post_init__(self) -> None:
         if np.shape(self.T_base_board) != (4, 4):
@@ -120,13 +123,31 @@ class BoardBelief(Belief):
         """The perception module's geometry object for this belief (what a manipulator or a servo takes)."""
         from groundling.plugins.perception.chess.board import BoardEstimate
 
-        return BoardEstimate(self.status, self.reason, np.array(self.T_base_board, dtype=float) if self.found else None, self.square_m, stamp=self.stamp)
+        T = np.array(self.T_base_board, dtype=float) if self.found else None
+        return BoardEstimate(
+            self.status,
+            self.reason,
+            T,
+            self.square_m,
+            corners=self.corners,
+            residual_m=math.nan if self.residual_m is None else self.residual_m,
+            stamp=self.stamp,
+        )
 
     @classmethod
     def of(cls, estimate: BoardEstimate, camera: str = "shoulder") -> BoardBelief:
         """The belief of a board estimate."""
         T = estimate.T_base_board if estimate.found and estimate.T_base_board is not None else np.eye(4)
-        return cls(estimate.status, estimate.stamp, np.array(T, dtype=float), float(estimate.square_m), estimate.reason, camera)
+        return cls(
+            estimate.status,
+            estimate.stamp,
+            np.array(T, dtype=float),
+            float(estimate.square_m),
+            estimate.reason,
+            camera,
+            int(estimate.corners),
+            None if math.isnan(estimate.residual_m) else float(estimate.residual_m),
+        )
 
 
 @register
