@@ -36,6 +36,7 @@ class Runtime:
         self._bus: Bus | None = None
         self._lock = threading.Lock()
         self._shared: dict[str, typing.Any] = {}
+        self._lent: set[str] = set()  # keys of objects the runtime shares but does not own (see lend)
 
     @classmethod
     def create(cls, config: Config | None = None, disable: Iterable[str] = (), discover: bool = True) -> Runtime:
@@ -71,10 +72,22 @@ class Runtime:
             self._shared[key] = value
         return value
 
-    def close(self) -> None:
-        """Close shared objects, then the bus if it was opened."""
+    def lend(self, key: str, value: T) -> T:
+        """Share ``value`` under ``key`` without owning it: :meth:`close` leaves it open.
+
+        For an object that outlives this runtime, such as a simulation's arm
+        client handed to one runtime per game: the lender closes it.
+        """
         with self._lock:
-            shared, self._shared = list(self._shared.values()), {}
+            self._shared[key] = value
+            self._lent.add(key)
+        return value
+
+    def close(self) -> None:
+        """Close shared objects (not the lent ones), then the bus if it was opened."""
+        with self._lock:
+            shared = [v for k, v in self._shared.items() if k not in self._lent]
+            self._shared, self._lent = {}, set()
         for value in reversed(shared):
             close = getattr(value, "close", None)
             if callable(close):

@@ -164,7 +164,7 @@ def run_match(settings: MatchSettings, *, progress: typing.TextIO = sys.stderr) 
                 )
                 game = ChessGame(sim.arm, say=runtime.say, bus=sim.bus, settings=game_settings, referee=referee)
                 runtime.shared(GAME_KEY, functools.partial(_same, game))
-                runtime.shared(ARM_KEY, lambda: sim.arm)  # perception's frames come through the game's arm client
+                runtime.lend(ARM_KEY, sim.arm)  # perception's frames come through the game's arm client; the session closes it
                 # the person across the board: the opponent, and in selfplay the one who helps when asked
                 # (without 'turn' events it only ever answers requests for help)
                 human = SimHuman(

@@ -89,18 +89,6 @@ def _ids_of(standing: tuple[list[str], np.ndarray], objects: typing.Sequence[typ
     return out
 
 
-class _Borrowed:
-    """The simulation's arm lent to a runtime, which closes what it shares when it closes: not this one, the session does."""
-
-    close = None
-
-    def __init__(self, arm: typing.Any) -> None:
-        self._arm = arm
-
-    def __getattr__(self, name: str) -> typing.Any:
-        return getattr(self._arm, name)
-
-
 def _parser(runtime: typing.Any) -> typing.Callable[[str, int], list[tuple[typing.Any, float]]]:
     from groundling.plugins.actuators.pickplace.behaviours import parser_of
 
@@ -208,7 +196,7 @@ def run_tabletop(
                 runtime.say(sentence)
 
             task = PickPlaceTask(sim.arm, say=say, parse=_parser(runtime))
-            runtime.shared(SHARED_KEY, lambda: _Borrowed(sim.arm))
+            runtime.lend(SHARED_KEY, sim.arm)  # the session closes it
             runtime.shared(TASK_KEY, lambda: task)
             runtime.shared(PERCEPTION_KEY, lambda: Perception(model))
             tree_path = find_tree(str(tree))
