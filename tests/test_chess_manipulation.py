@@ -27,7 +27,7 @@ from groundling.bus.session import Bus
 from groundling.camera import Intrinsics, project
 from groundling.plugins.actuators.chessplay.manipulation import (
     GRAVEYARD_SLOTS,
-    PANDA_HAND,
+    HandModel,
     ManipulationFailure,
     ManipulationOutcome,
     ManipulationSettings,
@@ -42,7 +42,7 @@ from groundling.plugins.actuators.chessplay.manipulation import (
 from groundling.plugins.actuators.chessplay.manipulation.execution import Executor
 from groundling.plugins.actuators.chessplay.manipulation.paths import Leg
 from groundling.plugins.actuators.chessplay.manipulation.timing import time_legs
-from groundling.plugins.actuators.simarm import chess_meshes, chess_sets, scene
+from groundling.plugins.actuators.simarm import chess_meshes, chess_sets, grippers, scene
 from groundling.plugins.perception.chess.board import BoardEstimate
 from groundling.plugins.perception.chess.heights import (
     DEFAULT_HEIGHT_SQUARES,
@@ -62,6 +62,9 @@ FAMILIES = {"staunton": (1.0, 0.05), "lewis": (1.05, 0.055), "ball": (0.9, 0.045
 
 
 DEFAULT_POSE = chess_sets.BoardPose()
+
+
+PANDA_HAND_MODEL = HandModel.from_info(grippers.PANDA.info)
 
 
 def _estimate(pose: chess_sets.BoardPose = DEFAULT_POSE, square_m: float = 0.05) -> BoardEstimate:
@@ -92,9 +95,9 @@ def test_grasp_heights_suit_the_hand_for_every_family(family):
     table = HeightTable(heights, square)
     for piece_type, h in heights.items():
         g = table.grasp_height(piece_type)
-        assert g - PANDA_HAND.fingertip_below_m >= 0.0065  # the fingertips stay off the board
+        assert g - PANDA_HAND_MODEL.fingertip_below_m >= 0.0065  # the fingertips stay off the board
         assert g <= h - table.top_margin_m + 1e-9  # the pads close on the body, below its top
-        assert g + PANDA_HAND.palm_above_m >= h + table.palm_margin_m - 1e-9  # the palm passes over the piece's top
+        assert g + PANDA_HAND_MODEL.palm_above_m >= h + table.palm_margin_m - 1e-9  # the palm passes over the piece's top
         assert g >= min(table.grasp_fraction * h, h - table.top_margin_m) - 1e-9
 
 
@@ -179,7 +182,7 @@ def _cylinder(x: float, y: float, radius: float, height: float) -> Obstacle:
 
 
 def test_hand_clearance_sees_the_palm_over_tall_neighbours_and_lets_low_ones_pass_under():
-    boxes = PANDA_HAND.boxes(0.032)
+    boxes = PANDA_HAND_MODEL.boxes(0.032)
     grasp_z = 0.022
     assert hand_clearance([], np.zeros(2), boxes, 0.0, grasp_z) == math.inf
     king_beside = [_cylinder(0.05, 0.0, 0.018, 0.095)]  # along the closing axis: under the palm, taller than it is high
@@ -257,6 +260,9 @@ class _ModelArm:
     """Just enough of an Arm for planning: the model, inverse kinematics and a clock that stands still."""
 
     model = PANDA
+
+    def gripper(self, timeout: float = 5.0):
+        return grippers.PANDA.info  # what the simulated arm answers for the Panda hand
 
     def solve(self, position, orientation=None, seed=None):
         return inverse(PANDA, np.asarray(position, float), top_down(0.0) if orientation is None else orientation, PANDA.rest if seed is None else seed)

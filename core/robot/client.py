@@ -33,8 +33,9 @@ import typing
 import numpy as np
 import numpy.typing as npt
 
-from groundling.bus.codec import encode
+from groundling.bus.codec import MessageError, decode, encode
 from groundling.bus.commands import ArmEvent, CameraRequest, GripperCommand, JointTargets, Trajectory
+from groundling.bus.descriptions import GRIPPER_KEY, GripperInfo
 from groundling.bus.sensors import JointState, RGBDFrame
 from groundling.bus.session import Bus
 from groundling.robot.kinematics import PANDA, ArmModel, IKError, forward, inverse, top_down
@@ -163,6 +164,7 @@ class Arm:
         self._send_lock = threading.Lock()  # orders the stream's targets against an abort's hold
         self._refusals: dict[str, Refusals] = {}  # per command key
         self._done: collections.deque[str] = collections.deque(maxlen=64)  # ids of the trajectories the driver finished
+        self._gripper_info: GripperInfo | None = None
         bus.subscribe_messages("sensor/joint_state", JointState, self._on_state)
         bus.subscribe_messages("sensor/camera/*/rgbd", RGBDFrame, self._on_frame)
         bus.subscribe_messages("event/arm", ArmEvent, self._on_event)
@@ -242,6 +244,25 @@ class Arm:
         """
         with self._lock:
             return trajectory_id in self._done
+
+    def gripper(self, timeout: float = 5.0) -> GripperInfo:
+        """The gripper's stroke, force and geometry, as the arm describes it (asked once, then kept).
+
+        Raises :class:`ArmTimeout` when no arm answers and ``ValueError`` when
+        the answer is unreadable. (The grasp point's place on the arm is the
+        kinematic model's business: :attr:`model` ``.tool``.)
+        """
+        if self._gripper_info is not None:
+            return self._gripper_info
+        replies = self.bus.query(GRIPPER_KEY, timeout=timeout, wait_for_answer=timeout)
+        if not replies:
+            raise ArmTimeout(f"the arm did not describe its gripper in {timeout:g} s (no answer on {GRIPPER_KEY})")
+        try:
+            info = decode(replies[0][1], GripperInfo)
+        except MessageError as exc:
+            raise ValueError(f"the arm's gripper description is unreadable: {exc}") from None
+        self._gripper_info = info
+        return info
 
     def joints(self) -> np.ndarray:
         return self.state().position.copy()

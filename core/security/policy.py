@@ -65,6 +65,7 @@ FLOWS: tuple[Flow, ...] = (
     Flow("sensor/**", "publish", ("arm",), ("learner",), "joint states and camera frames, from the arm only"),
     Flow("event/arm", "publish", ("arm",), ("learner", "operator"), "the arm's refusals and state changes", "event/**"),
     Flow("arm/status", "query", ("learner", "operator"), ("arm",), "the driver's status"),
+    Flow("arm/gripper", "query", ("learner", "operator"), ("arm",), "the gripper's stroke, force and geometry"),
     Flow("world/**", "query", ("learner",), ("arm",), "the simulated world's set-up (scenes, pieces)"),
     Flow("cmd/**", "publish", ("learner",), ("arm",), "joint targets, trajectories, gripper and camera requests"),
     Flow("task/**", "publish", ("learner", "operator"), ("learner",), "task requests and cancels, fire and forget"),

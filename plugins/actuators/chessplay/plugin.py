@@ -50,6 +50,7 @@ def _run(args: argparse.Namespace, opponent: str) -> int:
             illegal_rate=getattr(args, "illegal_rate", 0.0),
             pgn_path=args.pgn,
             realtime=args.realtime,
+            gripper=args.gripper,
         )
         if not 0.0 <= settings.illegal_rate <= 1.0:
             raise ValueError("--illegal-rate must be between 0 and 1")
@@ -78,6 +79,7 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--max-moves", type=int, default=0, metavar="M", help="stop a game after M plies (0: play to the end)")
     p.add_argument("--set", default="staunton", metavar="SPEC", help="a chess-set spec file or a shipped set's name")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--gripper", default="panda", help="what the simulated arm carries: panda (Franka's hand) or narrow (a narrow-fingered chess gripper)")
     p.add_argument("--engine", default="auto", help="auto (stockfish, gnuchess, then the built-in engine), stockfish, gnuchess, builtin, or a UCI binary")
     p.add_argument("--skill", type=int, default=5, help="engine strength 0..20")
     p.add_argument("--no-servo", action="store_true", help="grasp at the square's centre without visual servoing")

@@ -242,8 +242,18 @@ def shipped_sets() -> list[str]:
 
 
 def load_set(name_or_path: str | Path) -> ChessSetSpec:
-    """A set spec from a YAML file, or by the name of a shipped one (``staunton``, ``lewis``, ``ball``)."""
+    """A set spec from a YAML file, by the name of a shipped one (``staunton``, ``lewis``, ``ball``), or generated.
+
+    ``variant:N`` and ``crowded:N`` are the seeded sets of :func:`variant` and
+    :func:`crowded` (a file of that name wins).
+    """
     from groundling.resources import find_data
+
+    kind, _, seed = str(name_or_path).partition(":")
+    if kind in _GENERATED and not Path(str(name_or_path)).exists():
+        if not seed.isdigit() or len(seed) > 9:
+            raise ValueError(f"{kind}:N takes a seed N of 0..999999999, not {seed!r}")
+        return _GENERATED[kind](int(seed))
 
     path = find_data(str(name_or_path), SETS_KIND)
     if path is None:
@@ -265,20 +275,8 @@ def _distance(a: RGB, b: RGB) -> float:
     return float(np.linalg.norm((np.asarray(a) - np.asarray(b)) / 255.0))
 
 
-def variant(seed: int) -> ChessSetSpec:
-    """A set nothing was tuned on: any family, new board and piece colours, another square size.
-
-    Light and dark squares differ in luminance by at least 0.3, white and
-    black pieces by at least 0.35, and every piece colour stands apart from
-    both square colours (RGB distance >= 0.15), as on a real, playable set.
-    The square is 42-60 mm and the scale follows it (0.8-1.2).
-    """
-    rng = np.random.default_rng(seed)
-    family = str(rng.choice(chess_meshes.FAMILIES))
-    square = float(np.round(rng.uniform(0.042, 0.060), 4))
-    scale = float(np.round(np.clip(square / chess_meshes.SQUARE_M * rng.uniform(0.92, 1.02), 0.8, 1.2), 3))
-    widest = max(chess_meshes.footprint_radius(family, t) for t in chess_meshes.PIECE_TYPES)
-    scale = min(scale, float(np.floor(0.95 * square / (2 * widest) * 1000) / 1000))
+def _set_colours(rng: np.random.Generator, seed: int) -> tuple[RGB, RGB, RGB, RGB]:
+    """Light and dark squares and white and black pieces, as on a real, playable set (see :func:`variant`)."""
     for _ in range(1000):
         board_hue = rng.uniform(0, 1)
         light = _colour(rng, (board_hue - 0.05, board_hue + 0.05), (0.05, 0.35), (0.75, 0.97))
@@ -291,12 +289,53 @@ def variant(seed: int) -> ChessSetSpec:
             and _luminance(white) - _luminance(black) >= 0.35
             and min(_distance(p, s) for p in (white, black) for s in (light, dark)) >= 0.15
         ):
-            break
-    else:  # pragma: no cover - the ranges above make this practically impossible
-        raise RuntimeError(f"no variant colours found for seed {seed}")
+            return light, dark, white, black
+    raise RuntimeError(f"no set colours found for seed {seed}")  # pragma: no cover - the ranges make this practically impossible
+
+
+def _fitting_scale(family: str, square: float, scale: float) -> float:
+    """``scale``, or less so that the widest foot of the family takes at most 95 % of a square."""
+    widest = max(chess_meshes.footprint_radius(family, t) for t in chess_meshes.PIECE_TYPES)
+    return min(scale, float(np.floor(0.95 * square / (2 * widest) * 1000) / 1000))
+
+
+def variant(seed: int) -> ChessSetSpec:
+    """A set nothing was tuned on: any family, new board and piece colours, another square size.
+
+    Light and dark squares differ in luminance by at least 0.3, white and
+    black pieces by at least 0.35, and every piece colour stands apart from
+    both square colours (RGB distance >= 0.15), as on a real, playable set.
+    The square is 42-60 mm and the scale follows it (0.8-1.2).
+    """
+    rng = np.random.default_rng(seed)
+    family = str(rng.choice(chess_meshes.FAMILIES))
+    square = float(np.round(rng.uniform(0.042, 0.060), 4))
+    scale = float(np.round(np.clip(square / chess_meshes.SQUARE_M * rng.uniform(0.92, 1.02), 0.8, 1.2), 3))
+    scale = _fitting_scale(family, square, scale)
+    light, dark, white, black = _set_colours(rng, seed)
     border = float(np.round(rng.uniform(0.3, 0.8) * square, 4))
     frame = _colour(rng, (0.02, 0.12), (0.3, 0.7), (0.15, 0.45))
     return ChessSetSpec(f"variant-{seed}", BoardStyle(square, light, dark, border, frame), PieceStyle(family, white, black, scale))
+
+
+def crowded(seed: int) -> ChessSetSpec:
+    """A crowded set, as club players' often are: pieces large for their squares.
+
+    Squares 42-50 mm and pieces at 1.1-1.2 times the size made for a 50 mm
+    square (less where the widest foot would not fit in 95 % of a square), any
+    family, colours as in :func:`variant`. Seeded; never used for tuning.
+    """
+    rng = np.random.default_rng([seed, 16])  # a stream of its own: crowded(n) is no variant(n)
+    family = str(rng.choice(chess_meshes.FAMILIES))
+    square = float(np.round(rng.uniform(0.042, 0.050), 4))
+    scale = _fitting_scale(family, square, float(np.round(rng.uniform(1.1, 1.2), 3)))
+    light, dark, white, black = _set_colours(rng, seed)
+    border = float(np.round(rng.uniform(0.3, 0.8) * square, 4))
+    frame = _colour(rng, (0.02, 0.12), (0.3, 0.7), (0.15, 0.45))
+    return ChessSetSpec(f"crowded-{seed}", BoardStyle(square, light, dark, border, frame), PieceStyle(family, white, black, scale))
+
+
+_GENERATED = {"variant": variant, "crowded": crowded}
 
 
 # -- the board's pose -----------------------------------------------------------

@@ -43,10 +43,11 @@ import pybullet
 
 from groundling.bus.codec import MessageError, decode, encode, message
 from groundling.bus.commands import ArmEvent, CameraRequest, GripperCommand, JointTargets, Trajectory
+from groundling.bus.descriptions import GRIPPER_KEY
 from groundling.bus.keys import suffix_of
 from groundling.bus.sensors import JointState, RGBDFrame
 from groundling.bus.session import Bus
-from groundling.plugins.actuators.simarm import admission, scene
+from groundling.plugins.actuators.simarm import admission, grippers, scene
 from groundling.plugins.actuators.simarm.admission import EventBudget, Freshness, Refusal
 from groundling.plugins.actuators.simarm.controller import ControllerLimits, JointController, Mode
 from groundling.plugins.actuators.simarm.render_protocol import RenderRequest, RenderResult
@@ -64,7 +65,6 @@ HOME = PANDA.rest  # the ready pose; the arm starts there
 # a small arm's accelerations (rad/s^2); velocities and torques come from the URDF
 ACCELERATION = np.array([7.5, 3.75, 5.0, 6.25, 7.5, 10.0, 10.0])
 FINGER_SPEED = 0.1  # m/s per jaw
-FINGER_MAX = 0.04  # m per jaw
 HOLD_MIN_WIDTH = 0.004  # closed on something rather than on each other
 HOLD_EPSILON = 0.003  # a grasp holds while the jaws stay this close to where they stopped
 STATUS_KEY = "arm/status"
@@ -260,7 +260,8 @@ class Driver:
         self.client = scene.connect(gui=s.gui)
         pybullet.setTimeStep(1.0 / s.physics_hz, physicsClientId=self.client)
         scene.build_static(self.client)
-        self.robot = scene.build_robot(self.client)
+        self.gripper = grippers.gripper_spec(self.settings.gripper)
+        self.robot = scene.build_robot(self.client, self.gripper.info.name)
         names = {
             pybullet.getJointInfo(self.robot, j, physicsClientId=self.client)[1].decode(): j
             for j in range(pybullet.getNumJoints(self.robot, physicsClientId=self.client))
@@ -275,7 +276,7 @@ class Driver:
         for j, q in zip(self.arm_ids, HOME):
             pybullet.resetJointState(self.robot, j, q, physicsClientId=self.client)
         for j in self.finger_ids:
-            pybullet.resetJointState(self.robot, j, FINGER_MAX, physicsClientId=self.client)
+            pybullet.resetJointState(self.robot, j, self.gripper.jaw_travel_m, physicsClientId=self.client)
             pybullet.changeDynamics(self.robot, j, lateralFriction=1.5, spinningFriction=0.003, physicsClientId=self.client)
         # The real Panda's jaws share one rack, so they always move symmetrically (the URDF's <mimic>, which
         # pybullet ignores). Without this coupling each jaw pushes with the same saturated force wherever it
@@ -285,8 +286,8 @@ class Driver:
         )
         pybullet.changeConstraint(gear, gearRatio=-1, erp=0.1, maxForce=50, physicsClientId=self.client)
         self.controller = JointController(limits, HOME, self.settings.deadman_s)
-        self.finger_target = FINGER_MAX
-        self.finger_force = 40.0
+        self.finger_target = self.gripper.jaw_travel_m
+        self.finger_force = min(40.0, self.gripper.info.max_force_n)
         self.closing = False
         self.holding = False
         self._held_width = 0.0
@@ -303,6 +304,8 @@ class Driver:
         bus.subscribe("cmd/camera", self._admitting(CameraRequest, lambda m: admission.check_camera(m, tuple(self._cameras)), self._store_camera))
         bus.queryable(WORLD_KEY, self._on_world)
         bus.queryable(STATUS_KEY, lambda key, _p: [(key, encode(self.status()))])
+        gripper_info = encode(self.gripper.info)
+        bus.queryable(GRIPPER_KEY, lambda key, _p: [(key, gripper_info)])
         self._state_pub = bus.publisher("sensor/joint_state")
         self._frame_pubs = {name: bus.publisher(f"sensor/camera/{name}/rgbd") for name in self._cameras}
 
@@ -433,9 +436,10 @@ class Driver:
 
     def _apply_gripper(self, gripper: GripperCommand) -> None:
         """Work out the jaws' target and force first, then change them all at once."""
-        force = float(np.clip(float(gripper.force), 1.0, 70.0))
-        width = {"open": 2 * FINGER_MAX, "close": 0.0}.get(gripper.action, float(gripper.width or 0.0))
-        target = float(np.clip(width / 2, 0.0, FINGER_MAX))
+        travel, most = self.gripper.jaw_travel_m, self.gripper.info.max_force_n
+        force = float(np.clip(float(gripper.force), min(1.0, most), most))
+        width = {"open": 2 * travel, "close": 0.0}.get(gripper.action, float(gripper.width or 0.0))
+        target = float(np.clip(width / 2, 0.0, travel))
         if not (np.isfinite(force) and np.isfinite(target)):
             raise ValueError("gripper target and force must be finite")
         self.finger_force, self.finger_target, self.closing = force, target, gripper.action == "close"
@@ -545,7 +549,7 @@ class Driver:
 
     def _new_renderer(self, seed: int) -> Renderer:
         """A renderer process; below the loop's priority when the loop is paced to the wall clock."""
-        return Renderer(seed, niceness=RENDER_NICENESS if self.settings.realtime else 0)
+        return Renderer(seed, niceness=RENDER_NICENESS if self.settings.realtime else 0, gripper=self.settings.gripper)
 
     def _schedule_restart(self, now: float) -> None:
         self._renderer_deaths += 1

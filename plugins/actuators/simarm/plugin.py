@@ -46,7 +46,8 @@ def _run(args: argparse.Namespace, runtime: Runtime) -> int:
     config = runtime.config
     try:
         settings = ArmSettings.from_mapping(config.plugins.get("simarm", {}))
-        overrides = {k: v for k, v in (("gui", args.gui or None), ("realtime", args.realtime or None), ("seed", args.seed)) if v is not None}
+        given = (("gui", args.gui or None), ("realtime", args.realtime or None), ("seed", args.seed), ("gripper", args.gripper))
+        overrides = {k: v for k, v in given if v is not None}
         settings = dataclasses.replace(settings, **overrides)
     except (TypeError, ValueError) as exc:
         raise BadInput(f"{config.source or 'config'}: {exc}") from None
@@ -68,4 +69,5 @@ def groundling_add_commands(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--gui", action="store_true", help="open pybullet's window (needs a display)")
     p.add_argument("--realtime", action="store_true", help="pace the physics clock to the wall clock")
     p.add_argument("--seed", type=int, default=None, help="seed of the sensor noise")
+    p.add_argument("--gripper", default=None, help="what the arm carries: panda (Franka's hand, the default) or narrow (a narrow-fingered chess gripper)")
     p.set_defaults(func=_run)

@@ -59,12 +59,14 @@ class RendererDied(RuntimeError):
 class Renderer:
     """The driver's side of the renderer process."""
 
-    def __init__(self, seed: int = 0, *, start_timeout: float = START_TIMEOUT_S, render_timeout: float = RENDER_TIMEOUT_S, niceness: int = 0) -> None:
-        """``niceness`` > 0 runs the process below the caller's priority (see :func:`_lower_priority`)."""
+    def __init__(
+        self, seed: int = 0, *, start_timeout: float = START_TIMEOUT_S, render_timeout: float = RENDER_TIMEOUT_S, niceness: int = 0, gripper: str = "panda"
+    ) -> None:
+        """``niceness`` > 0 runs the process below the caller's priority (see :func:`_lower_priority`); ``gripper`` is the arm's."""
         self.start_timeout, self.render_timeout = start_timeout, render_timeout
         context = multiprocessing.get_context("spawn")
         self._conn, child = context.Pipe()
-        self._process = context.Process(target=serve, args=(child, seed), name="groundling-simarm-renderer", daemon=True)
+        self._process = context.Process(target=serve, args=(child, seed, gripper), name="groundling-simarm-renderer", daemon=True)
         self._process.start()
         child.close()
         if niceness > 0:
@@ -160,10 +162,10 @@ def _lower_priority(pid: int | None, niceness: int) -> None:
 class _Mirror:
     """The render-only scene in this process."""
 
-    def __init__(self) -> None:
+    def __init__(self, gripper: str = "panda") -> None:
         self.client = scene.connect()
         scene.build_static(self.client)
-        self.robot = scene.build_robot(self.client)
+        self.robot = scene.build_robot(self.client, gripper)
         self.joints = pybullet.getNumJoints(self.robot, physicsClientId=self.client)
         self.bodies: dict[str, int] = {}
         self.version = -1
@@ -221,13 +223,13 @@ def _render_one(mirror: _Mirror, sensor: PrimeSenseModel, rng: np.random.Generat
     return RenderResult(req.seq, req.stamp, req.camera, intr.fx, intr.fy, intr.cx, intr.cy, req.pose, rgb, measured, time.perf_counter() - started)
 
 
-def serve(conn: multiprocessing.connection.Connection, seed: int) -> None:
+def serve(conn: multiprocessing.connection.Connection, seed: int, gripper: str = "panda") -> None:
     """The renderer process's loop: one request in, one frame (or one error) out, until the pipe closes.
 
     Under a real-time driver it runs at a lower scheduling priority (see
     :func:`_lower_priority`).
     """
-    mirror = _Mirror()
+    mirror = _Mirror(gripper)
     rng = np.random.default_rng(seed)
     sensor = PrimeSenseModel()
     while True:

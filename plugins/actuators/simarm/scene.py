@@ -22,9 +22,9 @@ import numpy as np
 import pybullet
 import pybullet_data
 
-from groundling.plugins.actuators.simarm import chess_meshes, toy_meshes
+from groundling.plugins.actuators.simarm import chess_meshes, grippers, toy_meshes
 
-PANDA_URDF = "franka_panda/panda.urdf"
+PANDA_URDF = grippers.PANDA_URDF
 TABLE_TOP_Z = 0.0
 TABLE_CENTRE = (0.45, 0.0)
 TABLE_SIZE = (1.0, 1.2, 0.05)
@@ -113,10 +113,10 @@ def build_static(client: int) -> tuple[int, int]:
     return floor, table
 
 
-def build_robot(client: int) -> int:
-    """The Panda with its base at the origin."""
+def build_robot(client: int, gripper: str = "panda") -> int:
+    """The Panda with its base at the origin, carrying ``gripper`` (see :mod:`.grippers`)."""
     flags = pybullet.URDF_USE_SELF_COLLISION_EXCLUDE_PARENT
-    return pybullet.loadURDF(PANDA_URDF, [0, 0, 0], useFixedBase=True, flags=flags, physicsClientId=client)
+    return pybullet.loadURDF(grippers.robot_urdf(gripper), [0, 0, 0], useFixedBase=True, flags=flags, physicsClientId=client)
 
 
 def build_object(client: int, spec: ObjectSpec, *, static: bool = False) -> int:

@@ -5,6 +5,8 @@ from __future__ import annotations
 import dataclasses
 import typing
 
+from groundling.plugins.actuators.simarm.grippers import gripper_spec
+
 
 @dataclasses.dataclass
 class CameraSettings:
@@ -23,7 +25,7 @@ class CameraSettings:
 
 @dataclasses.dataclass
 class ArmSettings:
-    """How the driver simulates: physics clock, pacing, publishing rates, cameras, dead-man, command admission.
+    """How the driver simulates: physics clock, pacing, publishing rates, cameras, dead-man, command admission, gripper.
 
     ``max_staleness_s`` is how much longer than the least delayed recent
     command a command may have taken to arrive (see
@@ -43,6 +45,7 @@ class ArmSettings:
     max_staleness_s: float = 0.25
     clock_samples: int = 100
     refusals_per_s: float = 10.0
+    gripper: str = "panda"  # what the arm carries: panda or narrow (see grippers.py)
     shoulder: CameraSettings = dataclasses.field(default_factory=lambda: CameraSettings(640, 480, 30.0))
     palm: CameraSettings = dataclasses.field(default_factory=lambda: CameraSettings(640, 480, 0.0))
 
@@ -59,6 +62,7 @@ class ArmSettings:
             raise ValueError("clock_samples must be an integer in 1..10000")
         if not 0 < self.refusals_per_s <= 1000:
             raise ValueError("refusals_per_s must be in (0, 1000]")
+        gripper_spec(self.gripper)  # a ValueError naming the known ones
 
     @classmethod
     def from_mapping(cls, data: typing.Mapping[str, typing.Any]) -> ArmSettings:

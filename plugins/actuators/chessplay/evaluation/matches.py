@@ -52,6 +52,7 @@ class MatchSettings:
     pgn_path: str | None = None
     realtime: bool = False
     move_board: bool = True
+    gripper: str = "panda"  # what the simulated arm carries (simarm's gripper setting)
 
     def __post_init__(self) -> None:
         if self.opponent not in ("self", "simhuman"):
@@ -60,6 +61,9 @@ class MatchSettings:
             raise ValueError("games must be at least 1")
         if self.max_plies < 0:
             raise ValueError("max_plies must be >= 0 (0: play to the end)")
+        from groundling.plugins.actuators.simarm.grippers import gripper_spec
+
+        gripper_spec(self.gripper)  # a one-line ValueError naming the known grippers
 
 
 def _same(value: typing.Any) -> typing.Any:
@@ -127,7 +131,9 @@ def run_match(settings: MatchSettings, *, progress: typing.TextIO = sys.stderr) 
     illegal_made = illegal_caught = 0
     started = time.monotonic()
     sim_started = None
-    with SimSession(seed=settings.seed, settings={"realtime": settings.realtime, "palm": {"width": 320, "height": 240}}, world_timeout=20.0) as sim:
+    with SimSession(
+        seed=settings.seed, settings={"realtime": settings.realtime, "gripper": settings.gripper, "palm": {"width": 320, "height": 240}}, world_timeout=20.0
+    ) as sim:
         sim_started = sim.arm.state().stamp
         for game_index in range(settings.games):
             seed = settings.seed * 1000 + game_index
@@ -225,6 +231,7 @@ def run_match(settings: MatchSettings, *, progress: typing.TextIO = sys.stderr) 
         "games": reports,
         "wall_seconds": round(wall, 1),
         "set": spec.name,
+        "gripper": settings.gripper,
         "opponent": settings.opponent,
         "servo": settings.servo,
     }

@@ -14,7 +14,7 @@ reads the simulator.
 One module per idea:
 
 * :mod:`.workspace`: the frames and heights conventions, and what the parts share;
-* :mod:`.hand`: the hand's model (:data:`PANDA_HAND`) and its clearance to the neighbours (:func:`hand_clearance`);
+* :mod:`.hand`: the gripper's model (:class:`HandModel`, from what the arm says of its gripper) and its clearance to the neighbours (:func:`hand_clearance`);
 * :mod:`.obstacles`: the neighbours, from depth (:class:`ObstacleMap`, :class:`Obstacle`);
 * :mod:`.slots`: the graveyard and the spares beside the board (:class:`OffBoardSlots`);
 * :mod:`.grasps`: the closing axis, opening and grasp height (the grasp search);
@@ -33,7 +33,7 @@ Example::
     manipulator.park()
 """
 
-from groundling.plugins.actuators.chessplay.manipulation.hand import PANDA_HAND, HandModel, hand_clearance
+from groundling.plugins.actuators.chessplay.manipulation.hand import HandModel, hand_clearance
 from groundling.plugins.actuators.chessplay.manipulation.manipulator import Manipulator
 from groundling.plugins.actuators.chessplay.manipulation.obstacles import Obstacle, ObstacleMap
 from groundling.plugins.actuators.chessplay.manipulation.outcomes import CAUSES, ManipulationFailure, ManipulationOutcome
@@ -44,7 +44,6 @@ from groundling.plugins.perception.chess.heights import HeightTable
 __all__ = [
     "CAUSES",
     "GRAVEYARD_SLOTS",
-    "PANDA_HAND",
     "PARK",
     "HandModel",
     "HeightTable",

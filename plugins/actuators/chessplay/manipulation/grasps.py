@@ -55,6 +55,7 @@ __all__ = ["KNIGHT_OFFSETS", "PLACED_RADIUS_SQUARES", "SELF_RADIUS_SQUARES", "Gr
 # Default widths of the pieces where the fingers close, in squares (what the gripper will meet; the first grasp
 # of each type learns the real one). The widest of the three shipped families, across their files or ranks.
 _WIDTH_SQUARES = {chess.PAWN: 0.46, chess.KNIGHT: 0.70, chess.BISHOP: 0.57, chess.ROOK: 0.60, chess.QUEEN: 0.61, chess.KING: 0.64}
+_STROKE_RESERVE_M = 0.005  # the jaws never open to their stop: a gripper at its end stop cannot open any wider to free a finger
 _DIAGONAL_WIDENING = 0.32  # a square-cut piece (Lewis) is this much wider across its corners
 SELF_RADIUS_SQUARES = 0.45  # the piece being picked: depth points this close to its centre are itself
 PLACED_RADIUS_SQUARES = 0.36  # what a placed piece adds to the obstacle map
@@ -228,7 +229,7 @@ class GraspPlanner:
             if itself is not None:  # what depth shows of it above the fingertips, from the grasp point
                 reach = itself.reach_along(local[:2], angle, t.grasp_z - self.ws.hand.fingertip_below_m)
                 wide = max(wide, 2 * reach + side)
-        return min(st.max_grasp_width_m, max(wide, min_opening))
+        return min(st.max_grasp_width_m, self.ws.hand.stroke_m - _STROKE_RESERVE_M, max(wide, min_opening))
 
     def _gap(self, near: list[Obstacle], local: np.ndarray, angle: float, opening: float, grasp_z: float) -> float:
         key = (round(float(local[0]), 5), round(float(local[1]), 5), round(angle, 5), round(opening, 5), round(grasp_z, 5), len(near))

@@ -1,9 +1,13 @@
-"""The Panda hand as the grasp search sees it: boxes around the grasp point, and their gap to what stands near.
+"""The gripper as the grasp search sees it: boxes around the grasp point, and their gap to what stands near.
 
 A grasp is chosen by how far the hand's model stays from the neighbours'
-(:func:`hand_clearance`), so the model is conservative where it matters: the
-boxes are the URDF's collision meshes (fingers 21 mm wide and 14-25 mm thick,
-widening upwards in bands, a palm 208 x 63 mm), not the visual meshes.
+(:func:`hand_clearance`), so the model is conservative where it matters: it
+is the collision geometry the arm describes
+(:class:`~groundling.bus.descriptions.GripperInfo`, asked for through
+:meth:`~groundling.robot.client.Arm.gripper`): for the Panda hand fingers
+21 mm wide and 14-25 mm thick, widening upwards in bands, under a palm
+208 x 63 mm; for the narrow gripper fingers 10 x 5 mm under a body 100 x 40 mm.
+Nothing here assumes one gripper.
 """
 
 from __future__ import annotations
@@ -14,29 +18,46 @@ import typing
 
 import numpy as np
 
+from groundling.bus.descriptions import GripperInfo
 from groundling.plugins.actuators.chessplay.manipulation.obstacles import Obstacle
 
-__all__ = ["PANDA_HAND", "HandModel", "hand_clearance"]
+__all__ = ["HandModel", "hand_clearance"]
 
 
 @dataclasses.dataclass(frozen=True)
 class HandModel:
-    """The Panda hand around its grasp point, as boxes, from the URDF's collision meshes (metres).
+    """A parallel gripper around its grasp point, as boxes (metres); see :class:`GripperInfo` for the fields.
 
     ``u`` is along the closing axis, ``v`` across it, heights from the grasp
     point up. The palm is ``palm_half_length`` x ``palm_half_width`` (along,
     across) from ``palm_above_m`` up; each finger is ``finger_half_width``
     across and, from its inner face outwards, ``finger_thickness`` thick in
-    the three height bands that start at ``finger_bands`` (its tip is 7.2 mm
-    below the grasp point).
+    the height bands that start at ``finger_bands`` (the first one at the
+    fingertips, below the grasp point). ``stroke_m`` is the widest opening.
     """
 
-    palm_half_length: float = 0.104
-    palm_half_width: float = 0.0316
-    palm_above_m: float = 0.039
-    finger_half_width: float = 0.0105
-    finger_bands: tuple[float, ...] = (-0.0072, 0.0005, 0.0082, 0.0159, 0.0236, 0.0313)
-    finger_thickness: tuple[float, ...] = (0.0160, 0.0178, 0.0195, 0.0212, 0.0229, 0.0247)
+    name: str
+    stroke_m: float
+    palm_half_length: float
+    palm_half_width: float
+    palm_above_m: float
+    finger_half_width: float
+    finger_bands: tuple[float, ...]
+    finger_thickness: tuple[float, ...]
+
+    @classmethod
+    def from_info(cls, info: GripperInfo) -> HandModel:
+        """The model of the gripper the arm described."""
+        return cls(
+            info.name,
+            info.stroke_m,
+            info.palm_half_length_m,
+            info.palm_half_width_m,
+            info.palm_above_m,
+            info.finger_half_width_m,
+            tuple(info.finger_bands_m),
+            tuple(info.finger_thickness_m),
+        )
 
     @property
     def fingertip_below_m(self) -> float:
@@ -50,9 +71,6 @@ class HandModel:
                 a, b = sign * opening / 2, sign * (opening / 2 + thick)
                 rows.append((min(a, b), max(a, b), -self.finger_half_width, self.finger_half_width, bottom))
         return np.array(rows)
-
-
-PANDA_HAND = HandModel()
 
 
 def hand_clearance(obstacles: typing.Sequence[Obstacle], centre: np.ndarray, boxes: np.ndarray, angle: float, grasp_z: float, z_margin: float = 0.002) -> float:

@@ -54,7 +54,7 @@ from groundling.plugins.actuators.chessplay.manipulation.grasps import (
     GraspPlanner,
     PieceWidths,
 )
-from groundling.plugins.actuators.chessplay.manipulation.hand import PANDA_HAND, HandModel
+from groundling.plugins.actuators.chessplay.manipulation.hand import HandModel
 from groundling.plugins.actuators.chessplay.manipulation.obstacles import Obstacle, ObstacleMap
 from groundling.plugins.actuators.chessplay.manipulation.outcomes import ManipulationFailure, ManipulationOutcome
 from groundling.plugins.actuators.chessplay.manipulation.paths import Leg, PathPlanner
@@ -113,11 +113,12 @@ class Manipulator:
         heights: HeightTable,
         settings: ManipulationSettings | None = None,
         servo: typing.Callable[..., typing.Any] | None = None,
-        hand: HandModel = PANDA_HAND,
+        hand: HandModel | None = None,
     ) -> None:
         self.arm = arm
         self.servo = servo
-        self.workspace = Workspace(heights, settings or ManipulationSettings(), hand)
+        self.workspace = Workspace(heights, settings or ManipulationSettings(), hand or HandModel.from_info(arm.gripper()))
+        self.heights = heights  # the grasp rule takes this gripper's palm height
         self.widths = PieceWidths()
         self.executor = Executor(arm, self.workspace.settings)
         self.paths = PathPlanner(arm, self.workspace)
@@ -136,7 +137,8 @@ class Manipulator:
 
     @heights.setter
     def heights(self, table: HeightTable) -> None:
-        self.workspace.heights = table
+        """Keep ``table``, its grasp rule set to this gripper's palm (the piece's top stays under it)."""
+        self.workspace.heights = dataclasses.replace(table, palm_above_m=self.workspace.hand.palm_above_m)
 
     @property
     def settings(self) -> ManipulationSettings:

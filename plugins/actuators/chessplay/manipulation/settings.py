@@ -38,7 +38,7 @@ class ManipulationSettings:
 
     Room for the hand: the jaws open ``open_margin_m`` each side of a piece to
     be grasped (``release_margin_m`` of a piece being let go), never wider
-    than ``max_grasp_width_m``; a closing axis is taken when the hand's model
+    than ``max_grasp_width_m`` (nor than the gripper's stroke less 5 mm); a closing axis is taken when the hand's model
     stays ``hand_margin_m`` clear of the neighbours' (which are themselves
     conservative: the convex hulls of what depth shows); when no grasp or
     place clears them so at any height, the last resort accepts

@@ -23,7 +23,7 @@ import math
 import numpy as np
 import numpy.typing as npt
 
-from groundling.plugins.actuators.chessplay.manipulation.hand import PANDA_HAND, HandModel
+from groundling.plugins.actuators.chessplay.manipulation.hand import HandModel
 from groundling.plugins.actuators.chessplay.manipulation.obstacles import ObstacleMap
 from groundling.plugins.actuators.chessplay.manipulation.outcomes import ManipulationFailure
 from groundling.plugins.actuators.chessplay.manipulation.settings import ManipulationSettings
@@ -46,7 +46,7 @@ class Workspace:
 
     heights: HeightTable
     settings: ManipulationSettings
-    hand: HandModel = PANDA_HAND
+    hand: HandModel
     estimate: BoardEstimate | None = None
     obstacles: ObstacleMap | None = None
 
