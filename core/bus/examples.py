@@ -96,6 +96,20 @@ def _table() -> dict[str, list[dict[str, typing.Any]]]:
             {"stamp": 100.0, "action": "open"},
             {"stamp": 100.0, "action": "width", "width": 0.05, "force": 20.0},
         ],
+        "gripper_info": [
+            {
+                "name": "two-finger",
+                "stroke_m": 0.05,
+                "max_force_n": 20.0,
+                "tool_offset_m": 0.1,
+                "palm_half_length_m": 0.04,
+                "palm_half_width_m": 0.02,
+                "palm_above_m": 0.06,
+                "finger_half_width_m": 0.005,
+                "finger_bands_m": [-0.007, 0.02],
+                "finger_thickness_m": [0.004, 0.006],
+            }
+        ],
         "camera_request": [{"camera": "shoulder", "rate_hz": 5.0, "width": 320, "height": 240}, {"camera": "palm"}],
         "arm_event": [{"stamp": 3.0, "kind": "deadman", "detail": "holding", "data": {"since_last_s": 0.51, "joints": [1, 2]}}],
         "joint_state": [
