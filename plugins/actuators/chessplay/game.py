@@ -47,6 +47,7 @@ import chess.pgn
 import numpy as np
 
 from groundling.bus.codec import encode
+from groundling.plugins.actuators.chessplay.clearing import ASIDE, BACK, apply_transfer, plan_clearing
 from groundling.plugins.actuators.chessplay.engines import Engine, EngineSettings, open_engine
 from groundling.plugins.actuators.chessplay.events import CHESS_EVENT_KEY, ChessEvent
 from groundling.plugins.actuators.chessplay.placement import check_placements, placed_squares
@@ -81,6 +82,7 @@ class GameSettings:
     max_plies: int = 0
     pgn_path: str | None = None
     event: str = "groundling game"
+    clearing: bool = True  # move a blocking neighbour aside when the hand has no room, rather than ask (see .clearing)
 
     def __post_init__(self) -> None:
         if self.robot_plays not in SIDES:
@@ -170,6 +172,9 @@ class ChessGame:
         self.pgn_text = ""
         self._pending: list[Transfer] = []
         self._pending_records: list[ManipulationRecord] = []
+        self._done: list[Transfer] = []  # this move's transfers made so far (the board as it stands is the record plus these)
+        self._put_back: dict[int, int] = {}  # squares a clearing move put a piece back on, with its type: checked with the move's
+        self._cleared: set[Transfer] = set()  # this move's transfers a clearing move was made for
         self._regrasp: ManipulationOutcome | None = None  # a grasp that closed on nothing, to try once more
         self._move_started = 0.0
         self._corrected = False  # a piece off centre was put right during this move
@@ -290,6 +295,7 @@ class ChessGame:
         self.reply = move
         self._pending = plan_move(self.board, move, graveyard_used=self.graveyard_used, spares_used=self.spares_used)
         self._pending_records = []
+        self._done, self._put_back, self._cleared = [], {}, set()
         self._corrected = False
         log.info("ply %d: %s plays %s: %s", len(self.board.move_stack) + 1, self.engine.name, move.uci(), "; ".join(str(t) for t in self._pending))
         self.say(narration.describe_move(self.board, move, speaker="robot"))
@@ -357,6 +363,8 @@ class ChessGame:
                 self._pending.pop(0)
                 return False
             outcome = self.manipulator.transfer(source, target, transfer.piece.piece_type)
+            if not outcome.ok and self._clear_for(transfer, outcome):
+                continue  # a neighbour goes aside first: the transfer is made again after it
             retried = False
             if not outcome.ok and outcome.cause == "grasp":
                 self.manipulator.park()
@@ -389,7 +397,62 @@ class ChessGame:
             return False
         self._record(transfer, "success", retried=retried, seconds=outcome.sim_seconds)
         self._pending.pop(0)
+        self._done.append(transfer)
+        if transfer.why == BACK:
+            self._put_back[transfer.target.square] = transfer.piece.piece_type
+        if transfer.why == ASIDE:
+            return self._aside_standing(transfer)
         return True
+
+    def placement_now(self) -> chess.BaseBoard:
+        """The board as it stands during a move: the record, with this move's transfers made so far."""
+        placement = chess.BaseBoard(self.board.board_fen())
+        for transfer in self._done:
+            apply_transfer(placement, transfer)
+        return placement
+
+    def _clear_for(self, transfer: Transfer, outcome: ManipulationOutcome) -> bool:
+        """When the hand had no room at a square, put a clearing move (aside, the transfer, back) in front; False if none fits."""
+        m = self.manipulator
+        if not self.settings.clearing or m is None or self.board_seen is None or outcome.cause != "unreachable" or outcome.stage not in ("pick", "place"):
+            return False
+        end = transfer.source if outcome.stage == "pick" else transfer.target
+        if "could not put it back" in outcome.detail or end.kind != "square" or transfer.why in (ASIDE, BACK) or transfer in self._cleared:
+            return False
+        m.park()  # a parked view for the obstacle map the room is judged on
+        board = self.board_seen
+
+        def room(square: int, piece_type: int, without: tuple[int, ...]) -> bool:
+            return m.has_room(board.square_centre(square), piece_type, without=[board.square_centre(w) for w in without])
+
+        busy = {p.square for t in self._pending for p in (t.source, t.target) if p.kind == "square"}
+        plan = plan_clearing(self.placement_now(), end.square, transfer.piece.piece_type, busy, room)
+        if plan is None:
+            log.info("  %s: %s; no neighbour to move aside gives the hand room", transfer, outcome.detail)
+            return False
+        aside, back = plan
+        log.info("  %s: %s; clearing: %s first, back after", transfer, outcome.detail, aside)
+        self._pending[0:1] = [aside, transfer, back]
+        self._cleared.add(transfer)  # once per transfer: if the room was misjudged, a person is asked
+        return True
+
+    def _aside_standing(self, aside: Transfer) -> bool:
+        """Does the piece moved aside stand on its square, as depth shows it with the arm parked? Else help is needed."""
+        m = self.manipulator
+        if m is None:
+            return True
+        m.park()
+        if m.estimate is None or not m.observe() or m.obstacles is None:
+            return True  # no fresh view in depth: the move's check at the end sees the board
+        problems = check_placements(m.obstacles, m.estimate, {aside.target.square: aside.piece.piece_type}, m.heights.height)
+        if not problems:
+            return True
+        record = self._record_for(aside.target.square)
+        if record is not None:
+            record.result, record.cause, record.detail = "intervention", "manipulation", str(problems[0])
+        self.problem = f"I moved my {chess.piece_name(aside.piece.piece_type)} aside, but I see my {problems[0]}. Could you finish my move for me?"
+        self._pending = []
+        return False
 
     def _give_up(self, transfer: Transfer, outcome: ManipulationOutcome, retried: bool) -> None:
         assert self.manipulator is not None
@@ -444,7 +507,7 @@ class ChessGame:
         m = self.manipulator
         if m is None or m.estimate is None or not m.observe() or m.obstacles is None:
             return True  # no fresh view in depth: occupancy's word stands
-        placed = placed_squares(self.board, self.expected_after())
+        placed = {**placed_squares(self.board, self.expected_after()), **self._put_back}
         problems = check_placements(m.obstacles, m.estimate, placed, m.heights.height)
         if not problems:
             return True

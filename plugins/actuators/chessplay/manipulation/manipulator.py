@@ -37,6 +37,7 @@ Example::
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 import typing
@@ -248,13 +249,42 @@ class Manipulator:
         t0 = self.executor.state().stamp
         picked = self._attempt(t0, lambda: self._pick(src_xy, piece_type, None, lift=False, dst=self._destination(dst_xy)))
         if not picked.ok:
-            return dataclasses.replace(picked, sim_seconds=self.executor.outcome(False, "", "", t0).sim_seconds)
+            return dataclasses.replace(picked, sim_seconds=self.executor.outcome(False, "", "", t0).sim_seconds, stage="pick")
         t1 = self.executor.state().stamp
         placed = self._attempt(t1, lambda: self._place(dst_xy, None, flexible=self.workspace.off_board(self.workspace.foot(dst_xy)[0])))
         if not placed.ok and placed.cause != "dropped" and self.held_ is not None:
             back = self.place(src_xy)  # do not leave the arm holding a piece: put it back where it was
             placed.detail += " (put back where it was)" if back.ok else f" (and could not put it back: {back.detail})"
-        return dataclasses.replace(placed, sim_seconds=self.executor.outcome(True, "", "", t0).sim_seconds, width_m=picked.width_m)
+        return dataclasses.replace(
+            placed, sim_seconds=self.executor.outcome(True, "", "", t0).sim_seconds, width_m=picked.width_m, stage="" if placed.ok else "place"
+        )
+
+    def has_room(self, xy_base: Point, piece_type: int, *, without: typing.Sequence[Point] = ()) -> bool:
+        """Would the hand find a grasp of a ``piece_type`` at ``xy_base`` that clears the neighbours, were the pieces at ``without`` gone?
+
+        Asked before moving a blocking piece aside (the game's clearing moves):
+        the grasp search of :meth:`transfer` on the obstacle map of the latest
+        parked view, less the obstacles nearest ``without``. Nothing moves.
+        A place needs the same room as a grasp at the same height.
+        """
+        self.observe()
+        saved = self.obstacles
+        if saved is None or self.estimate is None:
+            return False
+        trial = copy.copy(saved)
+        trial.obstacles = list(saved.obstacles)
+        radius = SELF_RADIUS_SQUARES * self.workspace.board().square_m
+        for xy in without:
+            trial.take(self.workspace.to_board(self.workspace.foot(xy)[0])[:2], radius)
+        self.obstacles = trial
+        try:
+            foot, surface = self.workspace.foot(xy_base)
+            self.grasps.plan_pick(foot, surface, int(piece_type), None, self.executor.state().position, None)
+            return True
+        except (ManipulationFailure, IKError):
+            return False
+        finally:
+            self.obstacles = saved
 
     def park(self) -> bool:
         """Take the arm out of the shoulder camera's view of the board and the slots (:data:`~.settings.PARK`).

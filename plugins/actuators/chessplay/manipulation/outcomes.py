@@ -24,7 +24,8 @@ class ManipulationOutcome:
     arm can reach without touching a neighbour), ``"timeout"`` (no joint
     states) or ``"arm"`` (the arm did not arrive where it was sent).
     ``sim_seconds`` is measured on the joint states' clock; ``width_m`` is the
-    gripper's opening on the piece.
+    gripper's opening on the piece. ``stage`` says which half of a transfer
+    failed: ``"pick"`` or ``"place"`` (``""`` for a success or a lone pick or place).
     """
 
     ok: bool
@@ -32,6 +33,7 @@ class ManipulationOutcome:
     detail: str = ""
     sim_seconds: float = 0.0
     width_m: float = math.nan
+    stage: str = ""
 
     def __post_init__(self) -> None:
         if self.cause not in CAUSES:
