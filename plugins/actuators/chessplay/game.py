@@ -461,9 +461,27 @@ class ChessGame:
         self._record(transfer, "intervention", cause, f"{outcome.cause}: {outcome.detail}", retried, outcome.sim_seconds)
         self.problem = self._problem_text(transfer, outcome)
         self._pending.pop(0)
+        if self._pending and self._pending[0].why == BACK and outcome.cause == "unreachable":
+            self._undo_aside(self._pending.pop(0))
+
+    def _undo_aside(self, back: Transfer) -> None:
+        """The transfer a neighbour was moved aside for failed all the same: put the neighbour back before asking for help."""
+        assert self.manipulator is not None
+        outcome = self.manipulator.transfer(self._where(back.source), self._where(back.target), back.piece.piece_type)
+        log.info("  %s: %s (%.1f s)", back, "ok" if outcome.ok else f"{outcome.cause}: {outcome.detail}", outcome.sim_seconds)
+        if outcome.ok:
+            self._record(back, "success", seconds=outcome.sim_seconds)
+            self._done.append(back)
+            self._put_back[back.target.square] = back.piece.piece_type
+        else:
+            self._record(back, "intervention", "other", f"{outcome.cause}: {outcome.detail}", seconds=outcome.sim_seconds)
+        self.manipulator.park()
 
     def _problem_text(self, transfer: Transfer, outcome: ManipulationOutcome) -> str:
         name = chess.piece_name(transfer.piece.piece_type)
+        if transfer.why in (ASIDE, BACK) and self.reply is not None:  # the person is asked for the whole move, as the board should end
+            where = transfer.source if transfer.why == ASIDE else transfer.target
+            return f"I couldn't move my {name} on {where} out of the way and back. Could you make my move {self.reply.uci()} for me?"
         if outcome.cause == "grasp":
             return f"I couldn't pick up my {name} on {transfer.source}. Could you put it on {transfer.target} for me?"
         if outcome.cause == "dropped":

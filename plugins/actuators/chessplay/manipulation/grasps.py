@@ -363,7 +363,14 @@ class GraspPlanner:
         return False
 
     def plan_pick(
-        self, foot: np.ndarray, surface: float, piece_type: int, yaw: float | None, q: np.ndarray, dst: tuple[np.ndarray, float] | None
+        self,
+        foot: np.ndarray,
+        surface: float,
+        piece_type: int,
+        yaw: float | None,
+        q: np.ndarray,
+        dst: tuple[np.ndarray, float] | None,
+        margins: tuple[float, ...] | None = None,
     ) -> tuple[Grasp, np.ndarray, float]:
         """The grasp of the piece at ``foot``, the joints above it and the grasp height; the lowest that suits the place too.
 
@@ -381,13 +388,14 @@ class GraspPlanner:
         highest = max(offset, min(h - heights.top_margin_m, _HIGHEST_GRASP_FRACTION.get(piece_type, 1.0) * h))
         first: tuple[Grasp, np.ndarray, float] | None = None
         steps = _RAISE_STEPS if highest - offset >= 0.004 else (0.0,)
-        for margin in (st.hand_margin_m, st.tight_margin_m):
+        margins = margins or (st.hand_margin_m, st.tight_margin_m)
+        for margin in margins:
             for raise_by in steps:
                 offset_now = offset + raise_by * (highest - offset)
                 try:
                     grasp, _, q_above = self.choose(foot, surface, offset_now, width, piece_type, True, yaw, self.seed(q), travel_z, margin_m=margin)
                 except ManipulationFailure:
-                    if raise_by == steps[-1] and first is None and margin == st.tight_margin_m:
+                    if raise_by == steps[-1] and first is None and margin == margins[-1]:
                         raise
                     continue
                 first = first or (grasp, q_above, offset_now)

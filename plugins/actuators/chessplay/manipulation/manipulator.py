@@ -259,13 +259,15 @@ class Manipulator:
             placed, sim_seconds=self.executor.outcome(True, "", "", t0).sim_seconds, width_m=picked.width_m, stage="" if placed.ok else "place"
         )
 
-    def has_room(self, xy_base: Point, piece_type: int, *, without: typing.Sequence[Point] = ()) -> bool:
+    def has_room(self, xy_base: Point, piece_type: int, *, without: typing.Sequence[Point] = (), slack_m: float = 0.002) -> bool:
         """Would the hand find a grasp of a ``piece_type`` at ``xy_base`` that clears the neighbours, were the pieces at ``without`` gone?
 
         Asked before moving a blocking piece aside (the game's clearing moves):
         the grasp search of :meth:`transfer` on the obstacle map of the latest
-        parked view, less the obstacles nearest ``without``. Nothing moves.
-        A place needs the same room as a grasp at the same height.
+        parked view, less the obstacles nearest ``without``, asking ``slack_m``
+        more room than a grasp needs (the next view, once the piece is gone,
+        differs by a millimetre or two; the last-resort margin is not used).
+        Nothing moves. A place needs the same room as a grasp at the same height.
         """
         self.observe()
         saved = self.obstacles
@@ -279,7 +281,8 @@ class Manipulator:
         self.obstacles = trial
         try:
             foot, surface = self.workspace.foot(xy_base)
-            self.grasps.plan_pick(foot, surface, int(piece_type), None, self.executor.state().position, None)
+            margin = self.settings.hand_margin_m + slack_m
+            self.grasps.plan_pick(foot, surface, int(piece_type), None, self.executor.state().position, None, margins=(margin,))
             return True
         except (ManipulationFailure, IKError):
             return False
