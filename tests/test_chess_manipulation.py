@@ -49,7 +49,7 @@ from groundling.plugins.perception.chess.heights import (
     HeightTable,
     measure_heights,
 )
-from groundling.robot.client import Arm
+from groundling.robot.client import Arm, ArmTimeout
 from groundling.robot.kinematics import (
     PANDA,
     IKError,
@@ -270,7 +270,10 @@ class _ModelArm:
     def state(self, timeout: float = 0.0, newer_than: float | None = None):
         import types
 
-        return types.SimpleNamespace(stamp=0.0)
+        return types.SimpleNamespace(stamp=0.0, position=np.asarray(PANDA.rest, float))
+
+    def frame(self, camera: str = "shoulder", timeout: float = 0.0):
+        raise ArmTimeout("no camera in this stand-in")  # the obstacle map is given by hand
 
 
 def test_planned_lines_are_straight_and_timed_within_the_limits():
@@ -352,6 +355,25 @@ def _knight_at_g1_among_the_back_rank(m: Manipulator) -> tuple[np.ndarray, float
     m.obstacles = obstacles
     foot = m.estimate.to_base(np.array([[*at("g1"), 0.0]]))[0]  # type: ignore[union-attr]
     return foot, m.heights.grasp_height(chess.KNIGHT)
+
+
+def test_room_for_the_hand_is_judged_without_the_pieces_named_and_nothing_changes():
+    m = Manipulator(_ModelArm(), HeightTable.defaults(0.05))  # type: ignore[arg-type]
+    m.set_board(_estimate())
+    s = 0.05
+    e2 = chess.E2
+    obstacles = ObstacleMap(m.estimate)  # type: ignore[arg-type]
+    around = [sq for sq in chess.SQUARES if chess.square_distance(sq, e2) == 1]
+    for sq in around:  # tall, wide pieces on every neighbouring square: no room for fingers or palm
+        obstacles.add(_cylinder((chess.square_file(sq) - 3.5) * s, (chess.square_rank(sq) - 3.5) * s, 0.021, 0.095))
+    obstacles.add(_cylinder((chess.square_file(e2) - 3.5) * s, (chess.square_rank(e2) - 3.5) * s, 0.012, 0.05))
+    m.obstacles = obstacles
+    before = [o.xy.tolist() for o in m.obstacles.obstacles]  # type: ignore[union-attr]
+    centre = m.estimate.square_centre("e2")  # type: ignore[union-attr]
+    neighbours = [m.estimate.square_centre(chess.square_name(sq)) for sq in around]  # type: ignore[union-attr]
+    assert not m.has_room(centre, chess.PAWN)
+    assert m.has_room(centre, chess.PAWN, without=neighbours)
+    assert [o.xy.tolist() for o in m.obstacles.obstacles] == before  # type: ignore[union-attr]
 
 
 def test_a_knight_is_gripped_across_its_narrow_side_or_near_it_never_obliquely():
