@@ -139,6 +139,26 @@ def test_variants_are_seeded_playable_and_new():
         assert ChessSetSpec.from_yaml(v.to_yaml()) == v
 
 
+def test_crowded_sets_are_seeded_crowded_and_named_on_the_command_line():
+    sets = [chess_sets.crowded(seed) for seed in range(12)]
+    assert chess_sets.load_set("crowded:3") == sets[3] != chess_sets.variant(3)
+    assert chess_sets.load_set("variant:4") == chess_sets.variant(4)
+    for c in sets:
+        assert 0.042 <= c.board.square_m <= 0.05
+        widest = max(chess_meshes.footprint_radius(c.pieces.style, t) for t in chess_meshes.PIECE_TYPES)
+        # 1.1-1.2 times the size for a 50 mm square, unless the widest foot would then take more than 95 % of a square
+        assert c.pieces.scale <= 1.2 and (c.pieces.scale >= 1.1 or 2 * widest * (c.pieces.scale + 0.002) > 0.95 * c.board.square_m)
+        chess_sets.check_pose(c, BoardPose())
+        assert ChessSetSpec.from_yaml(c.to_yaml()) == c
+
+
+@pytest.mark.parametrize("name", ["crowded:x", "crowded:-1", "variant:", "crowded:12345678901"])
+def test_a_bad_generated_set_name_is_refused_in_one_line(name):
+    with pytest.raises(ValueError, match=r"takes a seed N of 0\.\.999999999") as refused:
+        chess_sets.load_set(name)
+    assert "\n" not in str(refused.value)
+
+
 # -- meshes ---------------------------------------------------------------------------
 
 
