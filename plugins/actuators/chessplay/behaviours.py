@@ -116,6 +116,7 @@ class Setup(_GameBehaviour):
         servo: bool = True,
         max_plies: int = 0,
         pgn: str = "",
+        clearing: bool = True,
     ) -> None:
         super().__init__(name)
         self.settings = GameSettings(
@@ -124,6 +125,7 @@ class Setup(_GameBehaviour):
             servo=servo,
             max_plies=max_plies,
             pgn_path=pgn or None,
+            clearing=clearing,
         )
 
     @property

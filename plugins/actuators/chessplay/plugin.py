@@ -51,6 +51,7 @@ def _run(args: argparse.Namespace, opponent: str) -> int:
             pgn_path=args.pgn,
             realtime=args.realtime,
             gripper=args.gripper,
+            clearing=not args.no_clearing,
         )
         if not 0.0 <= settings.illegal_rate <= 1.0:
             raise ValueError("--illegal-rate must be between 0 and 1")
@@ -83,6 +84,7 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--engine", default="auto", help="auto (stockfish, gnuchess, then the built-in engine), stockfish, gnuchess, builtin, or a UCI binary")
     p.add_argument("--skill", type=int, default=5, help="engine strength 0..20")
     p.add_argument("--no-servo", action="store_true", help="grasp at the square's centre without visual servoing")
+    p.add_argument("--no-clearing", action="store_true", help="ask a person when the hand has no room, instead of moving a neighbour aside first")
     p.add_argument("--pgn", metavar="FILE", help="append each game's PGN to FILE")
     p.add_argument("--audio-dir", metavar="DIR", help="also write every sentence said as a WAV file in DIR (needs espeak-ng)")
     p.add_argument("--speak", action="store_true", help="say the narration aloud (needs espeak-ng and a sound device)")

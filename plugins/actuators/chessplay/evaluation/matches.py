@@ -53,6 +53,7 @@ class MatchSettings:
     realtime: bool = False
     move_board: bool = True
     gripper: str = "panda"  # what the simulated arm carries (simarm's gripper setting)
+    clearing: bool = True  # clearing moves when the hand has no room (GameSettings.clearing)
 
     def __post_init__(self) -> None:
         if self.opponent not in ("self", "simhuman"):
@@ -166,6 +167,7 @@ def run_match(settings: MatchSettings, *, progress: typing.TextIO = sys.stderr) 
                     servo=settings.servo,
                     max_plies=settings.max_plies,
                     pgn_path=settings.pgn_path,
+                    clearing=settings.clearing,
                     event=f"groundling {'selfplay' if settings.opponent == 'self' else 'vs simhuman'} game {game_index + 1}",
                 )
                 game = ChessGame(sim.arm, say=runtime.say, bus=sim.bus, settings=game_settings, referee=referee)
@@ -232,6 +234,7 @@ def run_match(settings: MatchSettings, *, progress: typing.TextIO = sys.stderr) 
         "wall_seconds": round(wall, 1),
         "set": spec.name,
         "gripper": settings.gripper,
+        "clearing": settings.clearing,
         "opponent": settings.opponent,
         "servo": settings.servo,
     }
