@@ -53,10 +53,11 @@ class ScriptedGame:
 
     problem = ""
 
-    def __init__(self, camera: ScriptedCamera, *, illegal: int = 0, failed_executes: int = 0, plies: int = 3) -> None:
+    def __init__(self, camera: ScriptedCamera, *, illegal: int = 0, failed_executes: int = 0, corrections: int = 0, plies: int = 3) -> None:
         self.camera, self.calls = camera, list[str]()
         self.board, self.limit = chess.Board(), plies
         self.illegal, self.failed_executes = illegal, failed_executes
+        self.corrections, self._look_again = corrections, False  # checks that put a piece right, and one pending
         self.reply: chess.Move | None = None
         self.wanted = chess.Board()
         self.after_restored: chess.Board | None = None
@@ -87,6 +88,10 @@ class ScriptedGame:
 
     def grasp_failed(self) -> bool:
         return False
+
+    def look_again(self) -> bool:
+        flag, self._look_again = self._look_again, False
+        return flag
 
     def own_pieces_in_place(self) -> bool:
         return True
@@ -120,6 +125,10 @@ class ScriptedGame:
     def verify(self, seen: api.OccupancyBelief) -> bool:
         self._log("verify")
         assert self.reply is not None
+        if self.corrections and seen.shows(self._after(self.reply)):  # a piece off centre put right: not believed yet
+            self.corrections -= 1
+            self._look_again = True
+            return False
         return seen.shows(self._after(self.reply))
 
     def ask_for_help(self) -> bool:
@@ -207,6 +216,15 @@ def test_a_failed_move_asks_for_help_once_and_goes_on():
     status, _ = play(game)
     assert status == "success"
     assert game.calls[:5] == ["setup", "start", "choose", "execute", "help"] and game.calls[5] == "commit"
+
+
+def test_a_move_whose_check_put_a_piece_right_is_seen_again_before_it_is_believed():
+    game = ScriptedGame(ScriptedCamera(), corrections=1)
+    looks = game.camera.looks
+    status, _ = play(game)
+    assert status == "success"
+    assert game.calls[:6] == ["setup", "start", "choose", "execute", "verify", "verify"] and game.calls[6] == "commit"  # no help asked
+    assert "help" not in game.calls and game.camera.looks > looks
 
 
 @pytest.mark.parametrize("key", ["chess.find_board", "chess.pieces", "chess.occupancy", "chess.moves", "chessplay.verify"])

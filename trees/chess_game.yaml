@@ -55,6 +55,13 @@ root:
                               - do: chessplay.verify
                             name: grasp once more
                           - sequence:
+                              - do: chessplay.look_again
+                              - do: chess.occupancy
+                                with: {expected_key: /chess/expected, timeout_s: 8}
+                                name: chess.occupancy (after a piece was put right)
+                              - do: chessplay.verify
+                            name: look again after a correction
+                          - sequence:
                               - do: chessplay.ask_for_help
                               - retry:
                                   sequence:

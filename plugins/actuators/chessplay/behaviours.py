@@ -194,6 +194,15 @@ class GraspFailed(_GameBehaviour):
         return game.grasp_failed()
 
 
+class LookAgain(_GameBehaviour):
+    """SUCCESS when the check of the move put a piece right and the board must be looked at again before it is believed."""
+
+    threaded = False
+
+    def work(self, game: ChessGame) -> bool:
+        return game.look_again()
+
+
 class Regrasp(_GameBehaviour):
     """The failed grasp once more, if the occupancy still shows the piece on its square, then the rest of the move."""
 
@@ -299,6 +308,7 @@ BEHAVIOURS: dict[str, type[py_trees.behaviour.Behaviour]] = {
     "choose_reply": ChooseReply,
     "execute": Execute,
     "grasp_failed": GraspFailed,
+    "look_again": LookAgain,
     "regrasp": Regrasp,
     "verify": Verify,
     "ask_for_help": AskForHelp,

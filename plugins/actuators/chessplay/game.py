@@ -178,6 +178,7 @@ class ChessGame:
         self._regrasp: ManipulationOutcome | None = None  # a grasp that closed on nothing, to try once more
         self._move_started = 0.0
         self._corrected = False  # a piece off centre was put right during this move
+        self._look_again = False  # ... and the board is to be looked at again before the move is believed
         self._hidden = 0  # looks in a row that found the board hidden while waiting for help
         self._parked_again = False
         self._thank = True  # say "Thank you." when the board is put right (else hand the turn over)
@@ -296,7 +297,7 @@ class ChessGame:
         self._pending = plan_move(self.board, move, graveyard_used=self.graveyard_used, spares_used=self.spares_used)
         self._pending_records = []
         self._done, self._put_back, self._cleared = [], {}, set()
-        self._corrected = False
+        self._corrected = self._look_again = False
         log.info("ply %d: %s plays %s: %s", len(self.board.move_stack) + 1, self.engine.name, move.uci(), "; ".join(str(t) for t in self._pending))
         self.say(narration.describe_move(self.board, move, speaker="robot"))
         return move
@@ -330,6 +331,11 @@ class ChessGame:
         piece lost on the way, or a second failed grasp, needs a person.
         """
         return self._transfers(regrasp_allowed=True)
+
+    def look_again(self) -> bool:
+        """Did the last check put a piece right, so the board must be seen again (occupancy, then :meth:`verify`)? Asked once."""
+        flag, self._look_again = self._look_again, False
+        return flag
 
     def grasp_failed(self) -> bool:
         """Is there a transfer whose grasp closed on nothing, waiting for :meth:`regrasp`?"""
@@ -519,8 +525,12 @@ class ChessGame:
         piece leaning into the next square, or lying down, which occupancy
         takes for a piece on its square (:mod:`.placement`). A piece off
         centre is picked up from where it is seen and put down again (the
-        transfer that put it there counts as retried), and depth is checked
-        again; a fallen one, or one still wrong after that, needs a person.
+        transfer that put it there counts as retried); then the move is not
+        believed until the board has been seen again (:meth:`look_again`: the
+        tree takes a fresh occupancy look and verifies once more, where no
+        second correction is made), for a correction among crowded neighbours
+        may knock one. A fallen piece, or one still wrong after that, needs a
+        person.
         """
         m = self.manipulator
         if m is None or m.estimate is None or not m.observe() or m.obstacles is None:
@@ -543,7 +553,9 @@ class ChessGame:
                     break
             else:
                 m.park()
-                return self._standing_right()
+                self._look_again = True  # a correction among crowded neighbours may have disturbed one: look before believing
+                self.problem = "a piece was put right; the board must be looked at again"
+                return False
             m.park()
         for problem in problems:
             record = self._record_for(problem.square)
