@@ -403,9 +403,23 @@ class Manipulator:
             xy, servo_yaw = found
             plan.foot, plan.surface = ws.foot(np.asarray(xy, dtype=float)[:2], plan.surface)
             forced = float(servo_yaw) if self.settings.use_servo_yaw and servo_yaw is not None else None
-            plan.grasp, _, plan.q_above = self.grasps.choose(
-                plan.foot, plan.surface, plan.offset, plan.width, plan.piece_type, True, forced, self.grasps.seed(q), plan.travel_z
-            )
+            try:
+                plan.grasp, _, plan.q_above = self.grasps.choose(
+                    plan.foot, plan.surface, plan.offset, plan.width, plan.piece_type, True, forced, self.grasps.seed(q), plan.travel_z
+                )
+            except ManipulationFailure:  # where the piece really stands the room is tighter: the last-resort margin, as planning allows
+                plan.grasp, _, plan.q_above = self.grasps.choose(
+                    plan.foot,
+                    plan.surface,
+                    plan.offset,
+                    plan.width,
+                    plan.piece_type,
+                    True,
+                    forced,
+                    self.grasps.seed(q),
+                    plan.travel_z,
+                    margin_m=self.settings.tight_margin_m,
+                )
         return q
 
     def _descend_and_close(self, plan: _PickPlan, legs: list[Leg] | None, q: np.ndarray, planned_foot: np.ndarray) -> JointState:
