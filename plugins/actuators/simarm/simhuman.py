@@ -42,6 +42,10 @@ __all__ = ["HumanSettings", "SimHuman", "illegal_moves", "world_placement"]
 
 log = logging.getLogger("groundling.simhuman")
 
+# When asked to put the board right, a person also centres a piece standing this far (in squares) from its
+# square's centre: a rook pushed to the edge of a1 by a finger leans over b1, and the camera rightly sees b1 taken.
+FIX_CENTRE_FRACTION = 0.25
+
 
 @dataclasses.dataclass
 class HumanSettings:
@@ -272,7 +276,16 @@ class SimHuman:
             f, r = int(np.floor(x / s + 4)), int(np.floor(y / s + 4))
             square = chess.square(f, r) if 0 <= f < 8 and 0 <= r < 8 else None
             piece = wanted.piece_at(square) if square is not None else None
-            if square is None or not _upright(item["orientation"]) or abs(z) > 0.01 or piece is None or piece.symbol() != _letter(oid) or square in at:
+            off_centre = math.hypot(x - (f - 3.5) * s, y - (r - 3.5) * s) > FIX_CENTRE_FRACTION * s  # a person centres it
+            if (
+                square is None
+                or not _upright(item["orientation"])
+                or abs(z) > 0.01
+                or piece is None
+                or piece.symbol() != _letter(oid)
+                or square in at
+                or off_centre
+            ):
                 wrong.append(oid)
             else:
                 at[square] = oid
