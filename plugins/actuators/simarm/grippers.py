@@ -73,36 +73,38 @@ PANDA = GripperSpec(
 _BODY = (0.040, 0.100, 0.040)  # x (across the jaws), y (along them), z
 _FINGER = (0.010, 0.005, 0.072)  # x (width), y (thickness), z (length)
 _STROKE = 0.060
+
+
+def _finger(name: str, side: float) -> str:
+    """One straight finger link, its inner face on the jaw's plane, ``side`` +1 (left, +y) or -1 (right)."""
+    w, t, length = _FINGER
+    box = f'<origin xyz="0 {side * t / 2} {length / 2}"/><geometry><box size="{w} {t} {length}"/></geometry>'
+    return f"""
+  <link name="{name}">
+    <inertial><origin xyz="0 {side * t / 2} {length / 2}"/><mass value="0.02"/><inertia ixx="0.00001" ixy="0" ixz="0" iyy="0.00001" iyz="0" izz="0.000001"/></inertial>
+    <visual>{box}<material name="narrow_finger"><color rgba="0.25 0.25 0.27 1"/></material></visual>
+    <collision>{box}</collision>
+  </link>"""
+
+
+def _finger_joint(name: str, child: str, side: float) -> str:
+    return f"""
+  <joint name="{name}" type="prismatic">
+    <parent link="panda_hand"/><child link="{child}"/>
+    <origin rpy="0 0 0" xyz="0 0 {_BODY[2]}"/><axis xyz="0 {side:g} 0"/>
+    <limit effort="20" lower="0.0" upper="{_STROKE / 2}" velocity="0.2"/>
+  </joint>"""
+
+
+_BODY_BOX = f'<origin xyz="0 0 {_BODY[2] / 2}"/><geometry><box size="{_BODY[0]} {_BODY[1]} {_BODY[2]}"/></geometry>'
 _NARROW_LINKS = f"""
 <robot>
   <link name="panda_hand">
     <inertial><origin xyz="0 0 0.02"/><mass value="0.35"/><inertia ixx="0.0003" ixy="0" ixz="0" iyy="0.0001" iyz="0" izz="0.0003"/></inertial>
-    <visual><origin xyz="0 0 {_BODY[2] / 2}"/><geometry><box size="{_BODY[0]} {_BODY[1]} {_BODY[2]}"/></geometry>
-      <material name="narrow_body"><color rgba="0.55 0.57 0.6 1"/></material></visual>
-    <collision><origin xyz="0 0 {_BODY[2] / 2}"/><geometry><box size="{_BODY[0]} {_BODY[1]} {_BODY[2]}"/></geometry></collision>
-  </link>
-  <link name="panda_leftfinger">
-    <inertial><origin xyz="0 {_FINGER[1] / 2} {_FINGER[2] / 2}"/><mass value="0.02"/><inertia ixx="0.00001" ixy="0" ixz="0" iyy="0.00001" iyz="0" izz="0.000001"/></inertial>
-    <visual><origin xyz="0 {_FINGER[1] / 2} {_FINGER[2] / 2}"/><geometry><box size="{_FINGER[0]} {_FINGER[1]} {_FINGER[2]}"/></geometry>
-      <material name="narrow_finger"><color rgba="0.25 0.25 0.27 1"/></material></visual>
-    <collision><origin xyz="0 {_FINGER[1] / 2} {_FINGER[2] / 2}"/><geometry><box size="{_FINGER[0]} {_FINGER[1]} {_FINGER[2]}"/></geometry></collision>
-  </link>
-  <link name="panda_rightfinger">
-    <inertial><origin xyz="0 {-_FINGER[1] / 2} {_FINGER[2] / 2}"/><mass value="0.02"/><inertia ixx="0.00001" ixy="0" ixz="0" iyy="0.00001" iyz="0" izz="0.000001"/></inertial>
-    <visual><origin xyz="0 {-_FINGER[1] / 2} {_FINGER[2] / 2}"/><geometry><box size="{_FINGER[0]} {_FINGER[1]} {_FINGER[2]}"/></geometry>
-      <material name="narrow_finger"><color rgba="0.25 0.25 0.27 1"/></material></visual>
-    <collision><origin xyz="0 {-_FINGER[1] / 2} {_FINGER[2] / 2}"/><geometry><box size="{_FINGER[0]} {_FINGER[1]} {_FINGER[2]}"/></geometry></collision>
-  </link>
-  <joint name="panda_finger_joint1" type="prismatic">
-    <parent link="panda_hand"/><child link="panda_leftfinger"/>
-    <origin rpy="0 0 0" xyz="0 0 {_BODY[2]}"/><axis xyz="0 1 0"/>
-    <limit effort="20" lower="0.0" upper="{_STROKE / 2}" velocity="0.2"/>
-  </joint>
-  <joint name="panda_finger_joint2" type="prismatic">
-    <parent link="panda_hand"/><child link="panda_rightfinger"/>
-    <origin rpy="0 0 0" xyz="0 0 {_BODY[2]}"/><axis xyz="0 -1 0"/>
-    <limit effort="20" lower="0.0" upper="{_STROKE / 2}" velocity="0.2"/>
-  </joint>
+    <visual>{_BODY_BOX}<material name="narrow_body"><color rgba="0.55 0.57 0.6 1"/></material></visual>
+    <collision>{_BODY_BOX}</collision>
+  </link>{_finger("panda_leftfinger", 1.0)}{_finger("panda_rightfinger", -1.0)}
+  {_finger_joint("panda_finger_joint1", "panda_leftfinger", 1.0)}{_finger_joint("panda_finger_joint2", "panda_rightfinger", -1.0)}
 </robot>
 """
 
