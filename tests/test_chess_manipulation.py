@@ -253,6 +253,22 @@ def test_first_slots_are_reachable_and_seen_for_moved_and_turned_boards():
             assert _reachable(point), (pose, point)
 
 
+def test_slots_the_test_refuses_fill_last_and_the_index_says_where_each_went():
+    slots = OffBoardSlots(_estimate())
+    layout = [slots.graveyard(i) for i in range(GRAVEYARD_SLOTS)]
+    refused = slots.reorder(lambda p: bool(p[1] < -0.3))  # keep only the slots far to the robot's right
+    assert refused and len(refused) < GRAVEYARD_SLOTS
+    kept = GRAVEYARD_SLOTS - len(refused)
+    assert all(slots.graveyard(i)[1] < -0.3 for i in range(kept))
+    assert all(slots.graveyard(i)[1] >= -0.3 for i in range(kept, GRAVEYARD_SLOTS))
+    assert sorted(slots.layout_index(i) for i in range(GRAVEYARD_SLOTS)) == list(range(GRAVEYARD_SLOTS))
+    for i in range(GRAVEYARD_SLOTS):
+        assert np.allclose(slots.graveyard(i), layout[slots.layout_index(i)])
+    assert [slots.layout_index(i) for i in range(kept)] == sorted(slots.layout_index(i) for i in range(kept))  # the layout's order
+    with pytest.raises(ValueError, match="graveyard slots are 0..29"):
+        slots.layout_index(GRAVEYARD_SLOTS)
+
+
 # -- planning without an arm -----------------------------------------------------------------
 
 
@@ -293,6 +309,18 @@ def test_planned_lines_are_straight_and_timed_within_the_limits():
     assert np.all(joint_speed <= 0.95 * PANDA.max_velocity + 1e-6)
     tool_speed = np.linalg.norm(np.diff(np.vstack([start, points]), axis=0), axis=1) / dt
     assert tool_speed[len(travel.qs) :].max() <= m.settings.approach_speed + 1e-6
+
+
+def test_the_hand_does_not_reach_slots_a_large_board_near_the_robot_brings_to_its_base():
+    """Lewis-sized squares, the board moved towards the robot's right and turned (the second game of a selfplay)."""
+    near = _estimate(chess_sets.BoardPose(0.529, 0.074, math.radians(-22.5)), 0.055)
+    m = Manipulator(_ModelArm(), HeightTable.defaults(0.055))  # type: ignore[arg-type]
+    m.set_board(near)
+    slots = OffBoardSlots(near)
+    assert not m.reaches(slots.graveyard(3))  # by the base: the arm would turn over on the way down
+    assert m.reaches(slots.graveyard(1))
+    m.set_board(_estimate(square_m=0.055))
+    assert all(m.reaches(OffBoardSlots(_estimate(square_m=0.055)).graveyard(i)) for i in range(4))
 
 
 # -- the simulated arm (slow) ----------------------------------------------------------------------

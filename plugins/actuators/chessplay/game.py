@@ -238,6 +238,9 @@ class ChessGame:
         self.manipulator.set_board(estimate)
         # the table's height, measured in depth beside the board, for the off-board slots
         self.slots = OffBoardSlots.from_frame(self.arm.request_frame("shoulder"), estimate)
+        refused = self.slots.reorder(self.manipulator.reaches)
+        if refused:
+            log.info("graveyard slots %s are out of the hand's reach for this board pose: they fill last", refused)
         log.info("board %s; heights %s; engine %s", estimate, heights, self.engine.name if self.engine else None)
         self.say(narration.greeting(chess.WHITE if self.settings.plays(chess.WHITE) else chess.BLACK))
         if not self.robot_to_move():

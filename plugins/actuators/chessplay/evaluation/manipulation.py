@@ -156,7 +156,7 @@ def evaluate_transfers(
         if w.kind == "square":
             return chess_sets.square_centre(spec, pose, w.index)
         if w.kind == "graveyard":
-            x, y = graveyard_in_board(w.index, s)
+            x, y = graveyard_in_board(slots.layout_index(w.index), s)
         else:
             x, y = spare_in_board(chess.WHITE if w.index < 4 else chess.BLACK, spare_types[w.index % 4], s)
         base = pose.to_base(np.array([[x, y, 0.0]]))[0]
@@ -182,6 +182,7 @@ def evaluate_transfers(
         manipulator.servo = VisualServo(sim.arm, board=estimate, height_of=manipulator.heights.height)
     manipulator.observe(frame)
     slots = OffBoardSlots.from_frame(frame, estimate)
+    slots.reorder(manipulator.reaches)
     say(f"{set_name}: board {estimate}, heights {manipulator.heights}")
 
     def learner_point(w: _Where) -> np.ndarray:

@@ -60,11 +60,11 @@ from groundling.plugins.actuators.chessplay.manipulation.obstacles import Obstac
 from groundling.plugins.actuators.chessplay.manipulation.outcomes import ManipulationFailure, ManipulationOutcome
 from groundling.plugins.actuators.chessplay.manipulation.paths import Leg, PathPlanner
 from groundling.plugins.actuators.chessplay.manipulation.settings import ManipulationSettings
-from groundling.plugins.actuators.chessplay.manipulation.workspace import Workspace
+from groundling.plugins.actuators.chessplay.manipulation.workspace import Workspace, wrap
 from groundling.plugins.perception.chess.board import BoardEstimate
 from groundling.plugins.perception.chess.heights import HeightTable
 from groundling.robot.client import ArmTimeout
-from groundling.robot.kinematics import IKError, forward
+from groundling.robot.kinematics import IKError, forward, top_down
 
 if typing.TYPE_CHECKING:
     from groundling.robot.client import Arm
@@ -288,6 +288,35 @@ class Manipulator:
             return False
         finally:
             self.obstacles = saved
+
+    def reaches(self, point: Point) -> bool:
+        """Could the hand, pointing down, come straight down to let a piece go at ``point`` from the travel height?
+
+        Asked once per game for the off-board slots (a board set near the
+        robot brings some of them close to its base, where the arm would
+        have to turn over on the way down): the descent a place makes, for
+        the lowest and the highest grasp the heights give, from the ready
+        pose's configuration, for every closing axis 45 degrees apart (the
+        place picks its axis for the room around the slot). Nothing moves.
+        """
+        ws = self.workspace
+        foot, surface = ws.foot(point)
+        offsets = [ws.heights.grasp_height(t) for t in chess.PIECE_TYPES]
+        release = min(offsets) + self.settings.release_height_m
+        top = ws.lift_point(foot, ws.travel_height(max(offsets)) - surface)
+        bottom = ws.lift_point(foot, release)
+        rest = np.asarray(self.arm.model.rest, dtype=float)
+
+        def descends(yaw: float) -> bool:
+            try:
+                q_top = self.arm.solve(top, top_down(yaw), rest)
+                self.paths.line(top, bottom, yaw, yaw, q_top, self.settings.approach_speed)
+                return True
+            except (ManipulationFailure, IKError):
+                return False
+
+        # the place chooses its closing axis for the room around the slot: every axis must work, with either twin
+        return all(descends(wrap(ws.board_yaw() + k * math.pi / 4)) or descends(wrap(ws.board_yaw() + k * math.pi / 4 + math.pi)) for k in range(4))
 
     def park(self) -> bool:
         """Take the arm out of the shoulder camera's view of the board and the slots (:data:`~.settings.PARK`).

@@ -14,9 +14,18 @@ beyond the a-file, White's at x = -5.3 squares, y = -4.0, -2.9, -1.8, -0.7
 x = 5.3 squares clears a border of up to 0.8 squares and the widest foot.
 Slots stand on the table, ``surface_m`` (measured, about -14 mm) below the
 playing surface.
+
+A large board set near the robot brings the first slots close to its base,
+where the arm cannot come straight down. :meth:`OffBoardSlots.reorder` takes
+a reachability test (the manipulator's :meth:`~.manipulator.Manipulator.reaches`)
+and fills the slots it passes first, in the order above; the game calls it
+once the board is found. :meth:`OffBoardSlots.layout_index` says which slot of
+the layout a graveyard index went to.
 """
 
 from __future__ import annotations
+
+import typing
 
 import chess
 import numpy as np
@@ -99,6 +108,7 @@ class OffBoardSlots:
             raise ValueError(f"off-board slots need a located board, not {estimate.status} ({estimate.reason})")
         self.estimate = estimate
         self.surface_m = float(surface_m)
+        self.order: tuple[int, ...] = tuple(range(GRAVEYARD_SLOTS))  # graveyard index -> layout slot
 
     @classmethod
     def from_frame(cls, frame: RGBDFrame, estimate: BoardEstimate) -> OffBoardSlots:
@@ -114,9 +124,26 @@ class OffBoardSlots:
     def _base(self, x: float, y: float) -> np.ndarray:
         return self.estimate.to_base(np.array([[x, y, self.surface_m]]))[0]
 
+    def reorder(self, reachable: typing.Callable[[np.ndarray], bool]) -> list[int]:
+        """Fill the layout slots ``reachable`` accepts (base-frame xyz) first, keeping the layout's order; the rest last.
+
+        Returns the layout slots it refused (they are still used, last, if a
+        game captures that many pieces).
+        """
+        base = [self._base(*graveyard_in_board(i, self.estimate.square_m)) for i in range(GRAVEYARD_SLOTS)]
+        ok = [bool(reachable(base[i])) for i in range(GRAVEYARD_SLOTS)]
+        self.order = tuple([i for i in range(GRAVEYARD_SLOTS) if ok[i]] + [i for i in range(GRAVEYARD_SLOTS) if not ok[i]])
+        return [i for i in range(GRAVEYARD_SLOTS) if not ok[i]]
+
+    def layout_index(self, i: int) -> int:
+        """The layout slot (0..29, the module's order) that graveyard index ``i`` fills."""
+        if not 0 <= int(i) < GRAVEYARD_SLOTS:
+            raise ValueError(f"graveyard slots are 0..{GRAVEYARD_SLOTS - 1}, not {i!r}")
+        return self.order[int(i)]
+
     def graveyard(self, i: int) -> np.ndarray:
-        """Base-frame xyz (on the table) of graveyard slot ``i`` (0..29)."""
-        return self._base(*graveyard_in_board(i, self.estimate.square_m))
+        """Base-frame xyz (on the table) of graveyard index ``i`` (0..29): layout slot :meth:`layout_index`."""
+        return self._base(*graveyard_in_board(self.layout_index(i), self.estimate.square_m))
 
     def spare(self, colour: chess.Color, piece_type: int) -> np.ndarray:
         """Base-frame xyz (on the table) of the spare ``piece_type`` of ``colour``."""
