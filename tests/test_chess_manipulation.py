@@ -265,7 +265,7 @@ def test_slots_the_test_refuses_fill_last_and_the_index_says_where_each_went():
     for i in range(GRAVEYARD_SLOTS):
         assert np.allclose(slots.graveyard(i), layout[slots.layout_index(i)])
     assert [slots.layout_index(i) for i in range(kept)] == sorted(slots.layout_index(i) for i in range(kept))  # the layout's order
-    with pytest.raises(ValueError, match="graveyard slots are 0..29"):
+    with pytest.raises(ValueError, match=r"graveyard slots are 0\.\.29"):
         slots.layout_index(GRAVEYARD_SLOTS)
 
 
