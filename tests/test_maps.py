@@ -370,15 +370,16 @@ def test_robot_faces_without_moving():
 def test_robot_view():
     robot = Robot(small_map(), "h1", "E")
     view = robot.view()
-    assert view == LocalView("E", Seen("h1", "hall", 1), Seen("j1", "junction", 4), None, None, None)
+    assert view == LocalView("E", Seen("h1", "hall", 1, "dead-end"), Seen("j1", "junction", 4, "four"), None, None, None)
+    assert view.halls == {} and view.down_hall == {}  # a map without landmarks shows none
     robot.move("forward")
     view = robot.view()
     assert view.heading == "E"
-    assert view.forward == Seen("h2", "hall", 2)
-    assert view.left == Seen("r1", "room", 1)
-    assert view.right == Seen("h3", "hall", 2)
-    assert view.back == Seen("h1", "hall", 1)
-    assert view.current == view.relative("current") == Seen("j1", "junction", 4)
+    assert (view.forward.id, view.forward.type, view.forward.degree) == ("h2", "hall", 2)
+    assert view.left == Seen("r1", "room", 1, "dead-end")
+    assert view.right is not None and (view.right.id, view.right.degree) == ("h3", 2)
+    assert view.back == Seen("h1", "hall", 1, "dead-end")
+    assert view.current == view.relative("current") == Seen("j1", "junction", 4, "four")
     assert [view.relative(r) for r in ("forward", "left", "right", "back")] == [view.forward, view.left, view.right, view.back]
     with pytest.raises(ValueError, match="current, forward, left, right and back"):
         view.relative("ahead")
@@ -403,12 +404,13 @@ def test_the_robot_sees_only_its_node_and_neighbours():
     robot = Robot(m, "j1", "E")
     view = robot.view()
     # a view holds plain values only: a heading, and Seen records made of str and int
-    assert set(vars(view)) == {"heading", "current", "forward", "left", "right", "back"}
-    assert {n for n in dir(view) if not n.startswith("_")} == set(vars(view)) | {"relative"}
+    assert set(vars(view)) == {"heading", "current", "forward", "left", "right", "back", "halls", "down_hall"}
+    assert {n for n in dir(view) if not n.startswith("_")} == set(vars(view)) | {"relative", "hall"}
+    fields = {"id", "type", "degree", "shape", "item"}
     for seen in (view.current, view.forward, view.left, view.right, view.back):
         assert type(seen) is Seen
-        assert set(vars(seen)) == {"id", "type", "degree"}
-        assert {n for n in dir(seen) if not n.startswith("_")} == {"id", "type", "degree"}
+        assert set(vars(seen)) == fields
+        assert {n for n in dir(seen) if not n.startswith("_")} == fields
         assert type(seen.id) is str and type(seen.type) is str and type(seen.degree) is int
     # ... and only of the current node and its neighbours
     robot = Robot(m, "h1", "E")

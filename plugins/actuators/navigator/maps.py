@@ -36,7 +36,12 @@ Rooms may have any number of doors (``take-uniq-exit`` checks for exactly one).
 
 This module holds :data:`HEADINGS`, :data:`NODE_TYPES`, the heading helpers
 :func:`left_of`, :func:`right_of`, :func:`behind` and :func:`step`, the value type
-:class:`MapNode`, the immutable :class:`Map`, :class:`MapError` and :func:`load_map`.
+:class:`MapNode`, the edge labels :class:`Hall`, the node :data:`SHAPES`, the immutable
+:class:`Map`, :class:`MapError` and :func:`load_map`.
+
+Maps may also carry landmarks, as the SAIL corpus's mazes do (an item at a
+node, a floor pattern and a wall painting along each edge) and let the robot
+turn to face a wall; those come from :mod:`.sail` and are not in the YAML format.
 """
 
 from __future__ import annotations
@@ -110,11 +115,24 @@ class MapError(ValueError):
 
 @dataclasses.dataclass(frozen=True)
 class MapNode:
-    """One node: its id, its type (room, hall or junction) and its grid cell."""
+    """One node: its id, its type (room, hall or junction), its grid cell and the object standing there (``""``: none)."""
 
     id: str
     type: str
     at: tuple[int, int]
+    item: str = ""
+
+
+@dataclasses.dataclass(frozen=True)
+class Hall:
+    """What a person sees of the hall along one edge: its floor pattern and the painting on its wall (``""``: none)."""
+
+    floor: str = ""
+    wall: str = ""
+
+
+SHAPES: tuple[str, ...] = ("isolated", "dead-end", "straight", "corner", "t", "four")
+"""A node's shape by its ways: none, one, two opposite, two at a right angle, three, four."""
 
 
 def _natural(text: str) -> tuple[list[int | str], str]:
@@ -182,17 +200,39 @@ class Map:
     ((('h1', 'h2'),), {'E': 'h2'}, 1)
     """
 
-    __slots__ = ("_adjacent", "_edges", "_name", "_nodes", "_nodes_view")
+    __slots__ = ("_adjacent", "_edges", "_free_turns", "_halls", "_name", "_nodes", "_nodes_view")
 
     _name: str
     _nodes: dict[str, MapNode]
     _nodes_view: Mapping[str, MapNode]
     _adjacent: dict[str, dict[str, str]]
     _edges: tuple[tuple[str, str], ...]
+    _halls: dict[frozenset[str], Hall]
+    _free_turns: bool
 
-    def __init__(self, name: str, nodes: Iterable[MapNode], edges: Iterable[tuple[str, str]]) -> None:
+    def __init__(
+        self,
+        name: str,
+        nodes: Iterable[MapNode],
+        edges: Iterable[tuple[str, str]],
+        *,
+        halls: Mapping[tuple[str, str], Hall] | None = None,
+        free_turns: bool = False,
+    ) -> None:
+        """``halls`` labels edges (either order of the pair) with what a person sees along them; ``free_turns``
+        lets the robot face a wall (a person in a maze may turn to any heading; a robot in a building only to a way out)."""
         pairs = [tuple(e) if isinstance(e, (list, tuple)) else e for e in edges]
         self._build(name, list(nodes), pairs, _Lines(f"<map {name!r}>"))
+        labelled: dict[frozenset[str], Hall] = {}
+        for pair, hall in (halls or {}).items():
+            key = frozenset(pair)
+            if len(key) != 2 or not all(n in self._nodes for n in key) or not any(b in self._adjacent[a].values() for a in key for b in key):
+                raise MapError(f"<map {name!r}>", 0, f"hall labels name an edge the map does not have: {list(pair)!r}")
+            if not isinstance(hall, Hall):
+                raise MapError(f"<map {name!r}>", 0, f"a hall label is a Hall, not {hall!r}")
+            labelled[key] = hall
+        object.__setattr__(self, "_halls", labelled)
+        object.__setattr__(self, "_free_turns", bool(free_turns))
 
     def _build(self, name: str, nodes: list[MapNode], edges: list[typing.Any], lines: _Lines) -> None:
         if not isinstance(name, str) or not name.strip():
@@ -282,6 +322,8 @@ class Map:
         set_(self, "_nodes_view", types.MappingProxyType(by_id))
         set_(self, "_adjacent", {n: {h: ways[h] for h in HEADINGS if h in ways} for n, ways in adjacent.items()})
         set_(self, "_edges", tuple(sorted(pairs, key=lambda p: (_natural(p[0]), _natural(p[1])))))
+        set_(self, "_halls", {})
+        set_(self, "_free_turns", False)
 
     def __setattr__(self, name: str, value: typing.Any) -> None:
         raise AttributeError("a Map is immutable")
@@ -325,6 +367,31 @@ class Map:
         """How many neighbours ``node_id`` has."""
         return len(self._ways(node_id))
 
+    def shape(self, node_id: str) -> str:
+        """The node's shape by its ways (one of :data:`SHAPES`): what a person sees standing in it."""
+        ways = self._ways(node_id)
+        if len(ways) == 2:
+            a, b = ways
+            return "straight" if behind(a) == b else "corner"
+        return ("isolated", "dead-end", "", "t", "four")[len(ways)]
+
+    def hall(self, node_id: str, heading: str) -> Hall | None:
+        """The labels of the edge leaving ``node_id`` towards ``heading`` (None: no edge; an unlabelled edge: ``Hall()``)."""
+        other = self.neighbour(node_id, heading)
+        if other is None:
+            return None
+        return self._halls.get(frozenset((node_id, other)), Hall())
+
+    @property
+    def free_turns(self) -> bool:
+        """Whether the robot may face a heading no edge leaves by (see :meth:`__init__`)."""
+        return self._free_turns
+
+    @property
+    def landmarks(self) -> bool:
+        """Whether any node holds an item or any edge is labelled."""
+        return bool(self._halls) or any(node.item for node in self._nodes.values())
+
     def __len__(self) -> int:
         return len(self._nodes)
 
@@ -334,10 +401,11 @@ class Map:
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, Map):
             return NotImplemented
-        return (self._name, self._nodes, self._edges) == (other._name, other._nodes, other._edges)
+        mine = (self._name, self._nodes, self._edges, self._halls, self._free_turns)
+        return mine == (other._name, other._nodes, other._edges, other._halls, other._free_turns)
 
     def __hash__(self) -> int:
-        return hash((self._name, frozenset(self._nodes.values()), self._edges))
+        return hash((self._name, frozenset(self._nodes.values()), self._edges, self._free_turns))
 
     def __repr__(self) -> str:
         return f"<Map {self._name!r}: {len(self._nodes)} nodes, {len(self._edges)} edges>"
@@ -345,7 +413,13 @@ class Map:
     # -- the YAML format ------------------------------------------------------------
 
     def to_yaml(self) -> str:
-        """The map in the docs/formats.md format; :meth:`from_yaml` reads it back equal."""
+        """The map in the docs/formats.md format; :meth:`from_yaml` reads it back equal.
+
+        The YAML format holds no landmarks: a map with items, hall labels or
+        free turns (a SAIL map, read from its XML) is refused with ValueError.
+        """
+        if self.landmarks or self._free_turns:
+            raise ValueError(f"map {self._name!r} has landmarks or free turns, which the YAML map format does not hold (read it from its SAIL XML)")
         out = [f"name: {_scalar(self._name)}", "nodes:"]
         for node in self._nodes.values():
             out.append(f"  - {{id: {_scalar(node.id)}, type: {node.type}, at: [{node.at[0]}, {node.at[1]}]}}")

@@ -42,7 +42,7 @@ from __future__ import annotations
 import dataclasses
 import typing
 
-from groundling.plugins.actuators.navigator.maps import HEADINGS, Map, _suggest, behind, left_of, right_of
+from groundling.plugins.actuators.navigator.maps import HEADINGS, Hall, Map, _suggest, behind, left_of, right_of
 
 RELATIVES: tuple[str, ...] = ("forward", "left", "right", "back")
 """The directions ``move`` takes, relative to the robot's heading."""
@@ -59,11 +59,13 @@ _TURN: dict[str, typing.Callable[[str], str]] = {
 
 @dataclasses.dataclass(frozen=True)
 class Seen:
-    """What the robot can see of one node: its id, its type and how many neighbours it has."""
+    """What the robot can see of one node: its id, type, how many neighbours it has, its shape and the item there."""
 
     id: str
     type: str
     degree: int
+    shape: str = ""
+    item: str = ""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -76,12 +78,22 @@ class LocalView:
     left: Seen | None
     right: Seen | None
     back: Seen | None
+    halls: typing.Mapping[str, Hall] = dataclasses.field(default_factory=dict)
+    """The hall leaving towards ``forward``, ``left``, ``right``, ``back``, where one does (floor and painting)."""
+    down_hall: typing.Mapping[str, tuple[str, ...]] = dataclasses.field(default_factory=dict)
+    """The items a person sees looking down the hall that way, nearest first (the halls are straight lines)."""
 
     def relative(self, name: str) -> Seen | None:
         """The node called ``name``: ``current``, ``forward``, ``left``, ``right`` or ``back``."""
         if name not in _VIEW_NAMES:
             raise ValueError(f"a view has current, forward, left, right and back, not {name!r}")
         return typing.cast("Seen | None", getattr(self, name))
+
+    def hall(self, name: str) -> Hall | None:
+        """The hall towards ``forward``, ``left``, ``right`` or ``back`` (None: a wall that way)."""
+        if name not in RELATIVES:
+            raise ValueError(f"halls lead forward, left, right or back, not {name!r}")
+        return self.halls.get(name) if self.relative(name) is not None else None
 
 
 class Robot:
@@ -123,7 +135,17 @@ class Robot:
     def __seen(self, node_id: str | None) -> Seen | None:
         if node_id is None:
             return None
-        return Seen(node_id, self.__map.nodes[node_id].type, self.__map.degree(node_id))
+        node = self.__map.nodes[node_id]
+        return Seen(node_id, node.type, self.__map.degree(node_id), self.__map.shape(node_id), node.item)
+
+    def __down(self, heading: str) -> tuple[str, ...]:
+        items, node, seen = [], self.__map.neighbour(self.__node, heading), {self.__node}
+        while node is not None and node not in seen:
+            seen.add(node)
+            if self.__map.nodes[node].item:
+                items.append(self.__map.nodes[node].item)
+            node = self.__map.neighbour(node, heading)
+        return tuple(items)
 
     def view(self) -> LocalView:
         """What the robot sees from where it stands."""
@@ -131,7 +153,15 @@ class Robot:
         ways = self.__map.neighbours(here)
         current = self.__seen(here)
         assert current is not None
-        return LocalView(heading, current, *(self.__seen(ways.get(_TURN[r](heading))) for r in RELATIVES))
+        halls: dict[str, Hall] = {}
+        down: dict[str, tuple[str, ...]] = {}
+        if self.__map.landmarks:
+            for r in RELATIVES:
+                hall = self.__map.hall(here, _TURN[r](heading))
+                if hall is not None:
+                    halls[r] = hall
+                    down[r] = self.__down(_TURN[r](heading))
+        return LocalView(heading, current, *(self.__seen(ways.get(_TURN[r](heading))) for r in RELATIVES), halls=halls, down_hall=down)
 
     def move(self, relative: str) -> bool:
         """Face the neighbour ``relative`` to the heading and move into it; False if there is none."""
@@ -149,11 +179,14 @@ class Robot:
         return True
 
     def face(self, relative: str) -> bool:
-        """Turn to face the neighbour ``left``, ``right`` or ``back`` without moving; False if there is none."""
+        """Turn to face the neighbour ``left``, ``right`` or ``back`` without moving; False if there is none.
+
+        On a map with free turns (:attr:`~.maps.Map.free_turns`) a wall may be faced too.
+        """
         if relative not in _FACEABLE:
             raise ValueError(f"face takes left, right or back, not {relative!r}")
         heading = _TURN[relative](self.__heading)
-        if self.__map.neighbour(self.__node, heading) is None:
+        if self.__map.neighbour(self.__node, heading) is None and not self.__map.free_turns:
             return False
         self.__heading = heading
         self.__actions += 1
