@@ -161,7 +161,8 @@ class Robot:
                 if hall is not None:
                     halls[r] = hall
                     down[r] = self.__down(_TURN[r](heading))
-        return LocalView(heading, current, *(self.__seen(ways.get(_TURN[r](heading))) for r in RELATIVES), halls=halls, down_hall=down)
+        forward, left, right, back = (self.__seen(ways.get(_TURN[r](heading))) for r in RELATIVES)
+        return LocalView(heading, current, forward, left, right, back, halls=halls, down_hall=down)
 
     def move(self, relative: str) -> bool:
         """Face the neighbour ``relative`` to the heading and move into it; False if there is none."""
