@@ -11,6 +11,7 @@ from groundling.plugins.parsers.rcl.language import (
     CONSTANTS,
     INT,
     MAX_DEPTH,
+    SYM,
     TERMS,
     Expr,
     RCLError,
@@ -174,8 +175,19 @@ def test_the_table_has_every_design_term() -> None:
         "take-uniq-exit",
         "do-sequentially",
         "verify",
+        # landmarks
+        "back-loc",
+        "face",
+        "floor",
+        "painting",
+        "item",
+        "sees",
+        "dead-end",
+        "corner",
+        "t-junction",
+        "intersection",
     }
-    assert {"current-loc", "forward-loc", "left-loc", "right-loc"} == CONSTANTS
+    assert {"current-loc", "forward-loc", "left-loc", "right-loc", "back-loc"} == CONSTANTS
     assert str(TERMS["do-n-times"]) == "(do-n-times n t) : t"
     assert str(TERMS["do-sequentially"]) == "(do-sequentially t+) : t"
     assert str(TERMS["turn-left"]) == "(turn-left) : t"
@@ -183,8 +195,8 @@ def test_the_table_has_every_design_term() -> None:
     assert all(term.result == "t" for term in TERMS.values() if not term.constant)
 
 
-SAMPLE = {"t": "(turn-left)", "n": "2", "loc": "forward-loc"}
-WRONG = {"t": "left-loc", "n": "(turn-right)", "loc": "(turn-right)"}
+SAMPLE = {"t": "(turn-left)", "n": "2", "loc": "forward-loc", "s": ":brick"}
+WRONG = {"t": "left-loc", "n": "(turn-right)", "loc": "(turn-right)", "s": "(turn-right)"}
 
 
 def written(name: str, args: list[str]) -> str:
@@ -225,7 +237,7 @@ def test_every_term_refuses_the_wrong_argument_types(name: str) -> None:
         got = check(bad, None)
         caught = error(RCLTypeError, check, parse(text))
         assert caught.position == bad.start == text.index(WRONG[term.params[index]], len(name) + 1)
-        article = "an" if term.params[index] == "n" else "a"
+        article = "an" if term.params[index] in ("n", "s") else "a"
         assert caught.message == f"{name} expects {article} {term.params[index]}, got {got} {to_text(bad)}"
 
 
@@ -242,7 +254,7 @@ def test_zero_is_a_count_and_integers_are_typed_n() -> None:
     assert check(parse("(do-n-times 0 (turn-left))")) == "t"
     assert check(parse("0"), "n") == "n"
     assert check(parse("forward-loc"), "loc") == "loc"
-    with pytest.raises(ValueError, match="expected must be one of t, n, loc or None"):
+    with pytest.raises(ValueError, match="expected must be one of t, n, loc, s or None"):
         check(parse("(turn-left)"), "e")
 
 
@@ -400,6 +412,8 @@ def test_canonical_keeps_source_spans() -> None:
 def random_expr(rng: random.Random, type_: str, depth: int) -> Expr:
     if type_ == "n":
         return Expr(INT, value=rng.randrange(0, 12))
+    if type_ == "s":
+        return Expr(SYM, symbol=rng.choice(["brick", "hatrack", "x", "blue-2"]))
     names = [name for name, term in TERMS.items() if term.result == type_ and (depth > 0 or not term.params)]
     term = TERMS[rng.choice(names)]
     count = rng.randint(1, 4) if term.repeats else len(term.params)
@@ -408,7 +422,7 @@ def random_expr(rng: random.Random, type_: str, depth: int) -> Expr:
 
 def spaced(rng: random.Random, expr: Expr) -> str:
     """The program with random layout, to check that reading ignores it."""
-    if not expr.args and (expr.op == INT or expr.op in CONSTANTS):
+    if not expr.args and (expr.op in (INT, SYM) or expr.op in CONSTANTS):
         return to_text(expr)
     gaps = ["", " ", "  ", "\n", "\t "]
     words = [expr.op, *(spaced(rng, a) for a in expr.args)]

@@ -17,7 +17,7 @@ import typing
 import py_trees
 from py_trees.common import Status
 
-from groundling.plugins.actuators.navigator.interpreter import DEFAULT_STEP_LIMIT, LOCATIONS, TYPE_QUERIES, Outcome, query
+from groundling.plugins.actuators.navigator.interpreter import ACTIONS, DEFAULT_STEP_LIMIT, LOCATIONS, QUERIES, Outcome, facing, query
 from groundling.plugins.actuators.navigator.robot import Robot
 from groundling.plugins.parsers.rcl.language import Expr
 
@@ -47,7 +47,7 @@ class Execution:
 
 
 class Query(py_trees.behaviour.Behaviour):
-    """exists / room / hall / junction / junction3 / junction4 of a location, on the local view."""
+    """A test term (exists, the node types and shapes, the landmarks) of a location, on the local view."""
 
     def __init__(self, name: str, expr: Expr, run: Execution) -> None:
         super().__init__(name)
@@ -77,6 +77,11 @@ class Act(py_trees.behaviour.Behaviour):
             if view.relative(where) is None:
                 return Status.FAILURE
             return self._act(lambda: run.robot.move(where), done=True)
+        if op == "face":
+            side = facing(self.expr.args[0])
+            if side is None:
+                return Status.SUCCESS
+            return self._act(lambda: run.robot.face(side), done=True)
         if op in ("turn-left", "turn-right"):
             side = "left" if op == "turn-left" else "right"
             if view.relative(side) is not None:
@@ -99,9 +104,11 @@ class Act(py_trees.behaviour.Behaviour):
         raise ValueError(f"{op!r} is not an action")
 
     def _act(self, action: typing.Callable[[], bool], done: bool) -> Status:
+        """Take this tick's action when it is ours; an action the robot refuses (a turn to a wall it may not face) fails, taking no step."""
         if not self.run.may_act():
             return Status.FAILURE if self.run.failure else Status.RUNNING
-        action()
+        if not action():
+            return Status.FAILURE
         self.run.did_act()
         if self.run.failure:
             return Status.FAILURE
@@ -184,9 +191,9 @@ class Program(py_trees.decorators.Decorator):
 def _node(expr: Expr, run: Execution) -> py_trees.behaviour.Behaviour:
     op, args = expr.op, expr.args
     name = str(expr) if len(str(expr)) <= 48 else op
-    if op in TYPE_QUERIES or op == "exists":
+    if op in QUERIES:
         return Query(name, expr, run)
-    if op in ("move-to", "turn-left", "turn-right", "turn-uniq-corner", "take-uniq-exit"):
+    if op in ACTIONS:
         return Act(name, expr, run)
     if op in ("do-sequentially", "and"):
         return py_trees.composites.Sequence(op, memory=True, children=[_node(a, run) for a in args])

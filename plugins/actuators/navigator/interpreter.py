@@ -5,6 +5,10 @@ generator that pauses after every move or turn, so one action is one step and
 a caller can interleave. The behaviour-tree compiler (:mod:`.compiler`) must
 agree with it on every program; tests hold the two together.
 
+Landmark tests (``floor``, ``painting``, ``item``, ``sees`` and the shapes)
+read only the view too: the halls leaving the robot's node, the items in
+sight down them, and each visible node's shape and item.
+
 Two guards stop programs that would run away: more moves and turns than the
 step limit fail the whole program, and a ``do-until`` whose body neither moved
 nor turned fails at once (its test could never change).
@@ -15,12 +19,20 @@ from __future__ import annotations
 import dataclasses
 import typing
 
-from groundling.plugins.actuators.navigator.robot import LocalView, Robot, Seen
+from groundling.plugins.actuators.navigator.robot import Hall, LocalView, Robot, Seen
 from groundling.plugins.parsers.rcl.language import Expr
 
 DEFAULT_STEP_LIMIT = 200
-LOCATIONS = {"current-loc": "current", "forward-loc": "forward", "left-loc": "left", "right-loc": "right"}
+LOCATIONS = {"current-loc": "current", "forward-loc": "forward", "left-loc": "left", "right-loc": "right", "back-loc": "back"}
 TYPE_QUERIES = {"room", "hall", "junction", "junction3", "junction4"}
+SHAPE_QUERIES = {"dead-end": "dead-end", "corner": "corner", "t-junction": "t", "intersection": "four"}
+"""Shape tests to the :attr:`~.robot.Seen.shape` each asks for."""
+HALL_QUERIES = {"floor": "floor", "painting": "wall"}
+"""Hall tests to the :class:`~.robot.Hall` label each compares."""
+QUERIES = frozenset({"exists", "item", "sees", *TYPE_QUERIES, *SHAPE_QUERIES, *HALL_QUERIES})
+"""Every test term: evaluated at once on the view, without acting."""
+ACTIONS = frozenset({"move-to", "face", "turn-left", "turn-right", "turn-uniq-corner", "take-uniq-exit"})
+"""Every action term: each moves or turns, one step at a time."""
 
 Steps = typing.Generator[None, None, bool]
 
@@ -52,16 +64,54 @@ def seen(view: LocalView, loc: Expr) -> Seen | None:
     return view.relative(LOCATIONS[loc.op])
 
 
+def facing(loc: Expr) -> str | None:
+    """The turn ``(face L)`` makes: left, right or back; None for current-loc and forward-loc, which need none."""
+    where = LOCATIONS[loc.op]
+    return None if where in ("current", "forward") else where
+
+
+def hall_towards(view: LocalView, loc: Expr) -> Hall | None:
+    """The hall leaving the robot's node towards ``loc``; for current-loc the hall ahead, else the one behind.
+
+    A robot standing in a hall is in the one it faces along, or, at its end,
+    the one it came down, so "the hall you are in" needs no turning first.
+    """
+    where = LOCATIONS[loc.op]
+    if where != "current":
+        return view.hall(where)
+    ahead = view.hall("forward")
+    return ahead if ahead is not None else view.hall("back")
+
+
+def in_sight(view: LocalView, loc: Expr) -> tuple[str, ...]:
+    """The items visible towards ``loc``, nearest first; for current-loc the one at the node and those down the hall ahead."""
+    where = LOCATIONS[loc.op]
+    if where != "current":
+        return view.down_hall.get(where, ())
+    here = (view.current.item,) if view.current.item else ()
+    return here + view.down_hall.get("forward", ())
+
+
 def query(view: LocalView, expr: Expr) -> bool:
-    """Evaluate a query term (exists / room / hall / junction / junction3 / junction4) on the view."""
-    node = seen(view, expr.args[0])
-    if expr.op == "exists" or node is None:
+    """Evaluate a test term (one of :data:`QUERIES`) on the view."""
+    op, args = expr.op, expr.args
+    if op in HALL_QUERIES:
+        hall = hall_towards(view, args[0])
+        return hall is not None and getattr(hall, HALL_QUERIES[op]) == args[1].symbol
+    if op == "sees":
+        return args[1].symbol in in_sight(view, args[0])
+    node = seen(view, args[0])
+    if op == "exists" or node is None:
         return node is not None
-    if expr.op == "junction3":
+    if op == "item":
+        return node.item == args[1].symbol
+    if op in SHAPE_QUERIES:
+        return node.shape == SHAPE_QUERIES[op]
+    if op == "junction3":
         return node.type == "junction" and node.degree == 3
-    if expr.op == "junction4":
+    if op == "junction4":
         return node.type == "junction" and node.degree == 4
-    return node.type == expr.op
+    return node.type == op
 
 
 class Interpreter:
@@ -84,7 +134,7 @@ class Interpreter:
         """A generator that performs ``expr`` and returns its truth value, yielding after each action."""
         op, args = expr.op, expr.args
         robot = self.robot
-        if op in TYPE_QUERIES or op == "exists":
+        if op in QUERIES:
             return query(robot.view(), expr)
         if op == "move-to":
             where = LOCATIONS[args[0].op]
@@ -93,6 +143,15 @@ class Interpreter:
             if robot.view().relative(where) is None:
                 return False
             robot.move(where)
+            self._acted()
+            yield
+            return True
+        if op == "face":
+            side = facing(args[0])
+            if side is None:
+                return True
+            if not robot.face(side):
+                return False
             self._acted()
             yield
             return True

@@ -13,7 +13,7 @@ The text is read and written symmetrically: :func:`parse` turns text into an
 (and ``str``) prints it back with single spaces, and
 ``parse(to_text(e)) == e`` for every tree the reader can produce.
 
-Types. Every expression has one of three types:
+Types. Every expression has one of four types:
 
 ``t``
     success / truth. Actions (``(move-to L)``, ``(turn-left)`` ...) and tests
@@ -29,9 +29,15 @@ Types. Every expression has one of three types:
     iterations, so counts need no special case. A negative literal is read
     (so the checker can say where it is) but refused by :func:`check`.
 ``loc``
-    a location: the constants ``current-loc``, ``forward-loc``, ``left-loc``
-    and ``right-loc``, always written bare (without parentheses), the only
-    words that may stand alone.
+    a location: the constants ``current-loc``, ``forward-loc``, ``left-loc``,
+    ``right-loc`` and ``back-loc``, always written bare (without parentheses),
+    the only words that may stand alone.
+``s``
+    a symbol: a colon and a lowercase word of letters, digits and hyphens
+    that starts with a letter, such as ``:brick`` or ``:hatrack``, naming a landmark (a floor pattern, a
+    wall painting, an item). Any such word is a symbol; which ones a map uses
+    is the map's business, not the language's. A symbol is an :class:`Expr`
+    with ``op`` :data:`SYM` and the word (without the colon) in ``symbol``.
 
 Errors. Reading fails with :class:`RCLSyntaxError`, checking with
 :class:`RCLTypeError`; both are ``ValueError`` and :class:`RCLError`, carry the
@@ -54,13 +60,15 @@ from __future__ import annotations
 import difflib
 import re
 from collections.abc import Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 __all__ = [
     "CONSTANTS",
     "INT",
+    "LITERALS",
     "LOC",
     "MAX_DEPTH",
+    "SYM",
     "TERMS",
     "TYPES",
     "Expr",
@@ -68,6 +76,7 @@ __all__ = [
     "RCLError",
     "RCLSyntaxError",
     "RCLTypeError",
+    "S",
     "T",
     "Term",
     "canonical",
@@ -83,10 +92,17 @@ __all__ = [
 T = "t"
 N = "n"
 LOC = "loc"
-TYPES = (T, N, LOC)
+S = "s"
+TYPES = (T, N, LOC, S)
 
 INT = "int"
 """The ``op`` of an integer literal; its number is in ``Expr.value``. Not a term name."""
+
+SYM = "sym"
+"""The ``op`` of a symbol literal such as ``:brick``; its word (``"brick"``) is in ``Expr.symbol``. Not a term name."""
+
+LITERALS = (INT, SYM)
+"""The ops of literals: nodes that are written as themselves, not as terms, and take no arguments."""
 
 MAX_DEPTH = 100
 """How deeply terms may nest. Real programs nest fewer than ten deep; the limit keeps a
@@ -94,6 +110,7 @@ runaway parser output a clean syntax error instead of a RecursionError further o
 
 _NAME = re.compile(r"[A-Za-z][A-Za-z0-9_-]*\Z")
 _INTEGER = re.compile(r"-?[0-9]+\Z")
+_SYMBOL = re.compile(r"[a-z][a-z0-9-]*\Z")
 _WORD_CHARS = frozenset("ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789_-")
 _EXCERPT = 60
 
@@ -152,8 +169,9 @@ TERMS: dict[str, Term] = _table(
     Term("forward-loc", (), LOC, "the neighbour ahead (relative to heading)"),
     Term("left-loc", (), LOC, "the neighbour to the robot's left"),
     Term("right-loc", (), LOC, "the neighbour to the robot's right"),
+    Term("back-loc", (), LOC, "the neighbour behind the robot"),
     Term("exists", (LOC,), T, "L is a node"),
-    Term("move-to", (LOC,), T, "face L (turning if it is left/right) and move into it; fails if L does not exist; current-loc is a no-op"),
+    Term("move-to", (LOC,), T, "face L (turning if it is left/right/back) and move into it; fails if L does not exist; current-loc is a no-op"),
     Term(
         "turn-left",
         (),
@@ -180,9 +198,24 @@ TERMS: dict[str, Term] = _table(
     Term("take-uniq-exit", (), T, "in a room with exactly one neighbour: face it and move into it; else fail"),
     Term("do-sequentially", (T,), T, "each in turn; fails at the first failure", repeats=True),
     Term("verify", (T,), T, "fail if T is false"),
+    Term(
+        "face",
+        (LOC,),
+        T,
+        "turn in place to face L (left, right or back), one step; forward-loc and current-loc succeed without acting; fails where the building allows no turn that way",
+    ),
+    Term("floor", (LOC, S), T, "the hall from the robot's node towards L has floor pattern S (current-loc: the hall ahead, else the one behind)"),
+    Term("painting", (LOC, S), T, "the hall from the robot's node towards L has wall painting S (current-loc: the hall ahead, else the one behind)"),
+    Term("item", (LOC, S), T, "node L holds item S; false if L does not exist"),
+    Term("sees", (LOC, S), T, "item S is visible down the hall towards L (current-loc: at the robot's node or down the hall ahead)"),
+    Term("dead-end", (LOC,), T, "L has exactly one way out; false if L does not exist"),
+    Term("corner", (LOC,), T, "L has two ways out at a right angle; false if L does not exist"),
+    Term("t-junction", (LOC,), T, "L has exactly three ways out; false if L does not exist"),
+    Term("intersection", (LOC,), T, "L has four ways out; false if L does not exist"),
 )
-"""Every term of docs/formats.md's RCL table by name. Integer literals (type ``n``) are not
-terms and are not listed; they are :class:`Expr` nodes with ``op`` :data:`INT`."""
+"""Every term of docs/formats.md's RCL table by name. Literals are not terms and are not
+listed: integers (type ``n``) are :class:`Expr` nodes with ``op`` :data:`INT`, symbols
+(type ``s``) nodes with ``op`` :data:`SYM`."""
 
 CONSTANTS: frozenset[str] = frozenset(name for name, term in TERMS.items() if term.constant)
 """The location constants, the only words written without parentheses."""
@@ -193,13 +226,17 @@ CONSTANTS: frozenset[str] = frozenset(name for name, term in TERMS.items() if te
 
 @dataclass(frozen=True)
 class Expr:
-    """One node of a program: a term with its arguments, a location constant, or an integer.
+    """One node of a program: a term with its arguments, a location constant, an integer or a symbol.
 
-    ``op`` is the term name (``"move-to"``, ``"current-loc"``) or :data:`INT`, in
-    which case ``value`` holds the number. ``start`` and ``end`` are the
-    character span ``text[start:end]`` the node was read from (0 for a node
-    built in code); they are kept for error messages and never compared, so
-    a parsed tree equals one built by hand.
+    ``op`` is the term name (``"move-to"``, ``"current-loc"``), :data:`INT`, in
+    which case ``value`` holds the number, or :data:`SYM`, in which case
+    ``symbol`` holds the word (``Expr(SYM, symbol="brick")`` is ``:brick``).
+    Only an integer has a ``value`` and only a symbol a ``symbol``, so each
+    kind of node has one form and ``==`` compares what was written.
+
+    ``start`` and ``end`` are the character span ``text[start:end]`` the node
+    was read from (0 for a node built in code); they are kept for error
+    messages and never compared, so a parsed tree equals one built by hand.
 
     A node may name an unknown term or have the wrong arguments: the reader
     builds what was written and :func:`check` says what is wrong with it. What
@@ -209,6 +246,7 @@ class Expr:
     op: str
     args: tuple[Expr, ...] = ()
     value: int | None = None
+    symbol: str | None = None
     start: int = field(default=0, compare=False)
     end: int = field(default=0, compare=False)
 
@@ -222,10 +260,15 @@ class Expr:
         if self.op == INT:
             if not isinstance(self.value, int) or isinstance(self.value, bool):
                 raise ValueError(f"an integer Expr needs an int value, got {self.value!r}")
-            if self.args:
-                raise ValueError("an integer Expr takes no arguments")
         elif self.value is not None:
             raise ValueError(f"only an integer Expr has a value, not {self.op!r}")
+        if self.op == SYM:
+            if not isinstance(self.symbol, str) or not _SYMBOL.match(self.symbol):
+                raise ValueError(f"a symbol Expr needs a lowercase word such as 'brick', got {self.symbol!r}")
+        elif self.symbol is not None:
+            raise ValueError(f"only a symbol Expr has a symbol, not {self.op!r}")
+        if self.op in LITERALS and self.args:
+            raise ValueError(f"{'an integer' if self.op == INT else 'a symbol'} Expr takes no arguments")
 
     def __str__(self) -> str:
         return to_text(self)
@@ -235,13 +278,15 @@ class Expr:
 
 
 def to_text(expr: Expr) -> str:
-    """The RCL text of ``expr``, with single spaces: constants bare, integers as digits, terms in parentheses.
+    """The RCL text of ``expr``, with single spaces: constants bare, integers as digits, symbols after a colon, terms in parentheses.
 
     The tree is printed as it is (nested ``do-sequentially`` included); print
     ``canonical(expr)`` for the one text of a program. ``parse(to_text(e)) == e``.
     """
     if expr.op == INT:
         return str(expr.value)
+    if expr.op == SYM:
+        return f":{expr.symbol}"
     if expr.op in CONSTANTS and not expr.args:
         return expr.op
     return "(" + " ".join([expr.op, *(to_text(arg) for arg in expr.args)]) + ")"
@@ -257,7 +302,7 @@ def walk(expr: Expr) -> Iterator[Expr]:
 
 
 def size(expr: Expr) -> int:
-    """The number of nodes: terms, constants and integers each count one."""
+    """The number of nodes: terms, constants, integers and symbols each count one."""
     return sum(1 for _ in walk(expr))
 
 
@@ -275,7 +320,7 @@ def canonical(expr: Expr) -> Expr:
         args = tuple(part for arg in args for part in (arg.args if arg.op == "do-sequentially" else (arg,)))
     if args == expr.args:
         return expr
-    return Expr(expr.op, args, expr.value, start=expr.start, end=expr.end)
+    return replace(expr, args=args)
 
 
 def equal(a: Expr, b: Expr) -> bool:
@@ -311,7 +356,7 @@ class RCLTypeError(RCLError):
 
 @dataclass(frozen=True)
 class _Token:
-    kind: str  # "(", ")", "word" or "end"
+    kind: str  # "(", ")", "word", "symbol" or "end"
     text: str
     position: int
 
@@ -327,7 +372,8 @@ def _tokens(text: str) -> Iterator[_Token]:
     """Parentheses and words, lazily, so a bad character is reported only once reading gets there.
 
     A word runs to the next space or parenthesis, so ``forward-lôc`` is one
-    word with a bad character in it, not the word ``forward-l`` and more.
+    word with a bad character in it, not the word ``forward-l`` and more. A
+    word that starts with ``:`` is a symbol (:func:`_symbol`).
     """
     i = 0
     while i < len(text):
@@ -337,6 +383,10 @@ def _tokens(text: str) -> Iterator[_Token]:
         elif c in "()":
             yield _Token(c, c, i)
             i += 1
+        elif c == ":":
+            token = _symbol(text, i)
+            yield token
+            i += len(token.text)
         else:
             j = i
             while j < len(text) and not text[j].isspace() and text[j] not in "()":
@@ -346,6 +396,23 @@ def _tokens(text: str) -> Iterator[_Token]:
             yield _Token("word", text[i:j], i)
             i = j
     yield _Token("end", "", len(text))
+
+
+def _symbol(text: str, start: int) -> _Token:
+    """The symbol ``:word`` at ``start``, running to the next space or parenthesis.
+
+    Whatever is wrong after the colon is one error at the colon, since the
+    whole word is what the writer meant as a symbol; an uppercase word gets
+    its lowercase spelling as a hint.
+    """
+    end = start + 1
+    while end < len(text) and not text[end].isspace() and text[end] not in "()":
+        end += 1
+    written, word = text[start:end], text[start + 1 : end]
+    if not _SYMBOL.match(word):
+        hint = f"; write :{word.lower()}" if _SYMBOL.match(word.lower()) else ""
+        raise RCLSyntaxError(start, f"a symbol is ':' and a lowercase word (letters, digits, hyphens), as :brick; got {written!r}{hint}")
+    return _Token("symbol", written, start)
 
 
 def _suggest(word: str, names: list[str]) -> str | None:
@@ -382,6 +449,9 @@ def _atom(token: _Token) -> Expr:
     raise RCLSyntaxError(position, message + (f"; did you mean {_written(hint)!r}?" if hint else ""))
 
 
+_LITERAL_HINTS = {INT: "write an integer as digits, such as 3", SYM: "write a symbol as ':' and a word, such as :brick"}
+
+
 @dataclass
 class _Open:
     """A term being read: where its '(' is, its name and the arguments read so far."""
@@ -396,7 +466,7 @@ def parse(text: str) -> Expr:
 
     Only the form is checked here (balanced parentheses, one program, words
     where words may stand, location constants bare and other terms in
-    parentheses); whether the terms exist and fit together is :func:`check`'s
+    parentheses, symbols well spelt); whether the terms exist and fit together is :func:`check`'s
     job. Raises :class:`RCLSyntaxError`.
     """
     tokens = _tokens(text)
@@ -411,14 +481,16 @@ def parse(text: str) -> Expr:
                 raise RCLSyntaxError(token.position, f"{name.text} is a constant; write it without parentheses")
             if not _NAME.match(name.text):
                 raise RCLSyntaxError(name.position, f"expected a term name after '(', got {name.text!r}")
-            if name.text == INT:  # the op of integer literals, which are written as digits
-                raise RCLSyntaxError(token.position, "unknown term 'int'; write an integer as digits, such as 3")
+            if name.text in _LITERAL_HINTS:  # the ops of literals, which are not written as terms
+                raise RCLSyntaxError(token.position, f"unknown term {name.text!r}; {_LITERAL_HINTS[name.text]}")
             if len(stack) >= MAX_DEPTH:
                 raise RCLSyntaxError(token.position, f"terms nest more than {MAX_DEPTH} deep")
             stack.append(_Open(token.position, name.text, []))
             continue
         if token.kind == "word":
             expr = _atom(token)
+        elif token.kind == "symbol":
+            expr = Expr(SYM, symbol=token.text[1:], start=token.position, end=token.position + len(token.text))
         elif token.kind == ")":
             if not stack:
                 raise RCLSyntaxError(token.position, "expected a program, got ')'")
@@ -443,7 +515,8 @@ def parse(text: str) -> Expr:
 
 
 def _a(type_: str) -> str:
-    return f"an {type_}" if type_ == N else f"a {type_}"
+    """The type with its article as it is said: "an n", "an s", "a t", "a loc"."""
+    return f"an {type_}" if type_ in (N, S) else f"a {type_}"
 
 
 def _excerpt(expr: Expr) -> str:
@@ -457,6 +530,8 @@ def _type_of(expr: Expr) -> str:
         if expr.value is not None and expr.value < 0:
             raise RCLTypeError(expr.start, f"integers are non-negative, got {expr.value}")
         return N
+    if expr.op == SYM:
+        return S
     term = TERMS.get(expr.op)
     if term is None:
         hint = _suggest(expr.op, sorted(TERMS))
@@ -473,7 +548,7 @@ def _check(expr: Expr, expected: str | None, wanted_by: str | None) -> str:
         if expected == T:
             raise RCLTypeError(expr.start, f"a program must be of type t (an action or a test), {got}")
         raise RCLTypeError(expr.start, f"expected {_a(expected)}, {got}")
-    if expr.op == INT:
+    if expr.op in LITERALS:
         return type_
     term = TERMS[expr.op]
     if not term.accepts(len(expr.args)):
