@@ -201,6 +201,9 @@ def _default_learner() -> str:
 
 @hookimpl
 def groundling_add_commands(subparsers: argparse._SubParsersAction, groups: dict[str, argparse._SubParsersAction]) -> None:
+    from groundling.plugins.parsers.rcl.demonstrations.commands import add_commands
+
+    add_commands(subparsers, groups)  # the SAIL corpus: train sail, eval sail, sail follow
     p = subparsers.add_parser("parse", help="parse an English instruction into RCL")
     p.add_argument("text")
     p.add_argument("--nbest", type=int, default=5, metavar="K")

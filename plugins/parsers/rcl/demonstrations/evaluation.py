@@ -1,0 +1,181 @@
+"""The SAIL protocol: train on two maps' single sentences, follow the third map's sentences and paragraphs.
+
+Single sentence: the best reading runs from the demonstration's start (its
+heading unknown where the corpus writes -1) and succeeds when it ends on the
+demonstration's last cell (``single_position``) facing its last heading
+(``single``). Paragraph: its sentences (:func:`~groundling.plugins.actuators.navigator.sail.corpus.sentences`)
+run one after another from the paragraph's start, each from where the one
+before ended (a sentence with no reading leaves the robot where it is), and
+succeed when the last ends on the paragraph's last cell (``paragraph``) and
+heading (``paragraph_heading``).
+
+Calibration: the top reading's probability against whether it was right
+(single sentences of the test maps): the expected calibration error over ten
+equal-width bins, and accuracy per confidence decile.
+"""
+
+from __future__ import annotations
+
+import time
+import typing
+
+import numpy as np
+
+from groundling.plugins.actuators.navigator.sail.corpus import SailCorpus, SailExample, sentences
+from groundling.plugins.actuators.navigator.sail.maps import SailMap, sail_id
+from groundling.plugins.parsers.rcl.demonstrations.learner import DemonstrationParser, Instruction, PoseSpec
+
+__all__ = ["calibration", "fit_maps", "follow_paragraph", "leave_one_map_out", "pose_spec", "score_map", "training_data"]
+
+Say = typing.Callable[[str], None]
+
+
+def pose_spec(m: SailMap, pose: tuple[int, int, int]) -> PoseSpec:
+    """A corpus pose as ``(node, heading or None)``."""
+    x, y, h = pose
+    return sail_id(x, y), None if h == -1 else m.compass(h)
+
+
+def training_data(corpus: SailCorpus, maps: typing.Collection[str]) -> tuple[list[Instruction], list[list[PoseSpec]]]:
+    """The single sentences of ``maps`` as instructions and demonstrated paths."""
+    X, y = [], []
+    for e in corpus.single:
+        if e.map in maps:
+            m = corpus.maps[e.map]
+            X.append(Instruction(e.text, m.map, pose_spec(m, e.start)))
+            y.append([pose_spec(m, p) for p in e.path])
+    return X, y
+
+
+def fit_maps(
+    corpus: SailCorpus, maps: typing.Collection[str], params: typing.Mapping[str, typing.Any] | None = None, progress: typing.Any = None
+) -> DemonstrationParser:
+    """A parser trained on the single sentences of ``maps``."""
+    X, y = training_data(corpus, maps)
+    if not X:
+        raise ValueError(f"no single sentences on maps {', '.join(sorted(maps))}")
+    model = DemonstrationParser(**dict(params or {})).fit(X, y, progress=progress)
+    model.info_ = {"trained_on": sorted(maps), "n_train": len(X)}
+    return model
+
+
+def _same(m: SailMap, end: tuple[str, str] | None, want: tuple[int, int, int]) -> tuple[bool, bool]:
+    """(position right, position and heading right)."""
+    if end is None:
+        return False, False
+    node, heading = end
+    at = m.cell(node) == (want[0], want[1])
+    return at, at and (want[2] == -1 or m.degrees(heading) == want[2])
+
+
+def follow_paragraph(model: DemonstrationParser, m: SailMap, example: SailExample) -> tuple[str, str]:
+    """Where the paragraph's sentences, run in turn, leave the robot."""
+    pose: PoseSpec = pose_spec(m, example.start)
+    for text in sentences(example.text):
+        best = model.read(Instruction(text, m.map, pose), nbest=1)
+        if best:
+            pose = best[0].end
+    node, heading = pose
+    return node, heading if heading is not None else "N"
+
+
+def score_map(model: DemonstrationParser, corpus: SailCorpus, name: str, say: Say | None = None) -> dict[str, typing.Any]:
+    """Single-sentence and paragraph success on map ``name``, with the top probabilities for calibration."""
+    m = corpus.maps[name]
+    singles = [e for e in corpus.single if e.map == name]
+    paragraphs = [e for e in corpus.paragraphs if e.map == name]
+    pos = full = 0
+    confidence: list[tuple[float, bool]] = []
+    t0 = time.perf_counter()
+    for i, e in enumerate(singles):
+        best = model.read(Instruction(e.text, m.map, pose_spec(m, e.start)), nbest=1)
+        at, right = _same(m, best[0].end if best else None, e.end)
+        pos += at
+        full += right
+        confidence.append((best[0].probability if best else 0.0, right))
+        if say and (i + 1) % 200 == 0:
+            say(f"{name}: {i + 1}/{len(singles)} sentences, {full / (i + 1):.3f} right")
+    p_pos = p_full = 0
+    for e in paragraphs:
+        at, right = _same(m, follow_paragraph(model, m, e), e.end)
+        p_pos += at
+        p_full += right
+    seconds = time.perf_counter() - t0
+    return {
+        "single": full / max(1, len(singles)),
+        "single_position": pos / max(1, len(singles)),
+        "paragraph": p_pos / max(1, len(paragraphs)),
+        "paragraph_heading": p_full / max(1, len(paragraphs)),
+        "n_single": len(singles),
+        "n_paragraph": len(paragraphs),
+        "seconds": round(seconds, 1),
+        "_confidence": confidence,
+        "_counts": (full, pos, p_pos, p_full),
+    }
+
+
+def calibration(confidence: typing.Sequence[tuple[float, bool]], bins: int = 10) -> dict[str, typing.Any]:
+    """Expected calibration error (equal-width bins) and accuracy per confidence decile (equal-count bins)."""
+    if not confidence:
+        return {"ece": None, "deciles": []}
+    p = np.array([c for c, _ in confidence], dtype=float)
+    right = np.array([r for _, r in confidence], dtype=float)
+    edges = np.linspace(0.0, 1.0, bins + 1)
+    which = np.clip(np.digitize(p, edges[1:-1]), 0, bins - 1)
+    ece = sum(abs(right[which == b].mean() - p[which == b].mean()) * (which == b).mean() for b in range(bins) if (which == b).any())
+    order = np.argsort(p, kind="stable")
+    deciles = []
+    for chunk in np.array_split(order, bins):
+        if chunk.size:
+            deciles.append({"confidence": round(float(p[chunk].mean()), 3), "accuracy": round(float(right[chunk].mean()), 3), "n": int(chunk.size)})
+    return {"ece": round(float(ece), 4), "deciles": deciles}
+
+
+def leave_one_map_out(
+    corpus: SailCorpus,
+    params: typing.Mapping[str, typing.Any] | None = None,
+    *,
+    model: DemonstrationParser | None = None,
+    say: Say | None = None,
+    progress_for: typing.Callable[[str, int], typing.Any] | None = None,
+) -> dict[str, typing.Any]:
+    """Every fold of the protocol (or, with ``model``, the maps it was not trained on); the JSON of ``groundling eval sail``."""
+    per_map: dict[str, dict[str, typing.Any]] = {}
+    confidence: list[tuple[float, bool]] = []
+    totals = np.zeros(4)
+    n_single = n_paragraph = 0
+    folds = sorted(corpus.maps)
+    for name in folds:
+        trained_on = [m for m in folds if m != name]
+        if model is not None:
+            if name in model.info_.get("trained_on", []):
+                continue
+            fold_model = model
+        else:
+            t0 = time.perf_counter()
+            steps = DemonstrationParser(**dict(params or {})).fit_steps(0)
+            progress = progress_for(f"train on {'+'.join(trained_on)}", steps) if progress_for else None
+            fold_model = fit_maps(corpus, trained_on, params, progress)
+            if say:
+                say(f"fold {name}: trained on {'+'.join(trained_on)} in {time.perf_counter() - t0:.0f} s")
+        result = score_map(fold_model, corpus, name, say)
+        confidence += result.pop("_confidence")
+        totals += np.array(result.pop("_counts"), dtype=float)
+        n_single += result["n_single"]
+        n_paragraph += result["n_paragraph"]
+        per_map[name] = {k: (round(v, 4) if isinstance(v, float) else v) for k, v in result.items()}
+        if say:
+            say(f"fold {name}: single {result['single']:.3f}, paragraph {result['paragraph']:.3f}")
+    if not per_map:
+        raise ValueError("no map to test on: the model was trained on every map of the corpus")
+    full, pos, p_pos, p_full = totals
+    return {
+        "single": round(full / max(1, n_single), 4),
+        "paragraph": round(p_pos / max(1, n_paragraph), 4),
+        "single_position": round(pos / max(1, n_single), 4),
+        "paragraph_heading": round(p_full / max(1, n_paragraph), 4),
+        "n_single": n_single,
+        "n_paragraph": n_paragraph,
+        "per_map": per_map,
+        "calibration": calibration(confidence),
+    }
