@@ -21,6 +21,8 @@ import typing
 
 import numpy as np
 
+from groundling.plugins.actuators.navigator.interpreter import execute
+from groundling.plugins.actuators.navigator.robot import Robot
 from groundling.plugins.actuators.navigator.sail.corpus import SailCorpus, SailExample, sentences
 from groundling.plugins.actuators.navigator.sail.maps import SailMap, sail_id
 from groundling.plugins.parsers.rcl.demonstrations.learner import DemonstrationParser, Instruction, PoseSpec
@@ -59,24 +61,40 @@ def fit_maps(
     return model
 
 
-def _same(m: SailMap, end: tuple[str, str] | None, want: tuple[int, int, int]) -> tuple[bool, bool]:
-    """(position right, position and heading right)."""
-    if end is None:
+def _same(m: SailMap, ends: typing.Sequence[tuple[str, str]], want: tuple[int, int, int]) -> tuple[bool, bool]:
+    """(position right, position and heading right) for every pose the robot may end in (its start heading unknown: several)."""
+    if not ends:
         return False, False
-    node, heading = end
-    at = m.cell(node) == (want[0], want[1])
-    return at, at and (want[2] == -1 or m.degrees(heading) == want[2])
+    at = all(m.cell(node) == (want[0], want[1]) for node, _ in ends)
+    return at, at and (want[2] == -1 or all(m.degrees(heading) == want[2] for _, heading in ends))
 
 
-def follow_paragraph(model: DemonstrationParser, m: SailMap, example: SailExample) -> tuple[str, str]:
-    """Where the paragraph's sentences, run in turn, leave the robot."""
-    pose: PoseSpec = pose_spec(m, example.start)
+def follow_paragraph(model: DemonstrationParser, m: SailMap, example: SailExample) -> list[tuple[str, str]]:
+    """Where the paragraph's sentences, run in turn, may leave the robot (several poses while its heading is unknown).
+
+    Each sentence is read once, from the first pose the robot may be in, and
+    its program run from every one of them (a pose it fails from is dropped,
+    unless it fails from all: then the robot stays where it is).
+    """
+    start = pose_spec(m, example.start)
+    poses: list[tuple[str, str]] | None = None  # None: the start, heading unknown or known
     for text in sentences(example.text):
-        best = model.read(Instruction(text, m.map, pose), nbest=1)
-        if best:
-            pose = best[0].end
-    node, heading = pose
-    return node, heading if heading is not None else "N"
+        best = model.read(Instruction(text, m.map, start if poses is None else poses[0]), nbest=1)
+        if not best:
+            continue
+        if poses is None:
+            poses = list(best[0].ends or (best[0].end,))
+            continue
+        after = []
+        for node, heading in poses:
+            robot = Robot(m.map, node, heading)
+            if execute(best[0].program, robot).status == "success":
+                after.append((robot.node, robot.heading))
+        poses = list(dict.fromkeys(after)) or poses
+    if poses is None:
+        node, heading = start
+        return [(node, heading)] if heading is not None else [(node, h) for h in "NESW"]
+    return poses
 
 
 def score_map(model: DemonstrationParser, corpus: SailCorpus, name: str, say: Say | None = None) -> dict[str, typing.Any]:
@@ -89,7 +107,7 @@ def score_map(model: DemonstrationParser, corpus: SailCorpus, name: str, say: Sa
     t0 = time.perf_counter()
     for i, e in enumerate(singles):
         best = model.read(Instruction(e.text, m.map, pose_spec(m, e.start)), nbest=1)
-        at, right = _same(m, best[0].end if best else None, e.end)
+        at, right = _same(m, (best[0].ends or (best[0].end,)) if best else (), e.end)
         pos += at
         full += right
         confidence.append((best[0].probability if best else 0.0, right))

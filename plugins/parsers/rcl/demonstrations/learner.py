@@ -64,6 +64,13 @@ class Understood:
     pieces: tuple[str, ...]
     words: tuple[tuple[str, ...], ...]
     """The words each piece was read from."""
+    ends: tuple[tuple[str, str], ...] = ()
+    """Where it ends from every heading it runs from, when the start heading is unknown (else just ``end``)."""
+
+    @property
+    def certain(self) -> bool:
+        """Whether the reading ends in one pose whatever the unknown start heading was."""
+        return len(set(self.ends or (self.end,))) == 1
 
 
 class _Prepared(typing.NamedTuple):
@@ -211,6 +218,8 @@ class DemonstrationParser(Estimator):
                 p = prepared[int(i)]
                 spans = self._spans(p, X[i].map, weights, bias)
                 gold = search(spans, p.table.next, p.starts, max_pieces=self.max_pieces, beam=self.beam, path=p.path, ends=p.ends)
+                if len(p.starts) > 1:  # the heading was unknown: a reading agrees only if it gets there whatever it was
+                    gold = [g for g in gold if _ends(p.table, g, p.starts) <= (p.ends or set())]
                 if not gold:
                     clock += 1
                     continue
@@ -302,10 +311,11 @@ class DemonstrationParser(Estimator):
         """The best reading per end pose, best first."""
         spans = self._spans(p, m, self.weights_, self.bias_)
         found = search(spans, p.table.next, p.starts, max_pieces=self.max_pieces, beam=self.beam)
-        per_end: dict[int, Reading] = {}
+        per_end: dict[frozenset[int], Reading] = {}
         for r in found:
-            if r.end not in per_end:
-                per_end[r.end] = r
+            key = _ends(p.table, r, p.starts) if len(p.starts) > 1 else frozenset([r.end])
+            if key not in per_end:
+                per_end[key] = r
         return list(per_end.values())
 
     def read(self, instruction: Instruction, nbest: int = 5) -> list[Understood]:
@@ -329,6 +339,7 @@ class DemonstrationParser(Estimator):
                     float(prob),
                     tuple(c.text for c in chosen),
                     tuple(tuple(p.words[j:k]) for j, k, _, _ in r.spans),
+                    tuple(p.table.poses[e] for e in sorted(_ends(p.table, r, p.starts))),
                 )
             )
         return out
@@ -362,6 +373,19 @@ class DemonstrationParser(Estimator):
         self.symbols_, self.features_ = list(symbols), list(features)
         self.weights_, self.bias_, self.temperature_ = weights, bias, temperature
         self.agreeing_ = int(state.get("agreeing", 0))
+
+
+def _ends(table: Transitions, reading: Reading, starts: typing.Sequence[int]) -> frozenset[int]:
+    """Where the reading's pieces end from each of ``starts`` they run from (the start heading may be unknown)."""
+    out = set()
+    for pose in starts:
+        for _, _, piece, _ in reading.spans:
+            pose = int(table.next[pose, piece])
+            if pose < 0:
+                break
+        else:
+            out.add(pose)
+    return frozenset(out)
 
 
 def _softmax(x: np.ndarray) -> np.ndarray:
