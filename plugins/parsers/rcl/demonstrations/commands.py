@@ -197,8 +197,8 @@ def _follow(args: argparse.Namespace, runtime: object) -> int:
 
 
 def _learner_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--epochs", type=int, default=6, help="passes over the training sentences (default: %(default)s)")
-    p.add_argument("--max-pieces", type=int, default=3, help="program pieces per sentence (default: %(default)s)")
+    p.add_argument("--epochs", type=int, default=10, help="passes over the training sentences (default: %(default)s)")
+    p.add_argument("--max-pieces", type=int, default=4, help="program pieces per sentence (default: %(default)s)")
     p.add_argument("--beam", type=int, default=48, help="partial readings kept per piece (default: %(default)s)")
     p.add_argument("--seed", type=int, default=0)
 

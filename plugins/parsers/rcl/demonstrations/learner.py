@@ -107,8 +107,8 @@ class DemonstrationParser(Estimator):
 
     def __init__(
         self,
-        epochs: int = 6,
-        max_pieces: int = 3,
+        epochs: int = 10,
+        max_pieces: int = 4,
         beam: int = 48,
         update: str = "likelihood",
         rate: float = 1.0,
@@ -127,16 +127,17 @@ class DemonstrationParser(Estimator):
 
     # -- the maps' tables (not saved: rebuilt from the maps) --------------------------------
 
-    def _table(self, m: Map) -> tuple[Transitions, np.ndarray, list[Piece], np.ndarray]:
+    def _table(self, m: Map) -> tuple[Transitions, np.ndarray, list[Piece], np.ndarray, np.ndarray]:
         """The map's transitions, its pieces' symbol columns, its pieces and what is seen from each pose (as columns).
 
         Columns are this model's symbols, then 0 (the null symbol), padded with -1.
         """
-        cache: dict[Map, tuple[Transitions, np.ndarray, list[Piece], np.ndarray]] = self.__dict__.setdefault("_tables", {})
+        cache: dict[Map, tuple[Transitions, np.ndarray, list[Piece], np.ndarray, np.ndarray]] = self.__dict__.setdefault("_tables", {})
         if m not in cache:
             pieces = inventory([m])
             transitions = Transitions(m, pieces)
-            cache[m] = (transitions, self._columns([p.symbols for p in pieces]), pieces, self._columns(transitions.seen))
+            before = self._columns([[f"from-{s}" for s in view] for view in transitions.seen])
+            cache[m] = (transitions, self._columns([p.symbols for p in pieces]), pieces, self._columns(transitions.seen), before)
         return cache[m]
 
     def _columns(self, rows: typing.Sequence[typing.Sequence[str]]) -> np.ndarray:
@@ -163,7 +164,7 @@ class DemonstrationParser(Estimator):
         for i, feats in enumerate(per):
             known = [features[f] for f in feats if f in features]
             ids[i, : len(known)] = known
-        table, _, _, _ = self._table(instruction.map)
+        table, _, _, _, _ = self._table(instruction.map)
         starts = _poses(table, instruction.start)
         steps = ends = None
         if path is not None:
@@ -172,11 +173,11 @@ class DemonstrationParser(Estimator):
         return _Prepared(ids, words, table, starts, steps, ends)
 
     def _spans(self, prepared: _Prepared, m: Map, weights: np.ndarray, bias: np.ndarray) -> SpanScores:
-        _, columns, _, seen = self._table(m)
+        _, columns, _, seen, before = self._table(m)
         padded = np.vstack([weights, np.zeros((1, weights.shape[1]))])  # row -1: no feature
         word_scores = padded[prepared.feature_ids].sum(axis=1) if prepared.feature_ids.size else np.zeros((0, weights.shape[1]))
         piece_bias = np.where(columns > 0, bias[np.maximum(columns, 0)], 0.0).sum(axis=1)  # the null symbol has no bias
-        return SpanScores(word_scores, columns, piece_bias, seen)
+        return SpanScores(word_scores, columns, piece_bias, seen, before)
 
     # -- fitting ----------------------------------------------------------------------------
 
@@ -197,6 +198,7 @@ class DemonstrationParser(Estimator):
             raise ValueError(f"calibration_fraction is in [0, 0.5), not {self.calibration_fraction!r}")
         maps = list({x.map: None for x in X})
         seen = {s for m in maps for view in Transitions(m, []).seen for s in view}
+        seen |= {f"from-{s}" for s in seen}
         self.symbols_ = ["", *sorted({s for piece in inventory(maps) for s in piece.symbols} | seen)]  # "": the null symbol
         self.__dict__.pop("_tables", None)
         rng = np.random.default_rng(self.seed)
@@ -273,8 +275,11 @@ class DemonstrationParser(Estimator):
         total_b: np.ndarray,
     ) -> None:
         """Move the weights of the reading's expected word-symbol alignments (and its pieces' symbol biases) by ``sign``."""
+        previous = reading.start
         for j, k, piece, pose in reading.spans:
-            for symbols, posterior in (spans.alignment(j, k, piece), spans.seen_alignment(j, k, pose)):
+            aligned = (spans.alignment(j, k, piece), spans.seen_alignment(j, k, pose), spans.seen_alignment(j, k, previous, before=True))
+            previous = pose
+            for symbols, posterior in aligned:
                 for position, q in zip(range(j, k), posterior, strict=True):
                     ids = p.feature_ids[position]
                     ids = ids[ids >= 0]
@@ -327,7 +332,7 @@ class DemonstrationParser(Estimator):
         if not readings:
             return []
         probs = _softmax(np.array([r.score for r in readings]) / self.temperature_)
-        _, _, pieces, _ = self._table(instruction.map)
+        _, _, pieces, _, _ = self._table(instruction.map)
         out = []
         for r, prob in list(zip(readings, probs, strict=True))[: max(1, int(nbest))]:
             chosen = [pieces[a] for _, _, a, _ in r.spans]

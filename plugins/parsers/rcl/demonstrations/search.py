@@ -76,12 +76,13 @@ class SpanScores:
     among them, padded with -1; ``bias`` is ``[n_pieces]``.
     """
 
-    def __init__(self, word_scores: np.ndarray, symbols: np.ndarray, bias: np.ndarray, seen: np.ndarray) -> None:
+    def __init__(self, word_scores: np.ndarray, symbols: np.ndarray, bias: np.ndarray, seen: np.ndarray, seen_before: np.ndarray) -> None:
         self.n = word_scores.shape[0]
-        self.symbols, self.seen = symbols, seen
+        self.symbols, self.seen, self.seen_before = symbols, seen, seen_before
         table, self.posterior = _soft(word_scores, symbols)
         self.table = table + bias[None, None, :]
         self.context, self.seen_posterior = _soft(word_scores, seen)
+        self.before, self.before_posterior = _soft(word_scores, seen_before)
 
     def __call__(self, j: int, k: int, piece: int, pose: int) -> float:
         return float(self.table[j, k, piece] + self.context[j, k, pose])
@@ -91,10 +92,11 @@ class SpanScores:
         valid = self.symbols[piece] >= 0
         return self.symbols[piece][valid], self.posterior[j:k, piece][:, valid]
 
-    def seen_alignment(self, j: int, k: int, pose: int) -> tuple[np.ndarray, np.ndarray]:
-        """The same for what is seen at ``pose``."""
-        valid = self.seen[pose] >= 0
-        return self.seen[pose][valid], self.seen_posterior[j:k, pose][:, valid]
+    def seen_alignment(self, j: int, k: int, pose: int, before: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """The same for what is seen at ``pose`` (where the piece ends, or ``before`` it starts)."""
+        columns, posterior = (self.seen_before, self.before_posterior) if before else (self.seen, self.seen_posterior)
+        valid = columns[pose] >= 0
+        return columns[pose][valid], posterior[j:k, pose][:, valid]
 
 
 def _path_steps(path_poses: typing.Sequence[typing.Collection[int]]) -> dict[int, list[int]]:
@@ -137,7 +139,12 @@ def search(
             valid = np.flatnonzero(nexts >= 0)
             if valid.size == 0:
                 continue
-            block = spans.table[j, j + 1 : n + 1][:, valid] + spans.context[j, j + 1 : n + 1][:, nexts[valid]] + score  # [ends, valid pieces]
+            block = (
+                spans.table[j, j + 1 : n + 1][:, valid]
+                + spans.context[j, j + 1 : n + 1][:, nexts[valid]]
+                + spans.before[j, j + 1 : n + 1, pose][:, None]
+                + score
+            )  # [ends, valid pieces]
             take = min(beam, block.size)
             flat = np.argpartition(-block.ravel(), take - 1)[:take]
             for f in flat:
