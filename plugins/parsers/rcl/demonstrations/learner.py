@@ -36,7 +36,7 @@ from groundling.plugins.parsers.rcl.demonstrations.actions import Piece, invento
 from groundling.plugins.parsers.rcl.demonstrations.execution import Transitions
 from groundling.plugins.parsers.rcl.demonstrations.features import position_features, tokens
 from groundling.plugins.parsers.rcl.demonstrations.search import Reading, SpanScores, search
-from groundling.plugins.parsers.rcl.language import Expr
+from groundling.plugins.parsers.rcl.language import Expr, canonical
 
 __all__ = ["DemonstrationParser", "Instruction", "PoseSpec", "Understood"]
 
@@ -90,7 +90,7 @@ def _poses(table: Transitions, spec: PoseSpec) -> list[int]:
 def _program(pieces: typing.Sequence[Piece]) -> Expr:
     if len(pieces) == 1:
         return pieces[0].program
-    return Expr("do-sequentially", tuple(p.program for p in pieces))
+    return canonical(Expr("do-sequentially", tuple(p.program for p in pieces)))  # pieces that are sequences flattened
 
 
 class DemonstrationParser(Estimator):
