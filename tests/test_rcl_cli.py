@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 from conftest import run_cli
@@ -134,3 +135,14 @@ def test_navigator_parse_runs_on_the_worker_and_writes_the_blackboard_only_on_th
     follow = Follow("follow", program_key="/test/p", map_key="/test/m", start_key="/test/s", heading_key="/test/h", path_key="/test/path")
     assert follow.bb.read == {"/test/p", "/test/m", "/test/s", "/test/h"} and follow.bb.write == {"/test/path"}
     follow.bb.unregister(clear=True)
+
+
+def test_rcl_run_takes_a_sail_maze_and_its_landmark_terms():
+    maze = str(Path(__file__).parent / "data" / "sail" / "landmark-maze.xml")
+    program = "(do-sequentially (face left-loc) (do-until (item current-loc :sofa) (move-to forward-loc)))"
+    result = run_cli("rcl", "run", "--map", maze, "--start", "1,1", "--heading", "N", "--program", program, "--json")
+    assert result.returncode == 1  # heading W from 1,1 the hall ends at 0,1: no sofa there, the walk fails at the wall
+    assert json.loads(result.stdout.splitlines()[-1])["path"] == ["1,1", "0,1"]
+    program = "(do-until (item current-loc :sofa) (move-to forward-loc))"
+    result = run_cli("rcl", "run", "--map", maze, "--start", "2,0", "--heading", "W", "--program", program, "--json")
+    assert result.returncode == 0 and json.loads(result.stdout.splitlines()[-1])["path"] == ["2,0", "1,0", "0,0"]

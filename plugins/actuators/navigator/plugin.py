@@ -39,6 +39,10 @@ def _load_world(map_name: str) -> typing.Any:
     path = find_data(map_name, "maps")
     if path is None:
         raise ValueError(f"{map_name}: no such map file or shipped map")
+    if str(path).endswith(".xml"):  # a SAIL corpus maze: landmarks and free turns
+        from groundling.plugins.actuators.navigator.sail.maps import read_sail_map
+
+        return read_sail_map(path).map
     return load_map(path)
 
 
