@@ -18,7 +18,7 @@ from groundling.plugins.actuators.navigator.maps import MapError
 from groundling.plugins.actuators.navigator.robot import Robot
 from groundling.plugins.actuators.navigator.sail.corpus import CorpusError, load_corpus, read_examples, sentences
 from groundling.plugins.actuators.navigator.sail.maps import parse_sail_map, read_sail_map
-from groundling.plugins.parsers.rcl.demonstrations.evaluation import calibration, fit_maps, leave_one_map_out, pose_spec
+from groundling.plugins.parsers.rcl.demonstrations.evaluation import calibration, development_split, fit_maps, instructor, leave_one_map_out, pose_spec
 from groundling.plugins.parsers.rcl.demonstrations.learner import DemonstrationParser, Instruction
 from groundling.plugins.parsers.rcl.language import to_text
 
@@ -131,6 +131,16 @@ def test_the_model_file_reads_back_the_same_readings_and_damage_is_refused(train
     with pytest.raises(ValueError, match="cannot load the model") as caught:
         DemonstrationParser.load(path)
     assert "\n" not in str(caught.value)
+
+
+def test_the_development_split_holds_out_instructors_and_refuses_an_empty_side(corpus_dir: Path):
+    corpus = load_corpus(corpus_dir)
+    assert {instructor(e) for e in corpus.single} == {"Grid.txt", "Jelly.txt", "L.txt"}  # our corpus: one "instructor" per map
+    result = development_split(corpus, {"epochs": 2}, maps=("Grid", "Jelly"), held_out=("Jelly.txt",))
+    assert result["n_single"] == sum(e.map == "Jelly" for e in corpus.single) and result["n_train"] == sum(e.map == "Grid" for e in corpus.single)
+    assert 0.0 <= result["single"] <= result["single_position"] <= 1.0
+    with pytest.raises(ValueError, match="needs sentences"):
+        development_split(corpus, {"epochs": 1}, held_out=("nobody",))
 
 
 def test_calibration_bins_agree_with_what_they_hold():

@@ -81,6 +81,21 @@ def _eval(args: argparse.Namespace, runtime: object) -> int:
     from groundling.plugins.parsers.rcl.demonstrations.evaluation import leave_one_map_out
 
     corpus = _corpus(args)
+    if args.dev:
+        from groundling.plugins.parsers.rcl.demonstrations.evaluation import development_split
+        from groundling.plugins.parsers.rcl.demonstrations.learner import DemonstrationParser
+
+        if args.model:
+            raise BadInput("--dev trains its own model; leave out --model")
+        with _bar("training on the development split", DemonstrationParser(**_params(args)).fit_steps(0)) as bar:
+            try:
+                result = development_split(corpus, _params(args), progress=bar)
+            except ValueError as exc:
+                raise BadInput(str(exc)) from None
+        print(" ".join(f"{k}={result[k]}" for k in ("single", "single_position", "paragraph", "n_single")), file=sys.stderr)
+        if args.json:
+            print_json(result)
+        return 0
     model = _model(args.model)
 
     def say(text: str) -> None:
@@ -216,6 +231,7 @@ def add_commands(subparsers: argparse._SubParsersAction, groups: dict[str, argpa
     e = groups["eval"].add_parser("sail", help="SAIL, train on two maps and test on the third, all three folds")
     e.add_argument("--data", metavar="DIR", required=True, help="the SAIL corpus's directory")
     e.add_argument("--model", metavar="MODEL", help="test this model on the maps it was not trained on (default: train one per fold)")
+    e.add_argument("--dev", action="store_true", help="the development split instead: Grid and Jelly, instructors KLS and TJS held out (L unused)")
     _learner_args(e)
     e.add_argument("--json", action="store_true")
     e.set_defaults(func=_eval)

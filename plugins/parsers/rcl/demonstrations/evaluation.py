@@ -27,9 +27,31 @@ from groundling.plugins.actuators.navigator.sail.corpus import SailCorpus, SailE
 from groundling.plugins.actuators.navigator.sail.maps import SailMap, sail_id
 from groundling.plugins.parsers.rcl.demonstrations.learner import DemonstrationParser, Instruction, PoseSpec
 
-__all__ = ["calibration", "fit_maps", "follow_paragraph", "leave_one_map_out", "pose_spec", "score_map", "training_data"]
+__all__ = [
+    "DEV_INSTRUCTORS",
+    "DEV_MAPS",
+    "calibration",
+    "development_split",
+    "fit_maps",
+    "follow_paragraph",
+    "instructor",
+    "leave_one_map_out",
+    "pose_spec",
+    "score_map",
+    "training_data",
+]
 
 Say = typing.Callable[[str], None]
+
+DEV_MAPS = ("Grid", "Jelly")
+DEV_INSTRUCTORS = ("KLS", "TJS")
+"""The development split design choices are made on: these maps, these instructors' sentences held out (L unused)."""
+
+
+def instructor(example: SailExample) -> str:
+    """The instructor's initials from the corpus's file name (``Cleaned-WLH_Grid0_4_7_Dirs_1.txt``: ``WLH``)."""
+    name = example.source.split("-", 1)[-1]
+    return name.split("_", 1)[0]
 
 
 def pose_spec(m: SailMap, pose: tuple[int, int, int]) -> PoseSpec:
@@ -147,6 +169,44 @@ def calibration(confidence: typing.Sequence[tuple[float, bool]], bins: int = 10)
         if chunk.size:
             deciles.append({"confidence": round(float(p[chunk].mean()), 3), "accuracy": round(float(right[chunk].mean()), 3), "n": int(chunk.size)})
     return {"ece": round(float(ece), 4), "deciles": deciles}
+
+
+def development_split(
+    corpus: SailCorpus,
+    params: typing.Mapping[str, typing.Any] | None = None,
+    *,
+    maps: typing.Sequence[str] = DEV_MAPS,
+    held_out: typing.Sequence[str] = DEV_INSTRUCTORS,
+    progress: typing.Any = None,
+) -> dict[str, typing.Any]:
+    """Train on ``maps``' sentences by all but ``held_out`` instructors, score on theirs (the JSON of ``eval sail --dev``)."""
+    held = set(held_out)
+    train = [e for e in corpus.single if e.map in maps and instructor(e) not in held]
+    test = [e for e in corpus.single if e.map in maps and instructor(e) in held]
+    paragraphs = [e for e in corpus.paragraphs if e.map in maps and instructor(e) in held]
+    if not train or not test:
+        raise ValueError(f"the development split needs sentences of {', '.join(maps)} by {', '.join(sorted(held))} and by others")
+    X = [Instruction(e.text, corpus.maps[e.map].map, pose_spec(corpus.maps[e.map], e.start)) for e in train]
+    y = [[pose_spec(corpus.maps[e.map], p) for p in e.path] for e in train]
+    model = DemonstrationParser(**dict(params or {})).fit(X, y, progress=progress)
+    right = at = 0
+    for e in test:
+        m = corpus.maps[e.map]
+        best = model.read(Instruction(e.text, m.map, pose_spec(m, e.start)), nbest=1)
+        a, b = _same(m, (best[0].ends or (best[0].end,)) if best else (), e.end)
+        at += a
+        right += b
+    reached = sum(_same(corpus.maps[e.map], follow_paragraph(model, corpus.maps[e.map], e), e.end)[0] for e in paragraphs)
+    return {
+        "single": round(right / len(test), 4),
+        "single_position": round(at / len(test), 4),
+        "paragraph": round(reached / max(1, len(paragraphs)), 4),
+        "n_single": len(test),
+        "n_paragraph": len(paragraphs),
+        "n_train": len(X),
+        "maps": list(maps),
+        "held_out": sorted(held),
+    }
 
 
 def leave_one_map_out(
